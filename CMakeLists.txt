@@ -1,0 +1,86 @@
+cmake_minimum_required(VERSION 3.20)
+# Debian's older CMake config files (octomap, dynamicEDT3D, ompl) declare ancient policy
+# versions that CMake 4 refuses; accept them instead of asking users to pass a flag.
+set(CMAKE_POLICY_VERSION_MINIMUM 3.5 CACHE STRING "Oldest policy version accepted from package configs")
+project(dapcf VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(DAPCF_BUILD_TESTS "Build the gtest suites" ON)
+option(DAPCF_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(DAPCF_BUILD_PYTHON "Build the pybind11 module dapcf._core" ${SKBUILD})
+
+include(cmake/DapcfLayers.cmake)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Threads REQUIRED)
+
+# Layers of DESIGN §3, each its own target; dapcf_layer() also rejects includes that point
+# against the dependency direction.
+dapcf_layer(core)
+target_link_libraries(dapcf_core PUBLIC Eigen3::Eigen)
+dapcf_layer(model DEPS core)
+dapcf_layer(sim DEPS model core)
+dapcf_layer(estimation DEPS model core)
+dapcf_layer(control DEPS model core)
+dapcf_layer(planning DEPS model core)
+dapcf_layer(runtime DEPS sim estimation control planning model core)
+target_link_libraries(dapcf_runtime PUBLIC Threads::Threads)
+
+include(cmake/DapcfVendors.cmake)
+
+if(DAPCF_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  foreach(layer core model sim estimation control planning runtime)
+    file(GLOB _tests CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/cpp/${layer}/*_test.cpp)
+    foreach(test_src ${_tests})
+      get_filename_component(test_name ${test_src} NAME_WE)
+      add_executable(${test_name} ${test_src})
+      target_link_libraries(${test_name} PRIVATE dapcf_${layer} GTest::gtest GTest::gtest_main)
+      target_include_directories(${test_name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/cpp)
+      gtest_discover_tests(${test_name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+    endforeach()
+  endforeach()
+endif()
+
+if(DAPCF_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  file(GLOB _benches CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/bench/*_bench.cpp)
+  foreach(bench_src ${_benches})
+    get_filename_component(bench_name ${bench_src} NAME_WE)
+    add_executable(${bench_name} ${bench_src})
+    target_link_libraries(${bench_name} PRIVATE dapcf_runtime benchmark::benchmark)
+    if(SKBUILD)
+      install(TARGETS ${bench_name} DESTINATION dapcf/bin)
+    endif()
+  endforeach()
+endif()
+
+if(DAPCF_BUILD_PYTHON)
+  find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
+  # Prefer the pybind11 of the Python environment that builds us over Debian's older copy.
+  execute_process(COMMAND ${Python_EXECUTABLE} -m pybind11 --cmakedir
+                  OUTPUT_VARIABLE _pybind11_dir OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+  if(_pybind11_dir)
+    set(pybind11_DIR ${_pybind11_dir})
+  endif()
+  find_package(pybind11 CONFIG REQUIRED)
+  file(GLOB _binding_srcs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/bindings/*.cpp)
+  pybind11_add_module(_core ${_binding_srcs})
+  target_link_libraries(_core PRIVATE dapcf_runtime)
+  target_include_directories(_core PRIVATE ${PROJECT_SOURCE_DIR}/bindings)
+  # Developer builds (no pip install) leave the module in <build>/python_module; set
+  # DAPCF_CORE_DIR to that folder and PYTHONPATH=python to import it from the source tree.
+  set_target_properties(_core PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python_module)
+  install(TARGETS _core DESTINATION dapcf)
+  install(DIRECTORY configs/ DESTINATION dapcf/configs)
+endif()

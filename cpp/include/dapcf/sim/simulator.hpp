@@ -1,0 +1,68 @@
+#pragma once
+// The simulator core: steps the model at the physics rate (1 kHz default) with RK4, holding
+// rotor commands between updates as a flight controller would, applies the external effects
+// of the world and produces sensor samples. Ground truth stays available for evaluation.
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "dapcf/model/dynamics.hpp"
+#include "dapcf/sim/external_effect.hpp"
+#include "dapcf/sim/sensors.hpp"
+
+namespace dapcf {
+
+struct SimulatorParams {
+  double physics_rate_hz = 1000.0;
+  bool sensors_enabled = true;  // false: perfect state only (reference comparisons)
+  SensorParams sensors;
+  void validate() const;
+};
+
+// What the world did to the vehicle during the last step: the ground truth observers are
+// scored against. force_W and torque_B are the total external wrench (ΔT_i included,
+// nominal rotor drag excluded), matching f_ext and τ_ext of paper eqs. (1), (3).
+struct TrueDisturbance {
+  double t_s = kNaN;
+  Vec3 force_W = nanVec3();
+  Vec3 torque_B = nanVec3();
+  Vec4 delta_thrust_N = nanVec4();
+  Vec3 v_air_W = nanVec3();
+};
+
+class Simulator {
+ public:
+  Simulator(const VehicleParams& vehicle, const SimulatorParams& params);
+
+  void reset(const VehicleState& initial, std::uint64_t seed);
+  // Effects are summed; the simulator shares ownership so Python-created effects stay alive.
+  void addEffect(std::shared_ptr<ExternalEffect> effect);
+  void clearEffects();
+
+  // Commanded rotor thrusts, clamped to the vehicle's bounds and held until the next call.
+  Status setRotorCommand(const Vec4& thrust_N) noexcept;
+  // One physics step. Returns kInvalidInput (and keeps the state) if the state went non-finite.
+  Status step(SensorOutputs* sensors = nullptr) noexcept;
+
+  double time() const { return t_; }
+  double dt() const { return dt_; }
+  const VehicleState& state() const { return state_; }
+  const Vec4& rotorCommand() const { return u_; }
+  const TrueDisturbance& trueDisturbance() const { return truth_; }
+  const Vec3& trueAcceleration() const { return accel_W_; }
+  const QuadrotorModel& model() const { return model_; }
+
+ private:
+  QuadrotorModel model_;
+  SimulatorParams params_;
+  double dt_;
+  SensorSuite sensors_;
+  std::vector<std::shared_ptr<ExternalEffect>> effects_;
+  VehicleState state_;
+  Vec4 u_;
+  double t_ = 0.0;
+  TrueDisturbance truth_;
+  Vec3 accel_W_ = Vec3::Zero();
+};
+
+}  // namespace dapcf

@@ -1,0 +1,195 @@
+"""Configuration: YAML files → the C++ params structs, with the same field names.
+
+Every params struct bound from C++ (``VehicleParams``, ``SimulatorParams``, ...) is described
+to pydantic by its own defaults, so the C++ struct stays the one definition of each field.
+Unknown keys and values of the wrong type are errors naming the field; missing keys keep their
+defaults; the struct's ``validate()`` then checks bounds and names the field and the bound.
+Every failure is a :class:`dapcf.ConfigError` (a ``ValueError``) with the field path.
+"""
+from __future__ import annotations
+
+import enum
+import functools
+import os
+from pathlib import Path
+from typing import Any, Literal, Mapping, Optional, Tuple, Union
+
+import numpy as np
+import pydantic
+import yaml
+from pydantic import ConfigDict, StrictBool, StrictFloat, StrictInt, StrictStr
+
+from ._core import ConfigError
+
+Number = Union[StrictInt, StrictFloat]
+
+
+def _is_params_struct(value: Any) -> bool:
+    return hasattr(value, "validate") and not isinstance(value, type) and _fields(type(value))
+
+
+@functools.lru_cache(maxsize=None)
+def _fields(cls: type) -> tuple[str, ...]:
+    """Readable-writable attributes of a pybind11 struct, in declaration order."""
+    names = []
+    for klass in reversed(cls.__mro__):
+        for name, attr in vars(klass).items():
+            if isinstance(attr, property) and attr.fset is not None and not name.startswith("_"):
+                if name not in names:
+                    names.append(name)
+    return tuple(names)
+
+
+def _annotation(value: Any) -> Any:
+    if isinstance(value, bool):
+        return StrictBool
+    if isinstance(value, int) and not isinstance(value, enum.Enum) and not hasattr(value, "__members__"):
+        return StrictInt
+    if isinstance(value, float):
+        return Number
+    if isinstance(value, str):
+        return StrictStr
+    if hasattr(type(value), "__members__"):  # pybind11 enum
+        return Literal[tuple(type(value).__members__.keys())]
+    if isinstance(value, np.ndarray):
+        n = value.size
+        return Tuple[tuple([Number] * n)] if n > 0 else Tuple[()]
+    if isinstance(value, (list, tuple)):
+        if value and _is_params_struct(value[0]):
+            return list[_schema(type(value[0]))]
+        if value and isinstance(value[0], (list, tuple, np.ndarray)):
+            return list[list[Number]]
+        return list[Number]
+    if _is_params_struct(value):
+        return Optional[_schema(type(value))]
+    raise TypeError(f"unsupported params field type {type(value)!r}")
+
+
+@functools.lru_cache(maxsize=None)
+def _schema(cls: type) -> type[pydantic.BaseModel]:
+    default = cls()
+    fields = {}
+    for name in _fields(cls):
+        fields[name] = (Optional[_annotation(getattr(default, name))], None)
+    return pydantic.create_model(
+        f"{cls.__name__}Schema", __config__=ConfigDict(extra="forbid"), **fields
+    )
+
+
+def _loc(path: str, loc: tuple) -> str:
+    parts = [path] if path else []
+    for item in loc:
+        if isinstance(item, int):
+            parts[-1 if parts else 0:] = [f"{parts[-1] if parts else ''}[{item}]"]
+        elif item in ("function-after", "tuple", "list", "literal_error", "is-instance"):
+            continue
+        elif str(item).startswith(("int", "float", "bool", "str", "tuple[", "list[", "literal[")):
+            continue
+        else:
+            parts.append(str(item))
+    return ".".join(p for p in parts if p)
+
+
+def _assign(obj: Any, data: Mapping[str, Any], path: str) -> None:
+    for name, value in data.items():
+        if value is None:
+            continue
+        field = f"{path}.{name}" if path else name
+        current = getattr(obj, name)
+        if _is_params_struct(current):
+            sub = current
+            _assign(sub, value, field)
+            setattr(obj, name, sub)
+        elif isinstance(current, list) and current and _is_params_struct(current[0]):
+            items = []
+            for i, item in enumerate(value):
+                sub = type(current[0])()
+                _assign(sub, item, f"{field}[{i}]")
+                items.append(sub)
+            setattr(obj, name, items)
+        elif hasattr(type(current), "__members__"):
+            setattr(obj, name, type(current).__members__[value])
+        elif isinstance(current, np.ndarray):
+            setattr(obj, name, np.asarray(value, dtype=float))
+        elif isinstance(current, float):
+            setattr(obj, name, float(value))
+        else:
+            setattr(obj, name, value)
+
+
+def build(cls: type, data: Optional[Mapping[str, Any]] = None, path: str = "") -> Any:
+    """Make ``cls()`` with fields overridden from ``data`` and validated.
+
+    ``path`` prefixes field names in error messages (``vehicle.mass_kg``).
+    """
+    obj = cls()
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{path or cls.__name__}: expected a mapping of fields, got {type(data).__name__}")
+    bad = [k for k in data if not isinstance(k, str)]
+    if bad:
+        raise ConfigError(f"{path or cls.__name__}: field names must be strings, got {bad[0]!r}")
+    try:
+        checked = _schema(cls).model_validate(dict(data))
+    except pydantic.ValidationError as e:
+        err = e.errors()[0]
+        loc = _loc(path, tuple(err["loc"]))
+        kind = err["type"]
+        if kind == "extra_forbidden":
+            raise ConfigError(f"{loc}: unknown field") from None
+        raise ConfigError(f"{loc}: {err['msg'].lower()} (got {err.get('input')!r})") from None
+    _assign(obj, checked.model_dump(exclude_none=True), path)
+    try:
+        obj.validate()
+    except ConfigError as e:
+        raise ConfigError(f"{path}.{e}" if path else str(e)) from None
+    return obj
+
+
+def load_yaml(file: Union[str, os.PathLike]) -> Mapping[str, Any]:
+    """Read a YAML mapping; a missing, unreadable or malformed file is a ConfigError."""
+    p = Path(file)
+    try:
+        text = p.read_text()
+    except OSError as e:
+        raise ConfigError(f"{p}: cannot read file ({e.strerror or e})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"{p}: not valid YAML{where}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{p}: top level must be a mapping of fields, got {type(data).__name__}")
+    return data
+
+
+def to_dict(obj: Any) -> dict[str, Any]:
+    """The fields of a params struct as plain Python values (for logs and --json)."""
+    out: dict[str, Any] = {}
+    for name in _fields(type(obj)):
+        v = getattr(obj, name)
+        if _is_params_struct(v):
+            out[name] = to_dict(v)
+        elif isinstance(v, list) and v and _is_params_struct(v[0]):
+            out[name] = [to_dict(i) for i in v]
+        elif hasattr(type(v), "__members__"):
+            out[name] = v.name
+        elif isinstance(v, np.ndarray):
+            out[name] = v.tolist()
+        else:
+            out[name] = v
+    return out
+
+
+def _config_dir() -> Path:
+    installed = Path(__file__).resolve().parent / "configs"  # wheel: configs/ installed beside us
+    if installed.is_dir():
+        return installed
+    return Path(__file__).resolve().parents[2] / "configs"  # source tree (PYTHONPATH=python)
+
+
+CONFIG_DIR = _config_dir()
