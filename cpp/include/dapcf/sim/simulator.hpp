@@ -6,6 +6,7 @@
 #include <memory>
 #include <vector>
 
+#include "dapcf/core/status.hpp"
 #include "dapcf/model/dynamics.hpp"
 #include "dapcf/sim/external_effect.hpp"
 #include "dapcf/sim/sensors.hpp"
