@@ -1,0 +1,168 @@
+#pragma once
+// MINCO-style back end (paper §III-C; Wang et al., "Geometrically constrained trajectory
+// optimization for multicopters", T-RO 2022). The trajectory r(t) ∈ R³ is M quintic pieces
+// (D = 2k − 1, k = 3) r_g(τ) = H_gᵀ φ(τ), φ = [1, τ, …, τ⁵]ᵀ, τ ∈ [0, Δ_g]. Given the via-points
+// W ∈ R^{3×(M−1)}, the durations Δ ∈ R^M_{>0} and fixed start and end states (p, v, a), the
+// coefficient matrix H ∈ R^{6M×3} of the minimum-jerk trajectory is the solution of one banded
+// linear system A(Δ) H = b(W) (start/end conditions, via-point positions, C⁴ continuity), solved
+// in O(M) by a banded LU with partial pivoting; the gradient of any cost of (H, Δ) with respect
+// to (W, Δ) follows from one transposed banded solve (adjoint).
+//
+// Cost (paper): J = λ_t J_t + λ_s J_s + λ_d J_d + λ_c J_c with
+//   J_t = Σ Δ_g, J_s = ∫ ‖r⁽³⁾‖² dt (exact),
+//   J_d = Σ_samples ω h(‖ṙ‖² − v_max(t)²) + h(‖r̈‖² − a_max²) + h(‖r⃛‖² − j_max²),
+//   J_c = Σ_samples ω max(C_o − d_o(r), 0)², d_o from the obstacle hyperplane (ObstacleMap::nearest),
+// sampled at samples_per_piece+1 points of each piece with trapezoidal time weights ω (so the
+// sums approximate time integrals). h is the paper's max(x, 0) made C¹ (quadratic for
+// 0 < x < μ); max(·, 0)² of J_c is already C¹. Limits inside the cost are scaled by limit_scale
+// so the dense certificate, which checks the unscaled limits, has some room.
+// Durations are unconstrained through Δ = τ²/2 + τ + 1 (τ > 0), 1/(τ²/2 − τ + 1) (τ ≤ 0), the
+// C¹ map of the T-RO paper. Minimised with L-BFGS (LBFGS++, Nocedal–Wright strong-Wolfe line search).
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "dapcf/core/status.hpp"
+#include "dapcf/model/trajectory.hpp"
+#include "dapcf/planning/obstacle_map.hpp"
+
+namespace dapcf {
+
+// Position, velocity, acceleration of a trajectory end (W frame, SI).
+struct BoundaryState {
+  Vec3 p_W = nanVec3();
+  Vec3 v_W = Vec3::Zero();
+  Vec3 a_W = Vec3::Zero();
+  bool finite() const { return p_W.allFinite() && v_W.allFinite() && a_W.allFinite(); }
+};
+
+// Speed limit v_max along the trajectory, piecewise linear in time since the trajectory start
+// (held constant outside the knots). Empty knots: constant value_m_s. This is how the speed
+// scheduler's v_max(t) (paper eq. (v_max)) enters J_d.
+struct SpeedLimitProfile {
+  double value_m_s = 1.0;
+  std::vector<double> t_s;    // increasing
+  std::vector<double> v_m_s;  // same size, > 0
+  static SpeedLimitProfile constant(double v) {
+    SpeedLimitProfile p;
+    p.value_m_s = v;
+    return p;
+  }
+  double at(double t, double* slope = nullptr) const noexcept;
+  bool valid() const noexcept;
+};
+
+// Unconstrained duration map and its derivative.
+double durationFromTau(double tau) noexcept;
+double durationFromTauDerivative(double tau) noexcept;
+double tauFromDuration(double T) noexcept;
+
+// Banded matrix with lower bandwidth kl and upper ku, LU-factorised in place with partial
+// pivoting (fill-in widens U to kl + ku). O(n (kl + ku) kl) factorisation, O(n (kl + ku)) solves.
+class BandedMatrix {
+ public:
+  void create(int n, int kl, int ku);
+  void setZero();
+  int size() const { return n_; }
+  double& operator()(int r, int c);
+  double operator()(int r, int c) const;
+  bool factorize() noexcept;  // false if singular
+  void solve(Eigen::Ref<Eigen::MatrixXd> b) const noexcept;           // A x = b in place
+  void solveTranspose(Eigen::Ref<Eigen::MatrixXd> b) const noexcept;  // Aᵀ x = b in place
+
+ private:
+  int n_ = 0, kl_ = 0, ku_ = 0, w_ = 0;
+  std::vector<double> a_;
+  std::vector<int> piv_;
+};
+
+// The minimum-jerk MINCO map (W, Δ) → H with its adjoint.
+class MincoQuintic {
+ public:
+  void setConditions(const BoundaryState& head, const BoundaryState& tail, int pieces);
+  int pieces() const { return m_; }
+  // false for non-finite input, non-positive durations or a singular system.
+  bool generate(const Eigen::Ref<const Eigen::Matrix3Xd>& W, const Eigen::Ref<const Eigen::VectorXd>& T) noexcept;
+  const Eigen::MatrixX3d& coeffs() const { return c_; }  // rows 6g..6g+5: piece g, row j ↔ τ^j
+  const Eigen::VectorXd& durations() const { return T_; }
+  double jerkEnergy() const noexcept;
+  // Adds ∂J_s/∂H and ∂J_s/∂Δ.
+  void addJerkEnergyGrad(Eigen::MatrixX3d* gc, Eigen::VectorXd* gT) const noexcept;
+  // Chain rule through A(Δ) H = b(W): from ∂J/∂H (gc) and the explicit ∂J/∂Δ (gT, updated in
+  // place to the total derivative) to ∂J/∂W (gW).
+  void propagateGrad(const Eigen::MatrixX3d& gc, Eigen::VectorXd* gT, Eigen::Matrix3Xd* gW) noexcept;
+  PolynomialTrajectory toTrajectory(double t0_s, double yaw_rad) const;
+
+ private:
+  int m_ = 0;
+  BoundaryState head_, tail_;
+  BandedMatrix A_;
+  Eigen::MatrixX3d b_, c_, adj_;
+  Eigen::VectorXd T_;
+};
+
+struct MincoParams {
+  double weight_time = 100.0;        // λ_t, 1/s
+  double weight_smoothness = 1.0;    // λ_s, s⁵/m²
+  double weight_dynamics = 1.0e4;    // λ_d
+  double weight_collision = 1.0e5;   // λ_c, 1/(m²·s)
+  double a_max_m_s2 = 2.0;
+  double j_max_m_s3 = 15.0;
+  double safety_margin_m = 0.28;     // C_o: penalty starts when the distance field drops below
+  int samples_per_piece = 12;        // sample intervals per piece for J_d and J_c
+  double penalty_smoothing = 1.0e-2; // μ of the C¹ hinge, in the squared units of each limit
+  double limit_scale = 0.95;         // fraction of v/a/j limits used inside the cost
+  int max_iterations = 300;
+  double rel_cost_tolerance = 1.0e-6;  // stop when J changed by less over 3 iterations
+  double grad_tolerance = 1.0e-6;      // ‖∂J/∂x‖ relative to max(1, ‖x‖)
+  int memory = 8;                      // L-BFGS history
+  void validate() const;
+};
+
+struct MincoInfo {
+  int iterations = 0;
+  int evaluations = 0;
+  double cost = kNaN;
+  double cost_time = kNaN, cost_smoothness = kNaN, cost_dynamics = kNaN, cost_collision = kNaN;
+  bool converged = false;  // false: stopped by the iteration cap or a line-search failure
+};
+
+class MincoOptimizer {
+ public:
+  explicit MincoOptimizer(const MincoParams& params = MincoParams());
+  void reset(const MincoParams& params);
+  const MincoParams& params() const { return params_; }
+
+  // Problem set-up: fixed ends, obstacle map (nullptr: no collision term) and speed limit.
+  void setProblem(const BoundaryState& head, const BoundaryState& tail, int pieces, const ObstacleMap* map,
+                  const SpeedLimitProfile& v_max);
+  int numVariables() const { return 3 * (m_ - 1) + m_; }
+  Eigen::VectorXd pack(const Eigen::Matrix3Xd& W, const Eigen::VectorXd& T) const;
+  void unpack(const Eigen::VectorXd& x, Eigen::Matrix3Xd* W, Eigen::VectorXd* T) const;
+  // J(x) and ∂J/∂x (grad may be nullptr). Fills the per-term breakdown of the last call.
+  double cost(const Eigen::VectorXd& x, Eigen::VectorXd* grad);
+  const MincoInfo& lastBreakdown() const { return last_; }
+
+  // Full solve from the initial via-points W0 (3×(M−1)) and durations T0 (M). The result
+  // starts at absolute time t0_s. Status kOk, kSolverFailed (no finite solution; out untouched)
+  // or kInvalidInput.
+  Status optimize(const BoundaryState& head, const BoundaryState& tail, const Eigen::Matrix3Xd& W0,
+                  const Eigen::VectorXd& T0, const ObstacleMap* map, const SpeedLimitProfile& v_max,
+                  double t0_s, double yaw_rad, PolynomialTrajectory* out, MincoInfo* info = nullptr);
+
+  const MincoQuintic& minco() const { return minco_; }
+
+ private:
+  MincoParams params_;
+  MincoQuintic minco_;
+  const ObstacleMap* map_ = nullptr;
+  SpeedLimitProfile vmax_;
+  int m_ = 0;
+  MincoInfo last_;
+  Eigen::Matrix3Xd W_, gW_;
+  Eigen::VectorXd T_, gT_;
+  Eigen::MatrixX3d gc_;
+  Eigen::VectorXd piece_slope_sum_;
+};
+
+}  // namespace dapcf
