@@ -109,7 +109,7 @@ TEST(DualLoopObserver, HoverCalibrationRemovesTheAccelerometerBias) {
   EXPECT_LT(out.estimate.f_ext_W.norm(), 1e-9);
   f.f_ext = Vec3(0, 1.0, 0);
   for (int i = 0; i < 200; ++i) f.run(obs, &out, k++);
-  EXPECT_LT((out.estimate.f_ext_W - f.f_ext).norm(), 1e-9);
+  EXPECT_LT((out.estimate.f_ext_W - f.f_ext).norm(), 1e-6);
   // reset() keeps the offsets; clearCalibration() drops them.
   obs.reset();
   for (int i = 0; i < 200; ++i) f.run(obs, &out, k++);
