@@ -39,12 +39,12 @@ fi
 
 # Build the C++ core and the bindings with scikit-build-core into a persistent build
 # directory (incremental), installing dapcf into .venv. Skip when nothing changed.
-src_hash=$(find CMakeLists.txt pyproject.toml cpp bindings python bench tests/cpp -type f \
-             \( -name '*.txt' -o -name '*.toml' -o -name '*.hpp' -o -name '*.cpp' -o -name '*.py' -o -name '*.cmake' \) \
-             -print0 2>/dev/null | sort -z | xargs -0 sha1sum | sha1sum | cut -d' ' -f1)
+src_hash=$(find CMakeLists.txt pyproject.toml cmake cpp bindings python bench tests/cpp configs firmware -type f \
+             -not -path '*/__pycache__/*' -print0 2>/dev/null | sort -z | xargs -0 sha1sum | sha1sum | cut -d' ' -f1)
 if [ ! -f .venv/.build-stamp ] || [ "$(cat .venv/.build-stamp)" != "$src_hash" ]; then
   echo "setup: building the C++ core (incremental)"
+  export CMAKE_BUILD_PARALLEL_LEVEL="${CMAKE_BUILD_PARALLEL_LEVEL:-2}"
   .venv/bin/python -m pip install -q --no-build-isolation --no-deps . \
-      -Cbuild-dir=build/py -Ccmake.define.DAPCF_BUILD_TESTS=ON
+      -Cbuild-dir=build/py -Ccmake.define.DAPCF_BUILD_TESTS=ON -Ccmake.define.DAPCF_BUILD_BENCH=ON
   echo "$src_hash" > .venv/.build-stamp
 fi

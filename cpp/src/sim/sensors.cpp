@@ -8,33 +8,33 @@
 namespace dapcf {
 
 void ImuParams::validate() const {
-  requirePositive("imu.rate_hz", rate_hz);
-  requireNonNegative("imu.accel_noise_m_s2", accel_noise_m_s2);
-  requireNonNegative("imu.gyro_noise_rad_s", gyro_noise_rad_s);
-  requireNonNegative("imu.accel_bias_m_s2", accel_bias_m_s2);
-  requireNonNegative("imu.gyro_bias_rad_s", gyro_bias_rad_s);
+  requirePositive("rate_hz", rate_hz);
+  requireNonNegative("accel_noise_m_s2", accel_noise_m_s2);
+  requireNonNegative("gyro_noise_rad_s", gyro_noise_rad_s);
+  requireNonNegative("accel_bias_m_s2", accel_bias_m_s2);
+  requireNonNegative("gyro_bias_rad_s", gyro_bias_rad_s);
 }
 
 void RotorSpeedParams::validate() const {
-  requirePositive("rotor_speed.rate_hz", rate_hz);
-  requireNonNegative("rotor_speed.noise_rpm", noise_rpm);
-  requireNonNegative("rotor_speed.quantisation_rpm", quantisation_rpm);
-  requireInRange("rotor_speed.latency_s", latency_s, 0.0, 1.0);
+  requirePositive("rate_hz", rate_hz);
+  requireNonNegative("noise_rpm", noise_rpm);
+  requireNonNegative("quantisation_rpm", quantisation_rpm);
+  requireInRange("latency_s", latency_s, 0.0, 1.0);
 }
 
 void OdometryParams::validate() const {
-  requirePositive("odometry.rate_hz", rate_hz);
-  requireInRange("odometry.latency_s", latency_s, 0.0, 1.0);
-  requireNonNegative("odometry.position_noise_m", position_noise_m);
-  requireNonNegative("odometry.velocity_noise_m_s", velocity_noise_m_s);
-  requireNonNegative("odometry.attitude_noise_rad", attitude_noise_rad);
-  requireNonNegative("odometry.rate_noise_rad_s", rate_noise_rad_s);
+  requirePositive("rate_hz", rate_hz);
+  requireInRange("latency_s", latency_s, 0.0, 1.0);
+  requireNonNegative("position_noise_m", position_noise_m);
+  requireNonNegative("velocity_noise_m_s", velocity_noise_m_s);
+  requireNonNegative("attitude_noise_rad", attitude_noise_rad);
+  requireNonNegative("rate_noise_rad_s", rate_noise_rad_s);
 }
 
 void SensorParams::validate() const {
-  imu.validate();
-  rotor_speed.validate();
-  odometry.validate();
+  validateNested("imu", [&] { imu.validate(); });
+  validateNested("rotor_speed", [&] { rotor_speed.validate(); });
+  validateNested("odometry", [&] { odometry.validate(); });
 }
 
 namespace {

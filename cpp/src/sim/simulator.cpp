@@ -7,7 +7,7 @@ namespace dapcf {
 
 void SimulatorParams::validate() const {
   requireInRange("physics_rate_hz", physics_rate_hz, 10.0, 1e6);
-  sensors.validate();
+  validateNested("sensors", [&] { sensors.validate(); });
 }
 
 namespace {

@@ -16,12 +16,24 @@ namespace dapcf {
 class ConfigError : public std::invalid_argument {
  public:
   ConfigError(std::string field, const std::string& message)
-      : std::invalid_argument(field + ": " + message), field_(std::move(field)) {}
+      : std::invalid_argument(field + ": " + message), field_(std::move(field)), message_(message) {}
   const std::string& field() const noexcept { return field_; }
+  const std::string& message() const noexcept { return message_; }
 
  private:
   std::string field_;
+  std::string message_;
 };
+
+// Runs a nested struct's validate() and prefixes the field path: "sensors" + "imu.rate_hz".
+template <typename F>
+void validateNested(const std::string& prefix, F&& validate) {
+  try {
+    validate();
+  } catch (const ConfigError& e) {
+    throw ConfigError(prefix + "." + e.field(), e.message());
+  }
+}
 
 namespace detail {
 template <typename T>

@@ -1,0 +1,156 @@
+// dapcf._core: simulator core (params, sensors, effects, simulator, open-loop runs).
+#include <pybind11/numpy.h>
+
+#include "dapcf/sim/simulator.hpp"
+#include "registry.hpp"
+
+namespace py = pybind11;
+using namespace dapcf;
+
+namespace {
+
+// Runs a rotor-command sequence open loop (each row held for steps_per_command physics steps)
+// and returns numpy arrays: time, state (17) and true external wrench, at every step or only at
+// the command boundaries. The loop runs without the GIL.
+py::dict runOpenLoop(Simulator& sim, const Eigen::Ref<const Eigen::Matrix<double, Eigen::Dynamic, 4, Eigen::RowMajor>>& commands,
+                     int steps_per_command, bool every_step) {
+  if (steps_per_command < 1) throw ConfigError("steps_per_command", "must be >= 1");
+  if (!commands.allFinite()) throw ConfigError("commands", "must be finite");
+  const Eigen::Index n_cmd = commands.rows();
+  const Eigen::Index n_rec = every_step ? n_cmd * steps_per_command + 1 : n_cmd + 1;
+  py::array_t<double> t({n_rec});
+  py::array_t<double> x({n_rec, static_cast<Eigen::Index>(kNx)});
+  py::array_t<double> f({n_rec, Eigen::Index(3)});
+  py::array_t<double> tau({n_rec, Eigen::Index(3)});
+  auto tv = t.mutable_unchecked<1>();
+  auto xv = x.mutable_unchecked<2>();
+  auto fv = f.mutable_unchecked<2>();
+  auto tauv = tau.mutable_unchecked<2>();
+  Status worst = Status::kOk;
+  {
+    py::gil_scoped_release release;
+    Eigen::Index r = 0;
+    auto record = [&]() {
+      tv(r) = sim.time();
+      const StateVector s = sim.state().toVector();
+      for (int i = 0; i < kNx; ++i) xv(r, i) = s(i);
+      for (int i = 0; i < 3; ++i) {
+        fv(r, i) = std::isfinite(sim.trueDisturbance().force_W(i)) ? sim.trueDisturbance().force_W(i) : 0.0;
+        tauv(r, i) = std::isfinite(sim.trueDisturbance().torque_B(i)) ? sim.trueDisturbance().torque_B(i) : 0.0;
+      }
+      ++r;
+    };
+    record();
+    for (Eigen::Index c = 0; c < n_cmd; ++c) {
+      sim.setRotorCommand(commands.row(c).transpose());
+      for (int k = 0; k < steps_per_command; ++k) {
+        const Status s = sim.step();
+        if (s != Status::kOk) worst = s;
+        if (every_step) record();
+      }
+      if (!every_step) record();
+    }
+  }
+  py::dict out;
+  out["t"] = t;
+  out["x"] = x;
+  out["force_W"] = f;
+  out["torque_B"] = tau;
+  out["status"] = worst;
+  return out;
+}
+
+}  // namespace
+
+DAPCF_BINDING(20, sim) {
+  py::class_<ImuParams>(m, "ImuParams")
+      .def(py::init<>())
+      .def_readwrite("rate_hz", &ImuParams::rate_hz)
+      .def_readwrite("accel_noise_m_s2", &ImuParams::accel_noise_m_s2)
+      .def_readwrite("gyro_noise_rad_s", &ImuParams::gyro_noise_rad_s)
+      .def_readwrite("accel_bias_m_s2", &ImuParams::accel_bias_m_s2)
+      .def_readwrite("gyro_bias_rad_s", &ImuParams::gyro_bias_rad_s)
+      .def("validate", &ImuParams::validate);
+  py::class_<RotorSpeedParams>(m, "RotorSpeedParams")
+      .def(py::init<>())
+      .def_readwrite("rate_hz", &RotorSpeedParams::rate_hz)
+      .def_readwrite("noise_rpm", &RotorSpeedParams::noise_rpm)
+      .def_readwrite("quantisation_rpm", &RotorSpeedParams::quantisation_rpm)
+      .def_readwrite("latency_s", &RotorSpeedParams::latency_s)
+      .def("validate", &RotorSpeedParams::validate);
+  py::class_<OdometryParams>(m, "OdometryParams")
+      .def(py::init<>())
+      .def_readwrite("rate_hz", &OdometryParams::rate_hz)
+      .def_readwrite("latency_s", &OdometryParams::latency_s)
+      .def_readwrite("position_noise_m", &OdometryParams::position_noise_m)
+      .def_readwrite("velocity_noise_m_s", &OdometryParams::velocity_noise_m_s)
+      .def_readwrite("attitude_noise_rad", &OdometryParams::attitude_noise_rad)
+      .def_readwrite("rate_noise_rad_s", &OdometryParams::rate_noise_rad_s)
+      .def("validate", &OdometryParams::validate);
+  py::class_<SensorParams>(m, "SensorParams")
+      .def(py::init<>())
+      .def_readwrite("imu", &SensorParams::imu)
+      .def_readwrite("rotor_speed", &SensorParams::rotor_speed)
+      .def_readwrite("odometry", &SensorParams::odometry)
+      .def("validate", &SensorParams::validate);
+  py::class_<SimulatorParams>(m, "SimulatorParams")
+      .def(py::init<>())
+      .def_readwrite("physics_rate_hz", &SimulatorParams::physics_rate_hz)
+      .def_readwrite("sensors_enabled", &SimulatorParams::sensors_enabled)
+      .def_readwrite("sensors", &SimulatorParams::sensors)
+      .def("validate", &SimulatorParams::validate);
+
+  py::class_<EffectOutput>(m, "EffectOutput")
+      .def(py::init<>())
+      .def_readwrite("delta_thrust_N", &EffectOutput::delta_thrust_N)
+      .def_readwrite("force_W", &EffectOutput::force_W)
+      .def_readwrite("torque_B", &EffectOutput::torque_B)
+      .def_readwrite("v_air_W", &EffectOutput::v_air_W)
+      .def_readwrite("drag_gain", &EffectOutput::drag_gain);
+  py::class_<ExternalEffect, std::shared_ptr<ExternalEffect>>(m, "ExternalEffect")
+      .def("reset", &ExternalEffect::reset, py::arg("seed"))
+      .def("evaluate", &ExternalEffect::evaluate, py::arg("t_s"), py::arg("state"), py::arg("dt_s"));
+  py::class_<ConstantWrenchEffect, ExternalEffect, std::shared_ptr<ConstantWrenchEffect>>(m, "ConstantWrenchEffect")
+      .def(py::init<const Vec3&, const Vec3&, double>(), py::arg("force_W"), py::arg("torque_B") = Vec3::Zero(),
+           py::arg("start_time_s") = 0.0);
+  py::class_<ConstantWindEffect, ExternalEffect, std::shared_ptr<ConstantWindEffect>>(m, "ConstantWindEffect")
+      .def(py::init<const Vec3&>(), py::arg("v_air_W"));
+
+  py::class_<TrueDisturbance>(m, "TrueDisturbance")
+      .def_readonly("t_s", &TrueDisturbance::t_s)
+      .def_readonly("force_W", &TrueDisturbance::force_W)
+      .def_readonly("torque_B", &TrueDisturbance::torque_B)
+      .def_readonly("delta_thrust_N", &TrueDisturbance::delta_thrust_N)
+      .def_readonly("v_air_W", &TrueDisturbance::v_air_W);
+  py::class_<SensorOutputs>(m, "SensorOutputs")
+      .def(py::init<>())
+      .def_readonly("has_imu", &SensorOutputs::has_imu)
+      .def_readonly("has_rotor_speed", &SensorOutputs::has_rotor_speed)
+      .def_readonly("has_odometry", &SensorOutputs::has_odometry)
+      .def_readonly("imu", &SensorOutputs::imu)
+      .def_readonly("rotor_speed", &SensorOutputs::rotor_speed)
+      .def_readonly("odometry", &SensorOutputs::odometry);
+
+  py::class_<Simulator>(m, "Simulator", "Steps the model at the physics rate with RK4, effects and sensors")
+      .def(py::init<const VehicleParams&, const SimulatorParams&>(), py::arg("vehicle") = VehicleParams{},
+           py::arg("params") = SimulatorParams{})
+      .def("reset", &Simulator::reset, py::arg("initial"), py::arg("seed") = 0)
+      .def("add_effect", &Simulator::addEffect, py::arg("effect"))
+      .def("clear_effects", &Simulator::clearEffects)
+      .def("set_rotor_command", &Simulator::setRotorCommand, py::arg("thrust_N"))
+      .def("step", [](Simulator& s) { return s.step(nullptr); })
+      .def("step_with_sensors",
+           [](Simulator& s) {
+             SensorOutputs out;
+             const Status st = s.step(&out);
+             return py::make_tuple(st, out);
+           })
+      .def("run_open_loop", &runOpenLoop, py::arg("commands"), py::arg("steps_per_command"),
+           py::arg("every_step") = false)
+      .def_property_readonly("time", &Simulator::time)
+      .def_property_readonly("dt", &Simulator::dt)
+      .def_property_readonly("state", &Simulator::state)
+      .def_property_readonly("rotor_command", &Simulator::rotorCommand)
+      .def_property_readonly("true_disturbance", &Simulator::trueDisturbance)
+      .def_property_readonly("true_acceleration", &Simulator::trueAcceleration);
+}
