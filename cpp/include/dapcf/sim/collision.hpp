@@ -1,0 +1,53 @@
+#pragma once
+// Collision of the vehicle body (DESIGN §2: a cylinder of radius collision_radius_m and height
+// collision_height_m centred on the CoM, its axis along body z) with the world geometry. The
+// body surface is sampled (rims, mid ring, caps) against the world's signed distance; with the
+// default 64 azimuth samples the sampling misses at most r(1 − cos(π/64)) ≈ 0.2 mm of depth.
+// The checker latches the first contact (time, place, depth) and tracks the deepest one.
+#include <memory>
+#include <vector>
+
+#include "dapcf/core/status.hpp"
+#include "dapcf/model/messages.hpp"
+#include "dapcf/model/vehicle_params.hpp"
+#include "dapcf/sim/world.hpp"
+
+namespace dapcf {
+
+struct CollisionParams {
+  int azimuth_samples = 64;   // points around each rim
+  double margin_m = 0.0;      // contact when the body comes closer than this
+  void validate() const;
+};
+
+struct CollisionReport {
+  bool collided = false;
+  double t_s = kNaN;
+  Vec3 point_W = nanVec3();      // deepest body point
+  Vec3 normal_W = nanVec3();     // surface normal there, into free space
+  double penetration_m = kNaN;   // depth of the deepest body point (> 0 in contact)
+};
+
+class CollisionChecker {
+ public:
+  CollisionChecker(std::shared_ptr<const World> world, const VehicleParams& vehicle,
+                   const CollisionParams& params = CollisionParams{});
+  void reset();
+  // Smallest signed distance of the body surface at this pose (negative: penetration depth).
+  double clearance(const Vec3& p_W, const Vec4& q_WB, Vec3* deepest_W = nullptr) const noexcept;
+  // This step's contact in *out (collided false when clear); latches the first contact.
+  Status step(double t_s, const VehicleState& state, CollisionReport* out) noexcept;
+  const CollisionReport& firstContact() const { return first_; }
+  double maxPenetration() const { return max_pen_; }
+  bool collided() const { return first_.collided; }
+
+ private:
+  std::shared_ptr<const World> world_;
+  CollisionParams p_;
+  double r_, hh_, bound_;
+  std::vector<Vec3> samples_B_;
+  CollisionReport first_;
+  double max_pen_ = 0.0;
+};
+
+}  // namespace dapcf

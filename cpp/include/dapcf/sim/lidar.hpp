@@ -1,0 +1,59 @@
+#pragma once
+// Simulated 3-D LiDAR (issue 3): a rotating multi-beam pattern, 360° horizontally × ±30°
+// vertically (defaults: 180 × 16 = 2880 beams per scan, like a 16-line sensor at 2° azimuth
+// steps), 10 Hz, Gaussian range noise, min/max range, seeded. Rays are cast against the World;
+// points come out in the body frame B (x forward, y left, z up), metres. Buffers are sized in
+// reset(); scan() writes into them and allocates nothing.
+#include <cstdint>
+#include <memory>
+#include <random>
+
+#include "dapcf/core/status.hpp"
+#include "dapcf/model/messages.hpp"
+#include "dapcf/sim/world.hpp"
+
+namespace dapcf {
+
+struct LidarParams {
+  int horizontal_beams = 180;       // azimuth samples over 360°
+  int vertical_beams = 16;          // elevation lines between fov_down_deg and fov_up_deg
+  double fov_up_deg = 30.0;
+  double fov_down_deg = -30.0;
+  double rate_hz = 10.0;
+  double min_range_m = 0.1;         // returns closer than this are dropped (own frame)
+  double max_range_m = 20.0;
+  double range_noise_m = 0.01;      // std of the range error
+  Vec3 mount_position_B = Vec3(0.0, 0.0, 0.05);  // sensor origin in the body frame
+  void validate() const;
+};
+
+// One scan: the first `count` columns of points_B are valid returns (body frame, m).
+struct LidarScan {
+  double t_s = kNaN;
+  int count = 0;
+  Eigen::Matrix3Xd points_B;
+  Eigen::VectorXd ranges_m;
+};
+
+class Lidar {
+ public:
+  Lidar(std::shared_ptr<const World> world, const LidarParams& params);
+  // Seeds the noise, restarts the scan clock and sizes `scan` for a full scan.
+  void reset(std::uint64_t seed, LidarScan* scan);
+  int beamCount() const { return static_cast<int>(dirs_B_.cols()); }
+  // A scan is taken when t_s reaches the next scan time (rate_hz); otherwise kNotReady and the
+  // buffer is left as it was. kInvalidInput for a non-finite state or an unsized buffer.
+  Status step(double t_s, const VehicleState& truth, LidarScan* scan) noexcept;
+  // Unconditional scan at this state (no rate check).
+  Status scanNow(double t_s, const VehicleState& truth, LidarScan* scan) noexcept;
+
+ private:
+  std::shared_ptr<const World> world_;
+  LidarParams p_;
+  Eigen::Matrix3Xd dirs_B_;
+  std::mt19937_64 rng_;
+  std::normal_distribution<double> normal_{0.0, 1.0};
+  double next_t_ = 0.0;
+};
+
+}  // namespace dapcf

@@ -1,0 +1,223 @@
+#pragma once
+// The narrow-space world (issue 3, DESIGN §7, §8): tunnels and rooms with boxes, fans and side
+// openings, queried by the aerodynamics (per-rotor surface distances), the LiDAR (ray casts),
+// collision checking and the runtime (centre line, cross-section, projection).
+//
+// Frames and units: world frame W (z up), metres. Signed distance is positive in free space.
+//
+// A tunnel is an open tube swept along a centre line that runs along the middle of its FLOOR:
+// pieces are straight (horizontal), arc (horizontal, turning left or right) or sloped (straight
+// with a pitch). The cross-section is a rectangle, width w(s) centred on the line and height h(s)
+// above the floor, with w and h piecewise linear in the arc length s (contractions, expansions).
+// The floor, ceiling and both side walls bound the tube; outside them everything is solid (the
+// real tunnel is a closed box of walls). Entry (s = 0) and exit (s = L) are open: beyond the entry
+// face and the exit face lies open air (add a ground plane with `ground_outside`).
+// The sloped paper tunnel (DESIGN §8: 3.6 m long, 0.6 m wide, 0.6→1.2 m high) is a flat floor
+// with a ceiling that rises from 0.6 m to 1.2 m at mid-length and falls back to 0.6 m at the exit
+// (configs/tunnels/sloped.yaml; docs/aerodynamics.md).
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "dapcf/core/types.hpp"
+
+namespace dapcf {
+
+enum class PieceKind { kStraight = 0, kArc = 1, kSloped = 2 };
+enum class TurnDirection { kLeft = 0, kRight = 1 };
+enum class WallSide { kLeft = 0, kRight = 1 };
+
+// One piece of a tunnel centre line; consecutive pieces join tangentially in heading.
+struct TunnelPiece {
+  PieceKind kind = PieceKind::kStraight;
+  double length_m = 3.6;     // straight, sloped: length along the centre line (along the slope)
+  double radius_m = 2.0;     // arc: radius of the centre line
+  double angle_deg = 90.0;   // arc: swept angle, (0, 360)
+  TurnDirection turn = TurnDirection::kLeft;  // arc: turning direction seen from above
+  double rise_m = 0.0;       // sloped: height gained over the piece (or give pitch_deg)
+  double pitch_deg = 0.0;    // sloped: climb angle, (-60, 60) degrees
+  void validate() const;     // field names relative to the piece
+};
+
+// A point of the cross-section profile: width and height at arc length s, linear in between,
+// constant beyond the first and last points.
+struct ProfilePoint {
+  double s_m = 0.0;
+  double width_m = 0.6;
+  double height_m = 0.6;
+  void validate() const;
+};
+
+// An axis-aligned solid box in the world frame (obstacles, the circle-test boxes).
+struct BoxSpec {
+  Vec3 min_m = Vec3(0.0, 0.0, 0.0);
+  Vec3 max_m = Vec3(0.6, 0.6, 0.6);
+  void validate() const;
+};
+
+// A fan blowing a round turbulent jet (the lemniscate test: up to 6.9 m/s).
+struct FanSpec {
+  Vec3 position_m = Vec3(0.0, 0.0, 0.6);  // centre of the fan outlet
+  Vec3 axis = Vec3(1.0, 0.0, 0.0);        // blowing direction (normalised on use)
+  double speed_m_s = 6.9;                 // jet speed at the outlet
+  double diameter_m = 0.4;                // outlet diameter
+  void validate() const;
+};
+
+// A rectangular hole in a side wall of a tunnel: free space continues outward through it.
+struct OpeningSpec {
+  WallSide side = WallSide::kLeft;
+  double s_start_m = 1.0;    // along the centre line
+  double s_end_m = 1.5;
+  double bottom_m = 0.0;     // above the tunnel floor
+  double top_m = 0.6;
+  void validate() const;
+};
+
+// A wall of a room: the half-space behind the plane through point_m is solid; normal points
+// into free space.
+struct WallSpec {
+  Vec3 point_m = Vec3(0.0, 0.0, 0.0);
+  Vec3 normal = Vec3(0.0, 1.0, 0.0);
+  void validate() const;
+};
+
+struct TunnelSpec {
+  std::string name = "tunnel";
+  Vec3 entry_m = Vec3(0.0, 0.0, 0.0);   // floor centre of the entry face
+  double heading_deg = 0.0;             // initial heading, from +x toward +y
+  double width_m = 0.6;                 // cross-section when `profile` is empty
+  double height_m = 0.6;
+  std::vector<TunnelPiece> pieces{TunnelPiece{}};
+  std::vector<ProfilePoint> profile;    // optional varying cross-section
+  std::vector<BoxSpec> boxes;
+  std::vector<FanSpec> fans;
+  std::vector<OpeningSpec> openings;
+  bool ground_outside = true;           // ground plane z = floor of the entry outside the tube
+  // Throws ConfigError naming the field: non-positive sizes, unsorted profile, an arc tighter
+  // than half the width (its inner wall would fold), a centre line that comes back within a
+  // cross-section of itself, open ends that look into the tube.
+  void validate() const;
+};
+
+struct RoomSpec {
+  std::string name = "room";
+  bool has_floor = true;
+  double floor_z_m = 0.0;
+  bool has_ceiling = false;
+  double ceiling_z_m = 1.2;
+  std::vector<WallSpec> walls;
+  std::vector<BoxSpec> boxes;
+  std::vector<FanSpec> fans;
+  void validate() const;
+};
+
+enum class SurfaceKind : std::uint8_t { kFloor = 0, kCeiling = 1, kWall = 2 };
+
+// A locally planar piece of boundary seen from a query point.
+struct SurfacePatch {
+  Vec3 normal = Vec3::UnitZ();  // unit, pointing into free space
+  double distance_m = kNaN;     // perpendicular distance from the query point (> 0 in free space)
+  SurfaceKind kind = SurfaceKind::kWall;  // by the normal: up-facing floor, down-facing ceiling
+};
+
+inline constexpr int kMaxSurfaces = 16;
+struct LocalSurfaces {
+  std::array<SurfacePatch, kMaxSurfaces> patch{};
+  int count = 0;
+};
+
+// Distances from a point to the boundary of its cross-section: floor and ceiling along the local
+// up axis, left and right walls along the local lateral axis (infinity where there is none).
+struct CrossSectionDistances {
+  double floor_m = kNaN, ceiling_m = kNaN, left_m = kNaN, right_m = kNaN;
+  Vec3 tangent = Vec3::UnitX(), lateral = Vec3::UnitY(), up = Vec3::UnitZ();  // local frame (lateral = left)
+};
+
+struct RayHit {
+  bool hit = false;
+  double distance_m = kNaN;
+  Vec3 point_W = nanVec3();
+  Vec3 normal_W = nanVec3();   // surface normal facing the ray origin
+};
+
+// Position relative to the tunnel centre line.
+struct TunnelCoords {
+  double s_m = kNaN;             // arc length of the nearest centre-line point (< 0 before the entry)
+  double lateral_m = kNaN;       // to the left of the centre line
+  double height_m = kNaN;        // above the tunnel floor
+  double vertical_offset_m = kNaN;  // above the middle of the cross-section
+};
+
+struct Aabb {
+  Vec3 min_m = nanVec3();
+  Vec3 max_m = nanVec3();
+};
+
+namespace detail {
+struct TunnelGeometry;
+struct TriangleMesh;
+}  // namespace detail
+
+class World {
+ public:
+  explicit World(const TunnelSpec& spec);  // validates the spec
+  explicit World(const RoomSpec& spec);
+  ~World();
+  World(const World&);
+  World& operator=(const World&);
+
+  const std::string& name() const { return name_; }
+  bool hasTunnel() const { return tunnel_ != nullptr; }
+
+  // Signed distance to the nearest surface, positive in free space. Exact for planes, boxes and
+  // straight tunnels; within millimetres near arc-to-straight and pitch junctions.
+  double signedDistance(const Vec3& p_W) const noexcept;
+  // Nearest surface point and unit normal pointing into free space (from the distance gradient).
+  void nearestSurface(const Vec3& p_W, Vec3* point_W, Vec3* normal_W) const noexcept;
+  // First surface along the ray within max_range_m (dir need not be unit).
+  RayHit raycast(const Vec3& origin_W, const Vec3& dir_W, double max_range_m) const noexcept;
+
+  // Surface patches around p within range_m (analytic surfaces are always reported): the
+  // per-rotor inputs of the aerodynamics (AERO.md) and of collision checks.
+  void surfaces(const Vec3& p_W, double range_m, LocalSurfaces* out) const noexcept;
+  // Cross-section distances from the vehicle centre for the confinement ratio Γ (AERO.md).
+  CrossSectionDistances crossSection(const Vec3& p_W, double range_m) const noexcept;
+  // Air velocity of the fans at p (round turbulent jet, see world.cpp).
+  Vec3 fanVelocity(const Vec3& p_W) const noexcept;
+
+  // Tunnel helpers (tunnel worlds; NaN or zero for rooms).
+  double tunnelLength() const noexcept;
+  Vec3 centerlinePoint(double s_m) const noexcept;   // middle of the cross-section at s
+  Vec3 centerlineTangent(double s_m) const noexcept;
+  Vec2 crossSectionSize(double s_m) const noexcept;  // (width, height) at s
+  TunnelCoords project(const Vec3& p_W) const noexcept;
+  Vec3 entryPoint() const noexcept;  // middle of the entry cross-section
+  Vec3 exitPoint() const noexcept;
+  Aabb bounds() const noexcept;      // of the tunnel tube or the room's boxes and walls' points
+
+  const std::vector<BoxSpec>& boxes() const { return boxes_; }
+  const std::vector<FanSpec>& fans() const { return fans_; }
+  int meshTriangleCount() const noexcept;
+
+ private:
+  struct Plane {
+    Vec3 n;      // into free space
+    double d;    // n·p - d = signed distance
+  };
+  void finishSetup();
+  double planesDistance(const Vec3& p) const noexcept;
+  double boxesDistance(const Vec3& p) const noexcept;
+
+  std::string name_;
+  std::shared_ptr<const detail::TunnelGeometry> tunnel_;
+  std::shared_ptr<const detail::TriangleMesh> mesh_;  // tunnel walls, for ray casts
+  std::vector<Plane> planes_;
+  std::vector<BoxSpec> boxes_;
+  std::vector<FanSpec> fans_;
+  std::vector<Vec3> fan_axis_;
+};
+
+}  // namespace dapcf

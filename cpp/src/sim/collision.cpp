@@ -1,0 +1,92 @@
+// Collision checking by sampling the body cylinder against the world's signed distance.
+#include "dapcf/sim/collision.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "dapcf/core/error.hpp"
+#include "dapcf/core/quaternion.hpp"
+
+namespace dapcf {
+
+void CollisionParams::validate() const {
+  if (azimuth_samples < 8 || azimuth_samples > 4096)
+    throw ConfigError("azimuth_samples", "must be in [8, 4096], got " + detail::str(azimuth_samples));
+  requireNonNegative("margin_m", margin_m);
+}
+
+CollisionChecker::CollisionChecker(std::shared_ptr<const World> world, const VehicleParams& vehicle,
+                                   const CollisionParams& params)
+    : world_(std::move(world)), p_(params) {
+  if (!world_) throw ConfigError("world", "a collision checker needs a world");
+  vehicle.validate();
+  p_.validate();
+  r_ = vehicle.collision_radius_m;
+  hh_ = 0.5 * vehicle.collision_height_m;
+  bound_ = std::sqrt(r_ * r_ + hh_ * hh_);
+  constexpr double kTwoPi = 6.283185307179586;
+  const int n = p_.azimuth_samples;
+  for (double z : {-hh_, 0.0, hh_})
+    for (int i = 0; i < n; ++i)
+      samples_B_.emplace_back(r_ * std::cos(kTwoPi * i / n), r_ * std::sin(kTwoPi * i / n), z);
+  // Caps: centre and two inner rings (a box edge can poke into a cap away from the rim).
+  for (double z : {-hh_, hh_}) {
+    samples_B_.emplace_back(0.0, 0.0, z);
+    for (double f : {0.33, 0.67})
+      for (int i = 0; i < n / 2; ++i)
+        samples_B_.emplace_back(f * r_ * std::cos(2 * kTwoPi * i / n), f * r_ * std::sin(2 * kTwoPi * i / n), z);
+  }
+  reset();
+}
+
+void CollisionChecker::reset() {
+  first_ = CollisionReport{};
+  max_pen_ = 0.0;
+}
+
+double CollisionChecker::clearance(const Vec3& p, const Vec4& q, Vec3* deepest) const noexcept {
+  const double centre = world_->signedDistance(p);
+  if (!std::isfinite(centre)) return centre;
+  // Broad phase: the whole body is inside a ball of radius bound_ around its centre.
+  if (centre > bound_ + 0.01) {
+    if (deepest) *deepest = p;
+    return centre - bound_;
+  }
+  const Mat3 R = rotationFromWxyz(Vec4(q.normalized()));
+  double best = std::numeric_limits<double>::infinity();
+  for (const Vec3& sb : samples_B_) {
+    const Vec3 x = p + R * sb;
+    const double d = world_->signedDistance(x);
+    if (d < best) {
+      best = d;
+      if (deepest) *deepest = x;
+    }
+  }
+  return best;
+}
+
+Status CollisionChecker::step(double t, const VehicleState& s, CollisionReport* out) noexcept {
+  CollisionReport rep;
+  if (!std::isfinite(t) || !s.p_W.allFinite() || !s.q_WB.allFinite() || !(s.q_WB.norm() > 0.0)) {
+    if (out) *out = rep;
+    return Status::kInvalidInput;
+  }
+  Vec3 deepest;
+  const double c = clearance(s.p_W, s.q_WB, &deepest);
+  if (c < p_.margin_m) {
+    rep.collided = true;
+    rep.t_s = t;
+    rep.point_W = deepest;
+    rep.penetration_m = -c;
+    Vec3 n;
+    world_->nearestSurface(deepest, nullptr, &n);
+    rep.normal_W = n;
+    if (!first_.collided) first_ = rep;
+    max_pen_ = std::max(max_pen_, -c);
+  }
+  if (out) *out = rep;
+  return Status::kOk;
+}
+
+}  // namespace dapcf

@@ -1,0 +1,89 @@
+// Simulated LiDAR: ray casts against the world's analytic planes, boxes and tunnel mesh.
+#include "dapcf/sim/lidar.hpp"
+
+#include <cmath>
+
+#include "dapcf/core/error.hpp"
+#include "dapcf/core/quaternion.hpp"
+
+namespace dapcf {
+
+void LidarParams::validate() const {
+  if (horizontal_beams < 1 || horizontal_beams > 100000)
+    throw ConfigError("horizontal_beams", "must be in [1, 100000], got " + detail::str(horizontal_beams));
+  if (vertical_beams < 1 || vertical_beams > 1000)
+    throw ConfigError("vertical_beams", "must be in [1, 1000], got " + detail::str(vertical_beams));
+  requireInRange("fov_up_deg", fov_up_deg, -90.0, 90.0);
+  requireInRange("fov_down_deg", fov_down_deg, -90.0, 90.0);
+  if (!(fov_up_deg >= fov_down_deg)) throw ConfigError("fov_up_deg", "must be >= fov_down_deg");
+  requirePositive("rate_hz", rate_hz);
+  requireNonNegative("min_range_m", min_range_m);
+  requirePositive("max_range_m", max_range_m);
+  if (!(max_range_m > min_range_m)) throw ConfigError("max_range_m", "must exceed min_range_m");
+  requireNonNegative("range_noise_m", range_noise_m);
+  requireFinite("mount_position_B", mount_position_B);
+}
+
+Lidar::Lidar(std::shared_ptr<const World> world, const LidarParams& params) : world_(std::move(world)), p_(params) {
+  if (!world_) throw ConfigError("world", "a LiDAR needs a world");
+  p_.validate();
+  const int nh = p_.horizontal_beams, nv = p_.vertical_beams;
+  dirs_B_.resize(3, nh * nv);
+  constexpr double kDeg = 3.14159265358979323846 / 180.0;
+  for (int v = 0; v < nv; ++v) {
+    const double el = nv == 1 ? 0.5 * (p_.fov_up_deg + p_.fov_down_deg)
+                              : p_.fov_down_deg + (p_.fov_up_deg - p_.fov_down_deg) * v / (nv - 1);
+    for (int h = 0; h < nh; ++h) {
+      const double az = 360.0 * h / nh;
+      dirs_B_.col(v * nh + h) = Vec3(std::cos(el * kDeg) * std::cos(az * kDeg), std::cos(el * kDeg) * std::sin(az * kDeg),
+                                     std::sin(el * kDeg));
+    }
+  }
+  rng_.seed(0);
+}
+
+void Lidar::reset(std::uint64_t seed, LidarScan* scan) {
+  rng_.seed(seed);
+  normal_.reset();
+  next_t_ = 0.0;
+  if (scan) {
+    scan->points_B.resize(3, dirs_B_.cols());
+    scan->ranges_m.resize(dirs_B_.cols());
+    scan->count = 0;
+    scan->t_s = kNaN;
+  }
+}
+
+Status Lidar::step(double t, const VehicleState& s, LidarScan* scan) noexcept {
+  if (!std::isfinite(t)) return Status::kInvalidInput;
+  if (t + 1e-9 < next_t_) return Status::kNotReady;
+  // Keep the scan clock on its grid, so a late call does not drift the following scans.
+  const double period = 1.0 / p_.rate_hz;
+  next_t_ = std::max(next_t_ + period, std::floor(t / period + 1e-9) * period + period);
+  return scanNow(t, s, scan);
+}
+
+Status Lidar::scanNow(double t, const VehicleState& s, LidarScan* scan) noexcept {
+  if (scan == nullptr || scan->points_B.cols() < dirs_B_.cols() || scan->ranges_m.size() < dirs_B_.cols())
+    return Status::kInvalidInput;
+  if (!s.p_W.allFinite() || !s.q_WB.allFinite() || !(s.q_WB.norm() > 0.0)) return Status::kInvalidInput;
+  const Mat3 R = rotationFromWxyz(Vec4(s.q_WB.normalized()));
+  const Vec3 origin = s.p_W + R * p_.mount_position_B;
+  int n = 0;
+  for (Eigen::Index i = 0; i < dirs_B_.cols(); ++i) {
+    const Vec3 d_B = dirs_B_.col(i);
+    const RayHit hit = world_->raycast(origin, R * d_B, p_.max_range_m);
+    if (!hit.hit) continue;
+    double r = hit.distance_m;
+    if (p_.range_noise_m > 0.0) r += p_.range_noise_m * normal_(rng_);
+    if (r < p_.min_range_m || r > p_.max_range_m) continue;
+    scan->points_B.col(n) = p_.mount_position_B + r * d_B;
+    scan->ranges_m(n) = r;
+    ++n;
+  }
+  scan->count = n;
+  scan->t_s = t;
+  return Status::kOk;
+}
+
+}  // namespace dapcf
