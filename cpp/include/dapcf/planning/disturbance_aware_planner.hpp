@@ -1,0 +1,110 @@
+#pragma once
+// The disturbance-aware planner (paper §III-C): front end (A* or OMPL) → MINCO back end →
+// dense certificate, with the paper's replanning rules:
+//  - v_max (from the speed scheduler, eq. (v_max)) changed by more than retime_threshold_m_s:
+//    re-time the remaining trajectory keeping its topology — the MINCO problem is warm-started
+//    with the remaining via-points of the current trajectory and durations scaled by
+//    v_old/v_new; the front end is not run;
+//  - the map changed and the remaining trajectory no longer keeps its clearance (intersects
+//    newly mapped obstacles or leaves known free space), or the last plan stopped short of the
+//    goal: replan front and back end;
+//  - on failure keep the last certified trajectory while its remainder is still clear, else
+//    report stop-and-hover (PlannerEvent::kStopAndHover, Status::kInfeasible) to the supervisor.
+// Every replan starts at the current reference state (p, v, a) at time t, so the reference
+// never jumps. Near the start the speed limit ramps down from the current speed at a_max/2 so
+// that a lower v_max can be certified from a faster state.
+// Planning is a set-up-rate activity (runs at the LiDAR/disturbance rate, not in the 1 kHz
+// loop); its solvers allocate.
+#include <memory>
+
+#include "dapcf/planning/astar.hpp"
+#include "dapcf/planning/minco.hpp"
+#include "dapcf/planning/ompl_front_end.hpp"
+#include "dapcf/planning/trajectory_certifier.hpp"
+
+namespace dapcf {
+
+enum class FrontEndKind : std::uint8_t { kAStar = 0, kOmpl = 1 };
+
+enum class PlannerEvent : std::uint8_t {
+  kNone = 0,       // nothing to do, current trajectory kept
+  kPlanned,        // plan() succeeded
+  kRetimed,        // v_max change: re-timed with the same via-points
+  kReplanned,      // map change: front end + back end
+  kKeptLast,       // (re)planning failed, last certified trajectory still clear and kept
+  kStopAndHover,   // no certified trajectory that is safe: the supervisor must stop and hover
+};
+const char* toString(PlannerEvent e);
+
+struct PlannerParams {
+  FrontEndKind front_end = FrontEndKind::kAStar;
+  AStarParams astar;
+  OmplFrontEndParams ompl;
+  MincoParams minco;
+  CertifierParams certifier;
+  double retime_threshold_m_s = 0.08;
+  double initial_speed_fraction = 0.8;  // initial durations: length / (fraction · v_max)
+  double min_piece_duration_s = 0.08;
+  int max_attempts = 3;                 // back-end attempts (more pieces, stiffer J_c)
+  double goal_tolerance_m = 0.05;
+  void validate() const;
+};
+
+struct PlannerOutput {
+  PlannerEvent event = PlannerEvent::kNone;
+  Status status = Status::kNotReady;
+  double t_s = kNaN;
+  bool reaches_goal = false;  // the current trajectory ends at the goal (not a partial plan)
+  int pieces = 0;
+  int attempts = 0;
+  MincoInfo minco;
+  CertificateReport certificate;
+  FrontEndResult front_end;
+};
+
+class DisturbanceAwarePlanner {
+ public:
+  explicit DisturbanceAwarePlanner(const PlannerParams& params = PlannerParams());
+  ~DisturbanceAwarePlanner();
+  void reset(const PlannerParams& params);
+  const PlannerParams& params() const { return params_; }
+
+  // Full plan from the reference state at time t to the goal under the speed limit v_max.
+  Status plan(double t_s, const BoundaryState& start, const Vec3& goal_W, double v_max_m_s, const ObstacleMap& map,
+              PlannerOutput* out);
+  // Replanning rules (see above); `current` is the reference state at t (normally the current
+  // trajectory sampled at t).
+  Status step(double t_s, const BoundaryState& current, double v_max_m_s, bool map_changed, const ObstacleMap& map,
+              PlannerOutput* out);
+
+  bool hasTrajectory() const { return !traj_.empty(); }
+  const PolynomialTrajectory& trajectory() const { return traj_; }
+  double plannedSpeedLimit() const { return v_plan_; }
+  const Vec3& goal() const { return goal_; }
+  bool stopAndHover() const { return stop_; }
+  // Via-points (junctions) of the current trajectory, W frame.
+  std::vector<Vec3> viaPoints() const;
+
+ private:
+  Status backEnd(double t_s, const BoundaryState& start, std::vector<Vec3> points, const Eigen::VectorXd* T0_in,
+                 double v_max, const ObstacleMap& map, PlannerOutput* out, PolynomialTrajectory* result);
+  Status replan(double t_s, const BoundaryState& start, double v_max, const ObstacleMap& map, PlannerOutput* out,
+                PlannerEvent success_event);
+  Status retime(double t_s, const BoundaryState& start, double v_max, const ObstacleMap& map, PlannerOutput* out);
+  Status fallback(double t_s, const ObstacleMap& map, PlannerOutput* out);
+  KinematicLimits limitsFor(const BoundaryState& start, double v_max) const;
+
+  PlannerParams params_;
+  AStarFrontEnd astar_;
+  std::unique_ptr<OmplFrontEnd> ompl_;
+  MincoOptimizer minco_;
+  TrajectoryCertifier certifier_;
+  PolynomialTrajectory traj_;
+  KinematicLimits traj_limits_;
+  Vec3 goal_ = nanVec3();
+  double v_plan_ = kNaN;
+  bool reaches_goal_ = false;
+  bool stop_ = false;
+};
+
+}  // namespace dapcf
