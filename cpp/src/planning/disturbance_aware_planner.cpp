@@ -88,9 +88,11 @@ KinematicLimits DisturbanceAwarePlanner::limitsFor(const BoundaryState& start, d
   lim.j_max_m_s3 = params_.minco.j_max_m_s3;
   const double v0 = start.v_W.norm();
   if (v0 > v_max) {
-    // Decelerate to the new limit at half the acceleration limit instead of demanding it at once.
-    lim.v_max.t_s = {0.0, (v0 - v_max) / (0.5 * lim.a_max_m_s2)};
-    lim.v_max.v_m_s = {v0, v_max};
+    // Decelerate to the new limit at half the acceleration limit instead of demanding it at
+    // once, after a short hold that leaves the jerk-limited acceleration time to turn around.
+    const double hold = 0.25;
+    lim.v_max.t_s = {0.0, hold, hold + (v0 - v_max) / (0.5 * lim.a_max_m_s2)};
+    lim.v_max.v_m_s = {1.02 * v0, 1.02 * v0, v_max};
   } else {
     lim.v_max = SpeedLimitProfile::constant(v_max);
   }

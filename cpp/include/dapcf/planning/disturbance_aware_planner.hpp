@@ -11,7 +11,8 @@
 //  - on failure keep the last certified trajectory while its remainder is still clear, else
 //    report stop-and-hover (PlannerEvent::kStopAndHover, Status::kInfeasible) to the supervisor.
 // Every replan starts at the current reference state (p, v, a) at time t, so the reference
-// never jumps. Near the start the speed limit ramps down from the current speed at a_max/2 so
+// never jumps. Near the start the speed limit holds the current speed for 0.25 s, then ramps
+// down to v_max at a_max/2, so
 // that a lower v_max can be certified from a faster state.
 // Planning is a set-up-rate activity (runs at the LiDAR/disturbance rate, not in the 1 kHz
 // loop); its solvers allocate.
