@@ -1,0 +1,64 @@
+#pragma once
+// OctoMap occupancy map built from LiDAR scans, with an incrementally updated Euclidean
+// distance field (dynamicEDT3D, DynamicEDTOctomap::update()), implementing ObstacleMap
+// (paper §III-C: "OctoMap + distance field"). insertScan ray-casts free space from the sensor
+// origin to every return (returns beyond max_range_m only clear space up to max_range_m) and
+// marks the end points occupied (probabilistic log-odds update), then updates the distance
+// field from the changed voxels. Unknown space is an obstacle for the distance field and for
+// occupancy(). The distance field covers the axis-aligned bounds (snapped outward to the voxel
+// grid), distances are clamped at max_distance_m. Vendor types stay in the .cpp (pimpl).
+#include <memory>
+#include <vector>
+
+#include "dapcf/core/status.hpp"
+#include "dapcf/planning/obstacle_map.hpp"
+
+namespace dapcf {
+
+struct OccupancyMapParams {
+  double resolution_m = 0.05;
+  Vec3 bounds_min_W = Vec3(-1.0, -3.0, -0.5);
+  Vec3 bounds_max_W = Vec3(6.0, 3.0, 2.0);
+  double max_range_m = 8.0;
+  double max_distance_m = 1.0;
+  double prob_hit = 0.7;
+  double prob_miss = 0.4;
+  void validate() const;
+};
+
+class OccupancyMap final : public ObstacleMap {
+ public:
+  explicit OccupancyMap(const OccupancyMapParams& params = OccupancyMapParams());
+  ~OccupancyMap() override;
+  OccupancyMap(const OccupancyMap&) = delete;
+  OccupancyMap& operator=(const OccupancyMap&) = delete;
+  void reset(const OccupancyMapParams& params);  // clears the map (everything unknown)
+  const OccupancyMapParams& params() const { return params_; }
+
+  // One scan: sensor origin and returns in the world frame. kInvalidInput (map unchanged) for a
+  // non-finite origin; non-finite returns are skipped. Updates the distance field.
+  Status insertScan(const Vec3& sensor_origin_W, const std::vector<Vec3>& points_W);
+  Status insertScan(const Vec3& sensor_origin_W, const Eigen::Ref<const Eigen::Matrix3Xd>& points_W);
+  // Marks a box (e.g. the known structure at start-up) free or occupied and updates the field.
+  void setBox(const Vec3& min_W, const Vec3& max_W, Occupancy state);
+
+  double distance(const Vec3& p_W) const noexcept override;
+  bool nearest(const Vec3& p_W, ObstacleQuery* q) const noexcept override;
+  Occupancy occupancy(const Vec3& p_W) const noexcept override;
+  double resolution() const noexcept override { return params_.resolution_m; }
+  Vec3 boundsMin() const noexcept override { return min_; }
+  Vec3 boundsMax() const noexcept override { return max_; }
+  double maxDistance() const noexcept override { return params_.max_distance_m; }
+  std::uint64_t revision() const noexcept override { return revision_; }
+  std::size_t numLeafNodes() const;
+
+ private:
+  struct Impl;
+  Status finishUpdate();
+  OccupancyMapParams params_;
+  Vec3 min_ = Vec3::Zero(), max_ = Vec3::Zero();
+  std::unique_ptr<Impl> impl_;
+  std::uint64_t revision_ = 0;
+};
+
+}  // namespace dapcf
