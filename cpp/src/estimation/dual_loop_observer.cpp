@@ -143,6 +143,15 @@ void DualLoopObserver::clearCalibration() noexcept {
   torque_.setOffsetB(Vec3::Zero());
 }
 
+Status DualLoopObserver::setCalibration(const Vec3& force_offset_B, const Vec3& torque_offset_B) noexcept {
+  if (!force_offset_B.allFinite() || !torque_offset_B.allFinite()) return Status::kInvalidInput;
+  force_.setOffsetB(force_offset_B);
+  torque_.setOffsetB(torque_offset_B);
+  calibrating_ = false;
+  calibrated_ = true;
+  return Status::kOk;
+}
+
 Status DualLoopObserver::step(double t_s, ObserverOutput* out) noexcept {
   if (!std::isfinite(t_s) || (std::isfinite(t_last_step_) && t_s < t_last_step_)) {
     *out = last_;

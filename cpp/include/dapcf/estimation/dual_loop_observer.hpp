@@ -4,8 +4,11 @@
 // the disturbance intensity with its sliding-window peak (paper eq. (disturbance intensity),
 // disturbance_intensity.hpp), composed into one component fed by the sensor messages of
 // model/messages.hpp:
-//   ImuSample (1 kHz)        specific force and gyro, averaged over the samples since the last
-//                             step (a boxcar decimation that keeps aliased vibration out),
+//   ImuSample (1 kHz)        specific force and gyro: the latest sample, time-aligned with the
+//                             rotor telemetry (average_imu = true takes the mean of the samples
+//                             since the last step instead: √2 less white noise, but a half-
+//                             sample (0.5 ms) offset that pushes the torque step overshoot past
+//                             5 % while the controller is fighting it),
 //   RotorSpeedSample (500 Hz) rotor speeds in rpm, latest sample,
 //   OdometrySample (100 Hz)   attitude and velocity for R and the drag term; between odometry
 //                             samples (and over their latency) the attitude is propagated with
@@ -34,7 +37,7 @@ struct ObserverParams {
   ForceObserverParams force;            // outer loop
   TorqueObserverParams torque;          // inner loop
   DisturbanceIntensityParams intensity;
-  bool average_imu = true;              // false: use the latest IMU sample only
+  bool average_imu = false;             // true: mean of the IMU samples since the last step
   bool propagate_attitude = true;       // propagate odometry attitude/velocity with the IMU
   double calibration_duration_s = 1.0;  // hover-offset averaging window [s]
   double sensor_timeout_s = 0.1;        // a stream silent for longer makes step() kNotReady [s]
@@ -78,6 +81,9 @@ class DualLoopObserver final : public DisturbanceObserver {
   // Hover-offset calibration starting at the next step; finishes after calibration_duration_s.
   void startCalibration() noexcept;
   void clearCalibration() noexcept;
+  // Restores offsets from an earlier calibration (e.g. a previous flight with the same IMU);
+  // non-finite offsets are rejected.
+  Status setCalibration(const Vec3& force_offset_B, const Vec3& torque_offset_B) noexcept;
   bool calibrating() const noexcept { return calibrating_; }
   bool calibrated() const noexcept { return calibrated_; }
   const Vec3& forceOffsetB() const noexcept { return force_.offsetB(); }
