@@ -1,0 +1,172 @@
+#include "dapcf/control/mdnmpc_problem.hpp"
+
+#include <cmath>
+
+#include "dapcf/core/error.hpp"
+#include "dapcf/core/quaternion.hpp"
+
+namespace dapcf {
+
+void MpcParams::validate() const {
+  if (horizon_steps < 1 || horizon_steps > 200)
+    throw ConfigError("horizon_steps", "must be in [1, 200], got " + std::to_string(horizon_steps));
+  requireInRange("dt_s", dt_s, 1e-4, 1.0);
+  if (rk4_substeps < 1 || rk4_substeps > 50)
+    throw ConfigError("rk4_substeps", "must be in [1, 50], got " + std::to_string(rk4_substeps));
+  requireAllNonNegative("q_position", q_position);
+  requireAllNonNegative("q_attitude", q_attitude);
+  requireAllNonNegative("q_velocity", q_velocity);
+  requireAllNonNegative("q_rate", q_rate);
+  requireAllNonNegative("q_thrust", q_thrust);
+  // A positive input weight keeps R + BᵀPB of the Riccati recursion positive definite for
+  // any state weights, so the structured QP of the rti back end always has a unique solution.
+  requireAllPositive("q_input", q_input);
+  requireNonNegative("yaw_rate_penalty", yaw_rate_penalty);
+  if (rti_iterations_per_sample < 1 || rti_iterations_per_sample > 1000)
+    throw ConfigError("rti_iterations_per_sample", "must be in [1, 1000], got " + std::to_string(rti_iterations_per_sample));
+  if (qp_max_iterations < 1 || qp_max_iterations > 1000)
+    throw ConfigError("qp_max_iterations", "must be in [1, 1000], got " + std::to_string(qp_max_iterations));
+  requireInRange("qp_tolerance", qp_tolerance, 1e-14, 1e-2);
+  if (ipopt_max_iter < 0 || ipopt_max_iter > 100000)
+    throw ConfigError("ipopt_max_iter", "must be in [0, 100000], got " + std::to_string(ipopt_max_iter));
+  requireNonNegative("ipopt_max_wall_time_s", ipopt_max_wall_time_s);
+  requireInRange("ipopt_tolerance", ipopt_tolerance, 1e-14, 1e-2);
+  if (fallback_max_steps < 0 || fallback_max_steps > 1000)
+    throw ConfigError("fallback_max_steps", "must be in [0, 1000], got " + std::to_string(fallback_max_steps));
+}
+
+bool MpcReference::finite() const noexcept {
+  for (const auto& s : states)
+    if (!(s.p_W.allFinite() && s.q_WB.allFinite() && s.v_W.allFinite() && s.w_B.allFinite() &&
+          s.thrust_N.allFinite()))
+      return false;
+  for (const auto& u : inputs)
+    if (!u.allFinite()) return false;
+  return true;
+}
+
+MdnmpcProblem::MdnmpcProblem(const MpcParams& params, const VehicleParams& vehicle)
+    : params_(params), model_(vehicle) {
+  params_.validate();
+  w_ << params_.q_position, params_.q_attitude, params_.q_velocity, params_.q_rate, params_.q_thrust;
+  r_hess_ = 2.0 * params_.q_input;
+  u_min_.setConstant(vehicle.rotor_thrust_min_N);
+  u_max_.setConstant(vehicle.rotor_thrust_max_N);
+  yaw_rate_max_ = vehicle.yaw_rate_max_rad_s;
+}
+
+StateVector MdnmpcProblem::discreteStep(const StateVector& x, const InputVector& u,
+                                        const ExternalWrench& w) const noexcept {
+  const double h = params_.dt_s / params_.rk4_substeps;
+  StateVector xn = x;
+  for (int i = 0; i < params_.rk4_substeps; ++i) xn = model_.rk4Step(xn, u, w, h);
+  return xn;
+}
+
+void MdnmpcProblem::discreteStep(const StateVector& x, const InputVector& u, const ExternalWrench& w,
+                                 StateVector* x_next, StateMatrix* A, InputMatrix* B) const noexcept {
+  const int n = params_.rk4_substeps;
+  const double h = params_.dt_s / n;
+  if (n == 1) {
+    model_.rk4StepWithJacobians(x, u, w, h, x_next, A, B);
+    return;
+  }
+  StateVector xi = x;
+  StateMatrix Ai;
+  InputMatrix Bi;
+  StateVector xn;
+  model_.rk4StepWithJacobians(xi, u, w, h, &xn, A, B);
+  for (int i = 1; i < n; ++i) {
+    xi = xn;
+    model_.rk4StepWithJacobians(xi, u, w, h, &xn, &Ai, &Bi);
+    // Chain rule through the sub-steps: u is held, so it enters every sub-step.
+    *B = (Ai * *B + Bi).eval();
+    *A = (Ai * *A).eval();
+  }
+  *x_next = xn;
+}
+
+void MdnmpcProblem::residual(const StateVector& x, const ReferenceState& ref, ResidualVector* y,
+                             ResidualJacobian* J) const noexcept {
+  const Vec4 q = x.segment<4>(sx::kQ);
+  const Mat4 Lref = quatLeftMatrix(ref.q_WB);
+  // q_ref ⊗ q* = L(q_ref) diag(1, −1, −1, −1) q.
+  Mat4 G = Lref;
+  G.rightCols<3>() *= -1.0;
+  Vec4 qe = G * q;
+  const double s = qe(0) < 0.0 ? -1.0 : 1.0;
+  qe *= s;
+  y->segment<3>(0) = x.segment<3>(sx::kP) - ref.p_W;
+  y->segment<4>(3) = qe - Vec4(1.0, 0.0, 0.0, 0.0);
+  y->segment<3>(7) = x.segment<3>(sx::kV) - ref.v_W;
+  y->segment<3>(10) = x.segment<3>(sx::kW) - ref.w_B;
+  y->segment<4>(13) = x.segment<4>(sx::kT) - ref.thrust_N;
+  if (J) {
+    J->setZero();
+    J->block<3, 3>(0, sx::kP).setIdentity();
+    J->block<4, 4>(3, sx::kQ) = s * G;
+    J->block<3, 3>(7, sx::kV).setIdentity();
+    J->block<3, 3>(10, sx::kW).setIdentity();
+    J->block<4, 4>(13, sx::kT).setIdentity();
+  }
+}
+
+double MdnmpcProblem::stateCost(const StateVector& x, const ReferenceState& ref, bool penalise_yaw_rate) const noexcept {
+  ResidualVector y;
+  residual(x, ref, &y);
+  double c = y.dot(w_.cwiseProduct(y));
+  if (penalise_yaw_rate) {
+    const double viol = std::abs(x(sx::kW + 2)) - yaw_rate_max_;
+    if (viol > 0.0) c += params_.yaw_rate_penalty * viol * viol;
+  }
+  return c;
+}
+
+double MdnmpcProblem::inputCost(const InputVector& u, const InputVector& u_ref) const noexcept {
+  const InputVector d = u - u_ref;
+  return d.dot(params_.q_input.cwiseProduct(d));
+}
+
+double MdnmpcProblem::stateCostDerivatives(const StateVector& x, const ReferenceState& ref, bool penalise_yaw_rate,
+                                           StateVector* grad, StateMatrix* hess) const noexcept {
+  ResidualVector y;
+  ResidualJacobian J;
+  residual(x, ref, &y, &J);
+  const ResidualVector wy = w_.cwiseProduct(y);
+  double c = y.dot(wy);
+  *grad = 2.0 * J.transpose() * wy;
+  // J has identity blocks except the 4×4 quaternion block, so JᵀQJ is block diagonal.
+  hess->setZero();
+  for (int i = 0; i < 3; ++i) (*hess)(sx::kP + i, sx::kP + i) = 2.0 * w_(i);
+  const Mat4 Jq = J.block<4, 4>(3, sx::kQ);
+  hess->block<4, 4>(sx::kQ, sx::kQ) = 2.0 * Jq.transpose() * w_.segment<4>(3).asDiagonal() * Jq;
+  for (int i = 0; i < 3; ++i) (*hess)(sx::kV + i, sx::kV + i) = 2.0 * w_(7 + i);
+  for (int i = 0; i < 3; ++i) (*hess)(sx::kW + i, sx::kW + i) = 2.0 * w_(10 + i);
+  for (int i = 0; i < 4; ++i) (*hess)(sx::kT + i, sx::kT + i) = 2.0 * w_(13 + i);
+  if (penalise_yaw_rate) {
+    const double wz = x(sx::kW + 2);
+    const double viol = std::abs(wz) - yaw_rate_max_;
+    if (viol > 0.0) {
+      const double sgn = wz > 0.0 ? 1.0 : -1.0;
+      c += params_.yaw_rate_penalty * viol * viol;
+      (*grad)(sx::kW + 2) += 2.0 * params_.yaw_rate_penalty * viol * sgn;
+      (*hess)(sx::kW + 2, sx::kW + 2) += 2.0 * params_.yaw_rate_penalty;
+    }
+  }
+  return c;
+}
+
+double MdnmpcProblem::trajectoryCost(const std::vector<StateVector>& x, const std::vector<InputVector>& u,
+                                     const MpcReference& ref) const noexcept {
+  const int N = horizon();
+  double c = 0.0;
+  for (int k = 0; k <= N; ++k) c += stateCost(x[k], ref.states[k], k > 0);
+  for (int k = 0; k < N; ++k) c += inputCost(u[k], ref.inputs[k]);
+  return c;
+}
+
+void MdnmpcProblem::alignQuaternion(const Vec4& q_near, StateVector* x) noexcept {
+  if (x->segment<4>(sx::kQ).dot(q_near) < 0.0) x->segment<4>(sx::kQ) *= -1.0;
+}
+
+}  // namespace dapcf
