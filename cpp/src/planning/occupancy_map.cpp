@@ -3,6 +3,7 @@
 #include <dynamicEDT3D/dynamicEDTOctomap.h>
 #include <octomap/octomap.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "dapcf/core/error.hpp"
@@ -106,6 +107,27 @@ void OccupancyMap::setBox(const Vec3& lo, const Vec3& hi, Occupancy state) {
 }
 
 std::size_t OccupancyMap::numLeafNodes() const { return impl_->tree.getNumLeafNodes(); }
+
+std::vector<Vec3> OccupancyMap::occupiedCenters() const {
+  std::vector<Vec3> out;
+  const octomap::point3d lo(min_.x(), min_.y(), min_.z()), hi(max_.x(), max_.y(), max_.z());
+  const double r = params_.resolution_m;
+  for (auto it = impl_->tree.begin_leafs_bbx(lo, hi), end = impl_->tree.end_leafs_bbx(); it != end; ++it) {
+    if (!impl_->tree.isNodeOccupied(*it)) continue;
+    // Pruned leaves cover several voxels: expand them to voxel centres.
+    const double size = it.getSize();
+    const octomap::point3d c = it.getCoordinate();
+    const int n = std::max(1, static_cast<int>(std::lround(size / r)));
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j)
+        for (int k = 0; k < n; ++k) {
+          const Vec3 p(c.x() - 0.5 * size + (i + 0.5) * r, c.y() - 0.5 * size + (j + 0.5) * r,
+                       c.z() - 0.5 * size + (k + 0.5) * r);
+          if (inBounds(p)) out.push_back(p);
+        }
+  }
+  return out;
+}
 
 bool OccupancyMap::nearest(const Vec3& p, ObstacleQuery* q) const noexcept {
   if (!inBounds(p)) {

@@ -40,6 +40,9 @@ TEST(OccupancyMap, StartsUnknownAndScansCarveFreeSpace) {
   EXPECT_EQ(map.occupancy(Vec3(1.0, 0.32, 0.3)), Occupancy::kOccupied);  // side wall
   EXPECT_EQ(map.occupancy(Vec3(1.0, 0.45, 0.3)), Occupancy::kUnknown);   // behind the wall
   EXPECT_EQ(map.insertScan(Vec3(kNaN, 0, 0), std::vector<Vec3>{}), Status::kInvalidInput);
+  const std::vector<Vec3> occ = map.occupiedCenters();
+  ASSERT_FALSE(occ.empty());
+  for (const Vec3& p : occ) EXPECT_EQ(map.occupancy(p), Occupancy::kOccupied);
 }
 
 TEST(OccupancyMap, DistanceFieldMatchesTheTunnelGeometry) {

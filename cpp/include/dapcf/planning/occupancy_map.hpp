@@ -51,6 +51,8 @@ class OccupancyMap final : public ObstacleMap {
   double maxDistance() const noexcept override { return params_.max_distance_m; }
   std::uint64_t revision() const noexcept override { return revision_; }
   std::size_t numLeafNodes() const;
+  // Centres of the occupied voxels inside the bounds (for logs and visualisation; allocates).
+  std::vector<Vec3> occupiedCenters() const;
 
  private:
   struct Impl;

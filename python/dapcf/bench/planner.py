@@ -1,0 +1,151 @@
+"""python -m dapcf.bench planner [--json] [--repeats N] [--resolution M]
+
+Planner benchmark in the three paper tunnels (straight, sloped, curved) at 0.05 m voxels:
+
+* map update: the simulated LiDAR (dapcf.Lidar, 180 x 16 beams) scans from the centre line every
+  0.1 m (10 Hz at 1 m/s) and every scan is inserted into the OctoMap with ray casting and the
+  incremental dynamicEDT3D update; ``map_update_ms`` is the mean time per scan;
+* front end: A* from 0.4 m before the entry to 0.4 m after the exit on the map built from scans;
+* back end: MINCO with the collision term, warm-started from the A* waypoints (``pieces``,
+  ``iterations``);
+* replan: the full planner (front end + back end + dense certificate) as in a replan.
+
+Times are medians over --repeats runs, measured side by side in this process. Targets (issue 6):
+back end <= 2 ms for ~10 pieces with the collision term, replan <= 20 ms, map update <= 10 ms.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+
+import numpy as np
+
+TARGETS = {"back_end_ms": 2.0, "replan_ms": 20.0, "map_update_ms": 10.0}
+TUNNELS = ("straight", "sloped", "curved")
+
+
+def _build_map(core, world, resolution: float, spacing: float = 0.1):
+    """Occupancy map of a tunnel from LiDAR scans along its centre line; per-scan times (ms)."""
+    box = world.bounds
+    margin = np.array([0.8, 0.8, 0.3])
+    mp = core.OccupancyMapParams()
+    mp.resolution_m = resolution
+    mp.bounds_min_W = np.asarray(box.min_m) - margin
+    mp.bounds_max_W = np.asarray(box.max_m) + margin
+    mp.max_range_m = 8.0
+    omap = core.OccupancyMap(mp)
+    lidar_params = core.LidarParams()
+    lidar_params.range_noise_m = 0.0
+    lidar = core.Lidar(world, lidar_params)
+    scan = core.LidarScan()
+    lidar.reset(1, scan)
+    length = world.tunnel_length
+    entry_t = np.asarray(world.centerline_tangent(0.0))
+    exit_t = np.asarray(world.centerline_tangent(length))
+    times = []
+    for s in np.arange(-0.4, length + 0.4 + 1e-9, spacing):
+        if s < 0.0:
+            p = np.asarray(world.entry_point) + s * entry_t
+        elif s > length:
+            p = np.asarray(world.exit_point) + (s - length) * exit_t
+        else:
+            p = np.asarray(world.centerline_point(float(s)))
+        state = core.VehicleState.hover(p, 2.575)
+        lidar.scan_now(0.0, state, scan)
+        pts = np.asarray(scan.points_B) + p  # level attitude: body axes = world axes
+        origin = p + np.asarray(lidar_params.mount_position_B)
+        t0 = time.perf_counter()
+        st = omap.insert_scan(origin, pts)
+        times.append((time.perf_counter() - t0) * 1e3)
+        if st != core.Status.ok:
+            raise RuntimeError(f"insert_scan failed: {st}")
+    start = np.asarray(world.entry_point) - 0.4 * entry_t
+    goal = np.asarray(world.exit_point) + 0.4 * exit_t
+    return omap, times, start, goal
+
+
+def _median_ms(fn, repeats: int):
+    out, times = None, []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append((time.perf_counter() - t0) * 1e3)
+    return statistics.median(times), out
+
+
+def run(repeats: int = 5, resolution: float = 0.05) -> dict:
+    from dapcf import _core as core
+    from dapcf import tunnels
+
+    result: dict = {"resolution_m": resolution, "repeats": repeats, "targets": TARGETS}
+    all_scans = []
+    for name in TUNNELS:
+        world = tunnels.make_world(tunnel=name)
+        omap, scan_ms, start, goal = _build_map(core, world, resolution)
+        all_scans += scan_ms
+        params = core.PlannerParams()
+        astar = core.AStarFrontEnd(params.astar)
+        fe_ms, (fe_status, fe) = _median_ms(lambda: astar.search(omap, start, goal), repeats)
+        entry = {"front_end_ms": fe_ms, "front_end_status": fe_status.name, "reached_goal": fe.reached_goal,
+                 "map_update_ms": statistics.mean(scan_ms), "scans": len(scan_ms)}
+        if fe_status == core.Status.ok:
+            wp = np.asarray(fe.waypoints)
+            v_max = 0.6
+            seg = np.linalg.norm(np.diff(wp, axis=0), axis=1)
+            T0 = np.maximum(seg / (params.initial_speed_fraction * v_max), params.min_piece_duration_s)
+            T0[0] += v_max / params.minco.a_max_m_s2
+            T0[-1] += v_max / params.minco.a_max_m_s2
+            minco = core.MincoOptimizer(params.minco)
+            head, tail = core.BoundaryState(wp[0]), core.BoundaryState(wp[-1])
+            be_ms, (be_status, traj, info) = _median_ms(
+                lambda: minco.optimize(head, tail, wp[1:-1], T0, omap, core.SpeedLimitProfile(v_max)), repeats)
+            planner = core.DisturbanceAwarePlanner(params)
+            rp_ms, out = _median_ms(lambda: planner.plan(0.0, core.BoundaryState(start), goal, v_max, omap), repeats)
+            cert = out.certificate
+            entry.update({
+                "back_end_ms": be_ms, "back_end_status": be_status.name, "pieces": len(wp) - 1,
+                "iterations": info.iterations, "evaluations": info.evaluations,
+                "replan_ms": rp_ms, "replan_status": out.status.name, "replan_event": out.event.name,
+                "certified": bool(cert.certified), "min_clearance_m": cert.min_clearance_m,
+                "duration_s": planner.trajectory.duration if planner.has_trajectory else float("nan"),
+            })
+        result[name] = entry
+    result["map_update_ms"] = statistics.mean(all_scans)
+    result["map_update_max_ms"] = max(all_scans)
+    result["map_update_first_scan_ms"] = all_scans[0]
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m dapcf.bench planner", description=__doc__.splitlines()[2])
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--repeats", type=int, default=5, help="runs per measurement (median)")
+    ap.add_argument("--resolution", type=float, default=0.05, help="voxel size, m")
+    args = ap.parse_args(argv)
+    if args.repeats < 1 or not args.resolution > 0.0:
+        print("dapcf.bench planner: --repeats must be >= 1 and --resolution > 0", file=sys.stderr)
+        return 2
+    res = run(args.repeats, args.resolution)
+    if args.json:
+        print(json.dumps(res))
+        return 0
+    print(f"planner benchmark at {args.resolution:.3f} m voxels (median of {args.repeats})")
+    print(f"  map update per scan: mean {res['map_update_ms']:.2f} ms, max {res['map_update_max_ms']:.2f} ms "
+          f"(target <= {TARGETS['map_update_ms']:.0f} ms)")
+    for name in TUNNELS:
+        e = res[name]
+        if "back_end_ms" not in e:
+            print(f"  {name:8s} front end {e['front_end_status']}")
+            continue
+        print(f"  {name:8s} front end {e['front_end_ms']:6.2f} ms | back end {e['back_end_ms']:6.2f} ms, "
+              f"{e['pieces']:2d} pieces, {e['iterations']:3d} it | replan {e['replan_ms']:6.2f} ms "
+              f"({e['replan_event']}, certified={e['certified']}, clearance {e['min_clearance_m']:.3f} m)")
+    print(f"  targets: back end <= {TARGETS['back_end_ms']} ms, replan <= {TARGETS['replan_ms']} ms")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
