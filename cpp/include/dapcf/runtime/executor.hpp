@@ -1,0 +1,98 @@
+#pragma once
+// Fixed-rate loops on their own threads under one of two clocks (issue 7, DESIGN §4.8):
+//  - lockstep: simulated time advances in ticks (1 ms default); at tick k every loop due at k
+//    (k ≡ phase mod period) is released on its thread, the executor waits for all of them,
+//    then commits every channel (mailbox.hpp) and moves on. As fast as the CPU allows and
+//    bit-reproducible, since no loop sees another's output of the same tick.
+//  - real time: each loop sleeps to absolute deadlines t0 + phase + k·period on the steady
+//    clock and runs at once; channels are immediate.
+// A step whose wall time exceeds its period (or, in real time, that ends after its next
+// release) counts as a deadline miss.
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <exception>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "dapcf/runtime/clock.hpp"
+#include "dapcf/runtime/mailbox.hpp"
+
+namespace dapcf {
+
+enum class ClockMode { kLockstep = 0, kRealTime = 1 };
+
+struct LoopSpec {
+  std::string name;
+  double rate_hz = 0.0;
+  double phase_s = 0.0;                  // first release, and offset of every release
+  std::function<void(double t_s)> step;  // called with the release time
+};
+
+class Executor {
+ public:
+  Executor(ClockMode mode, double tick_s = 1e-3);
+  ~Executor();
+  Executor(const Executor&) = delete;
+  Executor& operator=(const Executor&) = delete;
+
+  // Set-up (before run). Rates must divide the tick rate; throws ConfigError otherwise.
+  int addLoop(LoopSpec spec);
+  void addChannel(Committable* channel);
+
+  // Runs until duration_s of (simulated or wall) time or until stop(). Rethrows the first
+  // exception a loop step threw, after stopping every loop.
+  void run(double duration_s);
+  // Thread-safe; callable from a loop step. The current tick completes first.
+  void stop() noexcept { stop_.store(true); }
+  bool stopping() const noexcept { return stop_.load(); }
+
+  ClockMode mode() const { return mode_; }
+  double tick() const { return tick_; }
+  int numLoops() const { return static_cast<int>(loops_.size()); }
+  const std::string& loopName(int i) const { return loops_[i]->spec.name; }
+  LoopStats stats(int i) const;
+  double simulatedSeconds() const { return sim_seconds_; }
+  double wallSeconds() const { return wall_seconds_; }
+
+ private:
+  struct Loop {
+    LoopSpec spec;
+    std::int64_t period_ticks = 1;
+    std::int64_t phase_ticks = 0;
+    std::thread thread;
+    std::mutex m;
+    std::condition_variable cv;
+    std::uint64_t released = 0;  // generation counters (lockstep)
+    std::uint64_t done = 0;
+    double t = 0.0;
+    LoopStats stats;
+    mutable std::mutex stats_m;
+  };
+
+  void runLockstep(double duration_s);
+  void runRealTime(double duration_s);
+  void lockstepWorker(Loop* loop);
+  void realTimeWorker(Loop* loop, DeadlineTimer::Clock::time_point t0, double duration_s);
+  void callStep(Loop* loop, double t) noexcept;
+
+  ClockMode mode_;
+  double tick_;
+  std::vector<std::unique_ptr<Loop>> loops_;
+  std::vector<Committable*> channels_;
+  std::atomic<bool> stop_{false};
+  std::atomic<bool> quit_{false};
+  std::mutex master_m_;
+  std::condition_variable master_cv_;
+  int outstanding_ = 0;
+  std::mutex error_m_;
+  std::exception_ptr error_;
+  double sim_seconds_ = 0.0;
+  double wall_seconds_ = 0.0;
+};
+
+}  // namespace dapcf

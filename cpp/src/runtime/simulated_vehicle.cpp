@@ -1,0 +1,70 @@
+#include "dapcf/runtime/simulated_vehicle.hpp"
+
+#include "dapcf/core/error.hpp"
+
+namespace dapcf {
+
+void SimulatedVehicleParams::validate() const {
+  validateNested("simulator", [&] { simulator.validate(); });
+  validateNested("aero", [&] { aero.validate(); });
+  validateNested("lidar", [&] { lidar.validate(); });
+  validateNested("collision", [&] { collision.validate(); });
+}
+
+SimulatedVehicle::SimulatedVehicle(std::shared_ptr<const World> world, const VehicleParams& vehicle,
+                                   const SimulatedVehicleParams& params, const VehicleState& initial)
+    : world_(std::move(world)),
+      p_(params),
+      sim_(vehicle, params.simulator),
+      collision_(world_, vehicle, params.collision),
+      initial_(initial) {
+  if (!world_) throw ConfigError("world", "must not be null");
+  p_.validate();
+  if (p_.aero_enabled) {
+    aero_ = std::make_shared<AerodynamicEffect>(world_, vehicle, p_.aero);
+    sim_.addEffect(aero_);
+  }
+  if (p_.lidar_enabled) lidar_ = std::make_unique<Lidar>(world_, p_.lidar);
+}
+
+void SimulatedVehicle::addEffect(std::shared_ptr<ExternalEffect> effect) { sim_.addEffect(std::move(effect)); }
+
+void SimulatedVehicle::reset(std::uint64_t seed) {
+  sim_.reset(initial_, seed);
+  collision_.reset();
+  if (lidar_) lidar_->reset(seed ^ 0x5bd1e995ULL, &scan_);
+  scan_pose_ = initial_;
+}
+
+Status SimulatedVehicle::sendRotorCommand(const RotorCommand& cmd) noexcept {
+  return sim_.setRotorCommand(cmd.thrust_N);
+}
+
+Status SimulatedVehicle::step(double t_s, VehicleFeedback* out) noexcept {
+  // The simulator advances in physics steps until it reaches t_s (one step at 1 kHz).
+  Status status = Status::kOk;
+  out->sensors.has_imu = out->sensors.has_rotor_speed = out->sensors.has_odometry = false;
+  SensorOutputs s;
+  while (sim_.time() + 0.5 * sim_.dt() < t_s) {
+    const Status st = sim_.step(&s);
+    if (st != Status::kOk) status = st;
+    // Keep the newest sample of each stream (one physics step per IO period by default).
+    if (s.has_imu) out->sensors.has_imu = true, out->sensors.imu = s.imu;
+    if (s.has_rotor_speed) out->sensors.has_rotor_speed = true, out->sensors.rotor_speed = s.rotor_speed;
+    if (s.has_odometry) out->sensors.has_odometry = true, out->sensors.odometry = s.odometry;
+  }
+  out->has_truth = true;
+  out->truth = sim_.state();
+  out->disturbance = sim_.trueDisturbance();
+  collision_.step(sim_.time(), out->truth, &out->contact);
+  out->clearance_m = collision_.clearance(out->truth.p_W, out->truth.q_WB);
+  out->collided = collision_.collided();
+  out->has_scan = false;
+  if (lidar_ && lidar_->step(sim_.time(), out->truth, &scan_) == Status::kOk) {
+    out->has_scan = true;
+    scan_pose_ = out->truth;
+  }
+  return status;
+}
+
+}  // namespace dapcf
