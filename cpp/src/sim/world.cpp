@@ -483,10 +483,10 @@ struct TriangleMesh {
           const double idet = 1.0 / det;
           const Vec3 tv = o - t.a;
           const double u = tv.dot(pv) * idet;
-          if (u < 0.0 || u > 1.0) continue;
+          if (u < -1e-9 || u > 1.0 + 1e-9) continue;  // tolerance: rays through a shared edge
           const Vec3 qv = tv.cross(t.e1);
           const double v = d.dot(qv) * idet;
-          if (v < 0.0 || u + v > 1.0) continue;
+          if (v < -1e-9 || u + v > 1.0 + 1e-9) continue;
           const double tt = t.e2.dot(qv) * idet;
           if (tt > 1e-12 && tt < *tmax) {
             *tmax = tt;
@@ -617,16 +617,12 @@ void TunnelSpec::validate() const {
   const double gap = 2.0 * std::max(w_max, h_max);
   for (int i = 0; i < n; ++i) {
     const detail::Frame& a = fr[static_cast<std::size_t>(i)];
-    for (int j = 0; j + 1 < n; ++j) {
-      if (std::abs(ss[static_cast<std::size_t>(i)] - ss[static_cast<std::size_t>(j)]) < gap ||
-          std::abs(ss[static_cast<std::size_t>(i)] - ss[static_cast<std::size_t>(j + 1)]) < gap)
-        continue;
-      const Vec3& p0 = fr[static_cast<std::size_t>(j)].pos;
-      const Vec3& p1 = fr[static_cast<std::size_t>(j + 1)].pos;
-      const double a0 = (p0 - a.pos).dot(a.t), a1 = (p1 - a.pos).dot(a.t);
-      if ((a0 > 0.0) == (a1 > 0.0) && a0 != 0.0) continue;
-      const double f = a0 / (a0 - a1);
-      const Vec3 x = p0 + f * (p1 - p0) - a.pos;
+    for (int j = 0; j < n; ++j) {
+      if (std::abs(ss[static_cast<std::size_t>(i)] - ss[static_cast<std::size_t>(j)]) < gap) continue;
+      // A far-away centre-line sample inside the slab of cross-section i (one sample spacing
+      // thick) and within the two cross-sections' extent: the tube runs into itself there.
+      const Vec3 x = fr[static_cast<std::size_t>(j)].pos - a.pos;
+      if (std::abs(x.dot(a.t)) > 0.5 * ds + 1e-9) continue;
       const double wl = 0.5 * (ww[static_cast<std::size_t>(i)] + ww[static_cast<std::size_t>(j)]);
       if (std::abs(x.dot(a.lat)) < wl && x.dot(a.up) < hh[static_cast<std::size_t>(i)] &&
           x.dot(a.up) > -hh[static_cast<std::size_t>(j)])
@@ -713,18 +709,33 @@ World::World(const TunnelSpec& spec) : name_(spec.name) {
       }
     }
   }
-  // The entry and exit faces of the solid block around the tube, with the mouth cut out.
+  // The entry and exit faces of the solid block around the tube, with the mouth cut out. Each
+  // face reaches out (to 200 m) but stops where the other end's open half-space begins, so a
+  // curved tunnel's entry face does not wall off the air beyond its exit.
   const double E = 200.0;
   for (int end = 0; end < 2; ++end) {
     const double s = end == 0 ? 0.0 : g->L;
     const int k = end == 0 ? 0 : static_cast<int>(g->pieces.size()) - 1;
     double w, h, dw, dh;
     g->profileAt(s, &w, &h, &dw, &dh);
+    const detail::Frame other = g->frameAt(end == 0 ? g->L : 0.0);
+    const Vec3 n_other = end == 0 ? other.t : Vec3(-other.t);  // outward normal of the other face
     auto P = [&](double l, double u) { return g->point(k, s, l, u); };
-    mesh->addQuad(P(-E, -E), P(E, -E), P(E, 0), P(-E, 0));
-    mesh->addQuad(P(-E, h), P(E, h), P(E, E), P(-E, E));
-    mesh->addQuad(P(0.5 * w, 0), P(E, 0), P(E, h), P(0.5 * w, h));
-    mesh->addQuad(P(-E, 0), P(-0.5 * w, 0), P(-0.5 * w, h), P(-E, h));
+    auto reach = [&](const Vec3& from, const Vec3& dir) {
+      const double den = (dir).dot(n_other);
+      const double c0 = (from - other.pos).dot(n_other);
+      if (den > 1e-12) return std::clamp(-c0 / den, 0.0, E);
+      return E;
+    };
+    const Vec3 mid = P(0.0, 0.5 * h);
+    const Vec3 dl = P(1.0, 0.5 * h) - mid, du = P(0.0, 0.5 * h + 1.0) - mid;
+    const double el = std::max(0.5 * w, reach(P(0.5 * w, 0.5 * h), dl) + 0.5 * w);
+    const double er = std::max(0.5 * w, reach(P(-0.5 * w, 0.5 * h), -dl) + 0.5 * w);
+    const double eu = std::max(h, reach(P(0.0, h), du) + h);
+    mesh->addQuad(P(-er, -E), P(el, -E), P(el, 0), P(-er, 0));
+    mesh->addQuad(P(-er, h), P(el, h), P(el, eu), P(-er, eu));
+    mesh->addQuad(P(0.5 * w, 0), P(el, 0), P(el, h), P(0.5 * w, h));
+    mesh->addQuad(P(-er, 0), P(-0.5 * w, 0), P(-0.5 * w, h), P(-er, h));
   }
   mesh->build();
   mesh_ = mesh;

@@ -1,0 +1,109 @@
+"""Tunnel and scene files → validated C++ specs and worlds.
+
+Tunnel files (``configs/tunnels/*.yaml``, DESIGN §7) describe a ``TunnelSpec``: a centre line of
+``pieces`` (straight / arc / sloped), a cross-section ``width_m``/``height_m`` or a varying
+``profile``, and optional ``boxes``, ``fans`` and ``openings``. Scene files
+(``configs/scenes/*.yaml``) describe a ``RoomSpec``: floor, optional ceiling, ``walls``, ``boxes``,
+``fans``. Field names are the C++ ones; unknown keys, wrong types and out-of-range values are
+:class:`dapcf.ConfigError` naming the field (``tunnel.pieces[0].radius_m``).
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Mapping, Optional, Union
+
+from . import config
+from ._core import (
+    BoxSpec,
+    ConfigError,
+    FanSpec,
+    OpeningSpec,
+    ProfilePoint,
+    RoomSpec,
+    TunnelPiece,
+    TunnelSpec,
+    WallSpec,
+    World,
+)
+
+PathLike = Union[str, os.PathLike]
+
+TUNNEL_DIR = config.CONFIG_DIR / "tunnels"
+SCENE_DIR = config.CONFIG_DIR / "scenes"
+
+_TUNNEL_LISTS = {"pieces": TunnelPiece, "profile": ProfilePoint, "boxes": BoxSpec, "fans": FanSpec,
+                 "openings": OpeningSpec}
+_ROOM_LISTS = {"walls": WallSpec, "boxes": BoxSpec, "fans": FanSpec}
+
+
+def tunnel_names() -> list[str]:
+    return sorted(p.stem for p in TUNNEL_DIR.glob("*.yaml"))
+
+
+def scene_names() -> list[str]:
+    return sorted(p.stem for p in SCENE_DIR.glob("*.yaml"))
+
+
+def _resolve(name_or_file: PathLike, folder: Path, what: str) -> Path:
+    p = Path(name_or_file)
+    if p.suffix in (".yaml", ".yml") or p.exists():
+        if not p.exists():
+            raise ConfigError(f"{what}: no such file '{p}'")
+        return p
+    preset = folder / f"{name_or_file}.yaml"
+    if not preset.exists():
+        names = sorted(f.stem for f in folder.glob("*.yaml"))
+        raise ConfigError(f"{what}: unknown preset '{name_or_file}' (presets: {', '.join(names)})")
+    return preset
+
+
+def _build(cls: type, lists: Mapping[str, type], data: Mapping[str, Any], path: str) -> Any:
+    """``config.build`` for a struct whose fields include lists of structs."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{path}: expected a mapping of fields, got {type(data).__name__}")
+    scalars = {k: v for k, v in data.items() if k not in lists}
+    spec = config.build(cls, scalars, path)
+    for name, item_cls in lists.items():
+        if name not in data or data[name] is None:
+            continue
+        items = data[name]
+        if not isinstance(items, list):
+            raise ConfigError(f"{path}.{name}: expected a list, got {type(items).__name__}")
+        setattr(spec, name, [config.build(item_cls, item, f"{path}.{name}[{i}]") for i, item in enumerate(items)])
+    try:
+        spec.validate()
+    except ConfigError as e:
+        raise ConfigError(f"{path}.{e}") from None
+    return spec
+
+
+def tunnel_from_mapping(data: Mapping[str, Any], path: str = "tunnel") -> TunnelSpec:
+    return _build(TunnelSpec, _TUNNEL_LISTS, data, path)
+
+
+def room_from_mapping(data: Mapping[str, Any], path: str = "scene") -> RoomSpec:
+    return _build(RoomSpec, _ROOM_LISTS, data, path)
+
+
+def load_tunnel(name_or_file: PathLike) -> TunnelSpec:
+    """A validated ``TunnelSpec`` from a preset name (``straight``, ``sloped``, ``curved``) or a file."""
+    path = _resolve(name_or_file, TUNNEL_DIR, "tunnel")
+    return tunnel_from_mapping(config.load_yaml(path), "tunnel")
+
+
+def load_scene(name_or_file: PathLike) -> RoomSpec:
+    """A validated ``RoomSpec`` from a scene preset (``wall-room``, ``circle-room``, ...) or a file."""
+    path = _resolve(name_or_file, SCENE_DIR, "scene")
+    return room_from_mapping(config.load_yaml(path), "scene")
+
+
+def make_world(tunnel: Optional[PathLike] = None, tunnel_file: Optional[PathLike] = None,
+               scene: Optional[PathLike] = None) -> World:
+    """The ``World`` of exactly one of a tunnel preset, a tunnel file or a scene."""
+    given = [x for x in (tunnel, tunnel_file, scene) if x is not None]
+    if len(given) != 1:
+        raise ConfigError("world: give exactly one of tunnel, tunnel_file, scene")
+    if scene is not None:
+        return World(load_scene(scene))
+    return World(load_tunnel(tunnel if tunnel is not None else tunnel_file))

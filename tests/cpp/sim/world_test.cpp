@@ -1,0 +1,313 @@
+// World geometry against closed-form answers in each paper preset, a contraction, openings,
+// rooms and boxes; validation errors naming the field.
+#include "dapcf/sim/world.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <random>
+
+#include "dapcf/core/error.hpp"
+
+namespace dapcf {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+TunnelSpec straight() {
+  TunnelSpec t;
+  t.name = "straight";
+  t.pieces[0].length_m = 3.6;
+  return t;
+}
+
+TunnelSpec sloped() {
+  TunnelSpec t = straight();
+  t.name = "sloped";
+  ProfilePoint a, b, c;
+  a.s_m = 0.0;
+  b.s_m = 1.8;
+  b.height_m = 1.2;
+  c.s_m = 3.6;
+  t.profile = {a, b, c};
+  return t;
+}
+
+TunnelSpec curved() {
+  TunnelSpec t;
+  t.name = "curved";
+  t.pieces[0].kind = PieceKind::kArc;
+  t.pieces[0].radius_m = 2.0;
+  t.pieces[0].angle_deg = 103.13;
+  t.pieces[0].turn = TurnDirection::kLeft;
+  return t;
+}
+
+RoomSpec wallRoom() {
+  RoomSpec r;
+  r.has_ceiling = true;
+  r.ceiling_z_m = 1.2;
+  WallSpec w;
+  r.walls.push_back(w);  // plane y = 0, free at y > 0
+  return r;
+}
+
+std::string fieldOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const ConfigError& e) {
+    return e.field();
+  }
+  return "<no error>";
+}
+
+TEST(World, StraightTunnelSignedDistanceAndRays) {
+  const World w(straight());
+  EXPECT_NEAR(w.signedDistance(Vec3(1.8, 0.1, 0.2)), 0.2, 1e-12);
+  EXPECT_NEAR(w.signedDistance(Vec3(1.8, 0.0, 0.3)), 0.3, 1e-12);
+  EXPECT_NEAR(w.signedDistance(Vec3(1.8, 0.5, 0.3)), -0.2, 1e-12);  // inside the solid beside the left wall
+  EXPECT_NEAR(w.signedDistance(Vec3(1.8, 0.5, 0.9)), -std::hypot(0.2, 0.3), 1e-12);  // wall–ceiling corner
+  EXPECT_NEAR(w.signedDistance(Vec3(-0.5, 1.0, 1.0)), 0.5, 1e-12);  // facing the entry face
+  EXPECT_NEAR(w.signedDistance(Vec3(-0.5, 0.0, 0.3)), 0.3, 1e-12);  // facing the mouth: ground is nearer
+  EXPECT_NEAR(w.signedDistance(Vec3(0.05, 0.0, 0.3)), 0.3, 1e-12);  // just inside: no entry "cap"
+
+  RayHit h = w.raycast(Vec3(1.8, 0, 0.3), Vec3(0, 1, 0), 10.0);
+  ASSERT_TRUE(h.hit);
+  EXPECT_NEAR(h.distance_m, 0.3, 1e-9);
+  EXPECT_NEAR(h.normal_W.y(), -1.0, 1e-9);
+  h = w.raycast(Vec3(1.8, 0, 0.3), Vec3(0, 0, -1), 10.0);
+  EXPECT_NEAR(h.distance_m, 0.3, 1e-9);
+  EXPECT_NEAR(h.normal_W.z(), 1.0, 1e-9);
+  h = w.raycast(Vec3(1.8, 0, 0.3), Vec3(1, 0, -0.5), 10.0);
+  EXPECT_NEAR(h.distance_m, 0.3 * std::sqrt(1.25) / 0.5, 1e-9);
+  EXPECT_FALSE(w.raycast(Vec3(1.8, 0, 0.3), Vec3(1, 0, 0), 10.0).hit);  // out of the open exit
+  h = w.raycast(Vec3(-1.0, 0.5, 0.3), Vec3(1, 0, 0), 10.0);            // the entry face beside the mouth
+  EXPECT_NEAR(h.distance_m, 1.0, 1e-9);
+
+  EXPECT_NEAR(w.tunnelLength(), 3.6, 1e-12);
+  EXPECT_TRUE(w.centerlinePoint(1.0).isApprox(Vec3(1.0, 0.0, 0.3)));
+  EXPECT_TRUE(w.entryPoint().isApprox(Vec3(0, 0, 0.3)));
+  EXPECT_TRUE(w.exitPoint().isApprox(Vec3(3.6, 0, 0.3)));
+  const TunnelCoords c = w.project(Vec3(2.0, -0.1, 0.4));
+  EXPECT_NEAR(c.s_m, 2.0, 1e-12);
+  EXPECT_NEAR(c.lateral_m, -0.1, 1e-12);
+  EXPECT_NEAR(c.height_m, 0.4, 1e-12);
+  EXPECT_NEAR(c.vertical_offset_m, 0.1, 1e-12);
+  const Aabb b = w.bounds();
+  EXPECT_TRUE(b.min_m.isApprox(Vec3(0, -0.3, 0)));
+  EXPECT_TRUE(b.max_m.isApprox(Vec3(3.6, 0.3, 0.6)));
+}
+
+TEST(World, SurfacesAndCrossSectionInsideTheTube) {
+  const World w(straight());
+  LocalSurfaces ls;
+  w.surfaces(Vec3(1.8, 0.1, 0.2), 3.0, &ls);
+  ASSERT_EQ(ls.count, 4);  // floor, ceiling, left, right; the ground plane is not repeated
+  int floors = 0;
+  for (int i = 0; i < ls.count; ++i) floors += ls.patch[static_cast<std::size_t>(i)].kind == SurfaceKind::kFloor;
+  EXPECT_EQ(floors, 1);
+  const CrossSectionDistances cs = w.crossSection(Vec3(1.8, 0.1, 0.2), 3.0);
+  EXPECT_NEAR(cs.floor_m, 0.2, 1e-12);
+  EXPECT_NEAR(cs.ceiling_m, 0.4, 1e-12);
+  EXPECT_NEAR(cs.left_m, 0.2, 1e-12);
+  EXPECT_NEAR(cs.right_m, 0.4, 1e-12);
+  Vec3 q, n;
+  w.nearestSurface(Vec3(1.8, 0.25, 0.3), &q, &n);
+  EXPECT_TRUE(q.isApprox(Vec3(1.8, 0.3, 0.3), 1e-6));
+  EXPECT_TRUE(n.isApprox(Vec3(0, -1, 0), 1e-6));
+}
+
+TEST(World, SlopedTunnelCeilingRisesAndFalls) {
+  const World w(sloped());
+  EXPECT_NEAR(w.crossSectionSize(0.9).y(), 0.9, 1e-12);
+  EXPECT_NEAR(w.crossSectionSize(1.8).y(), 1.2, 1e-12);
+  EXPECT_NEAR(w.crossSectionSize(3.0).y(), 0.8, 1e-12);
+  // Distance to the tilted ceiling plane h(s) = 0.6 + s/3 at s = 0.9, 0.1 m below it.
+  EXPECT_NEAR(w.signedDistance(Vec3(0.9, 0, 0.8)), 0.1 / std::sqrt(1.0 + 1.0 / 9.0), 1e-12);
+  const RayHit h = w.raycast(Vec3(0.9, 0, 0.45), Vec3(0, 0, 1), 10.0);
+  EXPECT_NEAR(h.distance_m, 0.45, 1e-9);
+  EXPECT_NEAR(w.centerlinePoint(1.8).z(), 0.6, 1e-12);
+}
+
+TEST(World, CurvedTunnelAnalyticAndMesh) {
+  const World w(curved());
+  EXPECT_NEAR(w.tunnelLength(), 2.0 * 103.13 * kPi / 180.0, 1e-12);
+  const double a = -kPi / 4.0;  // 45° into the arc, seen from the centre (0, 2)
+  const Vec3 p(2.1 * std::cos(a), 2.0 + 2.1 * std::sin(a), 0.2);
+  EXPECT_NEAR(w.signedDistance(p), 0.2, 1e-12);  // outer (right) wall at radius 2.3
+  const TunnelCoords c = w.project(p);
+  EXPECT_NEAR(c.s_m, 2.0 * kPi / 4.0, 1e-12);
+  EXPECT_NEAR(c.lateral_m, -0.1, 1e-12);
+  const Vec3 on(2.0 * std::cos(a), 2.0 + 2.0 * std::sin(a), 0.3);
+  const RayHit h = w.raycast(on, Vec3(std::cos(a), std::sin(a), 0.0), 10.0);  // radially out
+  ASSERT_TRUE(h.hit);
+  EXPECT_NEAR(h.distance_m, 0.3, 2e-4);  // 1° facets: sagitta ≤ 0.1 mm
+  const RayHit hi = w.raycast(on, -Vec3(std::cos(a), std::sin(a), 0.0), 10.0);
+  EXPECT_NEAR(hi.distance_m, 0.3, 2e-4);
+  EXPECT_TRUE(w.centerlineTangent(0.0).isApprox(Vec3(1, 0, 0)));
+  const double ex = 103.13 * kPi / 180.0;
+  EXPECT_TRUE(w.centerlineTangent(w.tunnelLength()).isApprox(Vec3(std::cos(ex), std::sin(ex), 0), 1e-9));
+}
+
+TEST(World, ContractionFromAProfile) {
+  TunnelSpec t;
+  t.pieces[0].length_m = 4.0;
+  ProfilePoint a, b, c;
+  a.s_m = 0.0;
+  a.width_m = 0.8;
+  a.height_m = b.height_m = c.height_m = 1.0;
+  b.s_m = 2.0;
+  b.width_m = 0.5;
+  c.s_m = 4.0;
+  c.width_m = 0.8;
+  t.profile = {a, b, c};
+  const World w(t);
+  // Half-width 0.4 − 0.075 s: distance from the centre line at s = 1 to that tilted wall line.
+  EXPECT_NEAR(w.signedDistance(Vec3(1.0, 0.0, 0.5)), 0.325 / std::sqrt(1.0 + 0.075 * 0.075), 1e-12);
+  EXPECT_NEAR(w.crossSectionSize(2.0).x(), 0.5, 1e-12);
+  EXPECT_LT(w.signedDistance(Vec3(2.0, 0.3, 0.3)), 0.0);
+  EXPECT_GT(w.signedDistance(Vec3(0.2, 0.3, 0.3)), 0.0);
+  const RayHit h = w.raycast(Vec3(2.0, 0.0, 0.3), Vec3(0, 1, 0), 5.0);
+  EXPECT_NEAR(h.distance_m, 0.25, 1e-9);
+}
+
+TEST(World, RayHitsLieOnTheSurfaceInEveryPreset) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (const TunnelSpec& spec : {straight(), sloped(), curved()}) {
+    const World w(spec);
+    int hits = 0;
+    for (int k = 0; k < 400; ++k) {
+      const double s = 0.2 + (w.tunnelLength() - 0.4) * 0.5 * (1.0 + u(rng));
+      const Vec3 o = w.centerlinePoint(s) + Vec3(0.0, 0.0, 0.1 * u(rng));
+      const Vec3 d(u(rng), u(rng), u(rng));
+      const RayHit h = w.raycast(o, d, 20.0);
+      if (!h.hit) continue;
+      ++hits;
+      EXPECT_NEAR(w.signedDistance(h.point_W), 0.0, 2e-4) << spec.name;
+      EXPECT_GE(h.distance_m, w.signedDistance(o) - 1e-9) << spec.name;  // never inside the free ball
+    }
+    EXPECT_GT(hits, 300) << spec.name;
+  }
+}
+
+TEST(World, SideOpeningLetsSpaceThrough) {
+  TunnelSpec t = straight();
+  OpeningSpec o;
+  o.side = WallSide::kLeft;
+  o.s_start_m = 1.0;
+  o.s_end_m = 1.5;
+  o.bottom_m = 0.1;
+  o.top_m = 0.5;
+  t.openings.push_back(o);
+  const World w(t);
+  EXPECT_GT(w.signedDistance(Vec3(1.25, 0.5, 0.3)), 0.0);   // in the hole's prism, outside the wall
+  EXPECT_LT(w.signedDistance(Vec3(0.5, 0.5, 0.3)), 0.0);    // wall elsewhere
+  EXPECT_FALSE(w.raycast(Vec3(1.25, 0, 0.3), Vec3(0, 1, 0), 10.0).hit);
+  EXPECT_NEAR(w.raycast(Vec3(1.25, 0, 0.55), Vec3(0, 1, 0), 10.0).distance_m, 0.3, 1e-9);  // above it
+  LocalSurfaces ls;
+  w.surfaces(Vec3(1.25, 0.1, 0.3), 3.0, &ls);
+  EXPECT_EQ(ls.count, 3);  // the left wall is missing
+}
+
+TEST(World, RoomsAndBoxes) {
+  RoomSpec r = wallRoom();
+  BoxSpec b;
+  b.min_m = Vec3(1, 1, 0);
+  b.max_m = Vec3(2, 2, 0.6);
+  r.boxes.push_back(b);
+  const World w(r);
+  EXPECT_NEAR(w.signedDistance(Vec3(0, 0.3, 0.2)), 0.2, 1e-12);
+  EXPECT_NEAR(w.signedDistance(Vec3(0, 0.3, 1.0)), 0.2, 1e-12);
+  EXPECT_NEAR(w.signedDistance(Vec3(0, 0.1, 0.6)), 0.1, 1e-12);
+  EXPECT_NEAR(w.signedDistance(Vec3(1.5, 1.5, 1.0)), 0.2, 1e-12);  // ceiling is nearer than the box
+  EXPECT_NEAR(w.signedDistance(Vec3(1.5, 1.5, 0.7)), 0.1, 1e-12);
+  EXPECT_NEAR(w.signedDistance(Vec3(1.5, 1.5, 0.5)), -0.1, 1e-12);
+  RayHit h = w.raycast(Vec3(1.5, 1.5, 1.0), Vec3(0, 0, -1), 10.0);
+  EXPECT_NEAR(h.distance_m, 0.4, 1e-12);
+  EXPECT_NEAR(h.normal_W.z(), 1.0, 1e-12);
+  h = w.raycast(Vec3(0, 0.3, 0.6), Vec3(0, -1, 0), 10.0);
+  EXPECT_NEAR(h.distance_m, 0.3, 1e-12);
+  const CrossSectionDistances cs = w.crossSection(Vec3(0, 0.3, 0.2), 3.0);
+  EXPECT_NEAR(cs.floor_m, 0.2, 1e-12);
+  EXPECT_NEAR(cs.ceiling_m, 1.0, 1e-12);
+  EXPECT_NEAR(cs.right_m, 0.3, 1e-12);
+  EXPECT_TRUE(std::isinf(cs.left_m));
+  LocalSurfaces ls;
+  w.surfaces(Vec3(1.5, 1.5, 0.8), 3.0, &ls);
+  int floors = 0;
+  for (int i = 0; i < ls.count; ++i) floors += ls.patch[static_cast<std::size_t>(i)].kind == SurfaceKind::kFloor;
+  EXPECT_EQ(floors, 2);  // the room floor and the box top
+}
+
+TEST(World, ValidationNamesTheField) {
+  TunnelSpec t = straight();
+  t.width_m = 0.0;
+  EXPECT_EQ(fieldOf([&] { World w(t); }), "width_m");
+  t = curved();
+  t.pieces[0].radius_m = 0.25;
+  EXPECT_EQ(fieldOf([&] { World w(t); }), "pieces[0].radius_m");
+  t = straight();
+  t.pieces[0].length_m = -1.0;
+  EXPECT_EQ(fieldOf([&] { World w(t); }), "pieces[0].length_m");
+  t = sloped();
+  t.profile[1].s_m = 0.0;
+  EXPECT_EQ(fieldOf([&] { World w(t); }), "profile[1].s_m");
+  t = sloped();
+  t.profile[2].width_m = -0.6;
+  EXPECT_EQ(fieldOf([&] { World w(t); }), "profile[2].width_m");
+  // Self-intersecting: a 270° loop brings the last straight back across the first.
+  t = straight();
+  t.pieces[0].length_m = 3.0;
+  TunnelPiece loop;
+  loop.kind = PieceKind::kArc;
+  loop.radius_m = 1.0;
+  loop.angle_deg = 270.0;
+  TunnelPiece back;
+  back.length_m = 3.0;
+  t.pieces.push_back(loop);
+  t.pieces.push_back(back);
+  try {
+    World w(t);
+    FAIL() << "accepted a self-intersecting tunnel";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.field(), "pieces");
+    EXPECT_NE(std::string(e.what()).find("self-intersecting"), std::string::npos);
+  }
+  TunnelPiece slope;
+  slope.kind = PieceKind::kSloped;
+  slope.length_m = 1.0;
+  EXPECT_EQ(fieldOf([&] { slope.validate(); }), "rise_m");
+  RoomSpec r = wallRoom();
+  r.ceiling_z_m = -1.0;
+  EXPECT_EQ(fieldOf([&] { World w(r); }), "ceiling_z_m");
+  r = wallRoom();
+  r.walls[0].normal = Vec3::Zero();
+  EXPECT_EQ(fieldOf([&] { World w(r); }), "walls[0].normal");
+}
+
+TEST(World, SlopedPiecesClimbAndMitre) {
+  TunnelSpec t = straight();
+  t.pieces[0].length_m = 1.0;
+  TunnelPiece up;
+  up.kind = PieceKind::kSloped;
+  up.length_m = 2.0;
+  up.rise_m = 0.5;
+  TunnelPiece flat;
+  flat.length_m = 1.0;
+  t.pieces = {t.pieces[0], up, flat};
+  const World w(t);
+  EXPECT_NEAR(w.tunnelLength(), 4.0, 1e-12);
+  EXPECT_NEAR(w.centerlinePoint(4.0).z(), 0.5 + 0.3, 1e-12);
+  // Halfway up the slope, 0.1 m above its floor (measured perpendicular to the slope).
+  const double th = std::asin(0.25);
+  const Vec3 foot(1.0 + std::cos(th), 0.0, std::sin(th));
+  const Vec3 upv(-std::sin(th), 0.0, std::cos(th));
+  EXPECT_NEAR(w.signedDistance(foot + 0.1 * upv), 0.1, 1e-12);
+  const RayHit h = w.raycast(foot + 0.3 * upv, -upv, 5.0);
+  EXPECT_NEAR(h.distance_m, 0.3, 1e-9);
+}
+
+}  // namespace
+}  // namespace dapcf
