@@ -1,0 +1,112 @@
+// World and aerodynamics costs: the full aerodynamic step for four rotors (geometry queries +
+// model; issue 3 target ≤ 2 µs), signed distance and ray casts in the paper tunnels, a LiDAR scan.
+#include <benchmark/benchmark.h>
+
+#include <memory>
+#include <random>
+
+#include "dapcf/sim/aerodynamics.hpp"
+#include "dapcf/sim/lidar.hpp"
+#include "dapcf/sim/world.hpp"
+
+using namespace dapcf;
+
+namespace {
+
+std::shared_ptr<World> makeWorld(int which) {
+  if (which == 3) {
+    RoomSpec r;
+    r.has_ceiling = true;
+    r.ceiling_z_m = 1.2;
+    r.walls.push_back(WallSpec{});
+    return std::make_shared<World>(r);
+  }
+  TunnelSpec t;
+  if (which == 1) {
+    ProfilePoint a, b, c;
+    b.s_m = 1.8;
+    b.height_m = 1.2;
+    c.s_m = 3.6;
+    t.profile = {a, b, c};
+  } else if (which == 2) {
+    t.pieces[0].kind = PieceKind::kArc;
+    t.pieces[0].radius_m = 2.0;
+    t.pieces[0].angle_deg = 103.13;
+  }
+  return std::make_shared<World>(t);
+}
+
+const char* kNames[] = {"straight", "sloped", "curved", "wall-room"};
+
+Vec3 inside(const World& w, int which, double f) {
+  if (which == 3) return Vec3(0.0, 0.3, 0.2 + 0.8 * f);
+  return w.centerlinePoint(0.1 + f * (w.tunnelLength() - 0.2)) + Vec3(0.0, 0.05, -0.1);
+}
+
+void BM_AeroStep(benchmark::State& st) {
+  const int which = static_cast<int>(st.range(0));
+  auto w = makeWorld(which);
+  VehicleParams vp;
+  AerodynamicEffect fx(w, vp, AeroParams{});
+  fx.reset(1);
+  VehicleState s = VehicleState::hover(inside(*w, which, 0.4), vp.hoverThrustPerRotorN());
+  s.v_W = Vec3(0.5, 0.0, 0.0);
+  double t = 0.0;
+  for (auto _ : st) {
+    EffectOutput o = fx.evaluate(t, s, 1e-3);
+    benchmark::DoNotOptimize(o);
+    t += 1e-3;
+  }
+  st.SetLabel(kNames[which]);
+}
+BENCHMARK(BM_AeroStep)->DenseRange(0, 3);
+
+void BM_SignedDistance(benchmark::State& st) {
+  const int which = static_cast<int>(st.range(0));
+  auto w = makeWorld(which);
+  std::mt19937_64 rng(2);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<Vec3> pts;
+  for (int i = 0; i < 1024; ++i) pts.push_back(inside(*w, which, u(rng)) + Vec3(0, 0.2 * u(rng) - 0.1, 0.2 * u(rng)));
+  std::size_t k = 0;
+  for (auto _ : st) {
+    benchmark::DoNotOptimize(w->signedDistance(pts[k++ & 1023]));
+  }
+  st.SetLabel(kNames[which]);
+}
+BENCHMARK(BM_SignedDistance)->DenseRange(0, 3);
+
+void BM_Raycast(benchmark::State& st) {
+  const int which = static_cast<int>(st.range(0));
+  auto w = makeWorld(which);
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> n(0.0, 1.0);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<std::pair<Vec3, Vec3>> rays;
+  for (int i = 0; i < 1024; ++i) rays.emplace_back(inside(*w, which, u(rng)), Vec3(n(rng), n(rng), n(rng)));
+  std::size_t k = 0;
+  for (auto _ : st) {
+    const auto& r = rays[k++ & 1023];
+    benchmark::DoNotOptimize(w->raycast(r.first, r.second, 20.0));
+  }
+  st.SetLabel(kNames[which]);
+}
+BENCHMARK(BM_Raycast)->DenseRange(0, 3);
+
+void BM_LidarScan(benchmark::State& st) {
+  auto w = makeWorld(static_cast<int>(st.range(0)));
+  Lidar lidar(w, LidarParams{});
+  LidarScan scan;
+  lidar.reset(4, &scan);
+  const VehicleState s = VehicleState::hover(inside(*w, static_cast<int>(st.range(0)), 0.5), 2.5);
+  for (auto _ : st) {
+    lidar.scanNow(0.0, s, &scan);
+    benchmark::DoNotOptimize(scan.count);
+  }
+  st.SetLabel(std::string(kNames[st.range(0)]) + ", " + std::to_string(lidar.beamCount()) + " beams");
+}
+BENCHMARK(BM_LidarScan)->Arg(0)->Arg(2)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -1,0 +1,390 @@
+// dapcf._core: world geometry, tunnel/room specs, near-wall aerodynamics, LiDAR, collision, and
+// numpy batch queries for plots and probes.
+#include <pybind11/numpy.h>
+
+#include "dapcf/core/error.hpp"
+#include "dapcf/sim/aerodynamics.hpp"
+#include "dapcf/sim/collision.hpp"
+#include "dapcf/sim/lidar.hpp"
+#include "dapcf/sim/world.hpp"
+#include "registry.hpp"
+
+namespace py = pybind11;
+using namespace dapcf;
+
+namespace {
+using Points = Eigen::Ref<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>>;
+using RowsX3 = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+using RowsX4 = Eigen::Matrix<double, Eigen::Dynamic, 4, Eigen::RowMajor>;
+
+py::list surfacesList(const World& w, const Vec3& p, double range) {
+  LocalSurfaces ls;
+  w.surfaces(p, range, &ls);
+  py::list out;
+  for (int i = 0; i < ls.count; ++i) out.append(ls.patch[static_cast<std::size_t>(i)]);
+  return out;
+}
+
+// Hover probe: evaluate the effect every dt for `steps` steps at a fixed state; per-step total
+// wrench by the simulator's ground-truth definition.
+py::dict sampleWrench(AerodynamicEffect& fx, const VehicleState& s, int steps, double dt) {
+  if (steps < 1) throw ConfigError("steps", "must be >= 1");
+  if (!(dt > 0.0)) throw ConfigError("dt_s", "must be > 0");
+  if (!s.finite()) throw ConfigError("state", "must be finite");
+  RowsX3 f(steps, 3), tau(steps, 3);
+  RowsX4 dT(steps, 4);
+  {
+    py::gil_scoped_release release;
+    for (int k = 0; k < steps; ++k) {
+      const EffectOutput o = fx.evaluate(k * dt, s, dt);
+      const ExternalWrench w = fx.totalWrench(o, s);
+      f.row(k) = w.f_ext_W.transpose();
+      tau.row(k) = w.tau_ext_B.transpose();
+      dT.row(k) = o.delta_thrust_N.transpose();
+    }
+  }
+  py::dict out;
+  out["t"] = Eigen::VectorXd(Eigen::VectorXd::LinSpaced(steps, 0.0, (steps - 1) * dt));
+  out["force_W"] = f;
+  out["torque_B"] = tau;
+  out["delta_thrust_N"] = dT;
+  return out;
+}
+
+// Steady field at many points (level vehicle at hover thrust, velocity v): steady total force,
+// steady torque and the turbulent vertical-force spread σ_Fz.
+py::dict steadyField(const AerodynamicEffect& fx, const Points& pts, double thrust_per_rotor, const Vec3& v) {
+  const Eigen::Index n = pts.rows();
+  RowsX3 f(n, 3), tau(n, 3);
+  Eigen::VectorXd sfz(n), gamma(n);
+  {
+    py::gil_scoped_release release;
+    AeroDetails d;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      VehicleState s = VehicleState::hover(pts.row(i).transpose(), thrust_per_rotor);
+      s.v_W = v;
+      const EffectOutput o = fx.evaluateSteady(s, &d);
+      const ExternalWrench w = fx.totalWrench(o, s);
+      f.row(i) = w.f_ext_W.transpose();
+      tau.row(i) = w.tau_ext_B.transpose();
+      sfz(i) = d.sigma_fz_N;
+      gamma(i) = d.confinement;
+    }
+  }
+  py::dict out;
+  out["force_W"] = f;
+  out["torque_B"] = tau;
+  out["sigma_fz_N"] = sfz;
+  out["confinement"] = gamma;
+  return out;
+}
+}  // namespace
+
+DAPCF_BINDING(25, sim_world) {
+  py::enum_<PieceKind>(m, "PieceKind")
+      .value("straight", PieceKind::kStraight)
+      .value("arc", PieceKind::kArc)
+      .value("sloped", PieceKind::kSloped);
+  py::enum_<TurnDirection>(m, "TurnDirection").value("left", TurnDirection::kLeft).value("right", TurnDirection::kRight);
+  py::enum_<WallSide>(m, "WallSide").value("left", WallSide::kLeft).value("right", WallSide::kRight);
+  py::enum_<SurfaceKind>(m, "SurfaceKind")
+      .value("floor", SurfaceKind::kFloor)
+      .value("ceiling", SurfaceKind::kCeiling)
+      .value("wall", SurfaceKind::kWall);
+
+  py::class_<TunnelPiece>(m, "TunnelPiece")
+      .def(py::init<>())
+      .def_readwrite("kind", &TunnelPiece::kind)
+      .def_readwrite("length_m", &TunnelPiece::length_m)
+      .def_readwrite("radius_m", &TunnelPiece::radius_m)
+      .def_readwrite("angle_deg", &TunnelPiece::angle_deg)
+      .def_readwrite("turn", &TunnelPiece::turn)
+      .def_readwrite("rise_m", &TunnelPiece::rise_m)
+      .def_readwrite("pitch_deg", &TunnelPiece::pitch_deg)
+      .def("validate", &TunnelPiece::validate);
+  py::class_<ProfilePoint>(m, "ProfilePoint")
+      .def(py::init<>())
+      .def_readwrite("s_m", &ProfilePoint::s_m)
+      .def_readwrite("width_m", &ProfilePoint::width_m)
+      .def_readwrite("height_m", &ProfilePoint::height_m)
+      .def("validate", &ProfilePoint::validate);
+  py::class_<BoxSpec>(m, "BoxSpec")
+      .def(py::init<>())
+      .def_readwrite("min_m", &BoxSpec::min_m)
+      .def_readwrite("max_m", &BoxSpec::max_m)
+      .def("validate", &BoxSpec::validate);
+  py::class_<FanSpec>(m, "FanSpec")
+      .def(py::init<>())
+      .def_readwrite("position_m", &FanSpec::position_m)
+      .def_readwrite("axis", &FanSpec::axis)
+      .def_readwrite("speed_m_s", &FanSpec::speed_m_s)
+      .def_readwrite("diameter_m", &FanSpec::diameter_m)
+      .def("validate", &FanSpec::validate);
+  py::class_<OpeningSpec>(m, "OpeningSpec")
+      .def(py::init<>())
+      .def_readwrite("side", &OpeningSpec::side)
+      .def_readwrite("s_start_m", &OpeningSpec::s_start_m)
+      .def_readwrite("s_end_m", &OpeningSpec::s_end_m)
+      .def_readwrite("bottom_m", &OpeningSpec::bottom_m)
+      .def_readwrite("top_m", &OpeningSpec::top_m)
+      .def("validate", &OpeningSpec::validate);
+  py::class_<WallSpec>(m, "WallSpec")
+      .def(py::init<>())
+      .def_readwrite("point_m", &WallSpec::point_m)
+      .def_readwrite("normal", &WallSpec::normal)
+      .def("validate", &WallSpec::validate);
+  py::class_<TunnelSpec>(m, "TunnelSpec")
+      .def(py::init<>())
+      .def_readwrite("name", &TunnelSpec::name)
+      .def_readwrite("entry_m", &TunnelSpec::entry_m)
+      .def_readwrite("heading_deg", &TunnelSpec::heading_deg)
+      .def_readwrite("width_m", &TunnelSpec::width_m)
+      .def_readwrite("height_m", &TunnelSpec::height_m)
+      .def_readwrite("pieces", &TunnelSpec::pieces)
+      .def_readwrite("profile", &TunnelSpec::profile)
+      .def_readwrite("boxes", &TunnelSpec::boxes)
+      .def_readwrite("fans", &TunnelSpec::fans)
+      .def_readwrite("openings", &TunnelSpec::openings)
+      .def_readwrite("ground_outside", &TunnelSpec::ground_outside)
+      .def("validate", &TunnelSpec::validate);
+  py::class_<RoomSpec>(m, "RoomSpec")
+      .def(py::init<>())
+      .def_readwrite("name", &RoomSpec::name)
+      .def_readwrite("has_floor", &RoomSpec::has_floor)
+      .def_readwrite("floor_z_m", &RoomSpec::floor_z_m)
+      .def_readwrite("has_ceiling", &RoomSpec::has_ceiling)
+      .def_readwrite("ceiling_z_m", &RoomSpec::ceiling_z_m)
+      .def_readwrite("walls", &RoomSpec::walls)
+      .def_readwrite("boxes", &RoomSpec::boxes)
+      .def_readwrite("fans", &RoomSpec::fans)
+      .def("validate", &RoomSpec::validate);
+
+  py::class_<SurfacePatch>(m, "SurfacePatch")
+      .def_readonly("normal", &SurfacePatch::normal)
+      .def_readonly("distance_m", &SurfacePatch::distance_m)
+      .def_readonly("kind", &SurfacePatch::kind);
+  py::class_<CrossSectionDistances>(m, "CrossSectionDistances")
+      .def_readonly("floor_m", &CrossSectionDistances::floor_m)
+      .def_readonly("ceiling_m", &CrossSectionDistances::ceiling_m)
+      .def_readonly("left_m", &CrossSectionDistances::left_m)
+      .def_readonly("right_m", &CrossSectionDistances::right_m)
+      .def_readonly("tangent", &CrossSectionDistances::tangent)
+      .def_readonly("lateral", &CrossSectionDistances::lateral)
+      .def_readonly("up", &CrossSectionDistances::up);
+  py::class_<RayHit>(m, "RayHit")
+      .def_readonly("hit", &RayHit::hit)
+      .def_readonly("distance_m", &RayHit::distance_m)
+      .def_readonly("point_W", &RayHit::point_W)
+      .def_readonly("normal_W", &RayHit::normal_W);
+  py::class_<TunnelCoords>(m, "TunnelCoords")
+      .def_readonly("s_m", &TunnelCoords::s_m)
+      .def_readonly("lateral_m", &TunnelCoords::lateral_m)
+      .def_readonly("height_m", &TunnelCoords::height_m)
+      .def_readonly("vertical_offset_m", &TunnelCoords::vertical_offset_m);
+  py::class_<Aabb>(m, "Aabb").def_readonly("min_m", &Aabb::min_m).def_readonly("max_m", &Aabb::max_m);
+
+  py::class_<World, std::shared_ptr<World>>(m, "World", "Tunnel or room geometry with signed-distance queries")
+      .def(py::init<const TunnelSpec&>(), py::arg("tunnel"))
+      .def(py::init<const RoomSpec&>(), py::arg("room"))
+      .def_property_readonly("name", &World::name)
+      .def_property_readonly("has_tunnel", &World::hasTunnel)
+      .def_property_readonly("boxes", &World::boxes)
+      .def_property_readonly("fans", &World::fans)
+      .def_property_readonly("mesh_triangle_count", &World::meshTriangleCount)
+      .def("signed_distance", &World::signedDistance, py::arg("p_W"))
+      .def(
+          "nearest_surface",
+          [](const World& w, const Vec3& p) {
+            Vec3 q, n;
+            w.nearestSurface(p, &q, &n);
+            return py::make_tuple(q, n);
+          },
+          py::arg("p_W"), "(nearest surface point, unit normal into free space)")
+      .def("raycast", &World::raycast, py::arg("origin_W"), py::arg("dir_W"), py::arg("max_range_m"))
+      .def("surfaces", &surfacesList, py::arg("p_W"), py::arg("range_m") = 3.0)
+      .def("cross_section", &World::crossSection, py::arg("p_W"), py::arg("range_m") = 3.0)
+      .def("fan_velocity", &World::fanVelocity, py::arg("p_W"))
+      .def_property_readonly("tunnel_length", &World::tunnelLength)
+      .def("centerline_point", &World::centerlinePoint, py::arg("s_m"))
+      .def("centerline_tangent", &World::centerlineTangent, py::arg("s_m"))
+      .def("cross_section_size", &World::crossSectionSize, py::arg("s_m"))
+      .def("project", &World::project, py::arg("p_W"))
+      .def_property_readonly("entry_point", &World::entryPoint)
+      .def_property_readonly("exit_point", &World::exitPoint)
+      .def_property_readonly("bounds", &World::bounds)
+      .def(
+          "signed_distance_batch",
+          [](const World& w, const Points& pts) {
+            Eigen::VectorXd d(pts.rows());
+            py::gil_scoped_release release;
+            for (Eigen::Index i = 0; i < pts.rows(); ++i) d(i) = w.signedDistance(pts.row(i).transpose());
+            return d;
+          },
+          py::arg("points"), "signed distance at each row of an (N, 3) array")
+      .def(
+          "raycast_batch",
+          [](const World& w, const Points& origins, const Points& dirs, double max_range) {
+            if (origins.rows() != dirs.rows()) throw ConfigError("dirs", "needs as many rows as origins");
+            Eigen::VectorXd d(origins.rows());
+            py::gil_scoped_release release;
+            for (Eigen::Index i = 0; i < origins.rows(); ++i) {
+              const RayHit h = w.raycast(origins.row(i).transpose(), dirs.row(i).transpose(), max_range);
+              d(i) = h.hit ? h.distance_m : std::numeric_limits<double>::infinity();
+            }
+            return d;
+          },
+          py::arg("origins"), py::arg("dirs"), py::arg("max_range_m"), "hit distance per ray (inf: no hit)")
+      .def(
+          "centerline_batch",
+          [](const World& w, const Eigen::VectorXd& s) {
+            RowsX3 out(s.size(), 3);
+            for (Eigen::Index i = 0; i < s.size(); ++i) out.row(i) = w.centerlinePoint(s(i)).transpose();
+            return out;
+          },
+          py::arg("s_m"));
+
+  py::class_<WindParams>(m, "WindParams")
+      .def(py::init<>())
+      .def_readwrite("constant_m_s", &WindParams::constant_m_s)
+      .def_readwrite("gust_std_m_s", &WindParams::gust_std_m_s)
+      .def_readwrite("gust_time_constant_s", &WindParams::gust_time_constant_s)
+      .def_readwrite("fan_turbulence", &WindParams::fan_turbulence)
+      .def_readwrite("fans_enabled", &WindParams::fans_enabled)
+      .def("validate", &WindParams::validate);
+  py::class_<AeroParams>(m, "AeroParams")
+      .def(py::init<>())
+      .def_readwrite("ground_gain", &AeroParams::ground_gain)
+      .def_readwrite("body_coeff", &AeroParams::body_coeff)
+      .def_readwrite("induced_velocity_m_s", &AeroParams::induced_velocity_m_s)
+      .def_readwrite("ceiling_k1", &AeroParams::ceiling_k1)
+      .def_readwrite("ceiling_k2_m", &AeroParams::ceiling_k2_m)
+      .def_readwrite("wall_suction", &AeroParams::wall_suction)
+      .def_readwrite("wall_range_radii", &AeroParams::wall_range_radii)
+      .def_readwrite("wall_thrust_loss", &AeroParams::wall_thrust_loss)
+      .def_readwrite("wall_loss_decay", &AeroParams::wall_loss_decay)
+      .def_readwrite("factor_max", &AeroParams::factor_max)
+      .def_readwrite("min_distance_radii", &AeroParams::min_distance_radii)
+      .def_readwrite("turbulence_enabled", &AeroParams::turbulence_enabled)
+      .def_readwrite("turbulence_sigma0", &AeroParams::turbulence_sigma0)
+      .def_readwrite("confinement_ref", &AeroParams::confinement_ref)
+      .def_readwrite("confinement_exp", &AeroParams::confinement_exp)
+      .def_readwrite("confinement_range_m", &AeroParams::confinement_range_m)
+      .def_readwrite("surface_boost", &AeroParams::surface_boost)
+      .def_readwrite("surface_decay_m", &AeroParams::surface_decay_m)
+      .def_readwrite("rotor_correlation", &AeroParams::rotor_correlation)
+      .def_readwrite("buffet_lateral", &AeroParams::buffet_lateral)
+      .def_readwrite("buffet_longitudinal", &AeroParams::buffet_longitudinal)
+      .def_readwrite("speed_ref_m_s", &AeroParams::speed_ref_m_s)
+      .def_readwrite("speed_exp", &AeroParams::speed_exp)
+      .def_readwrite("correlation_length_m", &AeroParams::correlation_length_m)
+      .def_readwrite("recirculation_speed_m_s", &AeroParams::recirculation_speed_m_s)
+      .def_readwrite("frontal_area_m2", &AeroParams::frontal_area_m2)
+      .def_readwrite("blockage_max", &AeroParams::blockage_max)
+      .def_readwrite("surface_range_m", &AeroParams::surface_range_m)
+      .def_readwrite("wind", &AeroParams::wind)
+      .def("validate", &AeroParams::validate);
+  py::class_<AeroDetails>(m, "AeroDetails")
+      .def_readonly("eta_ground", &AeroDetails::eta_ground)
+      .def_readonly("eta_ceiling", &AeroDetails::eta_ceiling)
+      .def_readonly("eta_wall", &AeroDetails::eta_wall)
+      .def_readonly("floor_distance_m", &AeroDetails::floor_distance_m)
+      .def_readonly("ceiling_distance_m", &AeroDetails::ceiling_distance_m)
+      .def_readonly("sigma_rel", &AeroDetails::sigma_rel)
+      .def_readonly("epsilon", &AeroDetails::epsilon)
+      .def_readonly("confinement", &AeroDetails::confinement)
+      .def_readonly("speed_factor", &AeroDetails::speed_factor)
+      .def_readonly("tau_c_s", &AeroDetails::tau_c_s)
+      .def_readonly("blockage", &AeroDetails::blockage)
+      .def_readonly("sigma_fz_N", &AeroDetails::sigma_fz_N)
+      .def_readonly("wall_force_W", &AeroDetails::wall_force_W)
+      .def_readonly("buffet_force_W", &AeroDetails::buffet_force_W)
+      .def_readonly("cross_section", &AeroDetails::cross_section);
+  py::class_<AerodynamicEffect, ExternalEffect, std::shared_ptr<AerodynamicEffect>>(
+      m, "AerodynamicEffect", "Near-wall aerodynamics and wind of AERO.md (an ExternalEffect)")
+      .def(py::init([](std::shared_ptr<World> w, const VehicleParams& v, const AeroParams& a) {
+             return std::make_shared<AerodynamicEffect>(std::move(w), v, a);
+           }),
+           py::arg("world"),
+           py::arg("vehicle"), py::arg("params") = AeroParams{})
+      .def(
+          "evaluate_steady",
+          [](const AerodynamicEffect& fx, const VehicleState& s) {
+            AeroDetails d;
+            EffectOutput o = fx.evaluateSteady(s, &d);
+            return py::make_tuple(o, d);
+          },
+          py::arg("state"), "(EffectOutput, AeroDetails) with turbulence and gusts at zero")
+      .def("total_wrench", &AerodynamicEffect::totalWrench, py::arg("output"), py::arg("state"))
+      .def_property_readonly("last_details", &AerodynamicEffect::lastDetails)
+      .def_property_readonly("last_status", &AerodynamicEffect::lastStatus)
+      .def_property_readonly("params", &AerodynamicEffect::params)
+      .def_property_readonly("world", [](const AerodynamicEffect& fx) { return std::const_pointer_cast<World>(fx.worldPtr()); })
+      .def("sample_wrench", &sampleWrench, py::arg("state"), py::arg("steps"), py::arg("dt_s") = 1e-3,
+           "evaluate every dt_s at a fixed state; per-step total force_W, torque_B, delta_thrust_N arrays")
+      .def("steady_field", &steadyField, py::arg("points"), py::arg("thrust_per_rotor_N"),
+           py::arg("v_W") = Vec3(Vec3::Zero()), "steady force/torque and σ_Fz for a level vehicle at each point");
+
+  py::class_<LidarParams>(m, "LidarParams")
+      .def(py::init<>())
+      .def_readwrite("horizontal_beams", &LidarParams::horizontal_beams)
+      .def_readwrite("vertical_beams", &LidarParams::vertical_beams)
+      .def_readwrite("fov_up_deg", &LidarParams::fov_up_deg)
+      .def_readwrite("fov_down_deg", &LidarParams::fov_down_deg)
+      .def_readwrite("rate_hz", &LidarParams::rate_hz)
+      .def_readwrite("min_range_m", &LidarParams::min_range_m)
+      .def_readwrite("max_range_m", &LidarParams::max_range_m)
+      .def_readwrite("range_noise_m", &LidarParams::range_noise_m)
+      .def_readwrite("mount_position_B", &LidarParams::mount_position_B)
+      .def("validate", &LidarParams::validate);
+  py::class_<LidarScan>(m, "LidarScan")
+      .def(py::init<>())
+      .def_readonly("t_s", &LidarScan::t_s)
+      .def_readonly("count", &LidarScan::count)
+      .def_property_readonly("points_B", [](const LidarScan& s) {
+        return Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>(s.points_B.leftCols(s.count).transpose());
+      });
+  py::class_<Lidar, std::shared_ptr<Lidar>>(m, "Lidar")
+      .def(py::init([](std::shared_ptr<World> w, const LidarParams& p) { return std::make_shared<Lidar>(std::move(w), p); }),
+           py::arg("world"), py::arg("params") = LidarParams{})
+      .def("reset", &Lidar::reset, py::arg("seed"), py::arg("scan"))
+      .def_property_readonly("beam_count", &Lidar::beamCount)
+      .def("step", &Lidar::step, py::arg("t_s"), py::arg("state"), py::arg("scan"),
+           py::call_guard<py::gil_scoped_release>())
+      .def("scan_now", &Lidar::scanNow, py::arg("t_s"), py::arg("state"), py::arg("scan"),
+           py::call_guard<py::gil_scoped_release>());
+
+  py::class_<CollisionParams>(m, "CollisionParams")
+      .def(py::init<>())
+      .def_readwrite("azimuth_samples", &CollisionParams::azimuth_samples)
+      .def_readwrite("margin_m", &CollisionParams::margin_m)
+      .def("validate", &CollisionParams::validate);
+  py::class_<CollisionReport>(m, "CollisionReport")
+      .def(py::init<>())
+      .def_readonly("collided", &CollisionReport::collided)
+      .def_readonly("t_s", &CollisionReport::t_s)
+      .def_readonly("point_W", &CollisionReport::point_W)
+      .def_readonly("normal_W", &CollisionReport::normal_W)
+      .def_readonly("penetration_m", &CollisionReport::penetration_m);
+  py::class_<CollisionChecker, std::shared_ptr<CollisionChecker>>(m, "CollisionChecker")
+      .def(py::init([](std::shared_ptr<World> w, const VehicleParams& v, const CollisionParams& c) {
+             return std::make_shared<CollisionChecker>(std::move(w), v, c);
+           }),
+           py::arg("world"),
+           py::arg("vehicle"), py::arg("params") = CollisionParams{})
+      .def("reset", &CollisionChecker::reset)
+      .def(
+          "clearance",
+          [](const CollisionChecker& c, const Vec3& p, const Vec4& q) { return c.clearance(p, q); },
+          py::arg("p_W"), py::arg("q_WB"))
+      .def(
+          "step",
+          [](CollisionChecker& c, double t, const VehicleState& s) {
+            CollisionReport r;
+            c.step(t, s, &r);
+            return r;
+          },
+          py::arg("t_s"), py::arg("state"))
+      .def_property_readonly("first_contact", &CollisionChecker::firstContact)
+      .def_property_readonly("max_penetration", &CollisionChecker::maxPenetration)
+      .def_property_readonly("collided", &CollisionChecker::collided);
+}

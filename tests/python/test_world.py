@@ -1,0 +1,161 @@
+"""World, tunnel files, aerodynamics bindings and the ``python -m dapcf.world`` CLI."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from dapcf import ConfigError, _core, tunnels, world
+from dapcf.vehicles import load_vehicle
+
+
+def test_presets_load_and_match_the_paper_dimensions():
+    assert set(tunnels.tunnel_names()) >= {"straight", "sloped", "curved"}
+    st = tunnels.make_world(tunnel="straight")
+    assert st.tunnel_length == pytest.approx(3.6)
+    assert st.signed_distance(np.array([1.8, 0.0, 0.3])) == pytest.approx(0.3)
+    sl = tunnels.make_world(tunnel="sloped")
+    assert sl.cross_section_size(1.8)[1] == pytest.approx(1.2)
+    assert sl.cross_section_size(0.0)[1] == pytest.approx(0.6)
+    cu = tunnels.make_world(tunnel="curved")
+    assert cu.tunnel_length == pytest.approx(3.6, abs=1e-3)
+    # On the arc, 0.1 m outside the centre line toward the outer wall (radius 2.3 m).
+    a = -math.pi / 4
+    p = np.array([2.1 * math.cos(a), 2.0 + 2.1 * math.sin(a), 0.3])
+    assert cu.signed_distance(p) == pytest.approx(0.2)
+    room = tunnels.make_world(scene="wall-room")
+    assert room.signed_distance(np.array([0.0, 0.3, 0.2])) == pytest.approx(0.2)
+
+
+def test_contraction_tunnel_from_a_user_file(tmp_path):
+    f = tmp_path / "contraction.yaml"
+    f.write_text(
+        "name: contraction\n"
+        "pieces:\n  - {kind: straight, length_m: 4.0}\n"
+        "profile:\n"
+        "  - {s_m: 0.0, width_m: 0.8, height_m: 1.0}\n"
+        "  - {s_m: 2.0, width_m: 0.5, height_m: 1.0}\n"
+        "  - {s_m: 4.0, width_m: 0.8, height_m: 1.0}\n"
+        "boxes:\n  - {min_m: [3.0, -0.4, 0.0], max_m: [3.2, -0.2, 0.3]}\n"
+    )
+    w = tunnels.make_world(tunnel_file=f)
+    assert w.signed_distance(np.array([1.0, 0.0, 0.5])) == pytest.approx(0.325 / math.sqrt(1 + 0.075 ** 2))
+    hit = w.raycast(np.array([2.0, 0.0, 0.5]), np.array([0.0, -1.0, 0.0]), 5.0)
+    assert hit.hit and hit.distance_m == pytest.approx(0.25)
+    assert w.signed_distance(np.array([3.1, -0.3, 0.2])) < 0.0  # inside the box
+    grid = np.stack(np.meshgrid(np.linspace(0, 4, 9), [0.0], [0.5]), axis=-1).reshape(-1, 3)
+    d = w.signed_distance_batch(grid)
+    assert d.shape == (9,) and np.all(d > 0)
+
+
+@pytest.mark.parametrize(
+    "text, field",
+    [
+        ("pieces:\n  - {kind: straight, length_m: 3.0, colour: red}\n", "tunnel.pieces[0].colour"),
+        ("bogus: 1\n", "tunnel.bogus"),
+        ("width_m: -0.6\n", "tunnel.width_m"),
+        ("pieces:\n  - {kind: arc, radius_m: 0.2, angle_deg: 90}\n", "tunnel.pieces[0].radius_m"),
+        ("pieces:\n  - {kind: twisty}\n", "tunnel.pieces[0].kind"),
+        ("pieces:\n  - {kind: straight, length_m: 3}\n  - {kind: arc, radius_m: 1, angle_deg: 270}\n"
+         "  - {kind: straight, length_m: 3}\n", "tunnel.pieces"),
+    ],
+)
+def test_bad_tunnel_files_name_the_field(tmp_path, text, field):
+    f = tmp_path / "bad.yaml"
+    f.write_text(text)
+    with pytest.raises(ConfigError) as e:
+        tunnels.load_tunnel(f)
+    assert str(e.value).startswith(field + ":"), str(e.value)
+
+
+def test_unknown_preset_lists_the_presets():
+    with pytest.raises(ConfigError, match="presets: curved, sloped, straight"):
+        tunnels.load_tunnel("round")
+
+
+def _probe(at, seconds=20.0, seed=0):
+    return world.probe(tunnels.make_world(scene="wall-room"), np.array(at), seconds, seed, load_vehicle())
+
+
+@pytest.mark.parametrize("z, target", [(0.2, 1.4), (0.6, 0.5), (1.0, 1.3)])
+def test_hover_calibration_points(z, target):
+    r = _probe([0.0, 0.3, z])
+    assert r["mean_abs_force_z_N"] == pytest.approx(target, rel=0.2)
+    # The steady part (turbulence averages out only slowly): pulled toward the wall at y = 0
+    # by ≈ 0.06 N and rolled toward it by ≈ 0.003 N·m.
+    vp = load_vehicle()
+    fx = _core.AerodynamicEffect(tunnels.make_world(scene="wall-room"), vp, _core.AeroParams())
+    st = _core.VehicleState.hover(np.array([0.0, 0.3, z]), vp.mass_kg * vp.gravity_m_s2 / 4)
+    out, _ = fx.evaluate_steady(st)
+    wr = fx.total_wrench(out, st)
+    assert -0.08 < wr.f_ext_W[1] < -0.04
+    assert 0.002 < wr.tau_ext_B[0] < 0.004
+
+
+def test_probe_seeds_reproduce_and_differ():
+    a, b, c = _probe([0, 0.3, 0.6], 2.0, 5), _probe([0, 0.3, 0.6], 2.0, 5), _probe([0, 0.3, 0.6], 2.0, 6)
+    assert a == b
+    assert a["mean_abs_force_z_N"] != c["mean_abs_force_z_N"]
+
+
+def test_probe_cli_json(capsys):
+    rc = world.main(["probe", "--scene", "wall-room", "--at", "0,0.3,0.2", "--seconds", "3", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("force_mean_N", "mean_abs_force_z_N", "torque_mean_Nm", "mean_norm_torque_Nm"):
+        assert key in out
+    assert len(out["force_mean_N"]) == 3 and len(out["torque_mean_Nm"]) == 3
+    assert world.main(["probe", "--scene", "wall-room", "--at", "0,-1,0.5", "--json"]) == 2  # in the wall
+    assert world.main(["probe", "--tunnel", "straight", "--at", "1,2", "--json"]) == 2
+
+
+def test_aerodynamic_effect_in_the_simulator():
+    vp = load_vehicle()
+    w = tunnels.make_world(scene="wall-room")
+    fx = _core.AerodynamicEffect(w, vp, _core.AeroParams())
+    sim = _core.Simulator(vp, _core.SimulatorParams())
+    hover = vp.mass_kg * vp.gravity_m_s2 / 4
+    sim.reset(_core.VehicleState.hover(np.array([0.0, 0.5, 0.15]), hover), 1)
+    sim.add_effect(fx)
+    sim.set_rotor_command(np.full(4, hover))
+    for _ in range(20):
+        sim.step()
+    d = sim.true_disturbance() if callable(getattr(sim, "true_disturbance", None)) else sim.true_disturbance
+    assert d.force_W[2] > 0.5  # ground effect pushes up
+    det = fx.last_details
+    assert min(det.eta_ground) > 1.05 and det.confinement > 0
+
+
+def test_steady_field_and_details():
+    vp = load_vehicle()
+    w = tunnels.make_world(tunnel="straight")
+    fx = _core.AerodynamicEffect(w, vp, _core.AeroParams())
+    pts = np.array([[1.8, 0.0, z] for z in (0.1, 0.3, 0.5)])
+    res = fx.steady_field(pts, vp.mass_kg * vp.gravity_m_s2 / 4)
+    fz = np.asarray(res["force_W"])[:, 2]
+    assert fz[0] > fz[1] and fz[2] > fz[1]  # floor and ceiling both add thrust
+    assert np.allclose(res["confinement"], 0.256, atol=0.003)
+
+
+def test_show_writes_a_png(tmp_path):
+    out = tmp_path / "sloped.png"
+    assert world.main(["show", "--tunnel", "sloped", "--out", str(out)]) == 0
+    assert out.stat().st_size > 10000
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_lidar_and_collision_bindings():
+    vp = load_vehicle()
+    w = tunnels.make_world(tunnel="straight")
+    lidar = _core.Lidar(w, _core.LidarParams())
+    scan = _core.LidarScan()
+    lidar.reset(3, scan)
+    st = _core.VehicleState.hover(np.array([1.8, 0.0, 0.3]), 2.5)
+    assert lidar.step(0.0, st, scan) == _core.Status.ok
+    pts = scan.points_B
+    assert pts.shape == (scan.count, 3) and scan.count > 1000
+    cc = _core.CollisionChecker(w, vp)
+    assert not cc.step(0.0, st).collided
+    touch = _core.VehicleState.hover(np.array([1.8, 0.3 - vp.collision_radius_m + 0.005, 0.3]), 2.5)
+    rep = cc.step(1.0, touch)
+    assert rep.collided and rep.penetration_m == pytest.approx(0.005, abs=5e-4)
