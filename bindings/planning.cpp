@@ -229,7 +229,8 @@ DAPCF_BINDING(50, planning) {
       .def_readonly("cost_smoothness", &MincoInfo::cost_smoothness)
       .def_readonly("cost_dynamics", &MincoInfo::cost_dynamics)
       .def_readonly("cost_collision", &MincoInfo::cost_collision)
-      .def_readonly("converged", &MincoInfo::converged);
+      .def_readonly("converged", &MincoInfo::converged)
+      .def_readonly("line_search_failed", &MincoInfo::line_search_failed);
   py::class_<MincoOptimizer>(m, "MincoOptimizer", "MINCO back end: J = λt Jt + λs Js + λd Jd + λc Jc")
       .def(py::init<const MincoParams&>(), py::arg("params") = MincoParams())
       .def("reset", &MincoOptimizer::reset, py::arg("params"))

@@ -479,13 +479,14 @@ Status MincoOptimizer::optimize(const BoundaryState& head, const BoundaryState& 
   LBFGSpp::LBFGSSolver<double, LBFGSpp::LineSearchNocedalWright> solver(lp);
   double fx = 0.0;
   int iters = 0;
-  bool converged = true;
+  bool converged = true, ls_failed = false;
   try {
     iters = solver.minimize(obj, x, fx);
     converged = iters < params_.max_iterations;
   } catch (const std::exception&) {
     // Line-search failure near a kink of the distance field: fall back to the best point.
     converged = false;
+    ls_failed = true;
   }
   if (!std::isfinite(obj.best_f)) return Status::kSolverFailed;
   const int evals = last_.evaluations;
@@ -493,6 +494,7 @@ Status MincoOptimizer::optimize(const BoundaryState& head, const BoundaryState& 
   last_.iterations = iters;
   last_.evaluations = evals;
   last_.converged = converged;
+  last_.line_search_failed = ls_failed;
   if (info) *info = last_;
   *out = minco_.toTrajectory(t0_s, yaw_rad);
   return Status::kOk;

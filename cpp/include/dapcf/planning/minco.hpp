@@ -113,7 +113,7 @@ struct MincoParams {
   double penalty_smoothing = 1.0e-2; // μ of the C¹ hinge, in the squared units of each limit
   double limit_scale = 0.95;         // fraction of v/a/j limits used inside the cost
   int max_iterations = 300;
-  double rel_cost_tolerance = 1.0e-6;  // stop when J changed by less over 3 iterations
+  double rel_cost_tolerance = 1.0e-4;  // stop when J changed relatively by less over 3 iterations
   double grad_tolerance = 1.0e-6;      // ‖∂J/∂x‖ relative to max(1, ‖x‖)
   int memory = 8;                      // L-BFGS history
   void validate() const;
@@ -125,6 +125,7 @@ struct MincoInfo {
   double cost = kNaN;
   double cost_time = kNaN, cost_smoothness = kNaN, cost_dynamics = kNaN, cost_collision = kNaN;
   bool converged = false;  // false: stopped by the iteration cap or a line-search failure
+  bool line_search_failed = false;  // L-BFGS stopped early; the best point evaluated is returned
 };
 
 class MincoOptimizer {

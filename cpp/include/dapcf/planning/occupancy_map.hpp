@@ -19,7 +19,7 @@ struct OccupancyMapParams {
   double resolution_m = 0.05;
   Vec3 bounds_min_W = Vec3(-1.0, -3.0, -0.5);
   Vec3 bounds_max_W = Vec3(6.0, 3.0, 2.0);
-  double max_range_m = 8.0;
+  double max_range_m = 3.0;           // free space is carved up to here (the local planning horizon)
   double max_distance_m = 1.0;
   double prob_hit = 0.7;
   double prob_miss = 0.4;
