@@ -107,7 +107,7 @@ def show(world: World, out: str, speed: float = 0.0, vehicle=None) -> dict:
     vp = vehicle if vehicle is not None else _vehicle(None)
     thrust = vp.mass_kg * vp.gravity_m_s2 / 4.0
     fx = AerodynamicEffect(world, vp, AeroParams())
-    fig, axes = plt.subplots(2, 2, figsize=(13, 9.5))
+    fig, axes = plt.subplots(2, 2, figsize=(14, 9.5), constrained_layout=True)
     (ax_top, ax_side), (ax_cs, ax_line) = axes
     b = world.bounds
     vmax = 3.0
@@ -219,10 +219,13 @@ def show(world: World, out: str, speed: float = 0.0, vehicle=None) -> dict:
     ax_line.set_ylabel("RMS disturbance force [N]")
     ax_line.set_title("Disturbance magnitude along the line")
     ax_line.grid(True, alpha=0.3)
-    ax_line.legend(fontsize=8)
-    cb = fig.colorbar(im, ax=[ax_top, ax_side, ax_cs], shrink=0.85)
-    cb.set_label("RMS disturbance force √(|F̄|² + σ_Fz²) on a hovering vehicle [N]")
-    fig.suptitle(f"World '{world.name}': near-wall aerodynamic disturbance (grey = solid)", fontsize=13)
+    ax_line.legend(fontsize=8, loc="upper center")
+    for ax in (ax_top, ax_side, ax_cs):
+        cb = fig.colorbar(im, ax=ax, shrink=0.9)
+        cb.set_label("RMS disturbance force [N]")
+    fig.suptitle(f"World '{world.name}': near-wall aerodynamic disturbance on a level vehicle at hover thrust\n"
+                 "colour = RMS force √(|F̄|² + σ_Fz²): steady ground/ceiling/wall force plus turbulent spread; grey = solid",
+                 fontsize=12)
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return summary

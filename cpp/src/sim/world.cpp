@@ -326,20 +326,17 @@ struct TunnelGeometry {
     return sd;
   }
 
-  bool inside(const Vec3& p) const noexcept {
+  // Appends the tube's surfaces around p; returns whether p lies within [0, L] along the tube.
+  bool surfaces(const Vec3& p, LocalSurfaces* out, Local* where) const noexcept {
     const Local loc = locate(p);
-    return loc.s >= 0.0 && loc.s <= L;
-  }
-
-  void surfaces(const Vec3& p, LocalSurfaces* out) const noexcept {
-    const Local loc = locate(p);
+    *where = loc;
     const double sc = std::clamp(loc.s, 0.0, L);
     double w, h, dw, dh;
     profileAt(sc, &w, &h, &dw, &dh);
     if (loc.s < 0.0 || loc.s > L) {
       const bool window = std::abs(loc.l) < 0.5 * w && loc.u > 0.0 && loc.u < h;
       if (!window) push(out, loc.s < 0.0 ? Vec3(-loc.t) : loc.t, loc.s < 0.0 ? -loc.s : loc.s - L);
-      return;
+      return false;
     }
     push(out, loc.up, loc.u);
     {
@@ -357,6 +354,7 @@ struct TunnelGeometry {
       const double gn = g.norm();
       push(out, g / gn, (0.5 * w + loc.l) / gn);
     }
+    return true;
   }
 
   // Corners of the cross-section at s for the mesh; at a pitch junction the ceiling corners
@@ -867,13 +865,15 @@ RayHit World::raycast(const Vec3& o, const Vec3& dir, double max_range) const no
 }
 
 void World::surfaces(const Vec3& p, double range, LocalSurfaces* out) const noexcept {
+  detail::Local loc;
+  surfacesAt(p, range, out, &loc);
+}
+
+bool World::surfacesAt(const Vec3& p, double range, LocalSurfaces* out, detail::Local* loc) const noexcept {
   out->count = 0;
-  if (!p.allFinite()) return;
+  if (!p.allFinite()) return false;
   bool in_tube = false;
-  if (tunnel_) {
-    in_tube = tunnel_->inside(p);
-    tunnel_->surfaces(p, out);
-  }
+  if (tunnel_) in_tube = tunnel_->surfaces(p, out, loc);
   // The ground plane outside a tunnel is replaced by the tunnel's own floor inside it.
   for (std::size_t i = 0; i < planes_.size(); ++i) {
     if (tunnel_ && in_tube && i == 0) continue;
@@ -895,6 +895,7 @@ void World::surfaces(const Vec3& p, double range, LocalSurfaces* out) const noex
       }
     }
   }
+  return in_tube;
 }
 
 CrossSectionDistances World::crossSection(const Vec3& p, double range) const noexcept {
@@ -902,9 +903,8 @@ CrossSectionDistances World::crossSection(const Vec3& p, double range) const noe
   cs.floor_m = cs.ceiling_m = cs.left_m = cs.right_m = kInf;
   if (!p.allFinite()) return cs;
   LocalSurfaces ls;
-  surfaces(p, range, &ls);
-  if (tunnel_ && tunnel_->inside(p)) {
-    const detail::Local loc = tunnel_->locate(p);
+  detail::Local loc;
+  if (surfacesAt(p, range, &ls, &loc)) {
     cs.tangent = loc.t;
     cs.lateral = loc.lat;
     cs.up = loc.up;

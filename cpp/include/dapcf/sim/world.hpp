@@ -157,6 +157,7 @@ struct Aabb {
 };
 
 namespace detail {
+struct Local;
 struct TunnelGeometry;
 struct TriangleMesh;
 }  // namespace detail
@@ -208,6 +209,7 @@ class World {
     double d;    // n·p - d = signed distance
   };
   void finishSetup();
+  bool surfacesAt(const Vec3& p, double range, LocalSurfaces* out, detail::Local* loc) const noexcept;
   double planesDistance(const Vec3& p) const noexcept;
   double boxesDistance(const Vec3& p) const noexcept;
 
