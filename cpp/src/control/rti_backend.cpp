@@ -66,8 +66,8 @@ Status RtiBackend::prepare(double t, const MpcReference& reference, const Extern
   t_ = t;
   const InputVector& lo = problem_.inputLower();
   const InputVector& hi = problem_.inputUpper();
-  bool shifted = have_prev_ && mpc_detail::shiftSolution(problem_, wrench_, prev_t_, prev_x_, prev_u_, t, &xbar_, &ubar_);
-  if (!shifted) {
+  warm_ = have_prev_ && mpc_detail::shiftSolution(problem_, wrench_, prev_t_, prev_x_, prev_u_, t, &xbar_, &ubar_);
+  if (!warm_) {
     // Cold start around the reference: it is (nearly) dynamically consistent, so the defects
     // are small and the first QP is well conditioned.
     for (int k = 0; k <= N_; ++k) {
@@ -117,11 +117,26 @@ Status RtiBackend::feedback(const StateVector& x0_in, MpcSolution* solution) noe
   solution->iterations = 1;
   solution->feedback_time_ms = msSince(t0);
   solution->preparation_time_ms = prep_ms_;
+  solution->t_s = t_;
+  solution->status = Status::kSolverFailed;
   if (!ok) return Status::kSolverFailed;
   adoptIterate();
   xbar_[0] = x0;
   if (!iterateFinite()) return Status::kSolverFailed;
+  commit(solution);
   return Status::kOk;
+}
+
+void RtiBackend::commit(MpcSolution* solution) noexcept {
+  // Copies into the caller's and the warm-start storage (equal sizes, no allocation).
+  std::copy(xbar_.begin(), xbar_.end(), solution->x.begin());
+  std::copy(ubar_.begin(), ubar_.end(), solution->u.begin());
+  solution->cost = problem_.trajectoryCost(xbar_, ubar_, ref_);
+  solution->status = Status::kOk;
+  std::copy(xbar_.begin(), xbar_.end(), prev_x_.begin());
+  std::copy(ubar_.begin(), ubar_.end(), prev_u_.begin());
+  prev_t_ = t_;
+  have_prev_ = true;
 }
 
 Status RtiBackend::solve(double t, const StateVector& x0, const MpcReference& reference, const ExternalWrench& wrench,
@@ -134,39 +149,40 @@ Status RtiBackend::solve(double t, const StateVector& x0, const MpcReference& re
     return s;
   }
   s = feedback(x0, solution);
+  if (s == Status::kSolverFailed && warm_) {
+    // A warm start far from the measured state (after a jump in x̂ or a run of failures) can
+    // make the QP ill-conditioned; retry once around the reference before giving up.
+    have_prev_ = false;
+    if (prepare(t, reference, wrench) == Status::kOk) s = feedback(x0, solution);
+  }
   int qp_total = solution->qp_iterations;
   int iters = 1;
-  for (; s == Status::kOk && iters < problem_.params().rti_iterations_per_sample; ++iters) {
-    // Further Gauss–Newton iterations: x̄_0 = x̂ now, so Δx_0 = 0.
+  bool refined = false;
+  while (s == Status::kOk && iters < problem_.params().rti_iterations_per_sample) {
+    // Further Gauss–Newton iterations: x̄_0 = x̂ now, so Δx_0 = 0. A failed refinement leaves
+    // the feedback-phase solution (already output and committed) in place: it is a valid
+    // real-time iterate, so the sample still succeeds.
     linearise();
     int qi = 0;
-    if (!solveQp(StateVector::Zero(), &qi)) s = Status::kSolverFailed;
+    const bool ok = solveQp(StateVector::Zero(), &qi);
     qp_total += qi;
-    if (s != Status::kOk) break;
+    if (!ok) break;
     adoptIterate();
-    if (!iterateFinite()) s = Status::kSolverFailed;
-    // Converged: the last step no longer moves the inputs.
-    double step = 0.0;
-    for (int k = 0; k < N_; ++k) step = std::max(step, du_[k].cwiseAbs().maxCoeff());
-    if (step < 1e-9) {
-      ++iters;
+    if (!iterateFinite()) {
+      refined = false;  // keep the committed feedback solution, not this iterate
       break;
     }
+    ++iters;
+    refined = true;
+    double step = 0.0;
+    for (int k = 0; k < N_; ++k) step = std::max(step, du_[k].cwiseAbs().maxCoeff());
+    if (step < 1e-9) break;  // converged: the step no longer moves the inputs
   }
+  if (refined) commit(solution);
   solution->iterations = iters;
   solution->qp_iterations = qp_total;
   solution->status = s;
   solution->t_s = t;
-  if (s == Status::kOk) {
-    // Commit: copy into the caller's and the warm-start storage (equal sizes, no allocation).
-    std::copy(xbar_.begin(), xbar_.end(), solution->x.begin());
-    std::copy(ubar_.begin(), ubar_.end(), solution->u.begin());
-    solution->cost = problem_.trajectoryCost(xbar_, ubar_, ref_);
-    std::copy(xbar_.begin(), xbar_.end(), prev_x_.begin());
-    std::copy(ubar_.begin(), ubar_.end(), prev_u_.begin());
-    prev_t_ = t;
-    have_prev_ = true;
-  }
   solution->solve_time_ms = msSince(t0);
   return s;
 }

@@ -23,9 +23,10 @@ struct MpcSolution {
   double feedback_time_ms = kNaN;    // rti: QP after x̂ arrives
   double t_s = kNaN;         // time of x̂
 
+  // Sizes for a horizon and fills with NaN (nothing solved yet).
   void resize(int horizon_steps) {
-    x.resize(static_cast<std::size_t>(horizon_steps) + 1);
-    u.resize(static_cast<std::size_t>(horizon_steps));
+    x.assign(static_cast<std::size_t>(horizon_steps) + 1, StateVector::Constant(kNaN));
+    u.assign(static_cast<std::size_t>(horizon_steps), InputVector::Constant(kNaN));
   }
 };
 

@@ -30,6 +30,7 @@ class RtiBackend final : public MpcSolver {
 
   void reset() override;
   // prepare + feedback, then rti_iterations_per_sample − 1 further Gauss–Newton iterations.
+  // If the warm-started QP fails, one cold retry around the reference follows.
   Status solve(double t, const StateVector& x0, const MpcReference& reference, const ExternalWrench& wrench,
                MpcSolution* solution) noexcept override;
   const char* name() const noexcept override { return "rti"; }
@@ -38,8 +39,9 @@ class RtiBackend final : public MpcSolver {
   // Preparation phase: linearise around the previous solution shifted to time t (or, on a cold
   // start, around the reference). Copies the reference and wrench for the feedback phase.
   Status prepare(double t, const MpcReference& reference, const ExternalWrench& wrench) noexcept;
-  // Feedback phase: one QP for the measured state, then the solution update. Requires a
-  // successful prepare() since the last feedback.
+  // Feedback phase: one QP for the measured state, then the solution update, written to
+  // *solution and kept as the next warm start. Requires a successful prepare() since the last
+  // feedback.
   Status feedback(const StateVector& x0, MpcSolution* solution) noexcept;
 
   double lastPreparationMs() const { return prep_ms_; }
@@ -53,6 +55,7 @@ class RtiBackend final : public MpcSolver {
   void riccatiFactor() noexcept;
   void riccatiSolve(const StateVector& dx0) noexcept;  // uses rt_ (modified gradient)
   void adoptIterate() noexcept;  // x̄ += Δx, ū += Δu, renormalise
+  void commit(MpcSolution* solution) noexcept;  // output the iterate and keep it as warm start
   bool iterateFinite() const noexcept;
 
   MdnmpcProblem problem_;
@@ -87,6 +90,7 @@ class RtiBackend final : public MpcSolver {
   ExternalWrench wrench_;
   double t_ = kNaN;
   bool prepared_ = false;
+  bool warm_ = false;  // the current linearisation point is a shifted previous solution
   double prep_ms_ = kNaN;
 };
 
