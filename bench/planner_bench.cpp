@@ -111,9 +111,12 @@ void BM_FrontEndAStar(benchmark::State& state) {
   state.counters["waypoints"] = static_cast<double>(r.waypoints.size());
 }
 
+// range(1): maximum segment length of the pruned path in cm (60: default, 32: ~10 pieces).
 void BM_BackEndMinco(benchmark::State& state) {
   Scene& sc = scene(static_cast<int>(state.range(0)));
-  AStarFrontEnd astar;
+  AStarParams ap;
+  ap.max_segment_length_m = 0.01 * static_cast<double>(state.range(1));
+  AStarFrontEnd astar(ap);
   FrontEndResult r;
   if (astar.search(*sc.map, sc.start, sc.goal, &r) != Status::kOk) {
     state.SkipWithError("front end failed");
@@ -158,6 +161,6 @@ void BM_ReplanFull(benchmark::State& state) {
 // Argument: 0 straight, 1 sloped, 2 curved.
 BENCHMARK(BM_MapUpdatePerScan)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FrontEndAStar)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_BackEndMinco)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_BackEndMinco)->ArgsProduct({{0, 1, 2}, {60, 32}})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ReplanFull)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();

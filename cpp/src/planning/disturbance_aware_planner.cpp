@@ -115,8 +115,10 @@ Status DisturbanceAwarePlanner::backEnd(double t_s, const BoundaryState& start, 
   Status last = Status::kSolverFailed;
   for (int attempt = 0; attempt < params_.max_attempts; ++attempt) {
     out->attempts = attempt + 1;
-    if (attempt > 0 && points.size() < 64) {
-      // More freedom: split every segment in two; the warm-start durations no longer apply.
+    // Attempt 1: as given; attempt 2: same pieces (topology and warm start kept), stiffer
+    // penalties; attempt 3+: more freedom as well.
+    if (attempt > 1 && points.size() < 64) {
+      // Split every segment in two; the warm-start durations no longer apply.
       std::vector<Vec3> finer;
       Vec3 prev = start.p_W;
       for (const Vec3& p : points) {
@@ -147,6 +149,7 @@ Status DisturbanceAwarePlanner::backEnd(double t_s, const BoundaryState& start, 
     }
     MincoParams mp = params_.minco;
     mp.weight_collision *= std::pow(4.0, attempt);
+    mp.weight_dynamics *= std::pow(4.0, attempt);
     minco_.reset(mp);
     PolynomialTrajectory cand;
     last = minco_.optimize(start, tail, W, T0, &map, lim.v_max, t_s, yaw, &cand, &out->minco);

@@ -474,19 +474,25 @@ Status MincoOptimizer::optimize(const BoundaryState& head, const BoundaryState& 
   lp.past = 3;
   lp.delta = params_.rel_cost_tolerance;
   lp.max_iterations = params_.max_iterations;
-  lp.max_linesearch = 40;
+  lp.max_linesearch = 16;
   lp.linesearch = LBFGSpp::LBFGS_LINESEARCH_BACKTRACKING_STRONG_WOLFE;
   LBFGSpp::LBFGSSolver<double, LBFGSpp::LineSearchNocedalWright> solver(lp);
   double fx = 0.0;
   int iters = 0;
-  bool converged = true, ls_failed = false;
-  try {
-    iters = solver.minimize(obj, x, fx);
-    converged = iters < params_.max_iterations;
-  } catch (const std::exception&) {
-    // Line-search failure near a kink of the distance field: fall back to the best point.
-    converged = false;
-    ls_failed = true;
+  bool converged = false, ls_failed = false;
+  // The hyperplanes of J_c come from a voxelised distance field, so the cost has small jumps
+  // where the nearest obstacle voxel changes; a strong-Wolfe search can fail there. Then restart
+  // once from the best point with a fresh curvature history.
+  for (int restart = 0; restart < 2; ++restart) {
+    try {
+      const int k = solver.minimize(obj, x, fx);
+      iters += k;
+      converged = k < lp.max_iterations;
+      break;
+    } catch (const std::exception&) {
+      ls_failed = true;
+      x = obj.best_x;
+    }
   }
   if (!std::isfinite(obj.best_f)) return Status::kSolverFailed;
   const int evals = last_.evaluations;

@@ -5,9 +5,10 @@ Planner benchmark in the three paper tunnels (straight, sloped, curved) at 0.05 
 * map update: the simulated LiDAR (dapcf.Lidar, 180 x 16 beams) scans from the centre line every
   0.1 m (10 Hz at 1 m/s) and every scan is inserted into the OctoMap with ray casting and the
   incremental dynamicEDT3D update; ``map_update_ms`` is the mean time per scan;
-* front end: A* from 0.4 m before the entry to 0.4 m after the exit on the map built from scans;
+* front end: A* (median of warm runs: the distance-field cache is reused while the map is
+  unchanged; ``front_end_cold_ms`` is one run of a fresh A*) from 0.3 m inside the entry to 0.3 m before the exit on the map built from scans;
 * back end: MINCO with the collision term, warm-started from the A* waypoints (``pieces``,
-  ``iterations``);
+  ``iterations``), and the same with the path cut into ~10 pieces (``back_end_10_ms``);
 * replan: the full planner (front end + back end + dense certificate) as in a replan.
 
 Times are medians over --repeats runs, measured side by side in this process. Targets (issue 6):
@@ -35,7 +36,6 @@ def _build_map(core, world, resolution: float, spacing: float = 0.1):
     mp.resolution_m = resolution
     mp.bounds_min_W = np.asarray(box.min_m) - margin
     mp.bounds_max_W = np.asarray(box.max_m) + margin
-    mp.max_range_m = 8.0
     omap = core.OccupancyMap(mp)
     lidar_params = core.LidarParams()
     lidar_params.range_noise_m = 0.0
@@ -62,8 +62,10 @@ def _build_map(core, world, resolution: float, spacing: float = 0.1):
         times.append((time.perf_counter() - t0) * 1e3)
         if st != core.Status.ok:
             raise RuntimeError(f"insert_scan failed: {st}")
-    start = np.asarray(world.entry_point) - 0.4 * entry_t
-    goal = np.asarray(world.exit_point) + 0.4 * exit_t
+    # Start and goal 0.3 m inside the ends: the simulated LiDAR reports nothing for beams without
+    # a return, so the sky beyond the tunnel ends stays unknown, which the planner treats as solid.
+    start = np.asarray(world.centerline_point(0.3))
+    goal = np.asarray(world.centerline_point(length - 0.3))
     return omap, times, start, goal
 
 
@@ -88,8 +90,9 @@ def run(repeats: int = 5, resolution: float = 0.05) -> dict:
         all_scans += scan_ms
         params = core.PlannerParams()
         astar = core.AStarFrontEnd(params.astar)
+        cold_ms, _ = _median_ms(lambda: core.AStarFrontEnd(params.astar).search(omap, start, goal), 1)
         fe_ms, (fe_status, fe) = _median_ms(lambda: astar.search(omap, start, goal), repeats)
-        entry = {"front_end_ms": fe_ms, "front_end_status": fe_status.name, "reached_goal": fe.reached_goal,
+        entry = {"front_end_ms": fe_ms, "front_end_cold_ms": cold_ms, "front_end_status": fe_status.name, "reached_goal": fe.reached_goal,
                  "map_update_ms": statistics.mean(scan_ms), "scans": len(scan_ms)}
         if fe_status == core.Status.ok:
             wp = np.asarray(fe.waypoints)
@@ -102,6 +105,20 @@ def run(repeats: int = 5, resolution: float = 0.05) -> dict:
             head, tail = core.BoundaryState(wp[0]), core.BoundaryState(wp[-1])
             be_ms, (be_status, traj, info) = _median_ms(
                 lambda: minco.optimize(head, tail, wp[1:-1], T0, omap, core.SpeedLimitProfile(v_max)), repeats)
+            # The issue's target is stated for 10 pieces: the same tunnel cut into ~10 segments.
+            ap10 = core.AStarParams()
+            ap10.max_segment_length_m = fe.path_length_m / 10.0 + 1e-3
+            st10, fe10 = core.AStarFrontEnd(ap10).search(omap, start, goal)
+            if st10 == core.Status.ok:
+                wp10 = np.asarray(fe10.waypoints)
+                seg10 = np.linalg.norm(np.diff(wp10, axis=0), axis=1)
+                T10 = np.maximum(seg10 / (params.initial_speed_fraction * v_max), params.min_piece_duration_s)
+                T10[0] += v_max / params.minco.a_max_m_s2
+                T10[-1] += v_max / params.minco.a_max_m_s2
+                b10_ms, (_, _, info10) = _median_ms(
+                    lambda: minco.optimize(core.BoundaryState(wp10[0]), core.BoundaryState(wp10[-1]), wp10[1:-1],
+                                           T10, omap, core.SpeedLimitProfile(v_max)), repeats)
+                entry.update({"back_end_10_ms": b10_ms, "pieces_10": len(wp10) - 1})
             planner = core.DisturbanceAwarePlanner(params)
             rp_ms, out = _median_ms(lambda: planner.plan(0.0, core.BoundaryState(start), goal, v_max, omap), repeats)
             cert = out.certificate
@@ -140,9 +157,11 @@ def main(argv: list[str] | None = None) -> int:
         if "back_end_ms" not in e:
             print(f"  {name:8s} front end {e['front_end_status']}")
             continue
-        print(f"  {name:8s} front end {e['front_end_ms']:6.2f} ms | back end {e['back_end_ms']:6.2f} ms, "
-              f"{e['pieces']:2d} pieces, {e['iterations']:3d} it | replan {e['replan_ms']:6.2f} ms "
-              f"({e['replan_event']}, certified={e['certified']}, clearance {e['min_clearance_m']:.3f} m)")
+        print(f"  {name:8s} front end {e['front_end_ms']:6.2f} ms (cold {e['front_end_cold_ms']:.2f}) | back end "
+              f"{e['back_end_ms']:6.2f} ms, {e['pieces']:2d} pieces, {e['iterations']:3d} it"
+              f" ({e.get('back_end_10_ms', float('nan')):.2f} ms with {e.get('pieces_10', 0)} pieces)"
+              f" | replan {e['replan_ms']:6.2f} ms ({e['replan_event']}, certified={e['certified']},"
+              f" clearance {e['min_clearance_m']:.3f} m)")
     print(f"  targets: back end <= {TARGETS['back_end_ms']} ms, replan <= {TARGETS['replan_ms']} ms")
     return 0
 

@@ -46,7 +46,7 @@ struct PlannerParams {
   double retime_threshold_m_s = 0.08;
   double initial_speed_fraction = 0.8;  // initial durations: length / (fraction · v_max)
   double min_piece_duration_s = 0.08;
-  int max_attempts = 3;                 // back-end attempts (more pieces, stiffer J_c)
+  int max_attempts = 3;                 // back-end attempts: 2nd stiffer J_d, J_c; 3rd also 2x pieces
   double goal_tolerance_m = 0.05;
   void validate() const;
 };

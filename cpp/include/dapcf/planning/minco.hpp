@@ -109,7 +109,7 @@ struct MincoParams {
   double a_max_m_s2 = 2.0;
   double j_max_m_s3 = 15.0;
   double safety_margin_m = 0.28;     // C_o: penalty starts when the distance field drops below
-  int samples_per_piece = 12;        // sample intervals per piece for J_d and J_c
+  int samples_per_piece = 10;        // sample intervals per piece for J_d and J_c
   double penalty_smoothing = 1.0e-2; // μ of the C¹ hinge, in the squared units of each limit
   double limit_scale = 0.95;         // fraction of v/a/j limits used inside the cost
   int max_iterations = 300;
