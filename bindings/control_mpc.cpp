@@ -76,6 +76,7 @@ DAPCF_BINDING(45, control_mpc) {
       .def_readwrite("qp_max_iterations", &MpcParams::qp_max_iterations)
       .def_readwrite("qp_tolerance", &MpcParams::qp_tolerance)
       .def_readwrite("ipopt_max_iter", &MpcParams::ipopt_max_iter)
+      .def_readwrite("ipopt_exact_hessian", &MpcParams::ipopt_exact_hessian)
       .def_readwrite("ipopt_max_wall_time_s", &MpcParams::ipopt_max_wall_time_s)
       .def_readwrite("ipopt_tolerance", &MpcParams::ipopt_tolerance)
       .def_readwrite("fallback_max_steps", &MpcParams::fallback_max_steps)

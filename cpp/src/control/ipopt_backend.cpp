@@ -24,7 +24,8 @@ constexpr int kNz = kNx + kNu;  // variables per shooting node (x_k then u_k)
 // when the solve succeeded.
 class MpcTnlp final : public Ipopt::TNLP {
  public:
-  explicit MpcTnlp(const MdnmpcProblem& problem) : problem_(problem), N_(problem.horizon()) {
+  MpcTnlp(const MdnmpcProblem& problem, bool exact_hessian)
+      : problem_(problem), N_(problem.horizon()), exact_(exact_hessian) {
     n_ = (N_ + 1) * kNx + N_ * kNu;
     m_ = (N_ + 1) * kNx;
     xn_.resize(N_);
@@ -65,7 +66,7 @@ class MpcTnlp final : public Ipopt::TNLP {
     n = n_;
     m = m_;
     nnz_jac_g = kNx + N_ * (kNx + kNx * kNx + kNx * kNu);
-    nnz_h_lag = 0;  // limited-memory Hessian
+    nnz_h_lag = exact_ ? N_ * kBlock + kTerminal : 0;  // lower triangles of the stage blocks
     style = C_STYLE;
     return true;
   }
@@ -171,6 +172,43 @@ class MpcTnlp final : public Ipopt::TNLP {
     return Eigen::Map<const Eigen::VectorXd>(values, e).allFinite();
   }
 
+  // Exact Hessian of the Lagrangian σ f + λᵀ g: block diagonal over the nodes (x_k, u_k).
+  // Stage block: σ ∇²ℓ_k + ∇²(−λ_{k+1}ᵀ f_d(x_k, u_k)); terminal block: σ ∇²ℓ_N.
+  bool eval_h(Index, const Number* z, bool, Number obj_factor, Index, const Number* lambda, bool, Index,
+              Index* iRow, Index* jCol, Number* values) override {
+    Index e = 0;
+    if (values == nullptr) {
+      for (int k = 0; k <= N_; ++k) {
+        const int nb = k < N_ ? kNz : kNx;
+        for (int i = 0; i < nb; ++i)
+          for (int j = 0; j <= i; ++j, ++e) {
+            iRow[e] = xi(k) + i;
+            jCol[e] = xi(k) + j;
+          }
+      }
+      return true;
+    }
+    StateVector g;
+    StateMatrix Hx;
+    MdnmpcProblem::StageHessian H;
+    const InputVector& R = problem_.inputHessianDiagonal();
+    for (int k = 0; k <= N_; ++k) {
+      problem_.stateCostDerivatives(state(z, k), ref_.states[k], k > 0, &g, &Hx);
+      if (k < N_) {
+        const StateVector mu = -Eigen::Map<const StateVector>(lambda + (k + 1) * kNx);
+        if (!problem_.discreteStepHessian(state(z, k), input(z, k), wrench, mu, &H)) return false;
+        H.topLeftCorner<kNx, kNx>() += obj_factor * Hx;
+        H.bottomRightCorner<kNu, kNu>().diagonal() += obj_factor * R;
+        for (int i = 0; i < kNz; ++i)
+          for (int j = 0; j <= i; ++j) values[e++] = H(i, j);
+      } else {
+        for (int i = 0; i < kNx; ++i)
+          for (int j = 0; j <= i; ++j) values[e++] = obj_factor * Hx(i, j);
+      }
+    }
+    return true;
+  }
+
   void finalize_solution(Ipopt::SolverReturn status, Index n, const Number* z, const Number* z_L, const Number* z_U,
                          Index m, const Number*, const Number* lambda, Number obj, const Ipopt::IpoptData*,
                          Ipopt::IpoptCalculatedQuantities*) override {
@@ -197,8 +235,11 @@ class MpcTnlp final : public Ipopt::TNLP {
   StateVector state(const Number* z, int k) const { return Eigen::Map<const StateVector>(z + xi(k)); }
   InputVector input(const Number* z, int k) const { return Eigen::Map<const InputVector>(z + ui(k)); }
 
+  static constexpr int kBlock = kNz * (kNz + 1) / 2;
+  static constexpr int kTerminal = kNx * (kNx + 1) / 2;
   const MdnmpcProblem& problem_;
   int N_;
+  bool exact_;
   int n_, m_;
   bool jac_valid_ = false;
   std::vector<StateVector> xn_;
@@ -224,19 +265,21 @@ IpoptBackend::IpoptBackend(const MpcParams& params, const VehicleParams& vehicle
     : problem_(params, vehicle), impl_(std::make_unique<Impl>()) {
   Impl& s = *impl_;
   s.wall_limit_s = params.ipopt_max_wall_time_s;
-  s.nlp = new MpcTnlp(problem_);
+  // The exact Hessian needs the second-order adjoint of one RK4 step (rk4_substeps = 1).
+  const bool exact = params.ipopt_exact_hessian && params.rk4_substeps == 1;
+  s.nlp = new MpcTnlp(problem_, exact);
   s.app = IpoptApplicationFactory();
   auto opt = s.app->Options();
   opt->SetIntegerValue("print_level", 0);
   opt->SetStringValue("sb", "yes");
-  opt->SetStringValue("hessian_approximation", "limited-memory");
+  opt->SetStringValue("hessian_approximation", exact ? "exact" : "limited-memory");
   opt->SetIntegerValue("max_iter", params.ipopt_max_iter);
   opt->SetNumericValue("tol", params.ipopt_tolerance);
   opt->SetNumericValue("acceptable_tol", std::max(1e3 * params.ipopt_tolerance, 1e-6));
   // The dynamics are equality constraints and x_0 is pinned by one, so the only inequalities
   // are the thrust boxes; keep them exact rather than relaxed by 1e-8.
   opt->SetNumericValue("bound_relax_factor", 0.0);
-  opt->SetStringValue("mu_strategy", "adaptive");
+  opt->SetStringValue("mu_strategy", "adaptive");  // measured: fewer warm iterations than monotone
   if (s.app->Initialize() != Ipopt::Solve_Succeeded)
     throw ConfigError("ipopt", "Ipopt failed to initialise");
   const auto n = static_cast<std::size_t>(s.nlp->n());

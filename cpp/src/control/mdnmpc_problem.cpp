@@ -170,3 +170,139 @@ void MdnmpcProblem::alignQuaternion(const Vec4& q_near, StateVector* x) noexcept
 }
 
 }  // namespace dapcf
+
+namespace dapcf {
+
+namespace {
+using Mat34 = Eigen::Matrix<double, 3, 4>;
+constexpr int kZ = kNx + kNu;
+constexpr double kMinSpeedLagThrustN = 1e-6;  // as in model/dynamics.cpp
+
+// Hess_q (aᵀ R(q) c) for R = I + 2w[u]× + 2[u]×² (the polynomial of core/quaternion.hpp).
+Mat4 rotationBilinearHessian(const Vec3& a, const Vec3& c) {
+  Mat4 H = Mat4::Zero();
+  const Vec3 ca = c.cross(a);
+  H.block<1, 3>(0, 1) = 2.0 * ca.transpose();
+  H.block<3, 1>(1, 0) = 2.0 * ca;
+  H.block<3, 3>(1, 1) = 2.0 * (a * c.transpose() + c * a.transpose()) - 4.0 * a.dot(c) * Mat3::Identity();
+  return H;
+}
+}  // namespace
+
+// ∇²_{(x,u)} (wᵀ f(x, u)) of the continuous model of dynamics.hpp, term by term.
+static void modelHessian(const QuadrotorModel& model, const StateVector& x, const InputVector& u, const StateVector& w,
+                         MdnmpcProblem::StageHessian* H) noexcept {
+  const VehicleParams& p = model.params();
+  const Vec4 q = x.segment<4>(sx::kQ);
+  const Vec3 v = x.segment<3>(sx::kV);
+  const Vec4 t = x.segment<4>(sx::kT);
+  const Vec4 wq = w.segment<4>(sx::kQ);
+  const Vec3 a = w.segment<3>(sx::kV) / p.mass_kg;
+  const Vec3 c = w.segment<3>(sx::kW).cwiseQuotient(p.inertia_kg_m2);
+  const Mat3 R = rotationFromWxyz<double>(q);
+  const Mat3 Gam = p.rotor_drag_kg_s.asDiagonal();
+  H->setZero();
+  // q̇ = ½ q ⊗ [0, ω] = ½ Σ_j ω_j R(e_{j+1}) q: bilinear in (q, ω).
+  for (int j = 0; j < 3; ++j) {
+    Vec4 e = Vec4::Zero();
+    e(j + 1) = 1.0;
+    const Vec4 col = 0.5 * quatRightMatrix(e).transpose() * wq;
+    H->block<4, 1>(sx::kQ, sx::kW + j) += col;
+    H->block<1, 4>(sx::kW + j, sx::kQ) += col.transpose();
+  }
+  // Thrust: (T/m) wᵀ R(q) e3 with T = Σ t.
+  const double T = t.sum();
+  H->block<4, 4>(sx::kQ, sx::kQ) += T * rotationBilinearHessian(a, Vec3::UnitZ());
+  const Vec4 dq_thrust = rotationJacobian(q, Vec3::UnitZ()).transpose() * a;
+  for (int i = 0; i < 4; ++i) {
+    H->block<4, 1>(sx::kQ, sx::kT + i) += dq_thrust;
+    H->block<1, 4>(sx::kT + i, sx::kQ) += dq_thrust.transpose();
+  }
+  // Drag: −(Rᵀa)ᵀ Γ (Rᵀv).
+  const Vec3 alpha = R.transpose() * a;
+  const Vec3 beta = R.transpose() * v;
+  const Mat34 Ja = rotationTransposeJacobian(q, a);
+  const Mat34 Jb = rotationTransposeJacobian(q, v);
+  H->block<4, 4>(sx::kQ, sx::kQ) -= Ja.transpose() * Gam * Jb + Jb.transpose() * Gam * Ja +
+                                    rotationBilinearHessian(a, Gam * beta) + rotationBilinearHessian(v, Gam * alpha);
+  const Mat34 dv_dq = -(rotationJacobian(q, Gam * alpha) + R * Gam * Ja);  // ∂/∂q of ∂s/∂v = −RΓRᵀa
+  H->block<3, 4>(sx::kV, sx::kQ) += dv_dq;
+  H->block<4, 3>(sx::kQ, sx::kV) += dv_dq.transpose();
+  // Gyroscopic: −cᵀ(ω × Jω) = ωᵀ [c]× J ω.
+  const Mat3 M = skew(c) * p.inertia_kg_m2.asDiagonal();
+  H->block<3, 3>(sx::kW, sx::kW) += M + M.transpose();
+  // Motor law: linear for the thrust lag; the speed lag 2(√(t u) − t)/σ is not.
+  if (p.motor_model == MotorModel::kSpeedLag) {
+    const double s = p.motor_time_constant_s;
+    for (int i = 0; i < 4; ++i) {
+      if (t(i) <= kMinSpeedLagThrustN || u(i) <= kMinSpeedLagThrustN) continue;
+      const double wt = w(sx::kT + i);
+      (*H)(sx::kT + i, sx::kT + i) += wt * (-0.5 * std::sqrt(u(i)) * std::pow(t(i), -1.5) / s);
+      (*H)(kNx + i, kNx + i) += wt * (-0.5 * std::sqrt(t(i)) * std::pow(u(i), -1.5) / s);
+      const double tu = wt * 0.5 / (std::sqrt(t(i) * u(i)) * s);
+      (*H)(sx::kT + i, kNx + i) += tu;
+      (*H)(kNx + i, sx::kT + i) += tu;
+    }
+  }
+}
+
+bool MdnmpcProblem::discreteStepHessian(const StateVector& x, const InputVector& u, const ExternalWrench& w,
+                                        const StateVector& mu, StageHessian* H) const noexcept {
+  if (params_.rk4_substeps != 1) return false;
+  const double h = params_.dt_s;
+  using Sens = Eigen::Matrix<double, kNx, kZ>;
+  StateMatrix A[4];
+  InputMatrix B[4];
+  StateVector xs[4], k[4];
+  Sens S[4], K[4];
+  const double c_stage[4] = {0.0, 0.5 * h, 0.5 * h, h};
+  // Forward: stage points, their sensitivities S_i = ∂x_i/∂z and K_i = ∂k_i/∂z.
+  for (int i = 0; i < 4; ++i) {
+    if (i == 0) {
+      xs[0] = x;
+      S[0].setZero();
+      S[0].leftCols<kNx>().setIdentity();
+    } else {
+      xs[i] = x + c_stage[i] * k[i - 1];
+      S[i] = S[0] + c_stage[i] * K[i - 1];
+    }
+    k[i] = model_.derivative(xs[i], u, w);
+    model_.jacobians(xs[i], u, w, &A[i], &B[i]);
+    K[i] = A[i] * S[i];
+    K[i].rightCols<kNu>() += B[i];
+  }
+  const StateVector y = x + (h / 6.0) * (k[0] + 2.0 * k[1] + 2.0 * k[2] + k[3]);
+  const Sens Y = S[0] + (h / 6.0) * (K[0] + 2.0 * K[1] + 2.0 * K[2] + K[3]);
+  // Renormalisation N(y): its Jacobian maps μ to ν, its Hessian acts on the quaternion.
+  const Vec4 qy = y.segment<4>(sx::kQ);
+  const double r = qy.norm();
+  const Vec4 n = qy / r;
+  StateVector nu = mu;
+  nu.segment<4>(sx::kQ) = (Mat4::Identity() - n * n.transpose()) * mu.segment<4>(sx::kQ) / r;
+  const Vec4 mq = mu.segment<4>(sx::kQ);
+  const double mqq = mq.dot(qy);
+  const Mat4 Hn = -(mq * qy.transpose() + qy * mq.transpose()) / (r * r * r) - mqq / (r * r * r) * Mat4::Identity() +
+                  3.0 * mqq / std::pow(r, 5) * qy * qy.transpose();
+  // Reverse: adjoints w_i of the stage derivatives k_i.
+  StateVector wk[4];
+  wk[3] = (h / 6.0) * nu;
+  wk[2] = (2.0 * h / 6.0) * nu + h * (A[3].transpose() * wk[3]);
+  wk[1] = (2.0 * h / 6.0) * nu + 0.5 * h * (A[2].transpose() * wk[2]);
+  wk[0] = (h / 6.0) * nu + 0.5 * h * (A[1].transpose() * wk[1]);
+  // H = Σ_i T_iᵀ ∇²(w_iᵀ f)(x_i, u) T_i + Yᵀ ∇²(μᵀN)(y) Y, with T_i = ∂(x_i, u)/∂z.
+  H->setZero();
+  StageHessian Hf, Ti;
+  Ti.setZero();
+  Ti.bottomRightCorner<kNu, kNu>().setIdentity();
+  for (int i = 0; i < 4; ++i) {
+    modelHessian(model_, xs[i], u, wk[i], &Hf);
+    Ti.topRows<kNx>() = S[i];
+    H->noalias() += Ti.transpose() * Hf * Ti;
+  }
+  const Eigen::Matrix<double, 4, kZ> Yq = Y.middleRows<4>(sx::kQ);
+  H->noalias() += Yq.transpose() * Hn * Yq;
+  *H = 0.5 * (*H + H->transpose());
+  return H->allFinite();
+}
+
+}  // namespace dapcf

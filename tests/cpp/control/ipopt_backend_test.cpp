@@ -55,6 +55,26 @@ TEST(IpoptBackend, SolutionIsDynamicallyConsistentAndInBounds) {
   EXPECT_NEAR(s.cost, ipopt.problem().trajectoryCost(s.x, s.u, ref), 1e-9 * s.cost);
 }
 
+TEST(IpoptBackend, ExactAndLimitedMemoryHessiansReachTheSameOptimum) {
+  VehicleParams v;
+  MpcParams exact = generous();
+  exact.ipopt_tolerance = 1e-9;
+  MpcParams lbfgs = exact;
+  lbfgs.ipopt_exact_hessian = false;
+  lbfgs.ipopt_max_iter = 3000;
+  IpoptBackend a(exact, v), b(lbfgs, v);
+  const MpcReference ref = hoverReference(exact, v, Vec3(0.5, 0, 1.5));
+  MpcSolution sa, sb;
+  sa.resize(exact.horizon_steps);
+  sb.resize(exact.horizon_steps);
+  ASSERT_EQ(a.solve(0.0, start(v), ref, ExternalWrench{}, &sa), Status::kOk);
+  ASSERT_EQ(b.solve(0.0, start(v), ref, ExternalWrench{}, &sb), Status::kOk);
+  EXPECT_NEAR(sa.cost, sb.cost, 1e-6 * sa.cost);
+  for (int k = 0; k < exact.horizon_steps; ++k) EXPECT_LT((sa.u[k] - sb.u[k]).norm(), 1e-3) << "node " << k;
+  // Newton on the exact Hessian converges in far fewer iterations than the quasi-Newton.
+  EXPECT_LT(2 * sa.iterations, sb.iterations);
+}
+
 TEST(IpoptBackend, TimedOutSolveDoesNotPoisonTheNext) {
   VehicleParams v;
   const MpcParams p = generous();

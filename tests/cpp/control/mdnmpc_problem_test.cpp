@@ -202,6 +202,58 @@ TEST(MdnmpcProblem, SubstepJacobiansMatchFiniteDifferences) {
   }
 }
 
+TEST(MdnmpcProblem, DiscreteStepHessianMatchesFiniteDifferencesOfTheJacobian) {
+  // ∇²(μᵀ f_d) against central differences of the exact gradient [A B]ᵀμ, for both motor laws.
+  for (MotorModel motor : {MotorModel::kThrustLag, MotorModel::kSpeedLag}) {
+    VehicleParams v;
+    v.motor_model = motor;
+    MdnmpcProblem prob(MpcParams{}, v);
+    std::mt19937 rng(5);
+    std::normal_distribution<double> n(0.0, 1.0);
+    ExternalWrench w;
+    w.f_ext_W = Vec3(0.4, -0.2, 0.3);
+    w.tau_ext_B = Vec3(0.01, -0.02, 0.005);
+    for (int trial = 0; trial < 5; ++trial) {
+      const StateVector x = randomState(rng);
+      const InputVector u(2.0 + 0.5 * trial, 3.0, 2.5, 3.5);
+      StateVector mu;
+      for (int i = 0; i < kNx; ++i) mu(i) = n(rng);
+      MdnmpcProblem::StageHessian H;
+      ASSERT_TRUE(prob.discreteStepHessian(x, u, w, mu, &H));
+      auto grad = [&](const StateVector& xx, const InputVector& uu) {
+        StateVector xn;
+        StateMatrix A;
+        InputMatrix B;
+        prob.discreteStep(xx, uu, w, &xn, &A, &B);
+        Eigen::Matrix<double, kNx + kNu, 1> g;
+        g << A.transpose() * mu, B.transpose() * mu;
+        return g;
+      };
+      const double h = 1e-6;
+      for (int i = 0; i < kNx + kNu; ++i) {
+        StateVector xp = x, xm = x;
+        InputVector up = u, um = u;
+        if (i < kNx) {
+          xp(i) += h;
+          xm(i) -= h;
+        } else {
+          up(i - kNx) += h;
+          um(i - kNx) -= h;
+        }
+        const Eigen::Matrix<double, kNx + kNu, 1> col = (grad(xp, up) - grad(xm, um)) / (2 * h);
+        EXPECT_LT((H.col(i) - col).cwiseAbs().maxCoeff(), 1e-5 * (1 + col.cwiseAbs().maxCoeff()))
+            << "motor " << static_cast<int>(motor) << " trial " << trial << " column " << i;
+      }
+    }
+  }
+  MpcParams sub;
+  sub.rk4_substeps = 2;
+  MdnmpcProblem prob2(sub, VehicleParams{});
+  MdnmpcProblem::StageHessian H;
+  EXPECT_FALSE(prob2.discreteStepHessian(StateVector::Zero(), InputVector::Ones(), ExternalWrench{},
+                                         StateVector::Ones(), &H));
+}
+
 TEST(MdnmpcProblem, TrajectoryCostSumsStagesAndSkipsYawPenaltyAtNodeZero) {
   VehicleParams v;
   MpcParams p;

@@ -4,12 +4,12 @@
 //
 //  - variables z = [x_0, u_0, x_1, u_1, …, x_N], constraints x_0 = x̂ and
 //    x_{k+1} − f(x_k, u_k, f̂_ext, τ̂_ext) = 0, rotor thrust bounds as variable bounds;
-//  - exact first derivatives: the analytic Jacobians of the RK4 map (model/dynamics.hpp) and
-//    the analytic cost gradient; no finite differences anywhere;
-//  - Hessian of the Lagrangian by Ipopt's limited-memory quasi-Newton update
-//    (hessian_approximation = limited-memory, built from those exact gradients). The cost
-//    part alone is exactly quadratic, but the constraint curvature needs the second
-//    derivatives of the RK4 map, which this back end does not implement (see the report);
+//  - exact derivatives: the analytic Jacobians of the RK4 map (model/dynamics.hpp), the
+//    analytic cost gradient; no finite differences anywhere;
+//  - exact Hessian of the Lagrangian (ipopt_exact_hessian, default): the cost Hessian plus the
+//    constraint curvature ∇²(λᵀ f_d) by the second-order adjoint of the RK4 step
+//    (MdnmpcProblem::discreteStepHessian); with ipopt_exact_hessian = false, or rk4_substeps
+//    > 1, Ipopt's limited-memory quasi-Newton update instead (measured ≈5× slower per solve);
 //  - warm start from the previous primal–dual solution shifted by the elapsed time;
 //  - deadline: ipopt_max_wall_time_s on the steady clock, checked in Ipopt's intermediate
 //    callback (Ipopt 3.11 only offers max_cpu_time, which is also set), plus ipopt_max_iter.

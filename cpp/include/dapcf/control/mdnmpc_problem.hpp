@@ -51,6 +51,7 @@ struct MpcParams {
 
   // ipopt back end
   int ipopt_max_iter = 100;
+  bool ipopt_exact_hessian = true;      // false: Ipopt's limited-memory quasi-Newton Hessian
   double ipopt_max_wall_time_s = 0.05;  // deadline of one solve (enforced in the intermediate callback)
   double ipopt_tolerance = 1e-8;
 
@@ -111,6 +112,14 @@ class MdnmpcProblem {
                               StateVector* grad, StateMatrix* hess) const noexcept;
   // Gradient 2 Q_u (u − u_ref), Hessian 2 Q_u (diagonal, returned as its diagonal).
   const InputVector& inputHessianDiagonal() const { return r_hess_; }
+
+  // ∇²_{(x,u)} (μᵀ f_d(x, u, w)) of the discrete map, 21×21 with z = [x; u]: the constraint
+  // curvature of the Lagrangian, by a second-order adjoint through the RK4 stages and the
+  // quaternion renormalisation (exact; analytic second derivatives of the model terms).
+  // Only for rk4_substeps == 1 (returns false otherwise).
+  using StageHessian = Eigen::Matrix<double, kNx + kNu, kNx + kNu>;
+  bool discreteStepHessian(const StateVector& x, const InputVector& u, const ExternalWrench& w,
+                           const StateVector& mu, StageHessian* H) const noexcept;
 
   // Total cost of a trajectory (x: N+1 states, u: N inputs).
   double trajectoryCost(const std::vector<StateVector>& x, const std::vector<InputVector>& u,
