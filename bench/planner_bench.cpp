@@ -143,6 +143,7 @@ void BM_BackEndMinco(benchmark::State& state) {
         opt.optimize(head, tail, W, T0, sc.map.get(), SpeedLimitProfile::constant(v), 0.0, 0.0, &traj, &info));
   state.counters["pieces"] = m;
   state.counters["iterations"] = info.iterations;
+  state.counters["evaluations"] = info.evaluations;
 }
 
 void BM_ReplanFull(benchmark::State& state) {

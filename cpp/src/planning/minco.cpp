@@ -367,20 +367,20 @@ double MincoOptimizer::cost(const Eigen::VectorXd& x, Eigen::VectorXd* grad) {
       const double alpha = static_cast<double>(k) / K;
       const double tau = alpha * T;
       const double omega = (k == 0 || k == K) ? 0.5 : 1.0;
-      basis(0, tau, b0);
-      basis(1, tau, b1);
-      basis(2, tau, b2);
-      basis(3, tau, b3);
-      basis(4, tau, b4);
-      Vec3 p = Vec3::Zero(), v = Vec3::Zero(), a = Vec3::Zero(), jr = Vec3::Zero(), sn = Vec3::Zero();
-      for (int j = 0; j < 6; ++j) {
-        const Vec3 cj = cg.row(j).transpose();
-        p += b0[j] * cj;
-        v += b1[j] * cj;
-        a += b2[j] * cj;
-        jr += b3[j] * cj;
-        sn += b4[j] * cj;
-      }
+      // Powers once, derivative bases from them (the hot loop of every cost evaluation).
+      const double t1 = tau, t2 = t1 * t1, t3 = t2 * t1, t4 = t3 * t1, t5 = t4 * t1;
+      b0[0] = 1.0, b0[1] = t1, b0[2] = t2, b0[3] = t3, b0[4] = t4, b0[5] = t5;
+      b1[0] = 0.0, b1[1] = 1.0, b1[2] = 2.0 * t1, b1[3] = 3.0 * t2, b1[4] = 4.0 * t3, b1[5] = 5.0 * t4;
+      b2[0] = 0.0, b2[1] = 0.0, b2[2] = 2.0, b2[3] = 6.0 * t1, b2[4] = 12.0 * t2, b2[5] = 20.0 * t3;
+      b3[0] = 0.0, b3[1] = 0.0, b3[2] = 0.0, b3[3] = 6.0, b3[4] = 24.0 * t1, b3[5] = 60.0 * t2;
+      b4[0] = 0.0, b4[1] = 0.0, b4[2] = 0.0, b4[3] = 0.0, b4[4] = 24.0, b4[5] = 120.0 * t1;
+      const Vec3 c0 = cg.row(0).transpose(), c1 = cg.row(1).transpose(), c2 = cg.row(2).transpose(),
+                 c3 = cg.row(3).transpose(), c4 = cg.row(4).transpose(), c5 = cg.row(5).transpose();
+      const Vec3 p = c0 + t1 * c1 + t2 * c2 + t3 * c3 + t4 * c4 + t5 * c5;
+      const Vec3 v = c1 + b1[2] * c2 + b1[3] * c3 + b1[4] * c4 + b1[5] * c5;
+      const Vec3 a = 2.0 * c2 + b2[3] * c3 + b2[4] * c4 + b2[5] * c5;
+      const Vec3 jr = 6.0 * c3 + b3[4] * c4 + b3[5] * c5;
+      const Vec3 sn = 24.0 * c4 + b4[5] * c5;
       double slope = 0.0;
       const double vm = s * vmax_.at(t_start + tau, &slope);
       double dh;
@@ -408,8 +408,9 @@ double MincoOptimizer::cost(const Eigen::VectorXd& x, Eigen::VectorXd* grad) {
       Jd += omega * dt * phi_d;
       Jc += omega * dt * phi_c;
       const double w = omega * dt;
-      for (int j = 0; j < 6; ++j)
-        gc_.row(6 * g + j) += w * (b0[j] * gp + b1[j] * gv + b2[j] * ga + b3[j] * gj).transpose();
+      if (phi != 0.0 || gp.squaredNorm() + gv.squaredNorm() + ga.squaredNorm() + gj.squaredNorm() > 0.0)
+        for (int j = 0; j < 6; ++j)
+          gc_.row(6 * g + j) += w * (b0[j] * gp + b1[j] * gv + b2[j] * ga + b3[j] * gj).transpose();
       gT_(g) += omega * phi / K + w * alpha * (gp.dot(v) + gv.dot(a) + ga.dot(jr) + gj.dot(sn));
       if (slope != 0.0 && gvm != 0.0) {
         const double qv = w * gvm * slope;
