@@ -88,6 +88,22 @@ TEST(MdnmpcClosedLoop, FeedingTheForceEstimateRemovesTheSteadyOffset) {
   EXPECT_GT(without, 0.01);
 }
 
+TEST(MdnmpcClosedLoop, IpoptAndRtiFlyTheSameRecovery) {
+  // The two back ends optimise one OCP; flown on the same problem, their closed-loop costs
+  // agree to within 1 % (RTI's single iteration per sample costs almost nothing).
+  VehicleParams v;
+  Simulator sim(v, perfectSim());
+  MdnmpcParams pi = mpcParams("ipopt");
+  pi.mpc.ipopt_max_wall_time_s = 10.0;  // lockstep simulation: the deadline is not under test
+  Mdnmpc rti(v, mpcParams()), ipopt(v, pi);
+  const auto sc = mpc_scenarios::make("recovery", v);
+  const auto a = mpc_scenarios::run(rti, sim, sc);
+  const auto b = mpc_scenarios::run(ipopt, sim, sc);
+  EXPECT_EQ(b.fails, 0);
+  EXPECT_TRUE(b.bounds_ok);
+  EXPECT_NEAR(a.closed_loop_cost, b.closed_loop_cost, 0.01 * b.closed_loop_cost);
+}
+
 TEST(MdnmpcClosedLoop, TracksA1MpsCircle) {
   VehicleParams v;
   Simulator sim(v, perfectSim());
