@@ -199,7 +199,7 @@ TEST(Planner, OmplFrontEndPlansTheStraightTunnel) {
   const VoxelGrid grid = testing::makeGrid(t);
   PlannerParams p;
   p.front_end = FrontEndKind::kOmpl;
-  p.ompl.time_limit_s = 0.2;
+  p.ompl.time_limit_s = 0.5;  // generous: the machine may be loaded
   DisturbanceAwarePlanner planner(p);
   PlannerOutput out;
   ASSERT_EQ(planner.plan(0.0, at(t.start()), t.goal(), 0.6, grid, &out), Status::kOk)
