@@ -66,9 +66,10 @@ struct MpcParams {
 struct MpcReference {
   std::vector<ReferenceState> states;  // size N+1, at t + k·dt
   std::vector<InputVector> inputs;     // size N
+  // Sizes for a horizon; every entry starts as NaN (ReferenceState's default, and inputs).
   void resize(int horizon_steps) {
-    states.resize(static_cast<std::size_t>(horizon_steps) + 1);
-    inputs.resize(static_cast<std::size_t>(horizon_steps));
+    states.assign(static_cast<std::size_t>(horizon_steps) + 1, ReferenceState{});
+    inputs.assign(static_cast<std::size_t>(horizon_steps), InputVector::Constant(kNaN));
   }
   bool finite() const noexcept;
 };
