@@ -75,7 +75,7 @@ if(DAPCF_BUILD_PYTHON)
   endif()
   find_package(pybind11 CONFIG REQUIRED)
   file(GLOB _binding_srcs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/bindings/*.cpp)
-  pybind11_add_module(_core ${_binding_srcs})
+  pybind11_add_module(_core NO_EXTRAS ${_binding_srcs})
   target_link_libraries(_core PRIVATE dapcf_runtime)
   target_include_directories(_core PRIVATE ${PROJECT_SOURCE_DIR}/bindings)
   # Developer builds (no pip install) leave the module in <build>/python_module; set

@@ -40,6 +40,7 @@ void FlightParams::validate() const {
   validateNested("speed", [&] { speed.validate(); });
   validateNested("planner", [&] { planner.validate(); });
   validateNested("map", [&] { map.validate(); });
+  requireInRange("map_margin_m", map_margin_m, 0.0, 10.0);
   validateNested("mission", [&] { mission.validate(); });
   validateNested("faults", [&] { faults.validate(); });
   if (std::abs(sim.simulator.physics_rate_hz - rates.vehicle_hz) > 1e-9)
@@ -98,6 +99,7 @@ struct ActiveMsg {
 struct ScanW {
   double t_s = kNaN;
   Vec3 origin_W = nanVec3();
+  Vec3 body_W = nanVec3();  // vehicle position at the scan
   Eigen::Matrix3Xd points_W;
   int count = 0;
 };
@@ -254,7 +256,34 @@ void FlightSystem::build() {
   s_->fallback = std::make_unique<GeometricController>(v, p_.fallback);
   s_->scheduler = std::make_unique<SpeedScheduler>(p_.speed);
   s_->planner = std::make_unique<DisturbanceAwarePlanner>(p_.planner);
-  s_->map = std::make_unique<OccupancyMap>(p_.map);
+  OccupancyMapParams map = p_.map;
+  if (p_.map_bounds_from_world) {
+    const Aabb b = world_->bounds();
+    Vec3 lo = b.min_m.cwiseMin(geometry_.ground_start_W).cwiseMin(geometry_.goal_W);
+    Vec3 hi = b.max_m.cwiseMax(geometry_.start_W).cwiseMax(geometry_.goal_W);
+    map.bounds_min_W = lo - Vec3::Constant(p_.map_margin_m);
+    map.bounds_max_W = hi + Vec3::Constant(p_.map_margin_m);
+    map.validate();
+  }
+  s_->map = std::make_unique<OccupancyMap>(map);
+  // The operator declares the volume around the take-off point clear (the LiDAR cannot see
+  // below ±30° around itself); it must not touch the world's surfaces.
+  {
+    const double hw = p_.mission.initial_free_half_width_m;
+    const Vec3 lo(geometry_.start_W.x() - hw, geometry_.start_W.y() - hw, geometry_.ground_z_m + 0.02);
+    const Vec3 hi(geometry_.start_W.x() + hw, geometry_.start_W.y() + hw, geometry_.start_W.z() + hw);
+    if (hw > 0.0) {
+      for (int i = 0; i <= 8; ++i)
+        for (int j = 0; j <= 8; ++j)
+          for (int k = 0; k <= 8; ++k) {
+            const Vec3 q = lo + (hi - lo).cwiseProduct(Vec3(i, j, k) / 8.0);
+            if (world_->signedDistance(q) < 0.0)
+              throw ConfigError("mission.initial_free_half_width_m",
+                                "the declared clear volume at the start reaches into the world's surfaces");
+          }
+      s_->map->setBox(lo, hi, Occupancy::kFree);
+    }
+  }
 
   // The first trajectory: take-off (tunnel) or the user trajectory after a short settle.
   ActiveMsg a;
@@ -322,14 +351,18 @@ void FlightSystem::vehicleStep(double t) {
   tr.contact = fb.contact;
   ch_->truth.write(tr);
   if (fb.has_scan) {
+    // Scans are registered with the estimated pose, as on the vehicle (no ground truth).
+    const StateMsg est = ch_->state.read();
+    if (!est.valid) return;
     // A pool buffer nobody else holds (use_count 1: only the pool) takes the scan.
     for (auto& buf : s_->scan_pool) {
       if (buf.use_count() != 1) continue;
       const LidarScan& scan = s_->vehicle->lastScan();
-      const VehicleState& pose = s_->vehicle->lastScanPose();
+      const VehicleState& pose = est.state;
       const Mat3 R = rotationFromWxyz<double>(pose.q_WB);
       buf->t_s = scan.t_s;
       buf->origin_W = pose.p_W + R * p_.sim.lidar.mount_position_B;
+      buf->body_W = pose.p_W;
       buf->count = std::min<int>(scan.count, static_cast<int>(buf->points_W.cols()));
       for (int i = 0; i < buf->count; ++i) buf->points_W.col(i) = buf->origin_W + R * scan.points_B.col(i);
       ch_->scan.write(buf);
@@ -519,6 +552,8 @@ void FlightSystem::mappingStep(double t) {
   s.scan_seq_seen = seq;
   std::lock_guard<std::mutex> lock(s.map_m);
   s.map->insertScan(scan->origin_W, scan->points_W.leftCols(scan->count));
+  const double r = p_.vehicle.collision_radius_m / std::sqrt(2.0), h = 0.5 * p_.vehicle.collision_height_m;
+  s.map->setBox(scan->body_W - Vec3(r, r, h), scan->body_W + Vec3(r, r, h), Occupancy::kFree);
   if (t - s.last_map_snapshot_t >= 1.0) {
     s.last_map_snapshot_t = t;
     recorder_.map(MapRecord{t, s.map->occupiedCenters()});

@@ -33,7 +33,6 @@ void SimulatedVehicle::reset(std::uint64_t seed) {
   sim_.reset(initial_, seed);
   collision_.reset();
   if (lidar_) lidar_->reset(seed ^ 0x5bd1e995ULL, &scan_);
-  scan_pose_ = initial_;
 }
 
 Status SimulatedVehicle::sendRotorCommand(const RotorCommand& cmd) noexcept {
@@ -60,10 +59,7 @@ Status SimulatedVehicle::step(double t_s, VehicleFeedback* out) noexcept {
   out->clearance_m = collision_.clearance(out->truth.p_W, out->truth.q_WB);
   out->collided = collision_.collided();
   out->has_scan = false;
-  if (lidar_ && lidar_->step(sim_.time(), out->truth, &scan_) == Status::kOk) {
-    out->has_scan = true;
-    scan_pose_ = out->truth;
-  }
+  if (lidar_ && lidar_->step(sim_.time(), out->truth, &scan_) == Status::kOk) out->has_scan = true;
   return status;
 }
 

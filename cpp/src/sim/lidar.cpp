@@ -1,6 +1,7 @@
 // Simulated LiDAR: ray casts against the world's analytic planes, boxes and tunnel mesh.
 #include "dapcf/sim/lidar.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "dapcf/core/error.hpp"
@@ -29,12 +30,18 @@ Lidar::Lidar(std::shared_ptr<const World> world, const LidarParams& params) : wo
   p_.validate();
   const int nh = p_.horizontal_beams, nv = p_.vertical_beams;
   dirs_B_.resize(3, nh * nv);
+  az_rad_.resize(nh * nv);
+  el_rad_.resize(nh * nv);
   constexpr double kDeg = 3.14159265358979323846 / 180.0;
+  az_step_rad_ = 360.0 / nh * kDeg;
+  el_step_rad_ = nv == 1 ? 0.0 : (p_.fov_up_deg - p_.fov_down_deg) / (nv - 1) * kDeg;
   for (int v = 0; v < nv; ++v) {
     const double el = nv == 1 ? 0.5 * (p_.fov_up_deg + p_.fov_down_deg)
                               : p_.fov_down_deg + (p_.fov_up_deg - p_.fov_down_deg) * v / (nv - 1);
     for (int h = 0; h < nh; ++h) {
       const double az = 360.0 * h / nh;
+      az_rad_(v * nh + h) = az * kDeg;
+      el_rad_(v * nh + h) = el * kDeg;
       dirs_B_.col(v * nh + h) = Vec3(std::cos(el * kDeg) * std::cos(az * kDeg), std::cos(el * kDeg) * std::sin(az * kDeg),
                                      std::sin(el * kDeg));
     }
@@ -46,6 +53,7 @@ void Lidar::reset(std::uint64_t seed, LidarScan* scan) {
   rng_.seed(seed);
   normal_.reset();
   next_t_ = 0.0;
+  scan_index_ = 0;
   if (scan) {
     scan->points_B.resize(3, dirs_B_.cols());
     scan->ranges_m.resize(dirs_B_.cols());
@@ -69,9 +77,23 @@ Status Lidar::scanNow(double t, const VehicleState& s, LidarScan* scan) noexcept
   if (!s.p_W.allFinite() || !s.q_WB.allFinite() || !(s.q_WB.norm() > 0.0)) return Status::kInvalidInput;
   const Mat3 R = rotationFromWxyz(Vec4(s.q_WB.normalized()));
   const Vec3 origin = s.p_W + R * p_.mount_position_B;
+  // Pattern shift of this scan (zero for the first scan and for a repetitive sensor).
+  double d_az = 0.0, d_el = 0.0;
+  if (p_.non_repetitive) {
+    const double k = static_cast<double>(scan_index_);
+    d_az = (k * 0.6180339887498949 - std::floor(k * 0.6180339887498949)) * az_step_rad_;
+    d_el = (k * 0.4142135623730950 - std::floor(k * 0.4142135623730950) - 0.5) * el_step_rad_;
+  }
+  ++scan_index_;
+  constexpr double kDeg = 3.14159265358979323846 / 180.0;
+  const double el_lo = p_.fov_down_deg * kDeg, el_hi = p_.fov_up_deg * kDeg;
   int n = 0;
   for (Eigen::Index i = 0; i < dirs_B_.cols(); ++i) {
-    const Vec3 d_B = dirs_B_.col(i);
+    Vec3 d_B = dirs_B_.col(i);
+    if (d_az != 0.0 || d_el != 0.0) {
+      const double el = std::clamp(el_rad_(i) + d_el, el_lo, el_hi), az = az_rad_(i) + d_az;
+      d_B = Vec3(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+    }
     const RayHit hit = world_->raycast(origin, R * d_B, p_.max_range_m);
     if (!hit.hit) continue;
     double r = hit.distance_m;

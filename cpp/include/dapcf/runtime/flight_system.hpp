@@ -67,6 +67,10 @@ struct FlightParams {
   SpeedSchedulerParams speed;
   PlannerParams planner;
   OccupancyMapParams map;
+  // Map bounds from the world (its bounding box with start and goal, grown by the margin)
+  // instead of map.bounds_*: the distance field costs grow with the mapped volume.
+  bool map_bounds_from_world = true;
+  double map_margin_m = 0.5;
   MissionParams mission;
   FaultParams faults;
   void validate() const;

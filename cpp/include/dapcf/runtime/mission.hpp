@@ -35,6 +35,9 @@ struct MissionParams {
   double goal_beyond_exit_m = 0.6;    // goal this far beyond the exit
   double takeoff_height_m = 0.15;     // CoM height above the ground at the start
   double takeoff_speed_m_s = 0.3;     // mean climb speed of the take-off
+  // Half-width of the volume around the take-off point that the operator declares clear: the
+  // map starts with it free, since the LiDAR cannot see its own surroundings below ±30°.
+  double initial_free_half_width_m = 0.4;
   double hover_time_s = 1.5;          // hover at the goal before landing
   double land_speed_m_s = 0.3;
   double goal_tolerance_m = 0.15;

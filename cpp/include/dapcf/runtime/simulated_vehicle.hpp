@@ -35,7 +35,6 @@ class SimulatedVehicle final : public VehicleInterface {
   Status sendRotorCommand(const RotorCommand& cmd) noexcept override;
   Status step(double t_s, VehicleFeedback* out) noexcept override;
   const LidarScan& lastScan() const override { return scan_; }
-  const VehicleState& lastScanPose() const override { return scan_pose_; }
 
   const Simulator& simulator() const { return sim_; }
   const World& world() const { return *world_; }
@@ -49,7 +48,6 @@ class SimulatedVehicle final : public VehicleInterface {
   CollisionChecker collision_;
   VehicleState initial_;
   LidarScan scan_;
-  VehicleState scan_pose_;
 };
 
 }  // namespace dapcf

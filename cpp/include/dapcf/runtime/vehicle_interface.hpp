@@ -15,7 +15,7 @@ namespace dapcf {
 
 struct VehicleFeedback {
   SensorOutputs sensors;
-  bool has_scan = false;           // a new LiDAR scan is in `scan` (body frame, at scan_pose)
+  bool has_scan = false;           // a new LiDAR scan is in lastScan()
   // Ground truth, simulated vehicles only.
   bool has_truth = false;
   VehicleState truth;
@@ -32,9 +32,8 @@ class VehicleInterface {
   virtual Status sendRotorCommand(const RotorCommand& cmd) noexcept = 0;
   // Advances to t_s (one IO period) and reports what arrived.
   virtual Status step(double t_s, VehicleFeedback* out) noexcept = 0;
-  // Latest LiDAR scan and the true pose it was taken from (valid after has_scan).
+  // Latest LiDAR scan, body frame (valid after has_scan).
   virtual const LidarScan& lastScan() const = 0;
-  virtual const VehicleState& lastScanPose() const = 0;
 };
 
 }  // namespace dapcf

@@ -24,6 +24,11 @@ struct LidarParams {
   double max_range_m = 20.0;
   double range_noise_m = 0.01;      // std of the range error
   Vec3 mount_position_B = Vec3(0.0, 0.0, 0.05);  // sensor origin in the body frame
+  // Non-repetitive coverage: every scan shifts the pattern by a low-discrepancy fraction of
+  // one beam spacing in azimuth and elevation (golden-ratio and √2 sequences), so successive
+  // scans fill the gaps between beams, as Livox-type sensors (e.g. the Mid-360, 360° × 59°)
+  // do with their rosette pattern. false: every scan repeats the same beams.
+  bool non_repetitive = true;
   void validate() const;
 };
 
@@ -51,6 +56,9 @@ class Lidar {
   std::shared_ptr<const World> world_;
   LidarParams p_;
   Eigen::Matrix3Xd dirs_B_;
+  Eigen::VectorXd az_rad_, el_rad_;  // nominal beam angles
+  double az_step_rad_ = 0.0, el_step_rad_ = 0.0;
+  std::uint64_t scan_index_ = 0;
   std::mt19937_64 rng_;
   std::normal_distribution<double> normal_{0.0, 1.0};
   double next_t_ = 0.0;

@@ -1,0 +1,240 @@
+"""Flight logs as MCAP with Foxglove's standard schemas, written while the flight runs.
+
+Topics (``world`` frame, z up; timestamps are simulated or vehicle time):
+
+=========================  ==========================  =============================================
+topic                      schema                      content
+=========================  ==========================  =============================================
+/vehicle/pose              foxglove.PoseInFrame        true pose (simulation) or the estimate
+/vehicle/pose_estimate     foxglove.PoseInFrame        the controllers' state estimate
+/reference/pose            foxglove.PoseInFrame        reference trajectory r(t)
+/telemetry                 JSON (dapcf.Telemetry)      velocity, v_max, disturbance d(t) and peak,
+                                                       estimated and true force/torque, rotor
+                                                       commands, MDNMPC solver statistics, phase
+/planner/path              foxglove.SceneUpdate        each planned trajectory and its via points
+/map/points                foxglove.PointCloud         occupied OctoMap voxels (every second)
+/world/scene               foxglove.SceneUpdate        the tunnel or room (walls, boxes)
+/supervisor/events         foxglove.Log                mission transitions, watchdogs, planner events
+=========================  ==========================  =============================================
+
+Chunks are small and the file is flushed at every drain, so a crash loses at most the last
+drain period (0.5 s of wall time by default).
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any, Mapping, Optional
+
+import numpy as np
+
+import foxglove
+from foxglove.channels import LogChannel, PointCloudChannel, PoseInFrameChannel, SceneUpdateChannel
+from foxglove.mcap import MCAPWriteOptions
+from foxglove.messages import (
+    Color,
+    CubePrimitive,
+    LinePrimitive,
+    LinePrimitiveLineType,
+    Log,
+    LogLevel,
+    PackedElementField,
+    PackedElementFieldNumericType,
+    Point3,
+    PointCloud,
+    Pose,
+    PoseInFrame,
+    Quaternion,
+    SceneEntity,
+    SceneUpdate,
+    SpherePrimitive,
+    Timestamp,
+    Vector3,
+)
+
+FRAME = "world"
+TOPICS = ("/vehicle/pose", "/vehicle/pose_estimate", "/reference/pose", "/telemetry", "/planner/path",
+          "/map/points", "/world/scene", "/supervisor/events")
+
+_VEC = {"type": "array", "items": {"type": "number"}}
+TELEMETRY_SCHEMA = {
+    "title": "dapcf.Telemetry",
+    "type": "object",
+    "properties": {
+        "phase": {"type": "string"},
+        "speed_m_s": {"type": "number"}, "v_max_m_s": {"type": "number"},
+        "disturbance": {"type": "number"}, "disturbance_peak": {"type": "number"},
+        "velocity_W": _VEC, "velocity_ref_W": _VEC,
+        "f_hat_W": _VEC, "tau_hat_B": _VEC, "f_true_W": _VEC, "tau_true_B": _VEC,
+        "thrust_cmd_N": _VEC, "rpm_cmd": _VEC, "w_des_B": _VEC, "collective_N": {"type": "number"},
+        "mpc_solve_ms": {"type": "number"}, "mpc_status": {"type": "integer"},
+        "mpc_iterations": {"type": "integer"}, "fallback_controller": {"type": "boolean"},
+        "clearance_m": {"type": "number"}, "tracking_error_m": {"type": "number"},
+    },
+}
+
+
+def _ts(t: float) -> Timestamp:
+    sec = int(math.floor(t))
+    return Timestamp(sec, int(round((t - sec) * 1e9)) % 1_000_000_000)
+
+
+def _ns(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+def _num(x: float) -> Optional[float]:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _vec(a: np.ndarray) -> list:
+    return [_num(v) for v in np.asarray(a, dtype=float).ravel()]
+
+
+def _pose(p: np.ndarray, q_wxyz: np.ndarray) -> Pose:
+    q = q_wxyz if np.all(np.isfinite(q_wxyz)) else np.array([1.0, 0.0, 0.0, 0.0])
+    return Pose(position=Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2])),
+                orientation=Quaternion(w=float(q[0]), x=float(q[1]), y=float(q[2]), z=float(q[3])))
+
+
+class FlightLog:
+    """Writes one flight to ``path``; call the ``write_*`` methods with what the flight drained."""
+
+    def __init__(self, path: os.PathLike | str, phase_names: Mapping[int, str]):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._phases = dict(phase_names)
+        self._ctx = foxglove.Context()
+        self._writer = foxglove.open_mcap(str(self.path), allow_overwrite=True, context=self._ctx,
+                                          writer_options=MCAPWriteOptions(chunk_size=64 * 1024))
+        c = self._ctx
+        self._pose = PoseInFrameChannel("/vehicle/pose", context=c)
+        self._pose_est = PoseInFrameChannel("/vehicle/pose_estimate", context=c)
+        self._ref = PoseInFrameChannel("/reference/pose", context=c)
+        self._telemetry = foxglove.Channel(
+            "/telemetry", context=c, message_encoding="json",
+            schema=foxglove.Schema(name="dapcf.Telemetry", encoding="jsonschema",
+                                   data=json.dumps(TELEMETRY_SCHEMA).encode()))
+        self._path = SceneUpdateChannel("/planner/path", context=c)
+        self._map = PointCloudChannel("/map/points", context=c)
+        self._scene = SceneUpdateChannel("/world/scene", context=c)
+        self._events = LogChannel("/supervisor/events", context=c)
+        self._plan_id = 0
+        self.closed = False
+
+    # -- what a drain returns ---------------------------------------------------------------
+    def write_telemetry(self, tel: Mapping[str, np.ndarray]) -> None:
+        t = tel["t_s"]
+        for i in range(len(t)):
+            ts, ns = _ts(t[i]), _ns(t[i])
+            truth = np.all(np.isfinite(tel["p_true"][i]))
+            if truth:
+                self._pose.log(PoseInFrame(timestamp=ts, frame_id=FRAME, pose=_pose(tel["p_true"][i], tel["q_true"][i])),
+                               log_time=ns)
+            if np.all(np.isfinite(tel["p_est"][i])):
+                self._pose_est.log(PoseInFrame(timestamp=ts, frame_id=FRAME,
+                                               pose=_pose(tel["p_est"][i], tel["q_est"][i])), log_time=ns)
+            if np.all(np.isfinite(tel["p_ref"][i])):
+                self._ref.log(PoseInFrame(timestamp=ts, frame_id=FRAME,
+                                          pose=_pose(tel["p_ref"][i], np.array([1.0, 0, 0, 0]))), log_time=ns)
+            v = tel["v_true"][i] if truth else tel["v_est"][i]
+            err = np.linalg.norm(tel["p_true"][i] - tel["p_ref"][i]) if truth else float("nan")
+            self._telemetry.log(json.dumps({
+                "phase": self._phases.get(int(tel["phase"][i]), str(int(tel["phase"][i]))),
+                "speed_m_s": _num(np.linalg.norm(v)), "v_max_m_s": _num(tel["v_max_m_s"][i]),
+                "disturbance": _num(tel["intensity"][i]), "disturbance_peak": _num(tel["peak_intensity"][i]),
+                "velocity_W": _vec(v), "velocity_ref_W": _vec(tel["v_ref"][i]),
+                "f_hat_W": _vec(tel["f_hat_W"][i]), "tau_hat_B": _vec(tel["tau_hat_B"][i]),
+                "f_true_W": _vec(tel["f_true_W"][i]), "tau_true_B": _vec(tel["tau_true_B"][i]),
+                "thrust_cmd_N": _vec(tel["thrust_cmd_N"][i]), "rpm_cmd": _vec(tel["rpm_cmd"][i]),
+                "w_des_B": _vec(tel["w_des_B"][i]), "collective_N": _num(tel["collective_N"][i]),
+                "mpc_solve_ms": _num(tel["mpc_solve_ms"][i]), "mpc_status": int(tel["mpc_status"][i]),
+                "mpc_iterations": int(tel["mpc_iterations"][i]),
+                "fallback_controller": bool(tel["controller"][i]),
+                "clearance_m": _num(tel["clearance_m"][i]), "tracking_error_m": _num(err),
+            }).encode(), log_time=ns)
+
+    def write_events(self, events) -> None:
+        for t, source, text in events:
+            level = LogLevel.Warning if source in ("watchdog", "runtime") or "abort" in text else LogLevel.Info
+            self._events.log(Log(timestamp=_ts(t), level=level, message=text, name=source), log_time=_ns(t))
+
+    def write_plans(self, plans) -> None:
+        for plan in plans:
+            self._plan_id += 1
+            pts = [Point3(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in plan["path_W"]]
+            vias = [SpherePrimitive(pose=_pose(p, np.array([1.0, 0, 0, 0])), size=Vector3(x=0.04, y=0.04, z=0.04),
+                                    color=Color(r=1.0, g=0.6, b=0.0, a=1.0)) for p in plan["via_points_W"]]
+            entity = SceneEntity(timestamp=_ts(plan["t_s"]), frame_id=FRAME, id="plan",
+                                 lines=[LinePrimitive(type=LinePrimitiveLineType.LineStrip, thickness=0.02,
+                                                                   points=pts, color=Color(r=0.1, g=0.8, b=0.2, a=1.0))],
+                                 spheres=vias)
+            self._path.log(SceneUpdate(entities=[entity]), log_time=_ns(plan["t_s"]))
+
+    def write_maps(self, maps) -> None:
+        for t, pts in maps:
+            pts = np.asarray(pts, dtype=np.float32).reshape(-1, 3)
+            fields = [PackedElementField(name=n, offset=4 * k, type=PackedElementFieldNumericType.Float32)
+                      for k, n in enumerate("xyz")]
+            self._map.log(PointCloud(timestamp=_ts(t), frame_id=FRAME, pose=_pose(np.zeros(3), np.array([1.0, 0, 0, 0])),
+                                     point_stride=12, fields=fields, data=pts.tobytes()), log_time=_ns(t))
+
+    def write_scene(self, world, t: float = 0.0) -> None:
+        """The world as line outlines (tunnel cross-sections and rails) plus its boxes."""
+        lines = []
+        if world.has_tunnel:
+            L = world.tunnel_length
+            s_grid = np.linspace(0.0, L, max(2, int(L / 0.1) + 1))
+            rails = {k: [] for k in range(4)}
+            for s in s_grid:
+                c = np.asarray(world.centerline_point(s))
+                tan = np.asarray(world.centerline_tangent(s))
+                w, h = world.cross_section_size(s)
+                left = np.cross([0.0, 0.0, 1.0], tan)
+                left /= np.linalg.norm(left)
+                up = np.cross(tan, left)
+                corners = [c + 0.5 * w * left - 0.5 * h * up, c - 0.5 * w * left - 0.5 * h * up,
+                           c - 0.5 * w * left + 0.5 * h * up, c + 0.5 * w * left + 0.5 * h * up]
+                for k, q in enumerate(corners):
+                    rails[k].append(q)
+                if abs(s % 0.5) < 0.05 or s in (0.0, L):
+                    ring = corners + [corners[0]]
+                    lines.append(LinePrimitive(type=LinePrimitiveLineType.LineStrip, thickness=0.01,
+                                               points=[Point3(x=float(q[0]), y=float(q[1]), z=float(q[2])) for q in ring],
+                                               color=Color(r=0.6, g=0.6, b=0.7, a=1.0)))
+            for k in range(4):
+                lines.append(LinePrimitive(type=LinePrimitiveLineType.LineStrip, thickness=0.01,
+                                           points=[Point3(x=float(q[0]), y=float(q[1]), z=float(q[2])) for q in rails[k]],
+                                           color=Color(r=0.6, g=0.6, b=0.7, a=1.0)))
+        cubes = []
+        for b in world.boxes:
+            lo, hi = np.asarray(b.min_m), np.asarray(b.max_m)
+            c = 0.5 * (lo + hi)
+            cubes.append(CubePrimitive(pose=_pose(c, np.array([1.0, 0, 0, 0])),
+                                       size=Vector3(x=float(hi[0] - lo[0]), y=float(hi[1] - lo[1]), z=float(hi[2] - lo[2])),
+                                       color=Color(r=0.8, g=0.5, b=0.3, a=0.6)))
+        entity = SceneEntity(timestamp=_ts(t), frame_id=FRAME, id="world", lines=lines, cubes=cubes)
+        self._scene.log(SceneUpdate(entities=[entity]), log_time=_ns(t))
+
+    def flush(self) -> None:
+        self._writer.flush()
+
+    def close(self) -> None:
+        if not self.closed:
+            self._writer.close()
+            self.closed = True
+
+
+def read_topics(path: os.PathLike | str) -> dict[str, int]:
+    """Message count per topic, read back with the ``mcap`` reader (tests, README)."""
+    from mcap.reader import make_reader
+
+    counts: dict[str, int] = {}
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        for _schema, channel, _message in reader.iter_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    return counts

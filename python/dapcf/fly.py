@@ -1,0 +1,304 @@
+"""python -m dapcf.fly — one flight.
+
+With no arguments: the simulated sloped tunnel with the full DAPCF (adaptive speed, MDNMPC +
+dual-loop INDI, RTI back end), in lockstep simulated time. A mission file (YAML) can hold every
+option; command-line options override it. Writes an MCAP log (Foxglove) under runs/ unless
+--log says otherwise, optionally a figure (--plot), and prints a summary (--json: one object).
+Exit status: 0 success, 1 the flight failed (the reason on stderr), 2 bad input.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Optional
+
+import pydantic
+
+from . import config
+from ._core import (ClockMode, ConfigError, ControllerKind, FlightParams, FlightSystem, MissionKind,
+                    MissionPhase, SpeedPolicy)
+from .tunnels import make_world, tunnel_names
+from .vehicles import DEFAULT_VEHICLE, load_vehicle
+
+SUMMARY_KEYS = ("success", "collided", "reached_goal", "duration_s", "avg_speed_m_s", "max_speed_m_s",
+                "avg_disturbance", "min_clearance_m", "tracking_rmse_m", "deadline_misses", "realtime_factor")
+CONTROLLERS = {"mdnmpc-indi": ControllerKind.mdnmpc_indi, "mdnmpc": ControllerKind.mdnmpc}
+SOLVERS = ("rti", "ipopt")
+POLICIES = {"adaptive": SpeedPolicy.adaptive, "fixed": SpeedPolicy.fixed}
+PHASES = {int(v): k for k, v in MissionPhase.__members__.items()}
+
+
+class MissionFile(pydantic.BaseModel):
+    """Top level of a mission file; ``params`` holds any FlightParams field (nested)."""
+    model_config = pydantic.ConfigDict(extra="forbid")
+    tunnel: Optional[str] = None
+    tunnel_file: Optional[str] = None
+    vehicle: Optional[str] = None
+    controller: Optional[str] = None
+    solver: Optional[str] = None
+    speed_policy: Optional[str] = None
+    v_fixed_m_s: Optional[float] = None
+    seed: Optional[pydantic.StrictInt] = None
+    realtime: Optional[bool] = None
+    log: Optional[str] = None
+    plot: Optional[str] = None
+    params: Optional[dict[str, Any]] = None
+
+
+@dataclass
+class FlightConfig:
+    """One flight, resolved from the mission file and the command line."""
+    tunnel: Optional[str] = "sloped"
+    tunnel_file: Optional[str] = None
+    vehicle: str = DEFAULT_VEHICLE
+    controller: str = "mdnmpc-indi"
+    solver: str = "rti"
+    speed_policy: str = "adaptive"
+    v_fixed_m_s: float = 0.6
+    seed: int = 0
+    realtime: bool = False
+    log: Optional[str] = None
+    plot: Optional[str] = None
+    params: Mapping[str, Any] = field(default_factory=dict)
+
+    def flight_params(self) -> FlightParams:
+        base = config.build(FlightParams, self.params, path="params")
+        base.vehicle = load_vehicle(self.vehicle)
+        if self.controller not in CONTROLLERS:
+            raise ConfigError(f"controller: must be one of {', '.join(CONTROLLERS)}, got {self.controller!r}")
+        if self.solver not in SOLVERS:
+            raise ConfigError(f"solver: must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
+        if self.speed_policy not in POLICIES:
+            raise ConfigError(f"speed_policy: must be one of {', '.join(POLICIES)}, got {self.speed_policy!r}")
+        if not (isinstance(self.seed, int) and 0 <= self.seed < 2**63):
+            raise ConfigError(f"seed: must be an integer in [0, 2^63), got {self.seed!r}")
+        base.controller = CONTROLLERS[self.controller]
+        mpc = base.mpc
+        mpc.solver = self.solver
+        base.mpc = mpc
+        base.speed_policy = POLICIES[self.speed_policy]
+        base.fixed_speed_m_s = float(self.v_fixed_m_s)
+        base.seed = int(self.seed)
+        base.clock = ClockMode.realtime if self.realtime else ClockMode.lockstep
+        try:
+            base.validate()
+        except ConfigError as e:
+            raise ConfigError(f"params.{e}") from None
+        return base
+
+    def world(self):
+        if self.tunnel_file is not None:
+            return make_world(tunnel_file=self.tunnel_file)
+        return make_world(tunnel=self.tunnel or "sloped")
+
+    @property
+    def world_name(self) -> str:
+        return Path(self.tunnel_file).stem if self.tunnel_file else (self.tunnel or "sloped")
+
+
+@dataclass
+class FlightResult:
+    summary: dict
+    telemetry: dict
+    events: list
+    log_path: Optional[Path]
+    plot_path: Optional[Path]
+
+
+def summary_dict(s) -> dict:
+    out = {k: getattr(s, k) for k in SUMMARY_KEYS}
+    for k, v in out.items():
+        if isinstance(v, float) and not math.isfinite(v):
+            out[k] = None
+    out["reason"] = s.reason
+    out["flight_time_s"] = s.flight_time_s
+    out["replans"] = s.replans
+    out["max_tracking_error_m"] = s.max_tracking_error_m if math.isfinite(s.max_tracking_error_m) else None
+    out["max_velocity_error_m_s"] = s.max_velocity_error_m_s if math.isfinite(s.max_velocity_error_m_s) else None
+    out["loops"] = {l.name: {"steps": l.steps, "deadline_misses": l.deadline_misses,
+                             "mean_latency_ms": l.mean_latency_ms, "max_latency_ms": l.max_latency_ms}
+                    for l in s.loops}
+    return out
+
+
+def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float = 0.5, world=None,
+               trajectory=None, effects=(), write_log: bool = True) -> FlightResult:
+    """Fly one mission (the tunnel of ``cfg``, or ``trajectory`` in ``world``) and write its log
+    and figure.
+
+    The flight runs in C++ threads; this thread only drains the recorder into the log. A failed
+    flight (collision, abort, exception in a loop) still writes everything it recorded.
+    """
+    params = cfg.flight_params()
+    if world is None:
+        world = cfg.world()
+    if trajectory is not None:
+        mission = params.mission
+        mission.kind = MissionKind.trajectory
+        params.mission = mission
+    fs = FlightSystem(world, params)
+    if trajectory is not None:
+        fs.set_trajectory(trajectory)
+    for e in effects:
+        fs.add_effect(e)
+    log_path = None
+    log = None
+    if write_log:
+        from .flightlog import FlightLog
+
+        log_path = Path(cfg.log) if cfg.log else default_log_path(cfg)
+        log = FlightLog(log_path, PHASES)
+        log.write_scene(world)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=round(params.mission.max_duration_s, 1), unit="sim s", file=sys.stderr,
+                   bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} sim s [{elapsed}] {postfix}")
+
+    def drain():
+        tel = fs.drain_telemetry()
+        if log is not None:
+            log.write_telemetry(tel)
+            log.write_events(fs.drain_events())
+            log.write_plans(fs.drain_plans())
+            log.write_maps(fs.drain_maps())
+            log.flush()
+        if bar is not None and len(tel["t_s"]):
+            bar.n = round(float(tel["t_s"][-1]), 1)
+            bar.set_postfix_str(PHASES.get(int(tel["phase"][-1]), ""))
+            bar.refresh()
+
+    fs.start()
+    try:
+        while not fs.finished:
+            time.sleep(drain_period_s)
+            drain()
+    except BaseException:
+        fs.request_stop()
+        raise
+    finally:
+        s = fs.wait()
+        drain()
+        if log is not None:
+            log.close()
+        if bar is not None:
+            bar.close()
+    tel = fs.telemetry_history()
+    summary = summary_dict(s)
+    plot_path = None
+    if cfg.plot:
+        from .plots import flight_figure
+
+        plot_path = Path(cfg.plot)
+        plot_path.parent.mkdir(parents=True, exist_ok=True)
+        flight_figure(world, tel, plot_path, title=f"{cfg.world_name}, {cfg.controller}, {cfg.speed_policy}, seed {cfg.seed}",
+                      summary=summary)
+    return FlightResult(summary=summary, telemetry=tel, events=fs.event_history(), log_path=log_path, plot_path=plot_path)
+
+
+def default_log_path(cfg: FlightConfig) -> Path:
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"flight-{cfg.world_name}-seed{cfg.seed}-{stamp}.mcap"
+
+
+def load_mission_file(path: str) -> dict:
+    data = config.load_yaml(path)
+    try:
+        return MissionFile.model_validate(dict(data)).model_dump(exclude_none=True)
+    except pydantic.ValidationError as e:
+        err = e.errors()[0]
+        loc = ".".join(str(x) for x in err["loc"])
+        if err["type"] == "extra_forbidden":
+            raise ConfigError(f"{path}: {loc}: unknown field") from None
+        raise ConfigError(f"{path}: {loc}: {err['msg'].lower()}") from None
+
+
+def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
+    ap = argparse.ArgumentParser(prog="python -m dapcf.fly", description=__doc__.split("\n\n")[0],
+                                 epilog=__doc__.split("\n\n", 1)[1])
+    where = ap.add_mutually_exclusive_group()
+    where.add_argument("--tunnel", choices=tunnel_names(), help="paper tunnel preset (default sloped)")
+    where.add_argument("--tunnel-file", metavar="FILE", help="tunnel YAML file (see configs/tunnels)")
+    ap.add_argument("--mission", metavar="FILE", help="mission YAML file; options below override it")
+    ap.add_argument("--vehicle", metavar="FILE", help=f"vehicle YAML file or preset (default {DEFAULT_VEHICLE})")
+    ap.add_argument("--speed-policy", choices=list(POLICIES), help="adaptive (DAPCF) or fixed speed")
+    ap.add_argument("--v-fixed", type=float, metavar="M_S", help="speed of the fixed policy [m/s]")
+    ap.add_argument("--controller", choices=list(CONTROLLERS), help="mdnmpc-indi (full) or mdnmpc (baseline)")
+    ap.add_argument("--solver", choices=SOLVERS, help="MDNMPC back end")
+    ap.add_argument("--seed", type=int, help="random seed of the simulation")
+    ap.add_argument("--log", metavar="FILE.mcap", help="flight log (default runs/flight-*.mcap)")
+    ap.add_argument("--plot", metavar="FILE.png", help="write the paper-style figure")
+    ap.add_argument("--realtime", action="store_true", default=None, help="wall-clock loops instead of lockstep")
+    ap.add_argument("--json", action="store_true", help="print one JSON object with the summary")
+    args = ap.parse_args(argv)
+    cfg = FlightConfig()
+    if args.mission:
+        m = load_mission_file(args.mission)
+        if "tunnel" in m or "tunnel_file" in m:
+            cfg.tunnel, cfg.tunnel_file = m.pop("tunnel", None), m.pop("tunnel_file", None)
+            if cfg.tunnel and cfg.tunnel_file:
+                raise ConfigError(f"{args.mission}: give tunnel or tunnel_file, not both")
+        for k, v in m.items():
+            setattr(cfg, k, v)
+    if args.tunnel:
+        cfg.tunnel, cfg.tunnel_file = args.tunnel, None
+    if args.tunnel_file:
+        cfg.tunnel, cfg.tunnel_file = None, args.tunnel_file
+    for name, attr in (("vehicle", "vehicle"), ("speed_policy", "speed_policy"), ("v_fixed", "v_fixed_m_s"),
+                       ("controller", "controller"), ("solver", "solver"), ("seed", "seed"), ("log", "log"),
+                       ("plot", "plot"), ("realtime", "realtime")):
+        v = getattr(args, name)
+        if v is not None:
+            setattr(cfg, attr, v)
+    return args, cfg
+
+
+def print_summary(summary: dict, result: FlightResult, out=sys.stdout) -> None:
+    rows = [("result", "success" if summary["success"] else "FAILED: " + summary["reason"])]
+    fmt = {"duration_s": "{:.2f} s", "avg_speed_m_s": "{:.3f} m/s", "max_speed_m_s": "{:.3f} m/s",
+           "avg_disturbance": "{:.3f}", "min_clearance_m": "{:.3f} m", "tracking_rmse_m": "{:.4f} m",
+           "realtime_factor": "{:.1f}x"}
+    for k in SUMMARY_KEYS[1:]:
+        v = summary[k]
+        rows.append((k, "n/a" if v is None else fmt.get(k, "{}").format(v)))
+    rows.append(("replans", str(summary["replans"])))
+    if result.log_path:
+        rows.append(("log", str(result.log_path)))
+    if result.plot_path:
+        rows.append(("plot", str(result.plot_path)))
+    w = max(len(k) for k, _ in rows)
+    print("-" * (w + 40), file=out)
+    for k, v in rows:
+        print(f"{k:<{w}}  {v}", file=out)
+    print("-" * (w + 40), file=out)
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        args, cfg = parse_args(argv)
+        result = run_flight(cfg, progress=not args.json)
+    except ConfigError as e:
+        print(f"dapcf.fly: {e}", file=sys.stderr)
+        return 2
+    s = result.summary
+    if args.json:
+        print(json.dumps({k: s[k] for k in SUMMARY_KEYS} | {"reason": s["reason"],
+                                                             "log": str(result.log_path) if result.log_path else None}))
+    else:
+        print_summary(s, result)
+    if not s["success"]:
+        print(f"dapcf.fly: flight failed: {s['reason']}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
