@@ -224,9 +224,15 @@ DAPCF_BINDING(80, runtime) {
       .def_readonly("replans", &FlightSummary::replans)
       .def_readonly("loops", &FlightSummary::loops);
 
+  py::class_<VehicleInterface, std::shared_ptr<VehicleInterface>>(m, "VehicleInterface",
+                                                                  "A vehicle the runtime flies (simulator or MAVLink)");
   py::class_<FlightSystem>(m, "FlightSystem", "One mission: every component in fixed-rate loops")
       .def(py::init([](std::shared_ptr<World> w, const FlightParams& p) { return new FlightSystem(w, p); }),
            py::arg("world"), py::arg("params"))
+      .def(py::init([](std::shared_ptr<World> w, const FlightParams& p, std::shared_ptr<VehicleInterface> v) {
+             return new FlightSystem(w, p, std::move(v));
+           }),
+           py::arg("world"), py::arg("params"), py::arg("vehicle"))
       .def("set_trajectory", &FlightSystem::setTrajectory, py::arg("trajectory"))
       .def("add_effect", &FlightSystem::addEffect, py::arg("effect"))
       .def("run", &FlightSystem::run, py::call_guard<py::gil_scoped_release>())

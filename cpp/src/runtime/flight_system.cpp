@@ -139,7 +139,7 @@ struct FlightSystem::Channels {
 // mapping and planner loops share under map_m).
 struct FlightSystem::Shared {
   // vehicle loop
-  std::unique_ptr<SimulatedVehicle> vehicle;
+  std::shared_ptr<VehicleInterface> vehicle;
   std::array<std::shared_ptr<ScanW>, 3> scan_pool;
   // inner loop
   std::unique_ptr<DualLoopObserver> observer;
@@ -190,6 +190,13 @@ FlightSystem::FlightSystem(std::shared_ptr<const World> world, const FlightParam
   recorder_.reserve(static_cast<std::size_t>(p_.mission.max_duration_s * p_.rates.supervisor_hz) + 16);
 }
 
+FlightSystem::FlightSystem(std::shared_ptr<const World> world, const FlightParams& params,
+                           std::shared_ptr<VehicleInterface> vehicle)
+    : FlightSystem(std::move(world), params) {
+  if (!vehicle) throw ConfigError("vehicle", "must not be null");
+  external_vehicle_ = std::move(vehicle);
+}
+
 FlightSystem::~FlightSystem() {
   if (bg_.joinable()) {
     requestStop();
@@ -234,8 +241,14 @@ void FlightSystem::build() {
 
   VehicleState initial = VehicleState::hover(geometry_.ground_start_W, v.hoverThrustPerRotorN());
   initial.q_WB = quatFromRotationVector(Vec3(0.0, 0.0, geometry_.yaw_rad));
-  s_->vehicle = std::make_unique<SimulatedVehicle>(world_, v, p_.sim, initial);
-  for (auto& e : extra_effects_) s_->vehicle->addEffect(e);
+  if (external_vehicle_) {
+    if (!extra_effects_.empty()) throw ConfigError("effects", "extra effects need the built-in simulator");
+    s_->vehicle = external_vehicle_;
+  } else {
+    auto sim = std::make_shared<SimulatedVehicle>(world_, v, p_.sim, initial);
+    for (auto& e : extra_effects_) sim->addEffect(e);
+    s_->vehicle = sim;
+  }
   s_->vehicle->reset(p_.seed);
   const int beams = p_.sim.lidar.horizontal_beams * p_.sim.lidar.vertical_beams;
   for (auto& buf : s_->scan_pool) {

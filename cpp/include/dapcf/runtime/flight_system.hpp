@@ -112,6 +112,10 @@ class FlightSystem {
   // A tunnel mission through `world`, or (MissionKind::kTrajectory) a user trajectory given by
   // setTrajectory() started at `initial` hover. Throws ConfigError for bad parameters.
   FlightSystem(std::shared_ptr<const World> world, const FlightParams& params);
+  // Flies `vehicle` (e.g. a flight controller over MAVLink) instead of the built-in simulator;
+  // `world` still gives the mission geometry. Such a vehicle has no ground truth.
+  FlightSystem(std::shared_ptr<const World> world, const FlightParams& params,
+               std::shared_ptr<VehicleInterface> vehicle);
   ~FlightSystem();
 
   // For MissionKind::kTrajectory: the trajectory to follow (absolute times from 0) and the
@@ -152,6 +156,7 @@ class FlightSystem {
 
   std::shared_ptr<const World> world_;
   FlightParams p_;
+  std::shared_ptr<VehicleInterface> external_vehicle_;
   MissionGeometry geometry_;
   PolynomialTrajectory user_trajectory_;
   std::vector<std::shared_ptr<ExternalEffect>> extra_effects_;
