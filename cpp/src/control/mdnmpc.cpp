@@ -91,9 +91,14 @@ void Mdnmpc::commandFrom(double t, const StateVector& x0, const InputVector& u0_
   const QuadrotorModel& model = solver_->problem().model();
   const double h = params_.rate_lookahead_s;
   const StateVector xl = h > 0.0 ? model.rk4Step(x0, u0, w, h) : x0;
-  const StateVector xd = model.derivative(xl, u0, w);
   out->rate.w_des_B = xl.segment<3>(sx::kW);
-  out->rate.w_dot_des_B = xd.segment<3>(sx::kW);
+  // ω̇_d is the angular acceleration the commanded thrusts u_0 produce. The INDI loop commands
+  // the rotors directly and closes the motor lag itself (its increment uses the filtered rotor
+  // thrusts), so feeding it the model's ω̇ at the *current* rotor thrusts would hide the NMPC's
+  // torque command behind the 35 ms motor lag and let the attitude drift.
+  StateVector xu = xl;
+  xu.segment<4>(sx::kT) = u0;
+  out->rate.w_dot_des_B = model.derivative(xu, u0, w).segment<3>(sx::kW);
   if (!(out->rate.w_des_B.allFinite() && out->rate.w_dot_des_B.allFinite())) {
     out->rate.w_des_B = x0.segment<3>(sx::kW).allFinite() ? Vec3(x0.segment<3>(sx::kW)) : Vec3::Zero();
     out->rate.w_dot_des_B.setZero();
