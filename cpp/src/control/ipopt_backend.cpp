@@ -253,7 +253,6 @@ struct IpoptBackend::Impl {
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app;
   Ipopt::SmartPtr<MpcTnlp> nlp;
   double wall_limit_s = 0.0;
-  bool optimized_once = false;
   // Warm start: the last successful primal–dual solution and its time.
   bool have_prev = false;
   double prev_t = kNaN;
@@ -373,10 +372,10 @@ Status IpoptBackend::solve(double t, const StateVector& x0_in, const MpcReferenc
     nlp.timed_out = false;
     nlp.result = Ipopt::INTERNAL_ERROR;
     nlp.start = Clock::now();
-    // After the first solve the NLP's structure is known: ReOptimizeTNLP keeps Ipopt's
-    // problem set-up (sparsity and the linear solver's symbolic analysis) between samples.
-    const Ipopt::ApplicationReturnStatus rs = s.optimized_once ? s.app->ReOptimizeTNLP(s.nlp) : s.app->OptimizeTNLP(s.nlp);
-    s.optimized_once = true;
+    // OptimizeTNLP, not ReOptimizeTNLP: in Ipopt 3.11 the latter keeps counting max_cpu_time
+    // from the first solve, so every solve after the first few would report a timeout (and
+    // it measured no faster here).
+    const Ipopt::ApplicationReturnStatus rs = s.app->OptimizeTNLP(s.nlp);
     int iters = 0;
     if (IsValid(s.app->Statistics())) iters = s.app->Statistics()->IterationCount();
     solution->iterations = iters;

@@ -100,6 +100,24 @@ TEST(IpoptBackend, TimedOutSolveDoesNotPoisonTheNext) {
   EXPECT_EQ(sa.iterations, sb.iterations);
 }
 
+TEST(IpoptBackend, DeadlineIsPerSolveNotCumulative) {
+  // 60 warm solves of ≈5 ms each under a 0.2 s deadline: their total exceeds the deadline,
+  // so a budget that kept counting across solves (Ipopt 3.11's max_cpu_time does under
+  // ReOptimizeTNLP) would start timing out. Each single solve stays far inside it.
+  VehicleParams v;
+  MpcParams p;
+  p.ipopt_max_wall_time_s = 0.2;
+  IpoptBackend ipopt(p, v);
+  const MpcReference ref = hoverReference(p, v, Vec3(0.2, 0, 1.1));
+  MpcSolution s;
+  s.resize(p.horizon_steps);
+  StateVector x = start(v);
+  for (int i = 0; i < 60; ++i) {
+    ASSERT_EQ(ipopt.solve(0.01 * i, x, ref, ExternalWrench{}, &s), Status::kOk) << "solve " << i;
+    x = ipopt.problem().model().rk4Step(x, s.u[0], ExternalWrench{}, 0.01);
+  }
+}
+
 TEST(IpoptBackend, MaxIterZeroIsAFailureNotACommand) {
   VehicleParams v;
   MpcParams p = generous();
