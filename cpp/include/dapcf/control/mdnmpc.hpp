@@ -9,8 +9,9 @@
 //  3. solves with the external wrench (f̂_ext, τ̂_ext) held over the horizon — or zero for
 //     the paper's "mdnmpc" baseline (use_disturbance_estimate = false);
 //  4. outputs u_0 (N), and a RateCommand for the inner INDI loop: collective thrust Σu_0,
-//     ω_d and ω̇_d of the model prediction from x̂ under u_0 at t + rate_lookahead_s (body
-//     frame, rad/s and rad/s²), thrust_ff_N = u_0.
+//     ω_d = ω of the model prediction from x̂ under u_0 at t + rate_lookahead_s, ω̇_d = the
+//     angular acceleration the commanded thrusts u_0 produce at that state (the INDI loop
+//     closes the motor lag itself) (body frame, rad/s and rad/s²), thrust_ff_N = u_0.
 // Fallback: when a solve fails or times out, the previous good solution shifted to t is used
 // for up to fallback_max_steps samples (kFallback); after that, and whenever nothing usable
 // exists, the output is hover thrust with kSolverFailed for the supervisor. Every output
