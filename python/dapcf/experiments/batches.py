@@ -1,0 +1,198 @@
+"""The paper's experiments (§IV) as task batches and their aggregation (issue 8).
+
+Each experiment turns (trials, seed) into task dicts (trial i flies with seed S + i) and its
+results into the JSON object of issue 8, per-flight CSV rows and the aggregate tables of the
+report. ``ablation``'s SE3 baseline is a second stage: it flies the reference of the adaptive
+DAPCF flight of the same tunnel and seed.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Callable, Mapping, Optional, Sequence
+
+import numpy as np
+
+HOVER_HEIGHTS_M = (0.2, 0.6, 1.0)
+HOVER_DURATION_S = 12.0
+CONTROLLERS = ("mdnmpc", "mdnmpc-indi")
+TUNNELS = ("straight", "sloped", "curved")
+FIXED_SPEEDS_M_S = (0.3, 0.6, 1.0, 1.5)
+POLICIES = ("adaptive",) + tuple(f"fixed-{v}" for v in FIXED_SPEEDS_M_S) + ("no-indi", "se3-baseline")
+EXPERIMENTS = ("hover", "circle", "lemniscate", "tunnels", "ablation")
+FIGURE_TUNNEL = "sloped"
+
+
+def _key(controller: str) -> str:
+    return controller.replace("-", "_")
+
+
+def _mean(xs) -> Optional[float]:
+    v = [float(x) for x in xs if x is not None and math.isfinite(float(x))]
+    return float(np.mean(v)) if v else None
+
+
+def _std(xs) -> Optional[float]:
+    v = [float(x) for x in xs if x is not None and math.isfinite(float(x))]
+    return float(np.std(v)) if len(v) > 1 else (0.0 if v else None)
+
+
+# --- task lists --------------------------------------------------------------------------------
+
+def hover_specs(trials: int, seed: int) -> list:
+    return [{"kind": "tracking", "experiment": "hover", "height_m": h, "duration_s": HOVER_DURATION_S,
+             "controller": c, "seed": seed + i, "series": i == 0}
+            for h in HOVER_HEIGHTS_M for c in CONTROLLERS for i in range(trials)]
+
+
+def tracking_specs(experiment: str) -> Callable[[int, int], list]:
+    def specs(trials: int, seed: int) -> list:
+        return [{"kind": "tracking", "experiment": experiment, "controller": c, "seed": seed + i, "series": i == 0}
+                for c in CONTROLLERS for i in range(trials)]
+    return specs
+
+
+def tunnel_spec(tunnel: str, seed: int, policy: str = "adaptive") -> dict:
+    spec = {"kind": "tunnel", "tunnel": tunnel, "controller": "mdnmpc-indi", "speed_policy": "adaptive",
+            "v_fixed_m_s": 0.6, "seed": seed}
+    if policy.startswith("fixed-"):
+        spec["speed_policy"] = "fixed"
+        spec["v_fixed_m_s"] = float(policy.split("-", 1)[1])
+    elif policy == "no-indi":
+        spec["controller"] = "mdnmpc"
+    elif policy != "adaptive":
+        raise ValueError(f"policy: not a DAPCF flight policy: {policy!r}")
+    return spec
+
+
+def tunnels_specs(trials: int, seed: int) -> list:
+    out = []
+    for tn in TUNNELS:
+        for i in range(trials):
+            s = tunnel_spec(tn, seed + i)
+            s["series"] = tn == FIGURE_TUNNEL and i == 0
+            out.append(s)
+    return out
+
+
+def ablation_specs(trials: int, seed: int) -> list:
+    out = []
+    for tn in TUNNELS:
+        for i in range(trials):
+            for pol in POLICIES[:-1]:
+                s = tunnel_spec(tn, seed + i, pol)
+                if pol == "adaptive":
+                    s["reference"] = True
+                out.append(s)
+    return out
+
+
+def ablation_stage2(specs: Sequence[Mapping], results: Sequence[Mapping]) -> list:
+    """SE3 tasks: one per adaptive DAPCF flight, on that flight's reference."""
+    out = []
+    for s, r in zip(specs, results):
+        if s.get("reference") and s["controller"] == "mdnmpc-indi" and s["speed_policy"] == "adaptive":
+            out.append({"kind": "se3", "tunnel": s["tunnel"], "seed": s["seed"], "reference": r["reference"]})
+    return out
+
+
+SPECS = {"hover": hover_specs, "circle": tracking_specs("circle"), "lemniscate": tracking_specs("lemniscate"),
+         "tunnels": tunnels_specs, "ablation": ablation_specs}
+STAGE2 = {"ablation": ablation_stage2}
+
+
+def policy_of(spec: Mapping) -> str:
+    if spec["kind"] == "se3":
+        return "se3-baseline"
+    if spec["controller"] == "mdnmpc":
+        return "no-indi"
+    if spec["speed_policy"] == "fixed":
+        return f"fixed-{spec['v_fixed_m_s']}"
+    return "adaptive"
+
+
+# --- aggregation -------------------------------------------------------------------------------
+
+def _flat_row(r: Mapping) -> dict:
+    row = {k: v for k, v in r["spec"].items() if k not in ("series", "reference", "kind", "params")}
+    row.update({k: v for k, v in r["metrics"].items()})
+    return row
+
+
+def summarize_hover(results: Sequence[Mapping]) -> dict:
+    table = []
+    js = {}
+    for h in HOVER_HEIGHTS_M:
+        per = {}
+        for c in CONTROLLERS:
+            rs = [r["metrics"] for r in results if r["spec"]["height_m"] == h and r["spec"]["controller"] == c]
+            per[c] = {"mean_error_m": _mean(m["mean_error_m"] for m in rs),
+                      "std_error_m": _mean(m["std_error_m"] for m in rs),
+                      "max_error_m": _mean(m["max_error_m"] for m in rs),
+                      "f_hat_z_N": _mean(m["mean_f_hat_z_N"] for m in rs),
+                      "tau_hat_Nm": _mean(m["mean_tau_hat_Nm"] for m in rs),
+                      "f_true_z_N": _mean(m["mean_f_true_z_N"] for m in rs),
+                      "completed": sum(bool(m["completed"]) for m in rs), "trials": len(rs)}
+            table.append({"height_m": h, "controller": c, **per[c]})
+        js[f"{h:.1f}"] = {"mdnmpc_error_m": per["mdnmpc"]["mean_error_m"],
+                          "indi_error_m": per["mdnmpc-indi"]["mean_error_m"],
+                          "force_z_N": per["mdnmpc-indi"]["f_hat_z_N"]}
+    return {"json": js, "table": table}
+
+
+def summarize_tracking(results: Sequence[Mapping]) -> dict:
+    js, table = {}, []
+    for c in CONTROLLERS:
+        rs = [r["metrics"] for r in results if r["spec"]["controller"] == c]
+        agg = {"rmse_m": _mean(m["rmse_m"] for m in rs), "max_error_m": _mean(m["max_error_m"] for m in rs),
+               "max_vel_error_m_s": _mean(m["max_vel_error_m_s"] for m in rs)}
+        js[_key(c)] = agg
+        table.append({"controller": c, **agg, "rmse_std_m": _std(m["rmse_m"] for m in rs),
+                      "f_hat_N": _mean(m["mean_f_hat_N"] for m in rs),
+                      "completed": sum(bool(m["completed"]) for m in rs), "trials": len(rs)})
+    return {"json": js, "table": table}
+
+
+def _success_stats(rs: Sequence[Mapping]) -> dict:
+    ok = [m for m in rs if m["success"]]
+    n = len(rs)
+    return {"success_rate": (len(ok) / n) if n else None,
+            "collision_rate": (sum(bool(m["collided"]) for m in rs) / n) if n else None,
+            "duration_s": _mean(m["duration_s"] for m in ok),
+            "avg_speed_m_s": _mean(m["avg_speed_m_s"] for m in ok),
+            "max_speed_m_s": _mean(m["max_speed_m_s"] for m in ok),
+            "trials": n, "successes": len(ok)}
+
+
+def summarize_tunnels(results: Sequence[Mapping]) -> dict:
+    js, table = {}, []
+    for tn in TUNNELS:
+        rs = [r["metrics"] for r in results if r["spec"]["tunnel"] == tn]
+        st = _success_stats(rs)
+        ok = [m for m in rs if m["success"]]
+        st["avg_disturbance"] = _mean(m["avg_disturbance"] for m in ok)
+        st["min_clearance_m"] = min((m["min_clearance_m"] for m in rs if m["min_clearance_m"] is not None), default=None)
+        js[tn] = {k: st[k] for k in ("success_rate", "avg_disturbance", "avg_speed_m_s", "max_speed_m_s", "duration_s")}
+        reasons = sorted({m["reason"] for m in rs if not m["success"]})
+        table.append({"tunnel": tn, **st, "failures": "; ".join(reasons)})
+    return {"json": js, "table": table}
+
+
+def summarize_ablation(results: Sequence[Mapping]) -> dict:
+    js, table = {}, []
+    for tn in TUNNELS:
+        js[tn] = {}
+        for pol in POLICIES:
+            rs = [r["metrics"] for r in results if r["spec"]["tunnel"] == tn and policy_of(r["spec"]) == pol]
+            st = _success_stats(rs)
+            js[tn][pol] = {k: st[k] for k in ("success_rate", "collision_rate", "duration_s")}
+            reasons = sorted({m["reason"] for m in rs if not m["success"]})
+            table.append({"tunnel": tn, "policy": pol, **st, "failures": "; ".join(reasons)})
+    return {"json": js, "table": table}
+
+
+SUMMARIZE = {"hover": summarize_hover, "circle": summarize_tracking, "lemniscate": summarize_tracking,
+             "tunnels": summarize_tunnels, "ablation": summarize_ablation}
+
+
+def rows(results: Sequence[Mapping]) -> list:
+    return [_flat_row(r) for r in results]
