@@ -336,6 +336,7 @@ DAPCF_BINDING(25, sim_world) {
       .def_readwrite("range_noise_m", &LidarParams::range_noise_m)
       .def_readwrite("mount_position_B", &LidarParams::mount_position_B)
       .def_readwrite("non_repetitive", &LidarParams::non_repetitive)
+      .def_readwrite("report_no_return", &LidarParams::report_no_return)
       .def("validate", &LidarParams::validate);
   py::class_<LidarScan>(m, "LidarScan")
       .def(py::init<>())

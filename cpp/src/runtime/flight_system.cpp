@@ -141,6 +141,9 @@ struct FlightSystem::Shared {
   // vehicle loop
   std::shared_ptr<VehicleInterface> vehicle;
   std::array<std::shared_ptr<ScanW>, 3> scan_pool;
+  // LiDAR loop (built-in simulator): its own sensor model, fed by the true state
+  std::unique_ptr<Lidar> lidar;
+  LidarScan lidar_scan;
   // inner loop
   std::unique_ptr<DualLoopObserver> observer;
   std::unique_ptr<IndiRateLoop> indi;
@@ -245,12 +248,20 @@ void FlightSystem::build() {
     if (!extra_effects_.empty()) throw ConfigError("effects", "extra effects need the built-in simulator");
     s_->vehicle = external_vehicle_;
   } else {
-    auto sim = std::make_shared<SimulatedVehicle>(world_, v, p_.sim, initial);
+    // The LiDAR runs in a loop of its own (its ray casts take milliseconds, far more than a
+    // 1 kHz physics step), so the simulated vehicle itself gets none.
+    SimulatedVehicleParams sp = p_.sim;
+    sp.lidar_enabled = false;
+    auto sim = std::make_shared<SimulatedVehicle>(world_, v, sp, initial);
     for (auto& e : extra_effects_) sim->addEffect(e);
     s_->vehicle = sim;
+    if (p_.sim.lidar_enabled) {
+      s_->lidar = std::make_unique<Lidar>(world_, p_.sim.lidar);
+      s_->lidar->reset(p_.seed ^ 0x5bd1e995ULL, &s_->lidar_scan);
+    }
   }
   s_->vehicle->reset(p_.seed);
-  const int beams = p_.sim.lidar.horizontal_beams * p_.sim.lidar.vertical_beams;
+  const int beams = std::max(p_.sim.lidar.horizontal_beams * p_.sim.lidar.vertical_beams, 1);
   for (auto& buf : s_->scan_pool) {
     buf = std::make_shared<ScanW>();
     buf->points_W.resize(3, beams);
@@ -334,6 +345,8 @@ void FlightSystem::build() {
   exec_->addLoop({"risk", p_.rates.risk_hz, 0.0, [this](double t) { riskStep(t); }});
   exec_->addLoop({"supervisor", p_.rates.supervisor_hz, 0.0, [this](double t) { supervisorStep(t); }});
   exec_->addLoop({"planner", p_.rates.planner_hz, 0.5 / p_.rates.planner_hz, [this](double t) { plannerStep(t); }});
+  if (s_->lidar)
+    exec_->addLoop({"lidar", p_.sim.lidar.rate_hz, 0.0, [this](double t) { lidarStep(t); }});
   exec_->addLoop({"mapping", p_.rates.mapping_hz, 2.0 * tick, [this](double t) { mappingStep(t); }});
   recorder_.event(0.0, "supervisor",
                   std::string("mission start: ") + (p_.mission.kind == MissionKind::kTunnel ? "tunnel " : "trajectory ") +
@@ -363,24 +376,31 @@ void FlightSystem::vehicleStep(double t) {
   tr.collided = fb.collided;
   tr.contact = fb.contact;
   ch_->truth.write(tr);
-  if (fb.has_scan) {
-    // Scans are registered with the estimated pose, as on the vehicle (no ground truth).
-    const StateMsg est = ch_->state.read();
-    if (!est.valid) return;
-    // A pool buffer nobody else holds (use_count 1: only the pool) takes the scan.
-    for (auto& buf : s_->scan_pool) {
-      if (buf.use_count() != 1) continue;
-      const LidarScan& scan = s_->vehicle->lastScan();
-      const VehicleState& pose = est.state;
-      const Mat3 R = rotationFromWxyz<double>(pose.q_WB);
-      buf->t_s = scan.t_s;
-      buf->origin_W = pose.p_W + R * p_.sim.lidar.mount_position_B;
-      buf->body_W = pose.p_W;
-      buf->count = std::min<int>(scan.count, static_cast<int>(buf->points_W.cols()));
-      for (int i = 0; i < buf->count; ++i) buf->points_W.col(i) = buf->origin_W + R * scan.points_B.col(i);
-      ch_->scan.write(buf);
-      break;
-    }
+  if (fb.has_scan) publishScan(s_->vehicle->lastScan());
+}
+
+// --- simulated LiDAR, 10 Hz --------------------------------------------------------------------
+void FlightSystem::lidarStep(double t) {
+  const TruthMsg truth = ch_->truth.read();
+  if (!truth.has_truth || !truth.state.finite()) return;
+  if (s_->lidar->scanNow(t, truth.state, &s_->lidar_scan) == Status::kOk) publishScan(s_->lidar_scan);
+}
+
+// Registers a body-frame scan with the estimated pose, as on the vehicle, and hands it to the
+// mapping loop through a pool buffer that nobody else holds (use_count 1: only the pool).
+void FlightSystem::publishScan(const LidarScan& scan) {
+  const StateMsg est = ch_->state.read();
+  if (!est.valid) return;
+  for (auto& buf : s_->scan_pool) {
+    if (buf.use_count() != 1) continue;
+    const Mat3 R = rotationFromWxyz<double>(est.state.q_WB);
+    buf->t_s = scan.t_s;
+    buf->origin_W = est.state.p_W + R * p_.sim.lidar.mount_position_B;
+    buf->body_W = est.state.p_W;
+    buf->count = std::min<int>(scan.count, static_cast<int>(buf->points_W.cols()));
+    for (int i = 0; i < buf->count; ++i) buf->points_W.col(i) = est.state.p_W + R * scan.points_B.col(i);
+    ch_->scan.write(buf);
+    return;
   }
 }
 

@@ -95,7 +95,14 @@ Status Lidar::scanNow(double t, const VehicleState& s, LidarScan* scan) noexcept
       d_B = Vec3(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
     }
     const RayHit hit = world_->raycast(origin, R * d_B, p_.max_range_m);
-    if (!hit.hit) continue;
+    if (!hit.hit) {
+      if (p_.report_no_return) {
+        scan->points_B.col(n) = p_.mount_position_B + p_.max_range_m * d_B;
+        scan->ranges_m(n) = p_.max_range_m;
+        ++n;
+      }
+      continue;
+    }
     double r = hit.distance_m;
     if (p_.range_noise_m > 0.0) r += p_.range_noise_m * normal_(rng_);
     if (r < p_.min_range_m || r > p_.max_range_m) continue;

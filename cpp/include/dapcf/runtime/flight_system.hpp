@@ -7,6 +7,7 @@
 //   disturbance risk       100 Hz  v_max(t) from d̂_p (or a fixed speed)
 //   supervisor             100 Hz  mission state machine, watchdogs, fallbacks, telemetry
 //   planner                10 Hz   plan / re-time / replan on the OctoMap distance field
+//   LiDAR (simulated)      10 Hz   ray casts from the true pose, off the 1 kHz physics loop
 //   mapping                LiDAR rate  scans → OctoMap + dynamicEDT3D
 // The runtime is the only layer with threads and clocks (executor.hpp); components get time
 // as an argument. Lockstep runs are bit-reproducible for a seed.
@@ -66,7 +67,13 @@ struct FlightParams {
   GeometricControllerParams fallback;
   SpeedSchedulerParams speed;
   PlannerParams planner;
-  OccupancyMapParams map;
+  // Flights clear free space 2 m along each beam (the planner needs ≈ 2 s of look-ahead at
+  // tunnel speeds); longer carving costs map-update time for no gain in a 3.6 m tunnel.
+  OccupancyMapParams map = [] {
+    OccupancyMapParams m;
+    m.max_range_m = 2.0;
+    return m;
+  }();
   // Map bounds from the world (its bounding box with start and goal, grown by the margin)
   // instead of map.bounds_*: the distance field costs grow with the mapped volume.
   bool map_bounds_from_world = true;
@@ -151,6 +158,8 @@ class FlightSystem {
   void supervisorStep(double t);
   void plannerStep(double t);
   void mappingStep(double t);
+  void lidarStep(double t);
+  void publishScan(const LidarScan& scan);
   FlightSummary summarize();
   void setPhase(double t, MissionPhase phase, const std::string& reason);
 

@@ -29,6 +29,10 @@ struct LidarParams {
   // scans fill the gaps between beams, as Livox-type sensors (e.g. the Mid-360, 360° × 59°)
   // do with their rosette pattern. false: every scan repeats the same beams.
   bool non_repetitive = true;
+  // Beams without a return come out as points at max_range_m (the convention of drivers that
+  // report no-return beams at maximum range). Maps use them to clear free space along the beam
+  // without marking an obstacle, which is how open air beyond a tunnel exit becomes known.
+  bool report_no_return = true;
   void validate() const;
 };
 

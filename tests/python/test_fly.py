@@ -1,0 +1,101 @@
+"""The flying system end to end (issue 7): the paper tunnels fly in lockstep, runs are
+reproducible, injected faults end in a hover or a watchdog trip rather than a crash, bad
+missions give one-line errors, and the log holds every topic."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from dapcf.flightlog import TOPICS, read_topics
+from dapcf.fly import FlightConfig, main, run_flight
+
+
+def cfg(**kw):
+    return FlightConfig(**kw)
+
+
+@pytest.mark.parametrize("tunnel", ["straight", "sloped", "curved"])
+def test_paper_tunnels_fly_to_the_end(tunnel, tmp_path):
+    r = run_flight(cfg(tunnel=tunnel, seed=1, log=str(tmp_path / "f.mcap")))
+    s = r.summary
+    assert s["success"], s["reason"]
+    assert not s["collided"] and s["reached_goal"]
+    assert s["min_clearance_m"] > 0.0
+    assert 0.2 < s["avg_speed_m_s"] < 1.2
+    assert s["duration_s"] > 3.0
+    assert s["deadline_misses"] == 0
+    assert s["avg_disturbance"] > 0.5  # the tunnel disturbs the vehicle
+
+
+def test_same_seed_gives_identical_flight(tmp_path):
+    a = run_flight(cfg(tunnel="straight", seed=7, log=str(tmp_path / "a.mcap"),
+                       params={"mission": {"max_duration_s": 6.0}}))
+    b = run_flight(cfg(tunnel="straight", seed=7, log=str(tmp_path / "b.mcap"),
+                       params={"mission": {"max_duration_s": 6.0}}))
+    for key in ("p_true", "f_hat_W", "thrust_cmd_N", "v_max_m_s"):
+        assert np.array_equal(a.telemetry[key], b.telemetry[key], equal_nan=True), key
+    assert a.events == b.events
+    c = run_flight(cfg(tunnel="straight", seed=8, log=str(tmp_path / "c.mcap"),
+                       params={"mission": {"max_duration_s": 6.0}}))
+    assert not np.array_equal(a.telemetry["p_true"], c.telemetry["p_true"], equal_nan=True)
+
+
+def test_planner_failure_mid_flight_makes_the_vehicle_hover(tmp_path):
+    r = run_flight(cfg(tunnel="straight", seed=2, log=str(tmp_path / "f.mcap"),
+                       params={"faults": {"planner_failure_after_s": 2.5},
+                               "mission": {"hold_timeout_s": 2.0}}))
+    s = r.summary
+    assert not s["collided"]
+    texts = [e[2] for e in r.events]
+    assert any("hold: planner: stop and hover" in t for t in texts)
+    assert any("-> land" in t for t in texts)  # held, then landed after the hold timeout
+    tel = r.telemetry
+    hold = tel["phase"] == 7
+    assert hold.any()
+    v = np.linalg.norm(tel["v_true"][hold], axis=1)
+    assert v[-1] < 0.2  # it came to rest
+
+
+def test_nan_odometry_trips_the_watchdog(tmp_path):
+    r = run_flight(cfg(tunnel="straight", seed=3, log=str(tmp_path / "f.mcap"),
+                       params={"faults": {"odometry_nan_after_s": 2.0}}))
+    assert not r.summary["success"]
+    events = [e for e in r.events if e[1] == "watchdog"]
+    assert events and "odometry non-finite" in events[0][2]
+    assert 2.0 <= events[0][0] <= 2.1  # tripped within 100 ms of the fault
+
+
+def test_log_has_every_topic(tmp_path):
+    path = tmp_path / "f.mcap"
+    run_flight(cfg(tunnel="straight", seed=4, log=str(path)))
+    counts = read_topics(path)
+    for topic in TOPICS:
+        assert counts.get(topic, 0) > 0, topic
+
+
+def test_bad_mission_file_gives_one_line_error(tmp_path, capsys):
+    m = tmp_path / "m.yaml"
+    m.write_text("tunnel: straight\nparams:\n  mission:\n    hover_tim_s: 1.0\n")
+    assert main(["--mission", str(m), "--json"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "params.mission.hover_tim_s: unknown field" in err
+    m.write_text("tunel: straight\n")
+    assert main(["--mission", str(m)]) == 2
+    assert "tunel: unknown field" in capsys.readouterr().err
+    m.write_text("tunnel: straight\nparams: {speed: {v_min_m_s: -1}}\n")
+    assert main(["--mission", str(m)]) == 2
+    assert "params.speed.v_min_m_s" in capsys.readouterr().err
+
+
+def test_cli_json_summary_has_the_design_keys(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "dapcf.fly", "--tunnel", "straight", "--seed", "5", "--json",
+                          "--log", str(tmp_path / "f.mcap"), "--plot", str(tmp_path / "f.png")],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    s = json.loads(out.stdout)
+    for k in ("success", "collided", "reached_goal", "duration_s", "avg_speed_m_s", "max_speed_m_s",
+              "avg_disturbance", "min_clearance_m", "tracking_rmse_m", "deadline_misses", "realtime_factor"):
+        assert k in s
+    assert (tmp_path / "f.png").stat().st_size > 10000
