@@ -38,8 +38,8 @@ def _std(xs) -> Optional[float]:
 
 # --- task lists --------------------------------------------------------------------------------
 
-def hover_specs(trials: int, seed: int) -> list:
-    return [{"kind": "tracking", "experiment": "hover", "height_m": h, "duration_s": HOVER_DURATION_S,
+def hover_specs(trials: int, seed: int, hover_s: float = HOVER_DURATION_S) -> list:
+    return [{"kind": "tracking", "experiment": "hover", "height_m": h, "duration_s": float(hover_s),
              "controller": c, "seed": seed + i, "series": i == 0}
             for h in HOVER_HEIGHTS_M for c in CONTROLLERS for i in range(trials)]
 
@@ -152,6 +152,11 @@ def summarize_tracking(results: Sequence[Mapping]) -> dict:
     return {"json": js, "table": table}
 
 
+def _reason(text: str) -> str:
+    """A failure reason without its coordinates (for the tables)."""
+    return text.split(" at (")[0].split(": ")[0] if text else ""
+
+
 def _success_stats(rs: Sequence[Mapping]) -> dict:
     ok = [m for m in rs if m["success"]]
     n = len(rs)
@@ -172,7 +177,7 @@ def summarize_tunnels(results: Sequence[Mapping]) -> dict:
         st["avg_disturbance"] = _mean(m["avg_disturbance"] for m in ok)
         st["min_clearance_m"] = min((m["min_clearance_m"] for m in rs if m["min_clearance_m"] is not None), default=None)
         js[tn] = {k: st[k] for k in ("success_rate", "avg_disturbance", "avg_speed_m_s", "max_speed_m_s", "duration_s")}
-        reasons = sorted({m["reason"] for m in rs if not m["success"]})
+        reasons = sorted({_reason(m["reason"]) for m in rs if not m["success"]})
         table.append({"tunnel": tn, **st, "failures": "; ".join(reasons)})
     return {"json": js, "table": table}
 
@@ -185,7 +190,7 @@ def summarize_ablation(results: Sequence[Mapping]) -> dict:
             rs = [r["metrics"] for r in results if r["spec"]["tunnel"] == tn and policy_of(r["spec"]) == pol]
             st = _success_stats(rs)
             js[tn][pol] = {k: st[k] for k in ("success_rate", "collision_rate", "duration_s")}
-            reasons = sorted({m["reason"] for m in rs if not m["success"]})
+            reasons = sorted({_reason(m["reason"]) for m in rs if not m["success"]})
             table.append({"tunnel": tn, "policy": pol, **st, "failures": "; ".join(reasons)})
     return {"json": js, "table": table}
 

@@ -23,7 +23,8 @@ from typing import Any, Mapping, Optional
 import numpy as np
 
 SCENES = {"hover": "wall-room", "circle": "circle-room", "lemniscate": "lemniscate-room"}
-SETTLE_HOVER_S = 2.0     # hover: errors measured after this much of the hold (observer start-up)
+SETTLE_HOVER_S = 2.0     # hover: errors measured after this much of the hold (observer start-up),
+                         # or after a quarter of a shorter hold
 SERIES_RATE_HZ = 50.0    # figure series are kept at this rate
 
 
@@ -52,7 +53,7 @@ def tracking_trajectory(spec: Mapping[str, Any]):
     exp = spec["experiment"]
     if exp == "hover":
         dur = float(spec["duration_s"])
-        return T.hover_trajectory(float(spec["height_m"]), dur), SETTLE_HOVER_S, dur
+        return T.hover_trajectory(float(spec["height_m"]), dur), min(SETTLE_HOVER_S, 0.25 * dur), dur
     if exp == "circle":
         tr = T.circle_trajectory()
     elif exp == "lemniscate":

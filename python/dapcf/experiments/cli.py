@@ -1,0 +1,149 @@
+"""python -m dapcf.experiments {hover,circle,lemniscate,tunnels,ablation,all}
+
+The paper's experiments (§IV) as reproducible batches of simulated flights: hover beside a wall
+at three heights, the circle and lemniscate tracking tests (MDNMPC alone vs MDNMPC + INDI), the
+three tunnels (Table III) and the ablation (fixed speeds, no INDI, RotorPy's SE3 baseline).
+Trial i of every configuration flies with seed S + i; flights are lockstep and bit-reproducible,
+so the numbers are the same on any number of workers or on a Dask cluster.
+
+Writes, under --out: <experiment>.csv (one row per flight), results.md (our numbers beside the
+paper's) and figures/<experiment>.png. --json prints one object (issue 8 keys) on stdout.
+Exit status: 0 done, 2 bad input.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Optional
+
+from . import batches, report
+from .runner import Runner, default_workers
+
+DEFAULT_TRIALS = 3
+DEFAULT_OUT = "runs/experiments"   # a single experiment
+DEFAULT_OUT_ALL = "docs"           # `all` regenerates docs/results.md and docs/figures/
+
+
+class UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2
+        raise UsageError(message)
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    ap = _Parser(prog="python -m dapcf.experiments", description=__doc__.split("\n\n")[0],
+                 epilog=__doc__.split("\n\n", 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("experiment", choices=list(batches.EXPERIMENTS) + ["all"], help="which experiment(s)")
+    ap.add_argument("--trials", type=int, default=DEFAULT_TRIALS, help=f"flights per configuration (default {DEFAULT_TRIALS})")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the first trial (default 0)")
+    ap.add_argument("--out", metavar="DIR", default=None,
+                    help=f"output directory (default {DEFAULT_OUT_ALL} for all, else {DEFAULT_OUT})")
+    ap.add_argument("--json", action="store_true", help="print one JSON object with the results on stdout")
+    ap.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    ap.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask distributed scheduler instead")
+    ap.add_argument("--hover-seconds", type=float, default=batches.HOVER_DURATION_S, metavar="S",
+                    help=f"length of each hover (default {batches.HOVER_DURATION_S:g} s)")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    a = ap.parse_args(argv)
+    if a.trials < 1:
+        raise UsageError(f"--trials: must be ≥ 1, got {a.trials}")
+    if not (0 <= a.seed < 2**63 - 2**20):
+        raise UsageError(f"--seed: must be in [0, 2^63), got {a.seed}")
+    if not (math.isfinite(a.hover_seconds) and 0.5 <= a.hover_seconds <= 50.0):
+        raise UsageError(f"--hover-seconds: must be in [0.5, 50], got {a.hover_seconds}")
+    if a.workers is not None and a.workers < 1:
+        raise UsageError(f"--workers: must be ≥ 1, got {a.workers}")
+    if a.workers is not None and a.scheduler:
+        raise UsageError("--workers and --scheduler exclude each other")
+    if a.out is None:
+        a.out = DEFAULT_OUT_ALL if a.experiment == "all" else DEFAULT_OUT
+    out = Path(a.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out: not a directory: {out}")
+    return a
+
+
+def run_batch(names: list[str], trials: int, seed: int, runner: Runner,
+              hover_s: float = batches.HOVER_DURATION_S) -> dict:
+    """Results per experiment name: the flights' result dicts, all experiments flown as one batch
+    (shared flights once), then the second stage (SE3 baseline)."""
+    specs = {n: (batches.SPECS[n](trials, seed, hover_s) if n == "hover" else batches.SPECS[n](trials, seed))
+             for n in names}
+    flat = [s for n in names for s in specs[n]]
+    res = runner.run(flat, desc="flights")
+    out, i = {}, 0
+    for n in names:
+        out[n] = res[i:i + len(specs[n])]
+        i += len(specs[n])
+    stage2 = {n: batches.STAGE2[n](specs[n], out[n]) for n in names if n in batches.STAGE2}
+    flat2 = [s for n in stage2 for s in stage2[n]]
+    if flat2:
+        res2 = runner.run(flat2, desc="baseline")
+        i = 0
+        for n in stage2:
+            out[n] = out[n] + res2[i:i + len(stage2[n])]
+            i += len(stage2[n])
+    return out
+
+
+def _jsonable(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    return x
+
+
+def write_outputs(names: list[str], results: dict, summaries: dict, out: Path, meta: dict) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    figs = {}
+    for n in names:
+        report.write_csv(out / f"{n}.csv", batches.rows(results[n]))
+        p = report.write_figures(n, results[n], summaries[n], out / "figures")
+        if p is not None:
+            figs[n] = report.relpath(p, out)
+    (out / "results.md").write_text(report.markdown(summaries, meta, figs))
+    return figs
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        a = parse_args(argv)
+    except UsageError as e:
+        print(f"dapcf.experiments: {e}", file=sys.stderr)
+        return 2
+    names = list(batches.EXPERIMENTS) if a.experiment == "all" else [a.experiment]
+    runner = Runner(workers=a.workers, scheduler=a.scheduler, progress=not a.no_progress)
+    start = time.perf_counter()
+    try:
+        with runner:
+            results = run_batch(names, a.trials, a.seed, runner, a.hover_seconds)
+    except OSError as e:
+        print(f"dapcf.experiments: {e}", file=sys.stderr)
+        return 2
+    wall = time.perf_counter() - start
+    summaries = {n: batches.SUMMARIZE[n](results[n]) for n in names}
+    meta = {"command": "python -m dapcf.experiments " + " ".join(shlex.quote(x) for x in argv),
+            "trials": a.trials, "seed": a.seed, "wall_s": wall,
+            "flights": sum(len(results[n]) for n in names),
+            "runner": f"Dask scheduler {a.scheduler}" if a.scheduler else f"{runner.workers} local worker(s)",
+            "hover_s": a.hover_seconds}
+    write_outputs(names, results, summaries, Path(a.out), meta)
+    if a.json:
+        js = {n: summaries[n]["json"] for n in names}
+        print(json.dumps(_jsonable(js if a.experiment == "all" else js[a.experiment])))
+    else:
+        print(f"dapcf.experiments: {meta['flights']} flights in {wall:.0f} s; wrote {Path(a.out) / 'results.md'}",
+              file=sys.stderr)
+    return 0

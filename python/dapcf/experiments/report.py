@@ -1,0 +1,358 @@
+"""Outputs of a batch: one CSV per experiment (one row per flight), a markdown report with our
+numbers beside the paper's (DESIGN §8) and PNG figures."""
+from __future__ import annotations
+
+import csv
+import math
+import os
+from pathlib import Path
+from typing import Any, Mapping, Optional, Sequence
+
+import numpy as np
+
+from .batches import CONTROLLERS, FIGURE_TUNNEL, HOVER_HEIGHTS_M, POLICIES, TUNNELS
+
+# The paper's numbers (real flights, DESIGN §8 / paper §IV and Table III), for comparison only.
+PAPER = {
+    "hover": {"0.2": {"f_z": 1.4, "mdnmpc": 0.042, "indi": 0.013},
+              "0.6": {"f_z": 0.5, "mdnmpc": 0.014, "indi": 0.008},
+              "1.0": {"f_z": 1.3, "mdnmpc": 0.020, "indi": 0.012}},
+    "circle": {"mdnmpc": {"rmse_m": 0.054, "max_error_m": 0.117, "max_vel_error_m_s": 0.142},
+               "mdnmpc_indi": {"rmse_m": 0.030, "max_error_m": 0.060, "max_vel_error_m_s": 0.088}},
+    "lemniscate": {"mdnmpc": {"rmse_m": 0.163, "max_error_m": 0.286, "max_vel_error_m_s": 0.522},
+                   "mdnmpc_indi": {"rmse_m": 0.095, "max_error_m": 0.171, "max_vel_error_m_s": 0.340}},
+    "tunnels": {"straight": {"avg_disturbance": 1.80, "avg_speed_m_s": 0.47, "max_speed_m_s": 0.93, "duration_s": 8.34},
+                "sloped": {"avg_disturbance": 1.50, "avg_speed_m_s": 0.64, "max_speed_m_s": 1.05, "duration_s": 6.63},
+                "curved": {"avg_disturbance": 1.91, "avg_speed_m_s": 0.50, "max_speed_m_s": 0.72, "duration_s": 7.28}},
+}
+
+
+def _fmt(x: Any, nd: int = 3) -> str:
+    if x is None:
+        return "—"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, (int, np.integer)):
+        return str(int(x))
+    if isinstance(x, float):
+        return "—" if not math.isfinite(x) else f"{x:.{nd}f}"
+    return str(x)
+
+
+def _pct(x: Optional[float]) -> str:
+    return "—" if x is None else f"{100 * x:.0f} %"
+
+
+def _reduction(a: Optional[float], b: Optional[float]) -> str:
+    if a is None or b is None or a <= 0:
+        return "—"
+    return f"{100 * (a - b) / a:+.0f} %".replace("+", "−", 1) if b < a else f"+{100 * (b - a) / a:.0f} %"
+
+
+def write_csv(path: Path, rows: Sequence[Mapping]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cols: list = []
+    for r in rows:
+        for k in r:
+            if k not in cols:
+                cols.append(k)
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in cols})
+
+
+def _table(header: Sequence[str], body: Sequence[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(row) + " |" for row in body]
+    return "\n".join(lines)
+
+
+# --- markdown sections ---------------------------------------------------------------------------
+
+def md_hover(s: Mapping) -> str:
+    body = []
+    t = {(r["height_m"], r["controller"]): r for r in s["table"]}
+    for h in HOVER_HEIGHTS_M:
+        a, b = t[(h, "mdnmpc")], t[(h, "mdnmpc-indi")]
+        p = PAPER["hover"][f"{h:.1f}"]
+        body.append([f"{h:.1f} m", f"{_fmt(a['mean_error_m'])} ± {_fmt(a['std_error_m'])}",
+                     f"{_fmt(b['mean_error_m'])} ± {_fmt(b['std_error_m'])}",
+                     _reduction(a["mean_error_m"], b["mean_error_m"]),
+                     f"{p['mdnmpc']:.3f} → {p['indi']:.3f}",
+                     _fmt(b["f_hat_z_N"], 2), _fmt(b["f_true_z_N"], 2), f"≈{p['f_z']}", _fmt(b["tau_hat_Nm"], 3),
+                     f"{b['completed'] + a['completed']}/{b['trials'] + a['trials']}"])
+    return _table(["height", "MDNMPC error [m] (mean ± std)", "MDNMPC+INDI error [m]", "change", "paper MDNMPC → INDI [m]",
+                   "est. f_z [N]", "true f_z [N]", "paper f_z [N]", "est. |τ| [N·m]", "flights completed"], body)
+
+
+def md_tracking(name: str, s: Mapping) -> str:
+    t = {r["controller"]: r for r in s["table"]}
+    a, b = t["mdnmpc"], t["mdnmpc-indi"]
+    p = PAPER[name]
+    body = []
+    for k, label in (("rmse_m", "RMSE [m]"), ("max_error_m", "max position error [m]"),
+                     ("max_vel_error_m_s", "max velocity error [m/s]")):
+        body.append([label, _fmt(a[k]), _fmt(b[k]), _reduction(a[k], b[k]),
+                     f"{p['mdnmpc'][k]:.3f} → {p['mdnmpc_indi'][k]:.3f}"])
+    body.append(["flights completed", f"{a['completed']}/{a['trials']}", f"{b['completed']}/{b['trials']}", "", ""])
+    return _table(["metric", "MDNMPC", "MDNMPC+INDI", "change", "paper MDNMPC → INDI"], body)
+
+
+def md_tunnels(s: Mapping) -> str:
+    body = []
+    for r in s["table"]:
+        p = PAPER["tunnels"][r["tunnel"]]
+        body.append([r["tunnel"], f"{r['successes']}/{r['trials']}",
+                     f"{_fmt(r['avg_disturbance'], 2)} ({p['avg_disturbance']:.2f})",
+                     f"{_fmt(r['avg_speed_m_s'], 2)} ({p['avg_speed_m_s']:.2f})",
+                     f"{_fmt(r['max_speed_m_s'], 2)} ({p['max_speed_m_s']:.2f})",
+                     f"{_fmt(r['duration_s'], 2)} ({p['duration_s']:.2f})",
+                     _fmt(r["min_clearance_m"], 3), r["failures"] or "—"])
+    return _table(["tunnel", "success", "avg disturbance (paper)", "avg speed [m/s] (paper)", "max speed [m/s] (paper)",
+                   "duration [s] (paper)", "min clearance [m]", "failure reasons"], body)
+
+
+def md_ablation(s: Mapping) -> str:
+    body = []
+    for r in s["table"]:
+        body.append([r["tunnel"], r["policy"], f"{r['successes']}/{r['trials']}", _pct(r["collision_rate"]),
+                     _fmt(r["duration_s"], 2), _fmt(r["avg_speed_m_s"], 2), r["failures"] or "—"])
+    return _table(["tunnel", "policy", "success", "collisions", "duration [s]", "avg speed [m/s]", "failure reasons"], body)
+
+
+def markdown(summaries: Mapping[str, Mapping], meta: Mapping[str, Any], figures: Mapping[str, str]) -> str:
+    out = ["# DAPCF experiments: our simulation beside the paper",
+           "",
+           f"Generated by `{meta['command']}` ({meta['trials']} trial(s) per configuration, seeds "
+           f"{meta['seed']}…{meta['seed'] + meta['trials'] - 1}; {meta['flights']} flights, "
+           f"{meta['wall_s'] / 60:.1f} min wall time on {meta['runner']}). Our numbers come from the "
+           "simulator (lockstep, bit-reproducible for a seed); the paper's are real flights (DESIGN §8). "
+           "Means over the trials; errors are ground truth against the reference.",
+           ""]
+    fig = lambda k, cap: [f"![{cap}]({figures[k]})", ""] if k in figures else []  # noqa: E731
+    if "hover" in summaries:
+        out += ["## Hover 0.3 m from a side wall (paper Fig. \"hovering\")", "",
+                f"Scene `wall-room` (floor, ceiling at 1.2 m, wall at y = 0), hover at (0, 0.3, h) for "
+                f"{meta.get('hover_s', 12):g} s; errors after the first {min(2.0, 0.25 * meta.get('hover_s', 12)):g} s. est. = the dual-loop "
+                "observer's mean f̂_ext,z (MDNMPC+INDI flights); true = the simulator's.", "",
+                md_hover(summaries["hover"]), ""] + fig("hover", "hover")
+    if "circle" in summaries:
+        out += ["## Circle (paper Fig. \"tracking\" A)", "",
+                "Scene `circle-room`: 4 × 4 m circle at 0.85 m, take-off at 0.10 m, four 0.6 m boxes under and "
+                "beside the path; ≤ 1.0 m/s, ≤ 4.0 m/s², two laps. Errors over the laps (after the climb).", "",
+                md_tracking("circle", summaries["circle"]), ""] + fig("circle", "circle")
+    if "lemniscate" in summaries:
+        out += ["## Lemniscate (paper Fig. \"tracking\" B)", "",
+                "Scene `lemniscate-room`: 8 × 4 m lemniscate, 0.3–0.9 m high, start at 0.6 m, ≤ 5.0 m/s, "
+                "≤ 8.0 m/s², two laps, a 6.9 m/s fan jet across the crossing point.", "",
+                md_tracking("lemniscate", summaries["lemniscate"]), ""] + fig("lemniscate", "lemniscate")
+    if "tunnels" in summaries:
+        out += ["## Tunnels (paper Table III)", "",
+                "Full DAPCF (adaptive speed, MDNMPC + dual-loop INDI). Speeds, disturbance and duration are means "
+                "over the successful flights; the paper's value in brackets.", "",
+                md_tunnels(summaries["tunnels"]), ""] + fig("tunnels", "sloped tunnel")
+    if "ablation" in summaries:
+        out += ["## Ablation", "",
+                "Per tunnel and seed: adaptive speed (DAPCF) vs fixed 0.3 / 0.6 / 1.0 / 1.5 m/s (MDNMPC + INDI); "
+                "`no-indi` = adaptive speed with the MDNMPC alone; `se3-baseline` = RotorPy's SE3 geometric "
+                "controller (default gains, true state) flying the adaptive flight's reference in our simulator. "
+                "Duration and speed over the successful flights.", "",
+                md_ablation(summaries["ablation"]), ""] + fig("ablation", "ablation")
+    if meta.get("notes"):
+        out += ["## Notes", ""] + [f"- {n}" for n in meta["notes"]] + [""]
+    return "\n".join(out)
+
+
+# --- figures -----------------------------------------------------------------------------------
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _series(results: Sequence[Mapping], **match) -> Optional[Mapping]:
+    for r in results:
+        if "series" in r and all(r["spec"].get(k) == v for k, v in match.items()):
+            return {k: (np.asarray(v, dtype=float) if isinstance(v, list) else v) for k, v in r["series"].items()}
+    return None
+
+
+def figure_hover(results: Sequence[Mapping], summary: Mapping, path: Path) -> bool:
+    plt = _plt()
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7), constrained_layout=True)
+    colors = {"mdnmpc": "tab:red", "mdnmpc-indi": "tab:blue"}
+    # (B) error distributions per height and controller (first trial).
+    ax = axes[0, 0]
+    data, pos, cols = [], [], []
+    for i, h in enumerate(HOVER_HEIGHTS_M):
+        for j, c in enumerate(CONTROLLERS):
+            s = _series(results, height_m=h, controller=c)
+            if s is None:
+                continue
+            sel = (s["t_s"] >= s["t0_s"]) & (s["t_s"] <= s["t1_s"])
+            data.append(s["error_m"][sel])
+            pos.append(i * 3 + j)
+            cols.append(colors[c])
+    if not data:
+        plt.close(fig)
+        return False
+    bp = ax.boxplot(data, positions=pos, widths=0.8, patch_artist=True, showfliers=False)
+    for patch, c in zip(bp["boxes"], cols):
+        patch.set_facecolor(c)
+        patch.set_alpha(0.5)
+    ax.set_xticks([i * 3 + 0.5 for i in range(len(HOVER_HEIGHTS_M))], [f"{h} m" for h in HOVER_HEIGHTS_M])
+    ax.set_ylabel("position error [m]")
+    ax.set_title("(B) position error: MDNMPC (red) vs MDNMPC+INDI (blue)")
+    # Mean errors over all trials.
+    ax = axes[1, 0]
+    t = {(r["height_m"], r["controller"]): r for r in summary["table"]}
+    x = np.arange(len(HOVER_HEIGHTS_M))
+    for j, c in enumerate(CONTROLLERS):
+        m = [t[(h, c)]["mean_error_m"] or np.nan for h in HOVER_HEIGHTS_M]
+        sd = [t[(h, c)]["std_error_m"] or 0.0 for h in HOVER_HEIGHTS_M]
+        ax.bar(x + (j - 0.5) * 0.35, m, 0.35, yerr=sd, color=colors[c], alpha=0.7, label=c)
+    ax.set_xticks(x, [f"{h} m" for h in HOVER_HEIGHTS_M])
+    ax.set_ylabel("mean position error [m]")
+    ax.legend(fontsize=8)
+    ax.set_title("mean ± std over the trials")
+    # (C) estimated force / torque per height (INDI flight).
+    for i, h in enumerate(HOVER_HEIGHTS_M):
+        s = _series(results, height_m=h, controller="mdnmpc-indi")
+        if s is None:
+            continue
+        r, cidx = divmod(i + 1, 3)  # panels (0,1), (0,2), (1,1)
+        ax = axes[r, cidx] if i < 2 else axes[1, 1]
+        tt = s["t_s"]
+        for k, lab, col in ((0, "f̂x", "tab:red"), (1, "f̂y", "tab:green"), (2, "f̂z", "tab:blue")):
+            ax.plot(tt, s["f_hat_W"][:, k], color=col, lw=1, label=lab)
+        ax.plot(tt, s["f_true_W"][:, 2], "k:", lw=1, label="true f_z")
+        ax.set_title(f"(C) estimated force at {h} m")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("force [N]")
+        ax.legend(fontsize=7, ncol=2)
+    ax = axes[1, 2]
+    for h, col in zip(HOVER_HEIGHTS_M, ("tab:brown", "tab:olive", "tab:purple")):
+        s = _series(results, height_m=h, controller="mdnmpc-indi")
+        if s is not None:
+            ax.plot(s["t_s"], np.linalg.norm(s["tau_hat_B"], axis=1), color=col, lw=1, label=f"|τ̂| at {h} m")
+    ax.set_title("(C) estimated torque magnitude")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("torque [N·m]")
+    ax.legend(fontsize=7)
+    fig.suptitle("Hover 0.3 m from a side wall (simulation)")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return True
+
+
+def figure_tracking(name: str, results: Sequence[Mapping], world, path: Path) -> bool:
+    plt = _plt()
+    sa, sb = _series(results, controller="mdnmpc"), _series(results, controller="mdnmpc-indi")
+    if sa is None and sb is None:
+        return False
+    fig = plt.figure(figsize=(13, 7.5), constrained_layout=True)
+    gs = fig.add_gridspec(2, 2)
+    ax = fig.add_subplot(gs[:, 0])
+    for b in world.boxes:
+        lo, hi = np.asarray(b.min_m), np.asarray(b.max_m)
+        ax.add_patch(plt.Rectangle(lo[:2], *(hi - lo)[:2], color="tab:brown", alpha=0.4))
+    for f in world.fans if hasattr(world, "fans") else []:
+        ax.plot(*np.asarray(f.position_m)[:2], "s", color="tab:cyan", ms=10, label="fan")
+    ref = sb if sb is not None else sa
+    ax.plot(ref["p_ref"][:, 0], ref["p_ref"][:, 1], "k--", lw=1, label="reference")
+    for s, c, lab in ((sa, "tab:red", "MDNMPC"), (sb, "tab:blue", "MDNMPC+INDI")):
+        if s is not None:
+            ax.plot(s["p_true"][:, 0], s["p_true"][:, 1], color=c, lw=1, label=lab)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(fontsize=8)
+    ax.set_title("(2) top view")
+    ax = fig.add_subplot(gs[0, 1])
+    for s, c, lab in ((sa, "tab:red", "MDNMPC"), (sb, "tab:blue", "MDNMPC+INDI")):
+        if s is not None:
+            ax.plot(s["t_s"], s["error_m"], color=c, lw=1, label=lab)
+    ax.axvspan(ref["t0_s"], ref["t1_s"], color="0.92", zorder=0, label="measured")
+    ax.set_ylabel("position error [m]")
+    ax.set_xlabel("t [s]")
+    ax.legend(fontsize=8)
+    ax.set_title("(3) tracking error")
+    ax = fig.add_subplot(gs[1, 1])
+    if sb is not None:
+        for k, lab, col in ((0, "f̂x", "tab:red"), (1, "f̂y", "tab:green"), (2, "f̂z", "tab:blue")):
+            ax.plot(sb["t_s"], sb["f_hat_W"][:, k], color=col, lw=1, label=lab)
+            ax.plot(sb["t_s"], sb["f_true_W"][:, k], color=col, lw=0.8, ls=":")
+    ax.set_ylabel("force [N] (dotted: true)")
+    ax.set_xlabel("t [s]")
+    ax.legend(fontsize=8)
+    ax.set_title("(3) estimated disturbance (MDNMPC+INDI)")
+    fig.suptitle(f"{name.capitalize()} trajectory (simulation)")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return True
+
+
+def figure_tunnel(results: Sequence[Mapping], path: Path) -> bool:
+    from ..plots import flight_figure
+    from ..tunnels import make_world
+
+    s = _series(results, tunnel=FIGURE_TUNNEL)
+    if s is None:
+        return False
+    r = next(r for r in results if "series" in r and r["spec"]["tunnel"] == FIGURE_TUNNEL)
+    tel = {k: np.asarray(v, dtype=float) for k, v in r["series"].items()}
+    flight_figure(make_world(tunnel=FIGURE_TUNNEL), tel, path,
+                  title=f"{FIGURE_TUNNEL} tunnel, DAPCF, seed {r['spec']['seed']}", summary=r["metrics"])
+    return True
+
+
+def figure_ablation(summary: Mapping, path: Path) -> bool:
+    plt = _plt()
+    t = {(r["tunnel"], r["policy"]): r for r in summary["table"]}
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.5), constrained_layout=True)
+    x = np.arange(len(POLICIES))
+    w = 0.8 / len(TUNNELS)
+    for i, tn in enumerate(TUNNELS):
+        sr = [100 * (t[(tn, p)]["success_rate"] or 0.0) for p in POLICIES]
+        du = [t[(tn, p)]["duration_s"] or np.nan for p in POLICIES]
+        axes[0].bar(x + (i - 1) * w, sr, w, label=tn)
+        axes[1].bar(x + (i - 1) * w, du, w, label=tn)
+    for ax, yl in zip(axes, ("success rate [%]", "traverse duration [s] (successful)")):
+        ax.set_xticks(x, POLICIES, rotation=30, ha="right")
+        ax.set_ylabel(yl)
+        ax.legend(fontsize=8)
+    axes[0].set_title("success over the trials")
+    axes[1].set_title("duration")
+    fig.suptitle("Ablation: speed policy and controller (simulation)")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return True
+
+
+def write_figures(name: str, results: Sequence[Mapping], summary: Mapping, fig_dir: Path) -> Optional[Path]:
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    path = fig_dir / f"{name}.png"
+    if name == "hover":
+        ok = figure_hover(results, summary, path)
+    elif name in ("circle", "lemniscate"):
+        from ..tunnels import make_world
+        from .tasks import SCENES
+
+        ok = figure_tracking(name, results, make_world(scene=SCENES[name]), path)
+    elif name == "tunnels":
+        ok = figure_tunnel(results, path)
+    elif name == "ablation":
+        ok = figure_ablation(summary, path)
+    else:
+        ok = False
+    return path if ok else None
+
+
+def relpath(p: Path, start: Path) -> str:
+    return os.path.relpath(p, start)
