@@ -1,0 +1,223 @@
+"""python -m dapcf.experiments: trajectories, short hover flights per controller, JSON keys,
+CSV/markdown/figure outputs, Dask LocalCluster vs local run, one-line usage errors."""
+import copy
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+from dapcf.experiments import batches, cli, report, trajectories as T
+from dapcf.experiments.runner import Runner
+from dapcf.experiments.tasks import run_task, task_key, tracking_metrics
+
+SHORT_HOVER_S = 1.0
+
+
+def hover_spec(controller, seed=0, height=0.2, series=False):
+    return {"kind": "tracking", "experiment": "hover", "height_m": height, "duration_s": SHORT_HOVER_S,
+            "controller": controller, "seed": seed, "series": series}
+
+
+# --- trajectories ------------------------------------------------------------------------------
+
+def _sample(traj, dt=0.005):
+    ts = np.arange(traj.start_time, traj.end_time, dt)
+    f = [traj.sample(t) for t in ts]
+    return ts, np.array([x.p for x in f]), np.array([x.v for x in f]), np.array([x.a for x in f])
+
+
+def test_hermite_quintic_matches_end_conditions():
+    rng = np.random.default_rng(1)
+    p0, v0, a0, p1, v1, a1 = rng.normal(size=(6, 3))
+    T_ = 0.7
+    c = T.hermite_quintic(p0, v0, a0, p1, v1, a1, T_)
+    powers = T_ ** np.arange(6)
+    d1 = np.array([0, 1, 2 * T_, 3 * T_**2, 4 * T_**3, 5 * T_**4])
+    d2 = np.array([0, 0, 2, 6 * T_, 12 * T_**2, 20 * T_**3])
+    np.testing.assert_allclose(c @ powers, p1, atol=1e-12)
+    np.testing.assert_allclose(c @ d1, v1, atol=1e-11)
+    np.testing.assert_allclose(c @ d2, a1, atol=1e-10)
+    np.testing.assert_allclose(c[:, 0], p0)
+    np.testing.assert_allclose(c[:, 1], v0)
+    np.testing.assert_allclose(c[:, 2], 0.5 * a0)
+
+
+def test_circle_trajectory_is_the_papers():
+    tr = T.circle_trajectory()
+    ts, p, v, a = _sample(tr.trajectory)
+    assert p[0, 2] == pytest.approx(0.10) and p[-1, 2] == pytest.approx(0.85)
+    laps = (ts >= tr.measure_from_s) & (ts <= tr.measure_to_s)
+    np.testing.assert_allclose(np.linalg.norm(p[laps, :2], axis=1), 2.0, atol=1e-4)   # 4 × 4 m circle
+    np.testing.assert_allclose(p[laps, 2], 0.85, atol=1e-9)
+    assert np.linalg.norm(v, axis=1).max() == pytest.approx(1.0, abs=0.01)
+    assert np.linalg.norm(a, axis=1).max() <= 4.0 + 1e-6
+    np.testing.assert_allclose(v[0], 0, atol=1e-9)
+    # The path keeps clear of the boxes of the circle-room scene (collision radius 0.195 m).
+    from dapcf.tunnels import make_world
+
+    w = make_world(scene="circle-room")
+    d = w.signed_distance_batch(p[laps])
+    assert d.min() > 0.195
+
+
+def test_lemniscate_trajectory_is_the_papers():
+    tr = T.lemniscate_trajectory()
+    ts, p, v, a = _sample(tr.trajectory)
+    assert p[:, 0].min() == pytest.approx(-4.0, abs=1e-3) and p[:, 0].max() == pytest.approx(4.0, abs=1e-3)
+    assert p[:, 1].min() == pytest.approx(-2.0, abs=1e-3) and p[:, 1].max() == pytest.approx(2.0, abs=1e-3)
+    assert p[:, 2].min() == pytest.approx(0.3, abs=1e-3) and p[:, 2].max() == pytest.approx(0.9, abs=1e-3)
+    np.testing.assert_allclose(p[0], [0, 0, 0.6], atol=1e-12)
+    assert np.linalg.norm(v, axis=1).max() == pytest.approx(5.0, abs=0.02)
+    assert np.linalg.norm(a, axis=1).max() <= 8.0 + 1e-6
+
+
+def test_tracking_metrics_measure_the_window():
+    t = np.arange(0, 1.0, 0.01)
+    n = len(t)
+    z = np.zeros((n, 3))
+    p_true = z.copy()
+    p_true[:, 0] = np.where(t < 0.5, 1.0, 0.1)      # 1 m off before the window, 0.1 m inside
+    tel = {"t_s": t, "p_true": p_true, "p_ref": z, "v_true": z, "v_ref": z, "f_hat_W": z + [0, 0, 2.0],
+           "tau_hat_B": z, "f_true_W": z}
+    m = tracking_metrics(tel, 0.5, 1.0)
+    assert m["rmse_m"] == pytest.approx(0.1) and m["max_error_m"] == pytest.approx(0.1)
+    assert m["mean_f_hat_z_N"] == pytest.approx(2.0)
+
+
+# --- flights -----------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def short_hovers():
+    return {c: run_task(hover_spec(c)) for c in ("mdnmpc", "mdnmpc-indi")}
+
+
+@pytest.mark.parametrize("controller", ["mdnmpc", "mdnmpc-indi"])
+def test_short_hover_per_controller(short_hovers, controller):
+    m = short_hovers[controller]["metrics"]
+    assert m["completed"] and not m["collided"]
+    assert 0.0 < m["mean_error_m"] < 0.2
+    # Ground effect at 0.2 m pushes up; the observer sees it whichever controller flies.
+    assert m["mean_f_true_z_N"] > 0.3
+    assert m["mean_f_hat_z_N"] == pytest.approx(m["mean_f_true_z_N"], abs=0.4)
+
+
+def test_indi_lowers_the_hover_error(short_hovers):
+    assert short_hovers["mdnmpc-indi"]["metrics"]["mean_error_m"] < short_hovers["mdnmpc"]["metrics"]["mean_error_m"]
+
+
+def test_task_is_reproducible(short_hovers):
+    again = run_task(hover_spec("mdnmpc-indi"))
+    a, b = dict(again["metrics"]), dict(short_hovers["mdnmpc-indi"]["metrics"])
+    a.pop("wall_s"), b.pop("wall_s")
+    assert a == b
+
+
+def test_runner_shares_identical_tasks():
+    calls = []
+
+    def fake(spec):
+        calls.append(spec)
+        return {"spec": spec, "metrics": {"x": spec["seed"]}, **({"series": 1} if spec.get("series") else {})}
+
+    specs = [hover_spec("mdnmpc", 0), hover_spec("mdnmpc", 1), dict(hover_spec("mdnmpc", 0), series=True)]
+    out = Runner(workers=1, progress=False, task_fn=fake).run(specs)
+    assert len(calls) == 2 and calls[0]["series"]           # the shared task produces the series
+    assert [r["metrics"]["x"] for r in out] == [0, 1, 0]
+    assert task_key(specs[0]) == task_key(specs[2]) != task_key(specs[1])
+
+
+def _strip_wall(results):
+    out = copy.deepcopy(results)
+    for r in out:
+        r["metrics"].pop("wall_s", None)
+    return out
+
+
+def test_dask_local_cluster_gives_the_local_results():
+    distributed = pytest.importorskip("dask.distributed")
+    specs = [hover_spec("mdnmpc-indi", seed=3, height=0.6), hover_spec("mdnmpc", seed=4, height=1.0)]
+    local = Runner(workers=1, progress=False).run(specs)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, host="127.0.0.1", protocol="tcp",
+                                  dashboard_address=None) as cluster:
+        with Runner(scheduler=cluster.scheduler_address, progress=False) as r:
+            remote = r.run(specs)
+    assert _strip_wall(remote) == _strip_wall(local)
+
+
+# --- CLI ---------------------------------------------------------------------------------------
+
+def test_cli_hover_json_csv_markdown(tmp_path, capsys):
+    rc = cli.main(["hover", "--trials", "1", "--hover-seconds", str(SHORT_HOVER_S), "--workers", "1",
+                   "--out", str(tmp_path), "--json", "--no-progress"])
+    assert rc == 0
+    js = json.loads(capsys.readouterr().out)
+    assert set(js) == {"0.2", "0.6", "1.0"}
+    for v in js.values():
+        assert set(v) == {"mdnmpc_error_m", "indi_error_m", "force_z_N"}
+        assert all(isinstance(x, float) and math.isfinite(x) for x in v.values())
+    rows = list(csv.DictReader(open(tmp_path / "hover.csv")))
+    assert len(rows) == 6 and {r["controller"] for r in rows} == {"mdnmpc", "mdnmpc-indi"}
+    md = (tmp_path / "results.md").read_text()
+    assert "Hover" in md and "0.042 → 0.013" in md          # our numbers beside the paper's
+    assert (tmp_path / "figures" / "hover.png").stat().st_size > 10_000
+
+
+def _fake_results(specs):
+    out = []
+    for s in specs:
+        m = {"success": s["seed"] % 2 == 0, "collided": s["seed"] % 2 == 1, "duration_s": 7.0, "avg_speed_m_s": 0.5,
+             "max_speed_m_s": 1.0, "avg_disturbance": 1.5, "min_clearance_m": 0.05, "reason": "x",
+             "rmse_m": 0.05, "max_error_m": 0.1, "max_vel_error_m_s": 0.2, "mean_f_hat_N": 1.0, "completed": True}
+        r = {"spec": {k: v for k, v in s.items() if k != "reference"}, "metrics": m}
+        if s.get("reference"):
+            r["reference"] = {"t_s": [0.0, 0.01], "p": [[0, 0, 0]] * 2, "v": [[0, 0, 0]] * 2, "a": [[0, 0, 0]] * 2}
+        out.append(r)
+    return out
+
+
+def test_json_keys_of_every_experiment():
+    class Fake:
+        def run(self, specs, desc=""):
+            return _fake_results(specs)
+
+    res = cli.run_batch(["circle", "lemniscate", "tunnels", "ablation"], 2, 0, Fake())
+    js = {n: batches.SUMMARIZE[n](res[n])["json"] for n in res}
+    for n in ("circle", "lemniscate"):
+        assert set(js[n]) == {"mdnmpc", "mdnmpc_indi"}
+        for v in js[n].values():
+            assert set(v) == {"rmse_m", "max_error_m", "max_vel_error_m_s"}
+    assert set(js["tunnels"]) == {"straight", "sloped", "curved"}
+    for v in js["tunnels"].values():
+        assert set(v) == {"success_rate", "avg_disturbance", "avg_speed_m_s", "max_speed_m_s", "duration_s"}
+        assert v["success_rate"] == pytest.approx(0.5)    # seeds 0, 1: one success
+    assert set(js["ablation"]) == {"straight", "sloped", "curved"}
+    for per in js["ablation"].values():
+        assert set(per) == {"adaptive", "fixed-0.3", "fixed-0.6", "fixed-1.0", "fixed-1.5", "no-indi", "se3-baseline"}
+        for v in per.values():
+            assert set(v) == {"success_rate", "collision_rate", "duration_s"}
+            assert v["collision_rate"] == pytest.approx(0.5)
+    # The SE3 baseline flies the adaptive flights' references: one per tunnel and seed.
+    se3 = [r for r in res["ablation"] if r["spec"]["kind"] == "se3"]
+    assert len(se3) == 6
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["bogus"], "invalid choice"),
+    (["hover", "--trials", "0"], "--trials"),
+    (["hover", "--workers", "0"], "--workers"),
+    (["hover", "--seed", "-1"], "--seed"),
+    (["hover", "--hover-seconds", "nan"], "--hover-seconds"),
+    (["hover", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "exclude"),
+    (["hover", "--trials", "x"], "invalid int"),
+])
+def test_bad_options_are_one_line_errors(argv, msg, capsys):
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert msg in err and err.count("\n") == 1 and err.startswith("dapcf.experiments: ")
+
+
+def test_report_reduction_sign():
+    assert report._reduction(0.05, 0.03) == "−40 %"
+    assert report._reduction(0.03, 0.06) == "+100 %"
