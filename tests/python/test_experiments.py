@@ -221,3 +221,12 @@ def test_bad_options_are_one_line_errors(argv, msg, capsys):
 def test_report_reduction_sign():
     assert report._reduction(0.05, 0.03) == "−40 %"
     assert report._reduction(0.03, 0.06) == "+100 %"
+
+
+def test_lidar_off_leaves_a_tracking_flight_unchanged(short_hovers):
+    # Tracking tasks fly without the LiDAR (the map is unused); with it the flight is identical.
+    spec = dict(hover_spec("mdnmpc-indi"), params={"sim": {"lidar_enabled": True}})
+    a = dict(run_task(spec)["metrics"])
+    b = dict(short_hovers["mdnmpc-indi"]["metrics"])
+    a.pop("wall_s"), b.pop("wall_s")
+    assert a == b

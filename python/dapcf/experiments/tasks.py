@@ -89,6 +89,14 @@ def tracking_metrics(tel: Mapping[str, np.ndarray], t0: float, t1: float) -> dic
     }
 
 
+def _merge(base: Mapping, over: Mapping) -> dict:
+    """Nested mapping ``over`` on top of ``base``."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
+    return out
+
+
 def _flight_config(spec: Mapping[str, Any], tunnel: Optional[str] = None):
     from ..fly import FlightConfig
 
@@ -110,11 +118,11 @@ def run_tracking(spec: Mapping[str, Any]) -> dict:
 
     traj, t0, t1 = tracking_trajectory(spec)
     cfg = _flight_config(spec)
-    # Trajectory missions do not plan: no operator-declared clear volume (it would reach into
-    # the wall of the hover scene) — the map is unused.
-    params = {"mission": {"initial_free_half_width_m": 0.0}}
-    params.update(cfg.params)
-    cfg.params = params
+    # Trajectory missions do not plan, so the map is unused: no operator-declared clear volume
+    # (it would reach into the wall of the hover scene) and no LiDAR (≈10× faster; the flight
+    # is bit-identical with and without it — tests/python/test_experiments.py).
+    params = {"mission": {"initial_free_half_width_m": 0.0}, "sim": {"lidar_enabled": False}}
+    cfg.params = _merge(params, cfg.params)
     world = make_world(scene=SCENES[spec["experiment"]])
     start = time.perf_counter()
     res = run_flight(cfg, world=world, trajectory=traj, write_log=False)
