@@ -4,6 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
@@ -39,6 +42,8 @@ TEST(Lidar, PatternRangesAndPointsOnSurfaces) {
   p.vertical_beams = 7;  // −30, −20, ..., 30°: includes the horizontal line
   p.horizontal_beams = 36;
   p.range_noise_m = 0.0;
+  p.non_repetitive = false;   // the same beams every scan (the second scan below)
+  p.report_no_return = false;  // only real returns
   Lidar lidar(w, p);
   LidarScan scan;
   lidar.reset(1, &scan);
@@ -70,6 +75,50 @@ TEST(Lidar, PatternRangesAndPointsOnSurfaces) {
     }
   }
   EXPECT_TRUE(saw_front);
+}
+
+// No-return beams come out at max range (for free-space clearing, never on a surface), and a
+// non-repetitive sensor shifts its pattern every scan so successive scans fill the gaps.
+TEST(Lidar, NoReturnBeamsAndNonRepetitivePattern) {
+  const auto w = tunnel();
+  LidarParams p;
+  p.range_noise_m = 0.0;
+  Lidar lidar(w, p);
+  LidarScan a, b;
+  lidar.reset(3, &a);
+  lidar.reset(3, &b);
+  const VehicleState s = VehicleState::hover(Vec3(1.8, 0.0, 0.25), 2.5);
+  ASSERT_EQ(lidar.scanNow(0.0, s, &a), Status::kOk);
+  EXPECT_EQ(a.count, lidar.beamCount());  // every beam reported
+  int open = 0;
+  for (int i = 0; i < a.count; ++i) {
+    if (a.ranges_m(i) == p.max_range_m) {
+      ++open;  // leaves through an open end
+      EXPECT_GT(w->signedDistance(s.p_W + a.points_B.col(i)), 0.0);
+    } else {
+      EXPECT_NEAR(w->signedDistance(s.p_W + a.points_B.col(i)), 0.0, 1e-6);
+    }
+  }
+  EXPECT_GT(open, 0);
+  ASSERT_EQ(lidar.scanNow(0.1, s, &b), Status::kOk);
+  // The second scan's directions differ from the first's by less than one beam spacing.
+  double max_shift = 0.0, min_shift = 1e9;
+  for (int i = 0; i < a.count; ++i) {
+    const Vec3 da = (a.points_B.col(i) - p.mount_position_B).normalized();
+    const Vec3 db = (b.points_B.col(i) - p.mount_position_B).normalized();
+    const double ang = std::acos(std::clamp(da.dot(db), -1.0, 1.0));
+    max_shift = std::max(max_shift, ang);
+    min_shift = std::min(min_shift, ang);
+  }
+  EXPECT_GT(min_shift, 1e-4);
+  EXPECT_LT(max_shift, 4.0 * 3.14159265358979 / 180.0);
+  p.non_repetitive = false;
+  Lidar fixed(w, p);
+  fixed.reset(3, &a);
+  fixed.reset(3, &b);
+  fixed.scanNow(0.0, s, &a);
+  fixed.scanNow(0.1, s, &b);
+  EXPECT_EQ((a.points_B.leftCols(a.count) - b.points_B.leftCols(b.count)).norm(), 0.0);
 }
 
 TEST(Lidar, RateSeedsAndNoAllocationPerScan) {
