@@ -68,7 +68,11 @@ def test_lemniscate_trajectory_is_the_papers():
     assert p[:, 0].min() == pytest.approx(-4.0, abs=1e-3) and p[:, 0].max() == pytest.approx(4.0, abs=1e-3)
     assert p[:, 1].min() == pytest.approx(-2.0, abs=1e-3) and p[:, 1].max() == pytest.approx(2.0, abs=1e-3)
     assert p[:, 2].min() == pytest.approx(0.3, abs=1e-3) and p[:, 2].max() == pytest.approx(0.9, abs=1e-3)
-    np.testing.assert_allclose(p[0], [0, 0, 0.6], atol=1e-12)
+    np.testing.assert_allclose(p[0], [4, 0, 0.6], atol=1e-12)
+    # The path crosses the fan jet of the lemniscate-room scene (on its axis at the crossing).
+    crossing = np.linalg.norm(p[:, :2], axis=1) < 0.05
+    assert crossing.any()
+    np.testing.assert_allclose(p[crossing, 2], 0.6, atol=0.05)
     assert np.linalg.norm(v, axis=1).max() == pytest.approx(5.0, abs=0.02)
     assert np.linalg.norm(a, axis=1).max() <= 8.0 + 1e-6
 

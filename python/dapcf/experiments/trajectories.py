@@ -9,8 +9,9 @@ interpolation error is O(Δt⁶), ≈1e-6 m at 0.05 s for these curves).
 - hover: a constant position held for N seconds.
 - circle: take-off climb from 0.10 m to 0.85 m, then two laps of a 4 × 4 m circle (radius 2 m)
   at ≤ 1.0 m/s and ≤ 4.0 m/s² (paper §IV, circular trajectory test).
-- lemniscate: two laps of an 8 × 4 m lemniscate of Gerono, height 0.3–0.9 m, starting at the
-  crossing point at 0.6 m, at ≤ 5.0 m/s and ≤ 8.0 m/s² (paper §IV, lemniscate test).
+- lemniscate: two laps of an 8 × 4 m lemniscate of Gerono, height 0.3–0.9 m (rising and falling
+  once per lobe), starting at rest at 0.6 m at the tip of a lobe — out of the fan jet, which
+  crosses the path at the crossing point — at ≤ 5.0 m/s and ≤ 8.0 m/s² (paper §IV).
 """
 from __future__ import annotations
 
@@ -171,7 +172,8 @@ CIRCLE_HEIGHT_M = 0.85
 CIRCLE_TAKEOFF_M = 0.10
 CIRCLE_START_RAD = math.pi / 4  # take-off point clear of the four boxes (at 0°, 90°, 180°, 270°)
 LEMNISCATE_A_M = 4.0           # Gerono: x = a sin θ (8 m wide), y = (a/2) sin 2θ (4 m tall)
-LEMNISCATE_Z_M = (0.6, 0.3)    # z = 0.6 + 0.3 sin θ: 0.9 m on one lobe, 0.3 m on the other
+LEMNISCATE_Z_M = (0.6, 0.3)    # z = 0.6 + 0.3 sin 2θ: 0.6 m at the tips and the crossing
+LEMNISCATE_START_RAD = math.pi / 2  # tip of the x > 0 lobe
 
 
 def hover_trajectory(height_m: float, duration_s: float) -> PolynomialTrajectory:
@@ -193,9 +195,9 @@ def lemniscate_curve(theta: np.ndarray):
     z0, dz = LEMNISCATE_Z_M
     s, c = np.sin(theta), np.cos(theta)
     s2, c2 = np.sin(2 * theta), np.cos(2 * theta)
-    p = np.stack([a * s, 0.5 * a * s2, z0 + dz * s], axis=1)
-    d1 = np.stack([a * c, a * c2, dz * c], axis=1)
-    d2 = np.stack([-a * s, -2 * a * s2, -dz * s], axis=1)
+    p = np.stack([a * s, 0.5 * a * s2, z0 + dz * s2], axis=1)
+    d1 = np.stack([a * c, a * c2, 2 * dz * c2], axis=1)
+    d2 = np.stack([-a * s, -2 * a * s2, -4 * dz * s2], axis=1)
     return p, d1, d2
 
 
@@ -222,8 +224,9 @@ def circle_trajectory(v_max: float = 1.0, a_max: float = 4.0, laps: int = 2, cli
 
 def lemniscate_trajectory(v_max: float = 5.0, a_max: float = 8.0, laps: int = 2, settle_s: float = 1.0,
                           knot_dt_s: float = 0.05) -> TrackingTrajectory:
-    """Start hovering at the crossing point (0, 0, 0.6 m), settle, then ``laps`` laps."""
-    start = lemniscate_curve(np.array([0.0]))[0][0]
-    law = fit_time_law(lemniscate_curve, 0.0, 2 * math.pi * laps, v_max, a_max)
-    pieces = [hold_piece(start, settle_s)] + curve_pieces(lemniscate_curve, 0.0, law, knot_dt_s)
+    """Start hovering at the lobe tip (4, 0, 0.6 m), settle, then ``laps`` laps."""
+    th0 = LEMNISCATE_START_RAD
+    start = lemniscate_curve(np.array([th0]))[0][0]
+    law = fit_time_law(lemniscate_curve, th0, 2 * math.pi * laps, v_max, a_max)
+    pieces = [hold_piece(start, settle_s)] + curve_pieces(lemniscate_curve, th0, law, knot_dt_s)
     return TrackingTrajectory(PolynomialTrajectory(pieces, 0.0, 0.0), settle_s, settle_s + law.duration_s)
