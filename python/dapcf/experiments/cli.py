@@ -29,6 +29,25 @@ DEFAULT_OUT = "runs/experiments"   # a single experiment
 DEFAULT_OUT_ALL = "docs"           # `all` regenerates docs/results.md and docs/figures/
 
 
+NOTES = (
+    "Set-ups: scenes in `configs/scenes/` (`wall-room`, `circle-room`, `lemniscate-room`); trajectories in "
+    "`python/dapcf/experiments/trajectories.py` (quintic Hermite pieces of the analytic curves, C²).",
+    "Circle boxes: the paper's \"0.6 m-high boxes, 0.15 m between box top and trajectory\" at a 0.85 m flight "
+    "height only adds up for the vehicle's underside (0.10 m below its centre, the take-off height): box tops "
+    "at 0.6 m, 0.25 m below the centre line; the side boxes stand 0.3 m outside the path.",
+    "Tracking flights have no LiDAR (trajectory missions do not plan; the flight is bit-identical with it).",
+    "Hover and tracking errors are |p_true − p_ref| over the measured window (hover: after the first 2 s; "
+    "circle: the laps after the climb; lemniscate: the laps). Failed flights count in the success columns; "
+    "their errors are kept when the window has samples.",
+    "SE3 baseline: `rotorpy.controllers.quadrotor_control.SE3Control` with RotorPy's default gains, our "
+    "vehicle's parameters (`dapcf.bench.sim.rotorpy_params`), true state, 100 Hz, rotor speeds → thrusts "
+    "k_η ω² clipped to the rotor limits, 10 physics steps per command in `dapcf._core.Simulator` with the "
+    "world's `AerodynamicEffect` and a `CollisionChecker`; reference = the adaptive DAPCF flight's p/v/a "
+    "(take-off to the end of the goal hover). Success = no collision, tunnel exit reached, within the goal "
+    "tolerance at the end.",
+)
+
+
 class UsageError(Exception):
     pass
 
@@ -138,7 +157,7 @@ def main(argv: Optional[list[str]] = None) -> int:
             "trials": a.trials, "seed": a.seed, "wall_s": wall,
             "flights": sum(len(results[n]) for n in names),
             "runner": f"Dask scheduler {a.scheduler}" if a.scheduler else f"{runner.workers} local worker(s)",
-            "hover_s": a.hover_seconds}
+            "hover_s": a.hover_seconds, "notes": NOTES}
     write_outputs(names, results, summaries, Path(a.out), meta)
     if a.json:
         js = {n: summaries[n]["json"] for n in names}
