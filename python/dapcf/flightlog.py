@@ -15,6 +15,9 @@ topic                      schema                      content
 /map/points                foxglove.PointCloud         occupied OctoMap voxels (every second)
 /world/scene               foxglove.SceneUpdate        the tunnel or room (walls, boxes)
 /supervisor/events         foxglove.Log                mission transitions, watchdogs, planner events
+/link/stats                JSON (dapcf.LinkStats)      MAVLink link (--connect): rates, loss, round
+                                                       trip, rejected packets; link events in
+                                                       /supervisor/events (name "link")
 =========================  ==========================  =============================================
 
 Chunks are small and the file is flushed at every drain, so a crash loses at most the last
@@ -56,7 +59,7 @@ from foxglove.messages import (
 
 FRAME = "world"
 TOPICS = ("/vehicle/pose", "/vehicle/pose_estimate", "/reference/pose", "/telemetry", "/planner/path",
-          "/map/points", "/world/scene", "/supervisor/events")
+          "/map/points", "/world/scene", "/supervisor/events", "/link/stats")
 
 _VEC = {"type": "array", "items": {"type": "number"}}
 TELEMETRY_SCHEMA = {
@@ -122,6 +125,7 @@ class FlightLog:
         self._map = PointCloudChannel("/map/points", context=c)
         self._scene = SceneUpdateChannel("/world/scene", context=c)
         self._events = LogChannel("/supervisor/events", context=c)
+        self._link = None
         self._plan_id = 0
         self.closed = False
 
@@ -181,6 +185,21 @@ class FlightLog:
                       for k, n in enumerate("xyz")]
             self._map.log(PointCloud(timestamp=_ts(t), frame_id=FRAME, pose=_pose(np.zeros(3), np.array([1.0, 0, 0, 0])),
                                      point_stride=12, fields=fields, data=pts.tobytes()), log_time=_ns(t))
+
+    def write_link(self, records, events, epoch_s: float) -> None:
+        """Link statistics and events from dapcf.link (host monotonic stamps; epoch_s: flight time 0)."""
+        if self._link is None:
+            self._link = foxglove.Channel("/link/stats", context=self._ctx, message_encoding="json",
+                                          schema=foxglove.Schema(name="dapcf.LinkStats", encoding="jsonschema",
+                                                                 data=json.dumps({"type": "object"}).encode()))
+        e0 = epoch_s if math.isfinite(epoch_s) else 0.0
+        for r in records:
+            t = max(0.0, r["t_mono_s"] - e0)
+            self._link.log(json.dumps(dict(r, t_s=t)).encode(), log_time=_ns(t))
+        for t_mono, text in events:
+            t = max(0.0, t_mono - e0)
+            level = LogLevel.Warning if "lost" in text else LogLevel.Info
+            self._events.log(Log(timestamp=_ts(t), level=level, message=text, name="link"), log_time=_ns(t))
 
     def write_scene(self, world, t: float = 0.0) -> None:
         """The world as line outlines (tunnel cross-sections and rails) plus its boxes."""

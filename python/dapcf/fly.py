@@ -66,6 +66,9 @@ class FlightConfig:
     log: Optional[str] = None
     plot: Optional[str] = None
     params: Mapping[str, Any] = field(default_factory=dict)
+    connect: Optional[str] = None     # MAVLink vehicle (udp:127.0.0.1:PORT) instead of the built-in sim
+    key: Optional[str] = None         # MAVLink signing key file
+    insecure: bool = False            # no MAVLink signing
 
     def flight_params(self) -> FlightParams:
         base = config.build(FlightParams, self.params, path="params")
@@ -85,7 +88,7 @@ class FlightConfig:
         base.speed_policy = POLICIES[self.speed_policy]
         base.fixed_speed_m_s = float(self.v_fixed_m_s)
         base.seed = int(self.seed)
-        base.clock = ClockMode.realtime if self.realtime else ClockMode.lockstep
+        base.clock = ClockMode.realtime if (self.realtime or self.connect) else ClockMode.lockstep
         try:
             base.validate()
         except ConfigError as e:
@@ -142,7 +145,28 @@ def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float 
         mission = params.mission
         mission.kind = MissionKind.trajectory
         params.mission = mission
-    fs = FlightSystem(world, params)
+    vlink = None
+    if cfg.connect:  # a MAVLink vehicle (dapcf.link); its own thread feeds the ExternalVehicle
+        from .link import VehicleLink, resolve_key
+
+        # The link's failsafe bound (DESIGN/issue 9): no telemetry for > telemetry_timeout_s
+        # (50 ms) trips the supervisor's stream watchdogs.
+        # Odometry samples also age by the sensor's own latency and period.
+        mission = params.mission
+        odo = params.sim.simulator.sensors.odometry
+        for name, bound in (("imu_timeout_s", 0.05), ("rotor_speed_timeout_s", 0.05),
+                            ("odometry_timeout_s", 0.05 + odo.latency_s + 1.0 / odo.rate_hz)):
+            setattr(mission, name, max(getattr(mission, name), bound))
+        params.mission = mission
+        try:
+            key = resolve_key(cfg.key, cfg.insecure)
+            vlink = VehicleLink(cfg.connect, key, params.vehicle)
+            vlink.start()
+        except (ValueError, OSError, TimeoutError) as e:
+            raise ConfigError(f"connect: {e}") from None
+        fs = FlightSystem(world, params, vlink.vehicle)
+    else:
+        fs = FlightSystem(world, params)
     if trajectory is not None:
         fs.set_trajectory(trajectory)
     for e in effects:
@@ -169,6 +193,8 @@ def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float 
             log.write_events(fs.drain_events())
             log.write_plans(fs.drain_plans())
             log.write_maps(fs.drain_maps())
+            if vlink is not None:
+                log.write_link(*vlink.drain_stats(), epoch_s=vlink.vehicle.stats.epoch_monotonic_s)
             log.flush()
         if bar is not None and len(tel["t_s"]):
             bar.n = round(float(tel["t_s"][-1]), 1)
@@ -186,6 +212,8 @@ def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float 
     finally:
         s = fs.wait()
         drain()
+        if vlink is not None:
+            vlink.stop()
         if log is not None:
             log.close()
         if bar is not None:
@@ -236,6 +264,10 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
     ap.add_argument("--log", metavar="FILE.mcap", help="flight log (default runs/flight-*.mcap)")
     ap.add_argument("--plot", metavar="FILE.png", help="write the paper-style figure")
     ap.add_argument("--realtime", action="store_true", default=None, help="wall-clock loops instead of lockstep")
+    ap.add_argument("--connect", metavar="URL", help="fly a MAVLink vehicle (udp:127.0.0.1:PORT, see dapcf.link); "
+                                                     "implies --realtime")
+    ap.add_argument("--key", metavar="FILE", help="MAVLink signing key file for --connect")
+    ap.add_argument("--insecure", action="store_true", default=None, help="--connect without MAVLink signing")
     ap.add_argument("--json", action="store_true", help="print one JSON object with the summary")
     args = ap.parse_args(argv)
     cfg = FlightConfig()
@@ -253,7 +285,8 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
         cfg.tunnel, cfg.tunnel_file = None, args.tunnel_file
     for name, attr in (("vehicle", "vehicle"), ("speed_policy", "speed_policy"), ("v_fixed", "v_fixed_m_s"),
                        ("controller", "controller"), ("solver", "solver"), ("seed", "seed"), ("log", "log"),
-                       ("plot", "plot"), ("realtime", "realtime")):
+                       ("plot", "plot"), ("realtime", "realtime"), ("connect", "connect"), ("key", "key"),
+                       ("insecure", "insecure")):
         v = getattr(args, name)
         if v is not None:
             setattr(cfg, attr, v)
