@@ -527,12 +527,18 @@ class VehicleLink:
         last_seq = 0
         last_tx = 0
         while not self._stop.is_set():
-            seq, t_cmd, thrust, _rpm = self.vehicle.wait_command(last_seq, 0.005)
+            seq, _t_cmd, _thrust, _rpm = self.vehicle.wait_command(last_seq, 0.005)
             now = time.monotonic_ns()
-            if seq != last_seq and np.all(np.isfinite(thrust)) and now - last_tx >= period_ns * 0.9:
+            if seq != last_seq:
+                early = last_tx + int(period_ns * 0.9) - now
+                if early > 0:  # rate limit, then send the newest command
+                    time.sleep(early * 1e-9)
+                    seq, _t_cmd, _thrust, _rpm = self.vehicle.latest_command()
+                    now = time.monotonic_ns()
                 last_seq = seq
-                last_tx = now
-                self._send_command(thrust, now)
+                if np.all(np.isfinite(_thrust)):
+                    last_tx = now
+                    self._send_command(_thrust, now)
             if now >= next_sync:
                 next_sync = now + int(1e9 / self.params.timesync_rate_hz)
                 self.ep.send(self.ep.mav.timesync_encode(0, now), self.peer)

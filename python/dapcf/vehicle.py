@@ -172,7 +172,7 @@ class MavlinkVehicle:
             if c is None:
                 self.commands_rejected += 1
                 return
-            if self.last_seq is not None and (c.seq - self.last_seq) % L.SEQ_MOD >= L.SEQ_MOD // 2:
+            if self.last_seq is not None and not 0 < (c.seq - self.last_seq) % L.SEQ_MOD < L.SEQ_MOD // 2:
                 self.commands_rejected += 1  # older than the newest
                 return
             self.last_seq = c.seq

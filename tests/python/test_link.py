@@ -1,0 +1,477 @@
+"""The vehicle link (issue 9): frames, signing, attacker and malformed traffic, failsafes, the Lua
+script against a stub of ArduPilot's scripting API, MAVProxy, and (slow, real time) an end-to-end
+tunnel flight over MAVLink. All traffic on 127.0.0.1."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+
+from dapcf import link as L
+from dapcf.link import mavlink
+
+ROOT = Path(__file__).resolve().parents[2]
+LUA = shutil.which("lua5.4")
+SCRIPT = ROOT / "firmware" / "ardupilot" / "dapcf_rotor.lua"
+HARNESS = ROOT / "tests" / "lua" / "dapcf_rotor_harness.lua"
+
+
+def free_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    p = s.getsockname()[1]
+    s.close()
+    return p
+
+
+# --- frames ----------------------------------------------------------------------------------
+
+def test_frames_known_cases():
+    # East in ENU is +y; in NED it is +y (east) as well, and up is -z (down negative).
+    assert np.allclose(L.enu_to_ned([0.0, 1.0, 2.0]), [1.0, 0.0, -2.0])
+    assert np.allclose(L.flu_to_frd([1.0, 2.0, 3.0]), [1.0, -2.0, -3.0])
+    # Level, facing east (ENU yaw 0: x forward = east) is NED yaw +90°.
+    q = L.quat_flu_enu_to_frd_ned([1.0, 0.0, 0.0, 0.0])
+    r, p, y = L.euler_zyx(q)
+    assert abs(r) < 1e-12 and abs(p) < 1e-12 and abs(y - math.pi / 2) < 1e-12
+    # Facing north (ENU yaw +90°) is NED yaw 0.
+    q = L.quat_flu_enu_to_frd_ned([math.cos(math.pi / 4), 0, 0, math.sin(math.pi / 4)])
+    assert abs(L.euler_zyx(q)[2]) < 1e-12
+    # Nose up (pitch up about FLU y, which points left: positive rotation about y pitches nose
+    # down in FLU) — check via a vector instead: the body x axis maps consistently.
+    a = 0.3
+    q_enu = np.array([math.cos(a / 2), 0.0, math.sin(a / 2), 0.0])
+    x_enu = L._rotation(q_enu) @ np.array([1.0, 0, 0])
+    x_ned = L._rotation(L.quat_flu_enu_to_frd_ned(q_enu)) @ L.flu_to_frd([1.0, 0, 0])
+    assert np.allclose(L.enu_to_ned(x_enu), x_ned)
+
+
+@given(st.lists(st.floats(-1, 1), min_size=4, max_size=4), st.lists(st.floats(-5, 5), min_size=3, max_size=3))
+def test_frames_rotate_vectors_consistently(qv, v):
+    q = np.asarray(qv)
+    if np.linalg.norm(q) < 1e-3:
+        return
+    q = q / np.linalg.norm(q)
+    v = np.asarray(v)
+    q2 = L.quat_flu_enu_to_frd_ned(q)
+    # R_NED_FRD · v_FRD == ENU→NED of R_ENU_FLU · v_FLU
+    assert np.allclose(L._rotation(q2) @ L.flu_to_frd(v), L.enu_to_ned(L._rotation(q) @ v), atol=1e-9)
+    q3 = L.quat_frd_ned_to_flu_enu(q2)
+    assert np.allclose(L._rotation(q3), L._rotation(q), atol=1e-9)
+
+
+# --- keys, signing, malformed packets -----------------------------------------------------------
+
+def test_load_key_formats(tmp_path):
+    k = os.urandom(32)
+    (tmp_path / "hex").write_text(k.hex() + "\n")
+    (tmp_path / "raw").write_bytes(k)
+    (tmp_path / "pass").write_text("correct horse\n")
+    assert L.load_key(tmp_path / "hex") == k
+    assert L.load_key(tmp_path / "raw") == k
+    assert len(L.load_key(tmp_path / "pass")) == 32
+    with pytest.raises(FileNotFoundError):
+        L.resolve_key(str(tmp_path / "missing"), insecure=False)
+    assert L.resolve_key(None, insecure=True) is None
+
+
+def test_loopback_only():
+    with pytest.raises(ValueError):
+        L.parse_address("udp:0.0.0.0:14550")
+    with pytest.raises(ValueError):
+        L.parse_address("tcp:127.0.0.1:1")
+    assert L.parse_address("udp:127.0.0.1:14550") == ("127.0.0.1", 14550)
+
+
+def _pair(key_rx, key_tx, allow_unsigned=False):
+    rx = L.Endpoint(("127.0.0.1", 0), key_rx, 1, 1, allow_unsigned=allow_unsigned)
+    tx = L.Endpoint(("127.0.0.1", 0), key_tx, 42, 191)
+    return rx, tx
+
+
+def _cmd(ep, seq, frac=0.3):
+    return L.encode_rotor_command(ep.mav, seq, [frac * 8.0] * 4, 8.0, time.monotonic())
+
+
+def test_signed_commands_pass_unsigned_and_forged_are_rejected():
+    key = os.urandom(32)
+    rx, good = _pair(key, key)
+    nokey = L.Endpoint(("127.0.0.1", 0), None, 42, 191)
+    forger = L.Endpoint(("127.0.0.1", 0), os.urandom(32), 42, 191)
+    try:
+        ok = rx.decode_datagram(_cmd(good, 1).pack(good.mav))
+        assert len(ok) == 1 and L.decode_rotor_command(ok[0]).seq == 1
+        assert rx.decode_datagram(_cmd(nokey, 2).pack(nokey.mav)) == []
+        assert rx.stats.rejected_unsigned == 1
+        # A forged signature with a far-future timestamp must not lock the real sender out.
+        forger.mav.signing.timestamp = good.mav.signing.timestamp + 10**9
+        forger.mav.signing.link_id = good.mav.signing.link_id
+        assert rx.decode_datagram(_cmd(forger, 3).pack(forger.mav)) == []
+        assert rx.stats.rejected_signature == 1
+        again = rx.decode_datagram(_cmd(good, 4).pack(good.mav))
+        assert len(again) == 1
+        # A replayed (old) signed packet is rejected.
+        pkt = _cmd(good, 5).pack(good.mav)
+        assert len(rx.decode_datagram(pkt)) == 1
+        assert rx.decode_datagram(pkt) == []
+    finally:
+        for e in (rx, good, nokey, forger):
+            e.close()
+
+
+def test_malformed_and_truncated_datagrams_are_counted_and_dropped():
+    key = os.urandom(32)
+    rx, tx = _pair(key, key)
+    try:
+        pkt = bytearray(_cmd(tx, 1).pack(tx.mav))
+        assert rx.decode_datagram(bytes(pkt[:20])) == []
+        assert rx.stats.truncated == 1
+        assert rx.decode_datagram(bytes(pkt[:5])) == []
+        assert rx.stats.truncated == 2
+        bad = bytearray(_cmd(tx, 2).pack(tx.mav))
+        bad[15] ^= 0xFF  # payload byte: CRC fails
+        assert rx.decode_datagram(bytes(bad)) == []
+        assert rx.stats.malformed == 1
+        assert rx.decode_datagram(b"\x00garbage") == []
+        assert rx.stats.malformed == 2
+        rng = np.random.default_rng(0)
+        for _ in range(300):  # random junk and mutated packets never crash the parser
+            p = bytearray(_cmd(tx, 3).pack(tx.mav))
+            i = int(rng.integers(0, len(p)))
+            p[i] = int(rng.integers(0, 256))
+            rx.decode_datagram(bytes(p[: int(rng.integers(1, len(p) + 1))]))
+            rx.decode_datagram(bytes(rng.integers(0, 256, int(rng.integers(1, 80)), dtype=np.uint8)))
+        # Two packets in one datagram: both decoded.
+        two = _cmd(tx, 10).pack(tx.mav) + _cmd(tx, 11).pack(tx.mav)
+        assert [L.decode_rotor_command(m).seq for m in rx.decode_datagram(two)] == [10, 11]
+    finally:
+        rx.close()
+        tx.close()
+
+
+def test_rotor_command_acceptance_rules():
+    mav = mavlink.MAVLink(None, 42, 191)
+    good = L.encode_rotor_command(mav, 7, [1.0, 2.0, 3.0, 4.0], 8.0, 1.0)
+    c = L.decode_rotor_command(good)
+    assert c.seq == 7 and np.allclose(c.thrust_frac, [0.125, 0.25, 0.375, 0.5])
+    wrong_target = L.encode_rotor_command(mav, 7, [1.0] * 4, 8.0, 1.0, target=(2, 1))
+    assert L.decode_rotor_command(wrong_target) is None
+    m = mav.set_actuator_control_target_encode(0, L.CMD_GROUP, 1, 1, [float("nan"), 0, 0, 0, 1, 0, 0, 0])
+    assert L.decode_rotor_command(m) is None
+    m = mav.set_actuator_control_target_encode(0, L.CMD_GROUP, 1, 1, [1.5, 0, 0, 0, 1, 0, 0, 0])
+    assert L.decode_rotor_command(m) is None
+    m = mav.set_actuator_control_target_encode(0, 0, 1, 1, [0.5, 0, 0, 0, 1, 0, 0, 0])
+    assert L.decode_rotor_command(m) is None
+
+
+def test_scan_datagrams_are_authenticated():
+    key = os.urandom(32)
+    pts = np.random.default_rng(1).normal(size=(100, 3))
+    data = L.pack_scan(key, 3, 1.25, pts)
+    seq, t, back = L.unpack_scan(key, data)
+    assert seq == 3 and t == 1.25 and np.allclose(back, pts, atol=1e-6)
+    assert L.unpack_scan(os.urandom(32), data) is None
+    assert L.unpack_scan(key, data[:-1]) is None
+    assert L.unpack_scan(key, L.pack_scan(None, 3, 1.25, pts)) is None
+
+
+def test_timesync_offset_from_the_fastest_exchange():
+    ts = L.TimeSync()
+    offset = 5_000_000_000  # vehicle clock ahead by 5 s
+    for host0, rtt in ((1_000_000, 4_000_000), (2_000_000, 200_000), (3_000_000, 3_000_000)):
+        ts.add(host0 + rtt // 2 + offset, host0, host0 + rtt)
+    assert ts.rtt_ns == 200_000 and ts.offset_ns == offset
+    assert ts.to_host_s(offset + 7_000_000_000, 0) == pytest.approx(7.0)
+
+
+# --- the simulated vehicle over the link ---------------------------------------------------------
+
+@pytest.fixture
+def key_file(tmp_path):
+    p = tmp_path / "mavlink.key"
+    L.write_key(p)
+    return p
+
+
+@pytest.fixture
+def sim_vehicle(key_file):
+    """dapcf.vehicle in a thread of this process (the link's threads run beside it)."""
+    from dapcf.vehicle import MavlinkVehicle
+
+    port = free_port()
+    v = MavlinkVehicle(f"udp:127.0.0.1:{port}", L.load_key(key_file), tunnel="straight", seed=1)
+    out = {}
+    th = threading.Thread(target=lambda: out.update(v.run(30.0)), daemon=True)
+    th.start()
+    yield v, port, out
+    v.stop()
+    th.join(5)
+
+
+def test_link_delivers_telemetry_and_commands(sim_vehicle, key_file):
+    from dapcf.vehicles import load_vehicle
+
+    v, port, _ = sim_vehicle
+    vp = load_vehicle()
+    with L.VehicleLink(f"udp:127.0.0.1:{port}", L.load_key(key_file), vp) as lk:
+        ev = lk.vehicle
+        hover = vp.hover_thrust_per_rotor_N()
+        t0 = time.monotonic()
+        k = 0
+        while time.monotonic() - t0 < 1.0:
+            k += 1
+            ev.send_rotor_command(0.002 * k, np.array([hover, hover + 0.1, hover, hover]))
+            time.sleep(0.002)
+            if k == 300:
+                assert v.mode == "companion"
+        st_ = ev.stats
+        assert st_.imu_pushed > 250 and st_.rotor_speed_pushed > 250 and st_.odometry_pushed > 50
+        assert lk.scans_rx >= 5
+        # The vehicle applies exactly what was commanded (float32 of thrust / T_max).
+        assert np.allclose(v.cmd_thrust, [hover, hover + 0.1, hover, hover], atol=1e-5)
+        assert lk.acks > 0.9 * lk.commands_sent
+        # Odometry arrives in our frames: ENU position at the vehicle's true position, its attitude.
+        ev.step(0.0)
+        e0 = ev.stats.epoch_monotonic_s
+        time.sleep(0.05)
+        fb = ev.step(time.monotonic() - e0)
+        assert fb["odometry"] is not None and fb["imu"] is not None
+        _t, p_W, q_WB, _v, _w = fb["odometry"]
+        truth = v.sim.state
+        assert np.linalg.norm(np.asarray(p_W) - np.asarray(truth.p_W)) < 0.1
+        assert abs(float(np.dot(q_WB, truth.q_WB))) > 0.99
+        # Specific force along +z_B (FLU) near hover: about +g.
+        assert 7.0 < fb["imu"][1][2] < 12.5
+
+
+def test_attacker_without_key_does_not_change_the_motor_output(sim_vehicle, key_file):
+    from dapcf.vehicles import load_vehicle
+
+    v, port, _ = sim_vehicle
+    vp = load_vehicle()
+    hover = vp.hover_thrust_per_rotor_N()
+    with L.VehicleLink(f"udp:127.0.0.1:{port}", L.load_key(key_file), vp) as lk:
+        attacker = L.Endpoint(("127.0.0.1", 0), None, 42, 191)
+        forger = L.Endpoint(("127.0.0.1", 0), os.urandom(32), 42, 191)
+        junk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            t_end = time.monotonic() + 1.0
+            seq = 100
+            while time.monotonic() < t_end:
+                lk.send_command_now(np.full(4, hover))
+                for ep in (attacker, forger):
+                    seq += 1
+                    ep.send(L.encode_rotor_command(ep.mav, seq, [8.0, 0.1, 8.0, 0.1], 8.0, time.monotonic()),
+                            ("127.0.0.1", port))
+                good = _cmd(lk.ep, 5)
+                raw = bytearray(good.pack(lk.ep.mav))
+                junk.sendto(bytes(raw[: len(raw) // 2]), ("127.0.0.1", port))  # truncated
+                raw[12] ^= 0x55
+                junk.sendto(bytes(raw), ("127.0.0.1", port))                     # corrupted
+                junk.sendto(os.urandom(40), ("127.0.0.1", port))                  # junk
+                assert np.allclose(v.cmd_thrust, hover, atol=1e-5)
+                time.sleep(0.004)
+            s = v.ep.stats
+            assert s.rejected_unsigned > 50 and s.rejected_signature > 50
+            assert s.truncated > 50 and s.malformed > 50
+            assert v.commands_accepted > 100 and v.mode == "companion"
+        finally:
+            attacker.close()
+            forger.close()
+            junk.close()
+
+
+def test_vehicle_failsafe_on_command_silence_and_recovery(sim_vehicle, key_file):
+    from dapcf.vehicles import load_vehicle
+
+    v, port, _ = sim_vehicle
+    vp = load_vehicle()
+    hover = vp.hover_thrust_per_rotor_N()
+    with L.VehicleLink(f"udp:127.0.0.1:{port}", L.load_key(key_file), vp) as lk:
+        for _ in range(100):
+            lk.send_command_now(np.full(4, hover))
+            time.sleep(0.002)
+        assert v.mode == "companion"
+        t_stop = v.boot_s()
+        time.sleep(0.3)
+        assert v.mode == "failsafe_land"
+        ev = [(t, s) for t, s in v.events if "command timeout" in s]
+        assert ev and t_stop - 0.02 + 0.05 <= ev[-1][0] <= t_stop + 0.05 + 0.03  # within its bound
+        z0 = v.sim.state.p_W[2]
+        time.sleep(0.5)
+        assert v.sim.state.p_W[2] < z0 - 0.05  # its own descent
+        for _ in range(20):
+            lk.send_command_now(np.full(4, hover))
+            time.sleep(0.002)
+        assert v.mode == "companion"
+        assert any("commands back" in s for _, s in v.events)
+
+
+def test_companion_sees_telemetry_loss_and_its_return(sim_vehicle, key_file):
+    """Telemetry silence (> 50 ms) is logged as link lost; the ExternalVehicle delivers nothing
+    new, so the FlightSystem's stream watchdogs see the stale stamps."""
+    from dapcf.vehicles import load_vehicle
+
+    v, port, _ = sim_vehicle
+    vp = load_vehicle()
+    with L.VehicleLink(f"udp:127.0.0.1:{port}", L.load_key(key_file), vp) as lk:
+        ev = lk.vehicle
+        time.sleep(0.3)
+        ev.step(0.0)
+        e0 = ev.stats.epoch_monotonic_s
+        # Cut the vehicle's sending for 200 ms.
+        real_send = v.ep.send
+        v.ep.send = lambda *a, **k: None
+        t_cut = time.monotonic()
+        time.sleep(0.2)
+        fb = ev.step(time.monotonic() - e0)
+        fb = ev.step(time.monotonic() - e0)
+        assert fb["imu"] is None and fb["odometry"] is None
+        v.ep.send = real_send
+        time.sleep(0.2)
+        _recs, events = lk.drain_stats()
+        lost = [t for t, s in events if "lost" in s]
+        back = [t for t, s in events if "back" in s]
+        assert lost and back
+        assert lost[0] - t_cut < 0.05 + 0.03
+        fb = ev.step(time.monotonic() - e0)
+        assert fb["imu"] is not None
+
+
+# --- the Lua script --------------------------------------------------------------------------
+
+def _struct_bytes(wire: bytes) -> bytes:
+    """A wire MAVLink 2 packet as ArduPilot's mavlink_message_t (classic 291-byte layout)."""
+    length = wire[1]
+    hdr = wire[:10]
+    payload = wire[10:10 + length]
+    ck = wire[10 + length:12 + length]
+    sig = wire[12 + length:]
+    return (struct.pack("<H", struct.unpack("<H", ck)[0]) + hdr + payload + b"\0" * (264 - length) + ck
+            + sig + b"\0" * (13 - len(sig)))
+
+
+@pytest.mark.skipif(LUA is None, reason="lua5.4 not installed (scripts/setup.sh)")
+def test_lua_script_syntax():
+    subprocess.run([LUA, "-e", f"assert(loadfile('{SCRIPT}'))"], check=True)
+    subprocess.run([shutil.which("luac5.4") or LUA, "-p", str(SCRIPT)], check=True)
+
+
+@pytest.mark.skipif(LUA is None, reason="lua5.4 not installed (scripts/setup.sh)")
+def test_lua_script_parses_commands_and_fails_safe():
+    mav = mavlink.MAVLink(None, 42, 191)
+    mav.signing.secret_key = os.urandom(32)
+    mav.signing.sign_outgoing = True
+
+    def msg(seq, thrust, motors_off=False, target=(1, 1)):
+        return _struct_bytes(L.encode_rotor_command(mav, seq, thrust, 8.0, 1.0, motors_off, target).pack(mav)).hex()
+
+    lines = [
+        f"MSG {msg(1, [0.0, 2.0, 4.0, 8.0])} 1000",
+        f"MSG {msg(2, [2.0, 2.0, 2.0, 2.0], target=(7, 1))} 1002",   # not for us
+        f"MSG {msg(1, [8.0, 8.0, 8.0, 8.0])} 1004",                    # stale sequence
+        f"MSG {msg(3, [2.6, 2.6, 2.6, 2.6])} 1010",
+        "TICK 1055",                                                    # 45 ms: still active
+        "TICK 1061",                                                    # 51 ms: failsafe → LAND
+        f"MSG {msg(4, [2.6, 2.6, 2.6, 2.6])} 1100",                    # back
+        "SET DPC_FS_ACT 1",
+        "TICK 1200",                                                    # cut
+        f"MSG {msg(5, [2.6, 2.6, 2.6, 2.6], motors_off=True)} 1300",
+    ]
+    out = subprocess.run([LUA, str(HARNESS), str(SCRIPT)], input="\n".join(lines) + "\n", capture_output=True,
+                         text=True, check=True, timeout=30).stdout.split("\n")
+    rows = [l.split() for l in out if l.startswith("OUT")]
+    assert len(rows) == len(lines)
+
+    def pwm(frac, e=0.65):
+        u = (-(1 - e) + math.sqrt((1 - e) ** 2 + 4 * e * frac)) / (2 * e)
+        return math.floor(1000 + 1000 * (0.15 + 0.8 * u) + 0.5) if frac > 0 else 1000
+
+    r = rows[0]
+    assert [int(x) for x in r[1:5]] == [pwm(0.0), pwm(0.25), pwm(0.5), pwm(1.0)]
+    assert r[5] == "active" and r[6] == "1"
+    assert rows[1][6] == "1" and rows[1][7] == "1" and rows[1][1:5] == r[1:5]   # rejected, unchanged
+    assert rows[2][7] == "2" and rows[2][1:5] == r[1:5]
+    assert [int(x) for x in rows[3][1:5]] == [pwm(2.6 / 8.0)] * 4
+    assert rows[4][5] == "active"
+    assert rows[5][5] == "failsafe" and rows[5][8] == "9"                      # LAND
+    assert rows[6][5] == "active" and rows[6][8] == "20"                       # mode restored
+    assert rows[8][5] == "failsafe" and rows[8][9] == "false"                  # cut: disarmed
+    assert [int(x) for x in rows[8][1:5]] == [1000] * 4
+    assert [int(x) for x in rows[9][1:5]] == [1000] * 4                        # motors-off flag
+    assert int(rows[9][10]) == 4 and rows[9][6] == "4"                         # one ack per accepted command
+
+
+# --- MAVProxy, a ground station we did not write ---------------------------------------------------
+
+def test_mavproxy_sees_heartbeat_and_attitude(sim_vehicle, tmp_path):
+    exe = shutil.which("mavproxy.py") or str(Path(sys.executable).parent / "mavproxy.py")
+    if not Path(exe).exists():
+        pytest.skip("MAVProxy not installed (pip install MAVProxy)")
+    v, port, _ = sim_vehicle
+    proc = subprocess.Popen([sys.executable, exe, f"--master=udpout:127.0.0.1:{port}", "--daemon", "--non-interactive",
+                             f"--state-basedir={tmp_path}", "--logfile=mav.tlog", "--default-modules=", "--nowait"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=tmp_path)
+    try:
+        time.sleep(6.0)
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    logs = list(tmp_path.rglob("mav.tlog"))
+    assert logs, proc.stdout.read().decode(errors="replace")[-2000:]
+    from pymavlink import mavutil
+
+    seen = set()
+    mlog = mavutil.mavlink_connection(str(logs[0]))
+    while True:
+        m = mlog.recv_match(blocking=False)
+        if m is None:
+            break
+        if m.get_srcSystem() == L.VEHICLE_SYSID:
+            seen.add(m.get_type())
+    assert "HEARTBEAT" in seen and "ATTITUDE" in seen, seen
+    assert v.ep.stats.rejected_unsigned > 0 or v.commands_accepted == 0  # MAVProxy cannot command
+
+
+# --- end to end (real time, ~15-40 s) -----------------------------------------------------------
+
+@pytest.mark.slow
+def test_end_to_end_tunnel_flight_over_mavlink(key_file, tmp_path):
+    """REAL TIME: dapcf.vehicle (subprocess) + dapcf.fly --connect, signed, straight tunnel."""
+    port = free_port()
+    env = dict(os.environ)
+    veh = subprocess.Popen([sys.executable, "-m", "dapcf.vehicle", "--listen", f"udp:127.0.0.1:{port}", "--key",
+                            str(key_file), "--tunnel", "straight", "--duration", "55", "--json"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
+    try:
+        time.sleep(1.5)
+        log = tmp_path / "flight.mcap"
+        fly = subprocess.run([sys.executable, "-m", "dapcf.fly", "--tunnel", "straight", "--connect",
+                              f"udp:127.0.0.1:{port}", "--key", str(key_file), "--controller", "mdnmpc", "--json",
+                              "--log", str(log)], capture_output=True, text=True, env=env, timeout=58)
+    finally:
+        veh.terminate()
+        vout, _ = veh.communicate(timeout=10)
+    summary = json.loads(fly.stdout.strip().splitlines()[-1])
+    record = json.loads(vout.strip().splitlines()[-1])
+    from dapcf.flightlog import read_topics
+
+    assert read_topics(log).get("/link/stats", 0) > 5
+    assert record["commands_accepted"] > 1000
+    assert summary["success"], (summary, record["events"], fly.stderr[-2000:])
+    assert not record["collided"]
