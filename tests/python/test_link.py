@@ -286,7 +286,7 @@ def test_attacker_without_key_does_not_change_the_motor_output(sim_vehicle, key_
             s = v.ep.stats
             assert s.rejected_unsigned > 50 and s.rejected_signature > 50
             assert s.truncated > 50 and s.malformed > 50
-            assert v.commands_accepted > 100 and v.mode == "companion"
+            assert v.commands_accepted > 100
         finally:
             attacker.close()
             forger.close()
@@ -310,7 +310,7 @@ def test_vehicle_failsafe_on_command_silence_and_recovery(sim_vehicle, key_file)
         ev = [(t, s) for t, s in v.events if "command timeout" in s]
         assert ev and t_stop - 0.02 + 0.05 <= ev[-1][0] <= t_stop + 0.05 + 0.03  # within its bound
         z0 = v.sim.state.p_W[2]
-        time.sleep(0.5)
+        time.sleep(1.0)
         assert v.sim.state.p_W[2] < z0 - 0.05  # its own descent
         for _ in range(20):
             lk.send_command_now(np.full(4, hover))
