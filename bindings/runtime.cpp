@@ -174,6 +174,14 @@ DAPCF_BINDING(80, runtime) {
       .def_readwrite("lidar_enabled", &SimulatedVehicleParams::lidar_enabled)
       .def_readwrite("collision", &SimulatedVehicleParams::collision)
       .def("validate", &SimulatedVehicleParams::validate);
+  py::class_<TunnelGeofenceParams>(m, "TunnelGeofenceParams")
+      .def(py::init<>())
+      .def_readwrite("approach_length_m", &TunnelGeofenceParams::approach_length_m)
+      .def_readwrite("exit_length_m", &TunnelGeofenceParams::exit_length_m)
+      .def_readwrite("zone_half_width_m", &TunnelGeofenceParams::zone_half_width_m)
+      .def_readwrite("zone_height_m", &TunnelGeofenceParams::zone_height_m)
+      .def_readwrite("wall_margin_m", &TunnelGeofenceParams::wall_margin_m)
+      .def("validate", &TunnelGeofenceParams::validate);
   py::class_<FlightParams>(m, "FlightParams", "Everything one flight needs besides the world")
       .def(py::init<>())
       .def_readwrite("controller", &FlightParams::controller)
@@ -193,6 +201,8 @@ DAPCF_BINDING(80, runtime) {
       .def_readwrite("map", &FlightParams::map)
       .def_readwrite("map_bounds_from_world", &FlightParams::map_bounds_from_world)
       .def_readwrite("map_margin_m", &FlightParams::map_margin_m)
+      .def_readwrite("geofence_enabled", &FlightParams::geofence_enabled)
+      .def_readwrite("geofence", &FlightParams::geofence)
       .def_readwrite("mission", &FlightParams::mission)
       .def_readwrite("faults", &FlightParams::faults)
       .def("validate", &FlightParams::validate);

@@ -41,6 +41,7 @@ void FlightParams::validate() const {
   validateNested("planner", [&] { planner.validate(); });
   validateNested("map", [&] { map.validate(); });
   requireInRange("map_margin_m", map_margin_m, 0.0, 10.0);
+  validateNested("geofence", [&] { geofence.validate(); });
   validateNested("mission", [&] { mission.validate(); });
   validateNested("faults", [&] { faults.validate(); });
   if (std::abs(sim.simulator.physics_rate_hz - rates.vehicle_hz) > 1e-9)
@@ -167,6 +168,9 @@ struct FlightSystem::Shared {
   // mapping loop
   mutable std::mutex map_m;
   std::unique_ptr<OccupancyMap> map;
+  std::unique_ptr<TunnelGeofence> fence;
+  std::unique_ptr<GeofencedMap> fenced_map;
+  const ObstacleMap& planningMap() const { return fenced_map ? static_cast<const ObstacleMap&>(*fenced_map) : *map; }
   std::uint64_t scan_seq_seen = 0;
   double last_map_snapshot_t = -1e9;
   // supervisor loop
@@ -290,6 +294,13 @@ void FlightSystem::build() {
     map.validate();
   }
   s_->map = std::make_unique<OccupancyMap>(map);
+  if (p_.mission.kind == MissionKind::kTunnel && p_.geofence_enabled) {
+    s_->fence = std::make_unique<TunnelGeofence>(world_, p_.geofence);
+    s_->fenced_map = std::make_unique<GeofencedMap>(*s_->map, *s_->fence);
+    for (const Vec3& q : {geometry_.ground_start_W, geometry_.start_W, geometry_.goal_W})
+      if (!s_->fence->inside(q))
+        throw ConfigError("geofence", "the mission's start or goal lies outside the tunnel geofence");
+  }
   // The operator declares the volume around the take-off point clear (the LiDAR cannot see
   // below ±30° around itself); it must not touch the world's surfaces.
   {
@@ -539,10 +550,10 @@ void FlightSystem::plannerStep(double t) {
     std::lock_guard<std::mutex> lock(s.map_m);
     const std::uint64_t rev = s.map->revision();
     if (!s.planned) {
-      st = s.planner->plan(t, current, geometry_.goal_W, v_max, *s.map, &out);
+      st = s.planner->plan(t, current, geometry_.goal_W, v_max, s.planningMap(), &out);
       if (st == Status::kOk) s.planned = true;
     } else {
-      st = s.planner->step(t, current, v_max, rev != s.map_revision_seen, *s.map, &out);
+      st = s.planner->step(t, current, v_max, rev != s.map_revision_seen, s.planningMap(), &out);
     }
     s.map_revision_seen = rev;
   }
@@ -739,7 +750,8 @@ void FlightSystem::supervisorStep(double t) {
                                 s.phase == MissionPhase::kExit)) {
     const Aabb b = world_->bounds();
     const double gm = m.geofence_margin_m;
-    const bool outside = (p.array() < b.min_m.array() - gm).any() || (p.array() > b.max_m.array() + gm).any();
+    const bool outside = s.fence ? s.fence->slack(p) < -gm
+                                 : (p.array() < b.min_m.array() - gm).any() || (p.array() > b.max_m.array() + gm).any();
     if (outside) {
       a.planning = false;
       a.trajectory = std::make_shared<PolynomialTrajectory>(holdAt(p, t, 1e3, geometry_.yaw_rad));

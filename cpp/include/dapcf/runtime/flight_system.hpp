@@ -25,6 +25,7 @@
 #include "dapcf/planning/occupancy_map.hpp"
 #include "dapcf/planning/speed_scheduler.hpp"
 #include "dapcf/runtime/executor.hpp"
+#include "dapcf/runtime/geofence.hpp"
 #include "dapcf/runtime/mission.hpp"
 #include "dapcf/runtime/recorder.hpp"
 #include "dapcf/runtime/simulated_vehicle.hpp"
@@ -66,7 +67,13 @@ struct FlightParams {
   MdnmpcParams mpc;
   GeometricControllerParams fallback;
   SpeedSchedulerParams speed;
-  PlannerParams planner;
+  // λ_t = 500 (the planner's default is 100): with a LiDAR horizon of ≈ 2 m every partial plan
+  // ends at rest at the frontier, and a stronger time weight keeps the reference from creeping.
+  PlannerParams planner = [] {
+    PlannerParams p;
+    p.minco.weight_time = 500.0;
+    return p;
+  }();
   // Flights clear free space 2 m along each beam (the planner needs ≈ 2 s of look-ahead at
   // tunnel speeds); longer carving costs map-update time for no gain in a 3.6 m tunnel.
   OccupancyMapParams map = [] {
@@ -78,6 +85,9 @@ struct FlightParams {
   // instead of map.bounds_*: the distance field costs grow with the mapped volume.
   bool map_bounds_from_world = true;
   double map_margin_m = 0.5;
+  // Tunnel missions: the planner's map carries the mission geofence (geofence.hpp).
+  bool geofence_enabled = true;
+  TunnelGeofenceParams geofence;
   MissionParams mission;
   FaultParams faults;
   void validate() const;

@@ -44,7 +44,7 @@ struct MissionParams {
   double settle_tolerance_m = 0.08;   // take-off done when this close to its end point
   double hold_timeout_s = 6.0;        // hold (planner failure) longer than this → land
   double max_duration_s = 60.0;
-  double geofence_margin_m = 1.0;     // beyond the world bounds by more than this → stop
+  double geofence_margin_m = 0.3;     // beyond the geofence (or the world bounds) by more → stop
   double collision_stop_margin_m = 0.02;  // map distance below radius + this → stop
   // Watchdogs: a stream silent for longer than its timeout trips the supervisor.
   double odometry_timeout_s = 0.05;
