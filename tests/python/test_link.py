@@ -450,7 +450,8 @@ def test_mavproxy_sees_heartbeat_and_attitude(sim_vehicle, tmp_path):
 
 # --- end to end (real time, ~15-40 s) -----------------------------------------------------------
 
-@pytest.mark.slow
+@pytest.mark.skipif(os.environ.get("DAPCF_LINK_E2E") != "1",
+                    reason="real-time flight (~20 s) needing an idle machine: run with DAPCF_LINK_E2E=1")
 def test_end_to_end_tunnel_flight_over_mavlink(key_file, tmp_path):
     """REAL TIME: dapcf.vehicle (subprocess) + dapcf.fly --connect, signed, straight tunnel."""
     port = free_port()
