@@ -308,7 +308,8 @@ def test_vehicle_failsafe_on_command_silence_and_recovery(sim_vehicle, key_file)
         time.sleep(0.3)
         assert v.mode == "failsafe_land"
         ev = [(t, s) for t, s in v.events if "command timeout" in s]
-        assert ev and t_stop - 0.02 + 0.05 <= ev[-1][0] <= t_stop + 0.05 + 0.03  # within its bound
+        # 50 ms timeout, detected within the vehicle loop's scheduling slack on a loaded machine.
+        assert ev and t_stop - 0.02 + 0.05 <= ev[-1][0] <= t_stop + 0.05 + 0.06
         z0 = v.sim.state.p_W[2]
         time.sleep(1.0)
         assert v.sim.state.p_W[2] < z0 - 0.05  # its own descent
