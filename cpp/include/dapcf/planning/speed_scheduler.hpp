@@ -4,12 +4,12 @@
 // with d̂_p the sliding-window peak of the disturbance intensity d(t) = w_f‖f̂‖ + w_τ‖τ̂‖
 // (DisturbanceEstimate::peak_intensity, computed by the estimation layer; arrives here as a number).
 //
-// Defaults (ours; the paper gives no values): v_nom = 1.05 m/s, v_min = 0.3 m/s, α_v = 0.3 m/s
-// per unit intensity. In our simulator the intensity in the 0.6 m tunnel is ≈2.5 at 0.3 m/s,
-// ≈1.9 at 0.6 m/s and ≈1.5 at 1.0 m/s (/work/shared/AERO.md), so the limit settles near
-// 0.45–0.6 m/s inside the tunnels, like the paper's Table III averages (0.47 / 0.64 / 0.50 m/s
-// at mean intensities 1.80 / 1.50 / 1.91: 1.05 − 0.3·d gives 0.51 / 0.60 / 0.48 m/s), and
-// reaches v_nom ≈ the paper's maxima (0.93–1.05 m/s) in open air.
+// Defaults (ours; the paper gives no values): v_nom = 1.05 m/s (the paper's maxima, 0.93–1.05
+// m/s, in open air), v_min = 0.3 m/s, α_v = 0.12 m/s per unit intensity, calibrated in our
+// simulator so that the full system flies the paper tunnels at Table III's speeds: with the
+// peak over a 1 s window d̂_p ≈ 3.7–4.5 in the 0.6 × 0.6 m sections and ≈ 2.7–3.5 in the sloped
+// tunnel, seed 0 flew avg 0.48 / 0.55 / 0.48 m/s (straight / sloped / curved) against the
+// paper's 0.47 / 0.64 / 0.50 m/s, in 7.8 / 6.6 / 7.7 s against 8.34 / 6.63 / 7.28 s.
 #include "dapcf/core/status.hpp"
 #include "dapcf/core/types.hpp"
 
@@ -18,7 +18,7 @@ namespace dapcf {
 struct SpeedSchedulerParams {
   double v_nom_m_s = 1.05;
   double v_min_m_s = 0.3;
-  double alpha_v = 0.3;                  // m/s per unit of disturbance intensity
+  double alpha_v = 0.12;                 // m/s per unit of disturbance intensity
   double change_threshold_m_s = 0.08;    // |Δv_max| that triggers a re-timing (planner)
   void validate() const;
 };
