@@ -64,16 +64,11 @@ Status OccupancyMap::finishUpdate() {
 }
 
 Status OccupancyMap::insertScan(const Vec3& origin, const std::vector<Vec3>& pts) {
-  if (!origin.allFinite()) return Status::kInvalidInput;
-  octomap::Pointcloud& c = impl_->cloud;
-  c.clear();
-  c.reserve(pts.size());
-  for (const Vec3& p : pts)
-    if (p.allFinite()) c.push_back(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()));
-  // Discretised update: rays ending in the same voxel are cast once (≈35 % cheaper here).
-  impl_->tree.insertPointCloud(c, octomap::point3d(origin.x(), origin.y(), origin.z()), params_.max_range_m, false,
-                               true);
-  return finishUpdate();
+  // Vec3 is three packed doubles, so the vector is a 3 × N column-major matrix already.
+  static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 must be unpadded");
+  const Eigen::Map<const Eigen::Matrix3Xd> m(pts.empty() ? nullptr : pts.front().data(), 3,
+                                             static_cast<Eigen::Index>(pts.size()));
+  return insertScan(origin, Eigen::Ref<const Eigen::Matrix3Xd>(m));
 }
 
 Status OccupancyMap::insertScan(const Vec3& origin, const Eigen::Ref<const Eigen::Matrix3Xd>& pts) {
