@@ -14,11 +14,14 @@ TEST(SpeedScheduler, ClampedLinearMapOfThePeak) {
   EXPECT_DOUBLE_EQ(s.limit(1.5), p.v_nom_m_s - p.alpha_v * 1.5);
   EXPECT_DOUBLE_EQ(s.limit(10.0), p.v_min_m_s);
   EXPECT_GT(s.limit(1.5), s.limit(1.9));  // more disturbance, slower
-  // Paper Table III mean intensities 1.80 / 1.50 / 1.91 → speeds near its 0.47 / 0.64 / 0.50 m/s.
-  EXPECT_NEAR(s.limit(1.80), 0.47, 0.06);
-  EXPECT_NEAR(s.limit(1.50), 0.64, 0.06);
-  EXPECT_NEAR(s.limit(1.91), 0.50, 0.06);
+  // The calibration of the header: window peaks ≈ 4.3 in the 0.6 × 0.6 m tunnels and ≈ 3.2 in
+  // the sloped one give limits between v_min and v_nom, faster in the taller tunnel.
+  EXPECT_GT(s.limit(4.3), p.v_min_m_s);
+  EXPECT_LT(s.limit(4.3), 0.6);
+  EXPECT_GT(s.limit(3.2), s.limit(4.3) + 0.1);
 }
+
+double p_threshold(const SpeedScheduler& s) { return s.params().change_threshold_m_s; }
 
 TEST(SpeedScheduler, ChangeFlagAgainstCommittedLimit) {
   SpeedScheduler s;
@@ -26,10 +29,11 @@ TEST(SpeedScheduler, ChangeFlagAgainstCommittedLimit) {
   ASSERT_EQ(s.step(0.0, 1.5, &out), Status::kOk);
   EXPECT_TRUE(out.changed);  // nothing committed yet
   s.commit(out.v_max_m_s);
-  ASSERT_EQ(s.step(0.1, 1.6, &out), Status::kOk);
-  EXPECT_FALSE(out.changed);  // 0.03 m/s below the threshold
-  ASSERT_EQ(s.step(0.2, 2.0, &out), Status::kOk);
-  EXPECT_TRUE(out.changed);
+  const double d_small = 0.5 * p_threshold(s) / s.params().alpha_v;  // half the threshold
+  ASSERT_EQ(s.step(0.1, 1.5 + d_small, &out), Status::kOk);
+  EXPECT_FALSE(out.changed);
+  ASSERT_EQ(s.step(0.2, 1.5 + 3.0 * d_small, &out), Status::kOk);
+  EXPECT_TRUE(out.changed);  // 1.5 thresholds below the committed limit
 }
 
 TEST(SpeedScheduler, NonFiniteInputGivesTheSafeMinimum) {
