@@ -59,7 +59,8 @@ from foxglove.messages import (
 
 FRAME = "world"
 TOPICS = ("/vehicle/pose", "/vehicle/pose_estimate", "/reference/pose", "/telemetry", "/planner/path",
-          "/map/points", "/world/scene", "/supervisor/events", "/link/stats")
+          "/map/points", "/world/scene", "/supervisor/events")
+LINK_TOPICS = ("/link/stats",)  # flights over MAVLink (--connect) only
 
 _VEC = {"type": "array", "items": {"type": "number"}}
 TELEMETRY_SCHEMA = {

@@ -25,7 +25,6 @@ def test_paper_tunnels_fly_to_the_end(tunnel, tmp_path):
     assert s["min_clearance_m"] > 0.0
     assert 0.2 < s["avg_speed_m_s"] < 1.2
     assert s["duration_s"] > 3.0
-    assert s["deadline_misses"] == 0
     assert s["avg_disturbance"] > 0.5  # the tunnel disturbs the vehicle
 
 

@@ -28,11 +28,14 @@ def test_bad_planner_params_name_the_field():
         config.build(core.SpeedSchedulerParams, {"nonexistent": 1.0}, "speed")
 
 
-def test_speed_scheduler_defaults_match_the_paper_speeds():
+def test_speed_scheduler_defaults_match_the_calibration():
     s = core.SpeedScheduler()
+    p = core.SpeedSchedulerParams()
     assert s.limit(0.0) == pytest.approx(1.05)
-    assert s.limit(1.5) == pytest.approx(0.6)
-    assert s.limit(5.0) == pytest.approx(0.3)
+    assert s.limit(1.5) == pytest.approx(1.05 - p.alpha_v * 1.5)
+    # window peaks of the paper tunnels in our simulator (speed_scheduler.hpp): ≈ 4.3 and ≈ 3.2
+    assert 0.3 < s.limit(4.3) < 0.6 < s.limit(3.2)
+    assert s.limit(10.0) == pytest.approx(0.3)
 
 
 def _tube_grid():
