@@ -131,7 +131,8 @@ def summarize_hover(results: Sequence[Mapping]) -> dict:
                       "f_hat_z_N": _mean(m["mean_f_hat_z_N"] for m in rs),
                       "tau_hat_Nm": _mean(m["mean_tau_hat_Nm"] for m in rs),
                       "f_true_z_N": _mean(m["mean_f_true_z_N"] for m in rs),
-                      "completed": sum(bool(m["completed"]) for m in rs), "trials": len(rs)}
+                      "completed": sum(bool(m["completed"]) for m in rs),
+                      "collided": sum(bool(m["collided"]) for m in rs), "trials": len(rs)}
             table.append({"height_m": h, "controller": c, **per[c]})
         js[f"{h:.1f}"] = {"mdnmpc_error_m": per["mdnmpc"]["mean_error_m"],
                           "indi_error_m": per["mdnmpc-indi"]["mean_error_m"],

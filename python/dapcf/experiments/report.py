@@ -82,9 +82,11 @@ def md_hover(s: Mapping) -> str:
                      _reduction(a["mean_error_m"], b["mean_error_m"]),
                      f"{p['mdnmpc']:.3f} → {p['indi']:.3f}",
                      _fmt(b["f_hat_z_N"], 2), _fmt(b["f_true_z_N"], 2), f"≈{p['f_z']}", _fmt(b["tau_hat_Nm"], 3),
-                     f"{b['completed'] + a['completed']}/{b['trials'] + a['trials']}"])
+                     f"{a['completed']}/{a['trials']} ({a['collided']} coll.)",
+                     f"{b['completed']}/{b['trials']} ({b['collided']} coll.)"])
     return _table(["height", "MDNMPC error [m] (mean ± std)", "MDNMPC+INDI error [m]", "change", "paper MDNMPC → INDI [m]",
-                   "est. f_z [N]", "true f_z [N]", "paper f_z [N]", "est. |τ| [N·m]", "flights completed"], body)
+                   "est. f_z [N]", "true f_z [N]", "paper f_z [N]", "est. |τ| [N·m]", "MDNMPC completed",
+                   "MDNMPC+INDI completed"], body)
 
 
 def md_tracking(name: str, s: Mapping) -> str:
@@ -135,7 +137,8 @@ def markdown(summaries: Mapping[str, Mapping], meta: Mapping[str, Any], figures:
     if "hover" in summaries:
         out += ["## Hover 0.3 m from a side wall (paper Fig. \"hovering\")", "",
                 f"Scene `wall-room` (floor, ceiling at 1.2 m, wall at y = 0), hover at (0, 0.3, h) for "
-                f"{meta.get('hover_s', 12):g} s; errors after the first {min(2.0, 0.25 * meta.get('hover_s', 12)):g} s. est. = the dual-loop "
+                f"{meta.get('hover_s', 12):g} s; errors after the first {min(2.0, 0.25 * meta.get('hover_s', 12)):g} s "
+                "(a flight that collides counts with the samples before the collision). est. = the dual-loop "
                 "observer's mean f̂_ext,z (MDNMPC+INDI flights); true = the simulator's.", "",
                 md_hover(summaries["hover"]), ""] + fig("hover", "hover")
     if "circle" in summaries:
