@@ -32,6 +32,9 @@ int Executor::addLoop(LoopSpec spec) {
   if (loop->period_ticks < 1 || std::abs(period_ticks - static_cast<double>(loop->period_ticks)) > 1e-6)
     throw ConfigError(field + ".rate_hz", "must divide the tick rate " + detail::str(1.0 / tick_) + " Hz");
   loop->phase_ticks = static_cast<std::int64_t>(std::llround(spec.phase_s / tick_));
+  requireNonNegative(field + ".budget_s", spec.budget_s);
+  loop->budget_ticks = std::min<std::int64_t>(static_cast<std::int64_t>(std::llround(spec.budget_s / tick_)),
+                                              loop->period_ticks - 1);
   loop->spec = std::move(spec);
   loops_.push_back(std::move(loop));
   return static_cast<int>(loops_.size()) - 1;
@@ -92,7 +95,10 @@ void Executor::lockstepWorker(Loop* loop) {
     callStep(loop, t);
     {
       std::lock_guard<std::mutex> lock(master_m_);
-      --outstanding_;
+      if (loop->budget_ticks > 0)
+        loop->in_flight = false;
+      else
+        --outstanding_;
     }
     master_cv_.notify_one();
   }
@@ -101,19 +107,38 @@ void Executor::lockstepWorker(Loop* loop) {
 void Executor::runLockstep(double duration_s) {
   for (auto& l : loops_) l->thread = std::thread(&Executor::lockstepWorker, this, l.get());
   const std::int64_t ticks = static_cast<std::int64_t>(std::floor(duration_s / tick_ + 1e-9));
-  std::int64_t k = 0;
-  for (; k <= ticks && !stop_.load(); ++k) {
+  auto due = [](const Loop& l, std::int64_t k) {
+    return k >= l.phase_ticks && (k - l.phase_ticks) % l.period_ticks == 0;
+  };
+  for (std::int64_t k = 0; k <= ticks && !stop_.load(); ++k) {
     const double t = static_cast<double>(k) * tick_;
-    int due = 0;
+    // Overlapping steps whose budget ends now must be complete before this tick runs.
+    {
+      std::unique_lock<std::mutex> lock(master_m_);
+      master_cv_.wait(lock, [&] {
+        for (auto& l : loops_)
+          if (l->in_flight && l->wait_tick <= k) return false;
+        return true;
+      });
+    }
+    int n_sync = 0, n_due = 0;
     for (auto& l : loops_)
-      if (k >= l->phase_ticks && (k - l->phase_ticks) % l->period_ticks == 0) ++due;
-    if (due == 0) continue;
+      if (due(*l, k)) {
+        ++n_due;
+        if (l->budget_ticks == 0) ++n_sync;
+      }
+    if (n_due == 0) continue;
     {
       std::lock_guard<std::mutex> lock(master_m_);
-      outstanding_ = due;
+      outstanding_ = n_sync;
+      for (auto& l : loops_)
+        if (due(*l, k) && l->budget_ticks > 0) {
+          l->in_flight = true;
+          l->wait_tick = k + l->budget_ticks;
+        }
     }
     for (auto& l : loops_) {
-      if (!(k >= l->phase_ticks && (k - l->phase_ticks) % l->period_ticks == 0)) continue;
+      if (!due(*l, k)) continue;
       {
         std::lock_guard<std::mutex> lock(l->m);
         l->t = t;
@@ -127,6 +152,15 @@ void Executor::runLockstep(double duration_s) {
     }
     for (auto* c : channels_) c->commit();
     sim_seconds_ = t;
+  }
+  // Let overlapping steps finish before the threads are told to quit.
+  {
+    std::unique_lock<std::mutex> lock(master_m_);
+    master_cv_.wait(lock, [&] {
+      for (auto& l : loops_)
+        if (l->in_flight) return false;
+      return true;
+    });
   }
   quit_.store(true);
   for (auto& l : loops_) {

@@ -358,7 +358,12 @@ void FlightSystem::build() {
   exec_->addLoop({"planner", p_.rates.planner_hz, 0.5 / p_.rates.planner_hz, [this](double t) { plannerStep(t); }});
   if (s_->lidar)
     exec_->addLoop({"lidar", p_.sim.lidar.rate_hz, 0.0, [this](double t) { lidarStep(t); }});
-  exec_->addLoop({"mapping", p_.rates.mapping_hz, 2.0 * tick, [this](double t) { mappingStep(t); }});
+  // Map updates take milliseconds: in lockstep they overlap the following ticks (on the other
+  // core) and must be complete 40 ms after release, before the planner (phase 50 ms) reads the
+  // map. The step writes no mailbox; the scan it reads changes only at the LiDAR ticks.
+  LoopSpec mapping{"mapping", p_.rates.mapping_hz, 2.0 * tick, [this](double t) { mappingStep(t); }};
+  mapping.budget_s = std::min(0.04, 0.4 / p_.rates.mapping_hz);
+  exec_->addLoop(std::move(mapping));
   recorder_.event(0.0, "supervisor",
                   std::string("mission start: ") + (p_.mission.kind == MissionKind::kTunnel ? "tunnel " : "trajectory ") +
                       world_->name());

@@ -2,7 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <chrono>
+#include <mutex>
 #include <stdexcept>
+#include <thread>
 #include <vector>
 
 #include "dapcf/core/error.hpp"
@@ -91,6 +95,48 @@ TEST(Executor, RejectsRatesThatDoNotDivideTheTick) {
   Executor e(ClockMode::kLockstep, 1e-3);
   EXPECT_THROW(e.addLoop({"odd", 300.0, 0.0, [](double) {}}), ConfigError);
   EXPECT_THROW(e.addLoop({"none", 100.0, 0.0, nullptr}), ConfigError);
+}
+
+}  // namespace
+}  // namespace dapcf
+
+namespace dapcf {
+namespace {
+
+// An overlapping step runs while later ticks go on, is complete by release + budget, and the
+// run stays deterministic: what it wrote is seen by a loop that runs after the budget.
+TEST(Executor, OverlappingStepsFinishWithinTheirBudget) {
+  for (int run = 0; run < 3; ++run) {
+    Executor e(ClockMode::kLockstep, 1e-3);
+    std::mutex m;
+    double last_fast_t = 0.0;
+    std::atomic<int> slow_done{0};
+    int seen_by_reader = -1;
+    std::vector<int> reader_log;
+    e.addLoop({"fast", 1000.0, 0.0, [&](double t) {
+                 std::lock_guard<std::mutex> lock(m);
+                 last_fast_t = t;
+               }});
+    LoopSpec slow{"slow", 10.0, 0.002, [&](double) {
+                    std::this_thread::sleep_for(std::chrono::milliseconds(3));
+                    ++slow_done;
+                  }};
+    slow.budget_s = 0.04;
+    e.addLoop(slow);
+    e.addLoop({"reader", 10.0, 0.05, [&](double) {
+                 seen_by_reader = slow_done.load();
+                 reader_log.push_back(seen_by_reader);
+               }});
+    e.run(0.5);
+    EXPECT_EQ(slow_done.load(), 5);
+    ASSERT_EQ(reader_log.size(), 5u);
+    for (std::size_t i = 0; i < reader_log.size(); ++i) EXPECT_EQ(reader_log[i], static_cast<int>(i) + 1);
+    EXPECT_NEAR(last_fast_t, 0.5, 1e-12);
+  }
+  Executor e(ClockMode::kLockstep, 1e-3);
+  LoopSpec bad{"bad", 10.0, 0.0, [](double) {}};
+  bad.budget_s = -1.0;
+  EXPECT_THROW(e.addLoop(bad), ConfigError);
 }
 
 }  // namespace

@@ -31,6 +31,12 @@ struct LoopSpec {
   double rate_hz = 0.0;
   double phase_s = 0.0;                  // first release, and offset of every release
   std::function<void(double t_s)> step;  // called with the release time
+  // Lockstep only: > 0 lets the step overlap the following ticks, which keep running on the
+  // other loops; the executor waits for it at release + budget_s (at the latest before its next
+  // release). Such a step must not write mailboxes (commit time would depend on the machine);
+  // it may write state it owns or guards, read by loops that run after its budget. 0 = the step
+  // completes within its own tick.
+  double budget_s = 0.0;
 };
 
 class Executor {
@@ -69,6 +75,9 @@ class Executor {
     std::condition_variable cv;
     std::uint64_t released = 0;  // generation counters (lockstep)
     std::uint64_t done = 0;
+    std::int64_t budget_ticks = 0;
+    std::int64_t wait_tick = -1;  // lockstep: tick at which an overlapping step must be complete
+    bool in_flight = false;       // guarded by master_m_
     double t = 0.0;
     LoopStats stats;
     mutable std::mutex stats_m;
@@ -88,7 +97,7 @@ class Executor {
   std::atomic<bool> quit_{false};
   std::mutex master_m_;
   std::condition_variable master_cv_;
-  int outstanding_ = 0;
+  int outstanding_ = 0;  // synchronous steps of the current tick still running
   std::mutex error_m_;
   std::exception_ptr error_;
   double sim_seconds_ = 0.0;

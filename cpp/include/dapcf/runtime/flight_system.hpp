@@ -75,10 +75,13 @@ struct FlightParams {
     return p;
   }();
   // Flights clear free space 2 m along each beam (the planner needs ≈ 2 s of look-ahead at
-  // tunnel speeds); longer carving costs map-update time for no gain in a 3.6 m tunnel.
+  // tunnel speeds) and keep distances up to 0.6 m (A*'s preferred clearance; the certificate
+  // needs 0.2 m): longer carving and a farther-reaching distance field cost map-update time for
+  // no gain in a 0.6 m tunnel.
   OccupancyMapParams map = [] {
     OccupancyMapParams m;
     m.max_range_m = 2.0;
+    m.max_distance_m = 0.6;
     return m;
   }();
   // Map bounds from the world (its bounding box with start and goal, grown by the margin)
