@@ -234,3 +234,30 @@ def test_lidar_off_leaves_a_tracking_flight_unchanged(short_hovers):
     b = dict(short_hovers["mdnmpc-indi"]["metrics"])
     a.pop("wall_s"), b.pop("wall_s")
     assert a == b
+
+
+def _line_reference(tunnel):
+    """Take-off then a rest-to-rest line along the axis to the goal, sampled at 100 Hz."""
+    from dapcf._core import FlightSystem, PolynomialTrajectory
+    from dapcf.fly import FlightConfig
+
+    cfg = FlightConfig(tunnel=tunnel)
+    fs = FlightSystem(cfg.world(), cfg.flight_params())
+    a, b, g = (np.asarray(x) for x in (fs.takeoff_W, fs.start_W, fs.goal_W))
+    traj = PolynomialTrajectory([T.rest_to_rest_piece(a, b, 2.0), T.rest_to_rest_piece(b, g, 10.0)], 0.0, 0.0)
+    ts = np.arange(0.0, traj.end_time + 1e-9, 0.01)
+    f = [traj.sample(t) for t in ts]
+    return {"t_s": ts.tolist(), "p": [list(x.p) for x in f], "v": [list(x.v) for x in f], "a": [list(x.a) for x in f],
+            "yaw_rad": 0.0}
+
+
+def test_se3_baseline_flies_a_reference_in_calm_air():
+    # Without the near-wall aerodynamics RotorPy's SE3 controller, configured for our vehicle
+    # and rotor order, follows the line through the straight tunnel (a wrong rotor order or yaw
+    # sign would diverge or collide).
+    spec = {"kind": "se3", "tunnel": "straight", "seed": 0, "reference": _line_reference("straight"),
+            "params": {"sim": {"aero_enabled": False}}}
+    m = run_task(spec)["metrics"]
+    assert m["success"], m["reason"]
+    assert m["max_tracking_error_m"] < 0.08   # RotorPy default gains, no jerk feed-forward
+    assert 5.0 < m["duration_s"] < 10.0   # the 3.6 m tunnel within the 10 s line (start and goal beyond it)
