@@ -260,4 +260,9 @@ def test_se3_baseline_flies_a_reference_in_calm_air():
     m = run_task(spec)["metrics"]
     assert m["success"], m["reason"]
     assert m["max_tracking_error_m"] < 0.08   # RotorPy default gains, no jerk feed-forward
-    assert 5.0 < m["duration_s"] < 10.0   # the 3.6 m tunnel within the 10 s line (start and goal beyond it)
+    # Traverse time ≈ the reference's own time from the entry (x = 0) to the exit (x = 3.6 m).
+    ref = spec["reference"]
+    x = np.asarray(ref["p"])[:, 0]
+    t = np.asarray(ref["t_s"])
+    expected = t[np.argmax(x >= 3.6)] - t[np.argmax(x >= 0.0)]
+    assert m["duration_s"] == pytest.approx(expected, abs=0.15)
