@@ -146,6 +146,7 @@ struct FlightSystem::Shared {
   std::unique_ptr<Lidar> lidar;
   LidarScan lidar_scan;
   // inner loop
+  std::unique_ptr<Allocation> alloc;  // thrust ↔ rpm (set-up once, not per sample)
   std::unique_ptr<DualLoopObserver> observer;
   std::unique_ptr<IndiRateLoop> indi;
   std::unique_ptr<IndiRateLoop> passthrough;
@@ -153,6 +154,7 @@ struct FlightSystem::Shared {
   OdometrySample last_odom;
   Vec4 last_thrust_N = nanVec4();
   Vec3 last_gyro_B = nanVec3();
+  Vec4 emergency_q = nanVec4();  // gyro-integrated attitude once odometry is lost
   bool odom_nonfinite = false;
   // mpc loop
   std::unique_ptr<Mdnmpc> mpc;
@@ -271,6 +273,7 @@ void FlightSystem::build() {
     buf->points_W.resize(3, beams);
   }
 
+  s_->alloc = std::make_unique<Allocation>(v);
   s_->observer = std::make_unique<DualLoopObserver>(v, p_.observer);
   IndiParams indi = p_.indi;
   indi.mode = RateLoopMode::kIndi;
@@ -342,7 +345,7 @@ void FlightSystem::build() {
   RotorCommand hover;
   hover.t_s = 0.0;
   hover.thrust_N = Vec4::Constant(v.hoverThrustPerRotorN());
-  hover.rpm = Allocation(v).rpmFromThrust(hover.thrust_N);
+  hover.rpm = s_->alloc->rpmFromThrust(hover.thrust_N);
   ch_->rotor_cmd.reset(hover);
 
   const double tick = 1.0 / p_.rates.vehicle_hz;
@@ -432,7 +435,7 @@ void FlightSystem::innerStep(double t) {
   ch_->rpm.drain([&](const RotorSpeedSample& m) {
     if (s.observer->addRotorSpeed(m) == Status::kOk) {
       s.last_rpm_t = m.t_s;
-      s.last_thrust_N = Allocation(p_.vehicle).thrustFromRpm(m.rpm);
+      s.last_thrust_N = s.alloc->thrustFromRpm(m.rpm);
     }
   });
   ch_->odom.drain([&](const OdometrySample& m) {
@@ -477,24 +480,38 @@ void FlightSystem::innerStep(double t) {
   if (active.motors_off) {
     out.t_s = t;
     out.thrust_N = Vec4::Constant(p_.vehicle.rotor_thrust_min_N);
-    out.rpm = Allocation(p_.vehicle).rpmFromThrust(out.thrust_N);
+    out.rpm = s.alloc->rpmFromThrust(out.thrust_N);
     ch_->rotor_cmd.write(out);
     return;
   }
-  RateCommand rc = ch_->rate.read().rate;
-  const bool fallback = ch_->rate.read().from_fallback;
+  const RateMsg rate = ch_->rate.read();
+  RateCommand rc = rate.rate;
+  const bool fallback = rate.from_fallback;
   if (active.emergency) {
-    // No position feedback: level the attitude (IMU-propagated), descend gently.
-    const Vec4 q = s.observer->attitude().allFinite() ? s.observer->attitude() : Vec4(1, 0, 0, 0);
-    const Mat3 R = rotationFromWxyz<double>(q);
-    const Vec3 tilt_err = Vec3(0, 0, 1).cross(R.transpose() * Vec3(0, 0, 1));  // body-frame axis to level
+    // No position feedback, and the observers stop once odometry is gone: integrate the gyro
+    // from the last attitude estimate, level the vehicle with a rate law folded into the rotor
+    // thrusts (sent through the pass-through loop, which needs no filtered signals), sink.
+    if (!s.emergency_q.allFinite())
+      s.emergency_q = s.observer->attitude().allFinite() ? s.observer->attitude() : Vec4(1, 0, 0, 0);
+    const Vec3 gyro = s.last_gyro_B.allFinite() ? s.last_gyro_B : Vec3::Zero();
+    const double dt = 1.0 / p_.rates.inner_hz;
+    s.emergency_q = quatMultiply(s.emergency_q, quatFromRotationVector(gyro * dt)).normalized();
+    const Mat3 R = rotationFromWxyz<double>(s.emergency_q);
+    // Rotating about e3 × (world up in B) turns the body z axis toward world up.
+    const Vec3 level_axis = Vec3(0, 0, 1).cross(R.transpose() * Vec3(0, 0, 1));
+    const GeometricControllerParams& g = p_.fallback;
     rc.t_s = t;
     rc.collective_thrust_N = m.emergency_descent_thrust_ratio * p_.vehicle.mass_kg * p_.vehicle.gravity_m_s2;
-    rc.w_des_B = -6.0 * tilt_err;
+    rc.w_des_B = g.attitude_gain_1_s.cwiseProduct(level_axis);
+    rc.w_des_B.z() = 0.0;
     rc.w_dot_des_B.setZero();
-    rc.thrust_ff_N = Vec4::Constant(rc.collective_thrust_N / 4.0);
+    const Vec3 J = p_.vehicle.inertia_kg_m2;
+    const Vec3 tau = J.cwiseProduct(g.pass_through_rate_gain_1_s * (rc.w_des_B - gyro)) + gyro.cross(J.cwiseProduct(gyro));
+    Vec4 wrench;
+    wrench << rc.collective_thrust_N, tau;
+    rc.thrust_ff_N = s.alloc->thrusts(wrench);
   }
-  const bool pass = p_.controller == ControllerKind::kMdnmpc && !fallback && !active.emergency;
+  const bool pass = active.emergency || (p_.controller == ControllerKind::kMdnmpc && !fallback);
   const Status rs = pass ? s.passthrough->step(t, rc, obs.filtered, &out) : s.indi->step(t, rc, obs.filtered, &out);
   (void)rs;
   ch_->rotor_cmd.write(out);
