@@ -137,8 +137,11 @@ void Executor::runLockstep(double duration_s) {
           l->wait_tick = k + l->budget_ticks;
         }
     }
+    // Overlapping steps go to their threads; the synchronous ones run here, in loop order:
+    // their outputs only become visible at the barrier, so the order does not matter, and a
+    // thread hand-off per tick would cost more than most of these steps (tens of µs on a VM).
     for (auto& l : loops_) {
-      if (!due(*l, k)) continue;
+      if (!due(*l, k) || l->budget_ticks == 0) continue;
       {
         std::lock_guard<std::mutex> lock(l->m);
         l->t = t;
@@ -146,9 +149,11 @@ void Executor::runLockstep(double duration_s) {
       }
       l->cv.notify_one();
     }
+    for (auto& l : loops_)
+      if (due(*l, k) && l->budget_ticks == 0) callStep(l.get(), t);
     {
-      std::unique_lock<std::mutex> lock(master_m_);
-      master_cv_.wait(lock, [&] { return outstanding_ == 0; });
+      std::lock_guard<std::mutex> lock(master_m_);
+      outstanding_ = 0;
     }
     for (auto* c : channels_) c->commit();
     sim_seconds_ = t;

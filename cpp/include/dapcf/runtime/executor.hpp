@@ -1,8 +1,9 @@
 #pragma once
 // Fixed-rate loops on their own threads under one of two clocks (issue 7, DESIGN §4.8):
 //  - lockstep: simulated time advances in ticks (1 ms default); at tick k every loop due at k
-//    (k ≡ phase mod period) is released on its thread, the executor waits for all of them,
-//    then commits every channel (mailbox.hpp) and moves on. As fast as the CPU allows and
+//    (k ≡ phase mod period) runs — loops with a budget on their own thread, overlapping later
+//    ticks; the others on the executor's thread, since their outputs are only seen after the
+//    tick — then every channel (mailbox.hpp) is committed. As fast as the CPU allows and
 //    bit-reproducible, since no loop sees another's output of the same tick.
 //  - real time: each loop sleeps to absolute deadlines t0 + phase + k·period on the steady
 //    clock and runs at once; channels are immediate.
