@@ -10,24 +10,14 @@ void ForceObserverParams::validate() const {
   requirePositive("max_force_N", max_force_N);
 }
 
-namespace {
-ButterworthParams filterParams(const ForceObserverParams& p, double fs) {
-  p.validate();
-  ButterworthParams b;
-  b.cutoff_hz = p.cutoff_hz;
-  b.sample_rate_hz = fs;
-  return b;
-}
-}  // namespace
-
 ForceObserver::ForceObserver(const VehicleParams& vehicle, const ForceObserverParams& params, double sample_rate_hz)
     : p_(params),
       mass_(vehicle.mass_kg),
       k_n_(vehicle.thrust_coeff_N_per_rpm2),
       gamma_(vehicle.rotor_drag_kg_s),
-      accel_f_(filterParams(params, sample_rate_hz)),
-      rpm_f_(filterParams(params, sample_rate_hz)),
-      drag_f_(filterParams(params, sample_rate_hz)) {
+      accel_f_(butterworthParamsFor(params, sample_rate_hz)),
+      rpm_f_(butterworthParamsFor(params, sample_rate_hz)),
+      drag_f_(butterworthParamsFor(params, sample_rate_hz)) {
   vehicle.validate();
 }
 

@@ -9,24 +9,14 @@ void TorqueObserverParams::validate() const {
   requirePositive("max_torque_Nm", max_torque_Nm);
 }
 
-namespace {
-ButterworthParams filterParams(const TorqueObserverParams& p, double fs) {
-  p.validate();
-  ButterworthParams b;
-  b.cutoff_hz = p.cutoff_hz;
-  b.sample_rate_hz = fs;
-  return b;
-}
-}  // namespace
-
 TorqueObserver::TorqueObserver(const VehicleParams& vehicle, const TorqueObserverParams& params,
                                double sample_rate_hz)
     : p_(params),
       alloc_(vehicle),
       J_(vehicle.inertia_kg_m2.asDiagonal()),
       M_tau_(alloc_.torqueMatrix()),
-      gyro_f_(filterParams(params, sample_rate_hz)),
-      rpm_f_(filterParams(params, sample_rate_hz)) {}
+      gyro_f_(butterworthParamsFor(params, sample_rate_hz)),
+      rpm_f_(butterworthParamsFor(params, sample_rate_hz)) {}
 
 void TorqueObserver::reset() noexcept {
   gyro_f_.clear();

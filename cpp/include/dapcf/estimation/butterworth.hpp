@@ -28,6 +28,17 @@ struct ButterworthParams {
   void validate() const;
 };
 
+// Filter parameters for a component's params struct that carries cutoff_hz (the observers),
+// after that struct's own validate().
+template <typename P>
+ButterworthParams butterworthParamsFor(const P& p, double sample_rate_hz) {
+  p.validate();
+  ButterworthParams b;
+  b.cutoff_hz = p.cutoff_hz;
+  b.sample_rate_hz = sample_rate_hz;
+  return b;
+}
+
 // Coefficients normalised by a0 (a0 = 1 implied).
 struct BiquadCoefficients {
   double b0 = 0.0, b1 = 0.0, b2 = 0.0;
