@@ -1,5 +1,5 @@
-// Planner benchmark (issue 6) in the three paper tunnels at 0.05 m voxels: map update per LiDAR
-// scan (OctoMap ray casting + incremental dynamicEDT3D), A* front end, MINCO back end with the
+// Planner benchmark (issue 6) in the three paper tunnels with the flight's map (0.05 m voxels,
+// 2 m carving range, 0.6 m distance field): map update per LiDAR scan (OctoMap ray casting + incremental dynamicEDT3D), A* front end, MINCO back end with the
 // collision term, and a full replan (front end + back end + certificate). Targets: back end
 // <= 2 ms for ~10 pieces, replan <= 20 ms, map update <= 10 ms per scan.
 #include <benchmark/benchmark.h>
@@ -11,6 +11,7 @@
 #include "dapcf/planning/disturbance_aware_planner.hpp"
 #include "dapcf/planning/minco.hpp"
 #include "dapcf/planning/occupancy_map.hpp"
+#include "dapcf/runtime/flight_system.hpp"
 #include "dapcf/sim/lidar.hpp"
 #include "dapcf/sim/world.hpp"
 
@@ -60,7 +61,7 @@ Scene& scene(int kind) {
   sc = std::make_unique<Scene>();
   sc->world = std::make_shared<World>(paperTunnel(kind));
   LidarParams lp;
-  lp.range_noise_m = 0.0;
+  // The flight's LiDAR: 1 cm range noise, non-repetitive pattern, no-return beams at max range.
   Lidar lidar(sc->world, lp);
   LidarScan scan;
   lidar.reset(1, &scan);
@@ -73,9 +74,13 @@ Scene& scene(int kind) {
     sc->origins.push_back(p + lp.mount_position_B);
     sc->scans.push_back(std::move(pts));
   }
+  // The flight's map: its resolution, carving range and distance-field cap, over the world's
+  // box plus the flight's margin.
+  const FlightParams flight;
   const Aabb box = sc->world->bounds();
-  sc->map_params.bounds_min_W = box.min_m - Vec3(0.8, 0.8, 0.3);
-  sc->map_params.bounds_max_W = box.max_m + Vec3(0.8, 0.8, 0.3);
+  sc->map_params = flight.map;
+  sc->map_params.bounds_min_W = box.min_m - Vec3::Constant(flight.map_margin_m);
+  sc->map_params.bounds_max_W = box.max_m + Vec3::Constant(flight.map_margin_m);
   sc->map = std::make_unique<OccupancyMap>(sc->map_params);
   for (std::size_t i = 0; i < sc->scans.size(); ++i) sc->map->insertScan(sc->origins[i], sc->scans[i]);
   // Start and goal 0.3 m inside the ends: the simulated LiDAR reports no point for beams

@@ -28,8 +28,37 @@ void OccupancyMapParams::validate() const {
 struct OccupancyMap::Impl {
   octomap::OcTree tree;
   std::unique_ptr<DynamicEDTOctomap> edt;
-  octomap::Pointcloud cloud;
+  // Per-scan bookkeeping over the voxels inside the bounds (dense, reused, no hashing): the
+  // scan epoch in which a voxel was last updated (2e: free, 2e + 1: occupied or declared) and
+  // in which a ray to it was last cast. OctoMap's own insertPointCloud collects the same sets
+  // in hash sets, which cost about half of a scan here (allocation and hashing).
+  std::vector<std::uint32_t> cell_stamp, ray_stamp;
+  std::uint32_t epoch = 0;
+  octomap::OcTreeKey key_min;
+  int nx = 0, ny = 0, nz = 0;
+  octomap::KeyRay ray;
+  std::vector<octomap::OcTreeKey> free_keys, occupied_keys;
+  std::vector<octomap::point3d> ray_ends;
   explicit Impl(double res) : tree(res) {}
+
+  // Dense index of an in-bounds key, -1 outside the bounds.
+  std::int64_t index(const octomap::OcTreeKey& k) const {
+    const int i = static_cast<int>(k[0]) - key_min[0], j = static_cast<int>(k[1]) - key_min[1],
+              l = static_cast<int>(k[2]) - key_min[2];
+    if (i < 0 || j < 0 || l < 0 || i >= nx || j >= ny || l >= nz) return -1;
+    return i + static_cast<std::int64_t>(nx) * (j + static_cast<std::int64_t>(ny) * l);
+  }
+  // Starts a scan; the stamps are cleared only when the epoch counter wraps.
+  void beginScan() {
+    if (++epoch >= (1u << 30)) {
+      std::fill(cell_stamp.begin(), cell_stamp.end(), 0u);
+      std::fill(ray_stamp.begin(), ray_stamp.end(), 0u);
+      epoch = 1;
+    }
+    free_keys.clear();
+    occupied_keys.clear();
+    ray_ends.clear();
+  }
 };
 
 OccupancyMap::OccupancyMap(const OccupancyMapParams& params) { reset(params); }
@@ -48,6 +77,17 @@ void OccupancyMap::reset(const OccupancyMapParams& params) {
   impl_ = std::make_unique<Impl>(r);
   impl_->tree.setProbHit(params.prob_hit);
   impl_->tree.setProbMiss(params.prob_miss);
+  const double h0 = 0.5 * r;
+  octomap::OcTreeKey kmax;
+  if (!impl_->tree.coordToKeyChecked(min_.x() + h0, min_.y() + h0, min_.z() + h0, impl_->key_min) ||
+      !impl_->tree.coordToKeyChecked(max_.x() - h0, max_.y() - h0, max_.z() - h0, kmax))
+    throw ConfigError("bounds_max_W", "bounds exceed the OctoMap key range at this resolution");
+  impl_->nx = kmax[0] - impl_->key_min[0] + 1;
+  impl_->ny = kmax[1] - impl_->key_min[1] + 1;
+  impl_->nz = kmax[2] - impl_->key_min[2] + 1;
+  const std::size_t cells = static_cast<std::size_t>(impl_->nx) * impl_->ny * impl_->nz;
+  impl_->cell_stamp.assign(cells, 0u);
+  impl_->ray_stamp.assign(cells, 0u);
   const double h = 0.5 * r;  // bounding box of voxel centres
   impl_->edt = std::make_unique<DynamicEDTOctomap>(
       static_cast<float>(params.max_distance_m), &impl_->tree,
@@ -63,25 +103,77 @@ Status OccupancyMap::finishUpdate() {
   return Status::kOk;
 }
 
-Status OccupancyMap::insertScan(const Vec3& origin, const std::vector<Vec3>& pts) {
+Status OccupancyMap::insertScan(const Vec3& origin, const std::vector<Vec3>& pts,
+                                const Eigen::AlignedBox3d* clear_box) {
   // Vec3 is three packed doubles, so the vector is a 3 × N column-major matrix already.
   static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 must be unpadded");
   const Eigen::Map<const Eigen::Matrix3Xd> m(pts.empty() ? nullptr : pts.front().data(), 3,
                                              static_cast<Eigen::Index>(pts.size()));
-  return insertScan(origin, Eigen::Ref<const Eigen::Matrix3Xd>(m));
+  return insertScan(origin, Eigen::Ref<const Eigen::Matrix3Xd>(m), clear_box);
 }
 
-Status OccupancyMap::insertScan(const Vec3& origin, const Eigen::Ref<const Eigen::Matrix3Xd>& pts) {
+Status OccupancyMap::insertScan(const Vec3& origin, const Eigen::Ref<const Eigen::Matrix3Xd>& pts,
+                                const Eigen::AlignedBox3d* clear_box) {
   if (!origin.allFinite()) return Status::kInvalidInput;
-  octomap::Pointcloud& c = impl_->cloud;
-  c.clear();
-  c.reserve(pts.cols());
-  for (Eigen::Index i = 0; i < pts.cols(); ++i)
-    if (pts.col(i).allFinite())
-      c.push_back(static_cast<float>(pts(0, i)), static_cast<float>(pts(1, i)), static_cast<float>(pts(2, i)));
-  // Discretised update: rays ending in the same voxel are cast once (≈35 % cheaper here).
-  impl_->tree.insertPointCloud(c, octomap::point3d(origin.x(), origin.y(), origin.z()), params_.max_range_m, false,
-                               true);
+  Impl& m = *impl_;
+  octomap::OcTree& tree = m.tree;
+  m.beginScan();
+  const std::uint32_t free_stamp = 2 * m.epoch, done_stamp = 2 * m.epoch + 1;
+  // The declared-clear box wins over this scan's returns (the LiDAR cannot see the vehicle's
+  // own surroundings; a return there is the vehicle itself or noise).
+  std::vector<octomap::OcTreeKey> clear_keys;
+  if (clear_box && !clear_box->isEmpty()) {
+    const double r = params_.resolution_m;
+    const Vec3 lo = clear_box->min().cwiseMax(min_), hi = clear_box->max().cwiseMin(max_);
+    for (double x = std::floor(lo.x() / r) * r + 0.5 * r; x < hi.x(); x += r)
+      for (double y = std::floor(lo.y() / r) * r + 0.5 * r; y < hi.y(); y += r)
+        for (double z = std::floor(lo.z() / r) * r + 0.5 * r; z < hi.z(); z += r) {
+          octomap::OcTreeKey k;
+          if (x < lo.x() || y < lo.y() || z < lo.z() || !tree.coordToKeyChecked(x, y, z, k)) continue;
+          const std::int64_t idx = m.index(k);
+          if (idx < 0 || m.cell_stamp[idx] == done_stamp) continue;
+          m.cell_stamp[idx] = done_stamp;
+          clear_keys.push_back(k);
+        }
+  }
+  // Returns within max_range mark their voxel occupied (occupied wins over free, as in
+  // OctoMap's update); one ray per end voxel carves free space (OctoMap's "discretize").
+  const octomap::point3d o(static_cast<float>(origin.x()), static_cast<float>(origin.y()),
+                           static_cast<float>(origin.z()));
+  for (Eigen::Index i = 0; i < pts.cols(); ++i) {
+    if (!pts.col(i).allFinite()) continue;
+    const Vec3 d = pts.col(i) - origin;
+    const double len = d.norm();
+    const bool hit = len <= params_.max_range_m;
+    const Vec3 e = hit ? Vec3(pts.col(i)) : Vec3(origin + d * (params_.max_range_m / len));
+    const octomap::point3d end(static_cast<float>(e.x()), static_cast<float>(e.y()), static_cast<float>(e.z()));
+    octomap::OcTreeKey k;
+    if (!tree.coordToKeyChecked(end, k)) continue;
+    const std::int64_t idx = m.index(k);
+    if (idx >= 0) {
+      if (m.ray_stamp[idx] == m.epoch) continue;  // a ray to this voxel was cast already
+      m.ray_stamp[idx] = m.epoch;
+      if (hit && m.cell_stamp[idx] != done_stamp) {
+        m.cell_stamp[idx] = done_stamp;
+        m.occupied_keys.push_back(k);
+      }
+    }
+    m.ray_ends.push_back(end);
+  }
+  for (const octomap::point3d& end : m.ray_ends) {
+    if (!tree.computeRayKeys(o, end, m.ray)) continue;
+    for (const octomap::OcTreeKey& k : m.ray) {
+      const std::int64_t idx = m.index(k);
+      if (idx < 0 || m.cell_stamp[idx] >= free_stamp) continue;  // outside, or already updated
+      m.cell_stamp[idx] = free_stamp;
+      m.free_keys.push_back(k);
+    }
+  }
+  // Lazy updates (inner nodes refreshed once at the end instead of along every key's path).
+  for (const octomap::OcTreeKey& k : m.free_keys) tree.updateNode(k, false, true);
+  for (const octomap::OcTreeKey& k : m.occupied_keys) tree.updateNode(k, true, true);
+  for (const octomap::OcTreeKey& k : clear_keys) tree.setNodeValue(k, tree.getClampingThresMinLog(), true);
+  tree.updateInnerOccupancy();
   return finishUpdate();
 }
 

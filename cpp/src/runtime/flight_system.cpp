@@ -617,9 +617,10 @@ void FlightSystem::mappingStep(double t) {
   if (!scan || seq == s.scan_seq_seen) return;
   s.scan_seq_seen = seq;
   std::lock_guard<std::mutex> lock(s.map_m);
-  s.map->insertScan(scan->origin_W, scan->points_W.leftCols(scan->count));
+  // The vehicle's own footprint is free (the LiDAR cannot see it), in the same map update.
   const double r = p_.vehicle.collision_radius_m / std::sqrt(2.0), h = 0.5 * p_.vehicle.collision_height_m;
-  s.map->setBox(scan->body_W - Vec3(r, r, h), scan->body_W + Vec3(r, r, h), Occupancy::kFree);
+  const Eigen::AlignedBox3d body(scan->body_W - Vec3(r, r, h), scan->body_W + Vec3(r, r, h));
+  s.map->insertScan(scan->origin_W, scan->points_W.leftCols(scan->count), &body);
   if (t - s.last_map_snapshot_t >= 1.0) {
     s.last_map_snapshot_t = t;
     recorder_.map(MapRecord{t, s.map->occupiedCenters()});

@@ -45,6 +45,49 @@ TEST(OccupancyMap, StartsUnknownAndScansCarveFreeSpace) {
   for (const Vec3& p : occ) EXPECT_EQ(map.occupancy(p), Occupancy::kOccupied);
 }
 
+// The declared-clear box (the vehicle's own body) wins over returns inside it, in the same
+// update, and leaves the rest of the scan as it is.
+TEST(OccupancyMap, ClearBoxWinsOverReturnsInside) {
+  Tunnel t;
+  OccupancyMapParams p;
+  p.bounds_min_W = t.boundsMin();
+  p.bounds_max_W = t.boundsMax();
+  OccupancyMap with_box(p), without_box(p);
+  const Vec3 o(1.0, 0.0, 0.3);
+  std::vector<Vec3> pts = testing::syntheticScan(t, o, 8.0);
+  const Vec3 self(1.12, 0.02, 0.28);  // a return from the vehicle itself, 0.12 m from the sensor
+  pts.push_back(self);
+  const Eigen::AlignedBox3d body(o - Vec3(0.14, 0.14, 0.06), o + Vec3(0.14, 0.14, 0.06));
+  ASSERT_EQ(without_box.insertScan(o, pts), Status::kOk);
+  ASSERT_EQ(with_box.insertScan(o, pts, &body), Status::kOk);
+  EXPECT_EQ(without_box.occupancy(self), Occupancy::kOccupied);
+  EXPECT_EQ(with_box.occupancy(self), Occupancy::kFree);
+  EXPECT_EQ(with_box.occupancy(o + Vec3(-0.12, 0.12, -0.05)), Occupancy::kFree);  // box corner
+  EXPECT_GT(with_box.distance(o), 0.0);
+  EXPECT_LE(without_box.distance(o), 0.15);  // the self-return sits next to the sensor
+  // Outside the box both maps agree.
+  for (const Vec3& q : {Vec3(1.0, 0.32, 0.3), Vec3(2.0, 0.0, 0.3), Vec3(1.0, 0.45, 0.3), Vec3(1.5, 0.0, 0.58)})
+    EXPECT_EQ(with_box.occupancy(q), without_box.occupancy(q)) << q.transpose();
+}
+
+// Returns in one voxel count once per scan (OctoMap's discretised update): a voxel carved free
+// by three scans (log-odds 3 × −0.405) stays free after one scan with two returns in it (+0.847
+// once), and would turn occupied if both returns counted.
+TEST(OccupancyMap, ReturnsInOneVoxelCountOncePerScan) {
+  Tunnel t;
+  OccupancyMapParams p;
+  p.bounds_min_W = t.boundsMin();
+  p.bounds_max_W = t.boundsMax();
+  OccupancyMap map(p);
+  const Vec3 o(1.0, 0.0, 0.3), target(1.5251, 0.0251, 0.3251), beyond(2.0, 0.05, 0.35);
+  for (int i = 0; i < 3; ++i) ASSERT_EQ(map.insertScan(o, std::vector<Vec3>{beyond}), Status::kOk);
+  ASSERT_EQ(map.occupancy(target), Occupancy::kFree);
+  ASSERT_EQ(map.insertScan(o, std::vector<Vec3>{target, target + Vec3(0.01, 0.01, 0.01)}), Status::kOk);
+  EXPECT_EQ(map.occupancy(target), Occupancy::kFree);
+  ASSERT_EQ(map.insertScan(o, std::vector<Vec3>{target}), Status::kOk);  // a second scan does count
+  EXPECT_EQ(map.occupancy(target), Occupancy::kOccupied);
+}
+
 TEST(OccupancyMap, DistanceFieldMatchesTheTunnelGeometry) {
   Tunnel t;
   const auto map_ptr = mapFromScans(t);

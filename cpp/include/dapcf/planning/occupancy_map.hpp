@@ -7,6 +7,7 @@
 // field from the changed voxels. Unknown space is an obstacle for the distance field and for
 // occupancy(). The distance field covers the axis-aligned bounds (snapped outward to the voxel
 // grid), distances are clamped at max_distance_m. Vendor types stay in the .cpp (pimpl).
+#include <Eigen/Geometry>
 #include <memory>
 #include <vector>
 
@@ -36,9 +37,13 @@ class OccupancyMap final : public ObstacleMap {
   const OccupancyMapParams& params() const { return params_; }
 
   // One scan: sensor origin and returns in the world frame. kInvalidInput (map unchanged) for a
-  // non-finite origin; non-finite returns are skipped. Updates the distance field.
-  Status insertScan(const Vec3& sensor_origin_W, const std::vector<Vec3>& points_W);
-  Status insertScan(const Vec3& sensor_origin_W, const Eigen::Ref<const Eigen::Matrix3Xd>& points_W);
+  // non-finite origin; non-finite returns are skipped. Only voxels inside the bounds are
+  // updated. clear_box (optional): voxels marked free whatever the scan says (the vehicle's own
+  // body, which the LiDAR cannot see), in the same update. Updates the distance field once.
+  Status insertScan(const Vec3& sensor_origin_W, const std::vector<Vec3>& points_W,
+                    const Eigen::AlignedBox3d* clear_box = nullptr);
+  Status insertScan(const Vec3& sensor_origin_W, const Eigen::Ref<const Eigen::Matrix3Xd>& points_W,
+                    const Eigen::AlignedBox3d* clear_box = nullptr);
   // Marks a box (e.g. the known structure at start-up) free or occupied and updates the field.
   void setBox(const Vec3& min_W, const Vec3& max_W, Occupancy state);
 
