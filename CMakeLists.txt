@@ -35,6 +35,7 @@ dapcf_layer(runtime DEPS sim estimation control planning model core)
 target_link_libraries(dapcf_runtime PUBLIC Threads::Threads)
 
 include(cmake/DapcfVendors.cmake)
+include(cmake/DapcfMavlink.cmake)
 
 if(DAPCF_BUILD_TESTS)
   enable_testing()
