@@ -1,0 +1,93 @@
+#pragma once
+// Companion side of the vehicle link (issue 9): MAVLink 2 over UDP to the flight controller
+// (firmware/ardupilot/dapcf_rotor.lua) or to the simulated vehicle (MavlinkSimVehicle), feeding
+// an ExternalVehicle. Two threads of its own, no Python in them:
+//  - receive: poll() on the MAVLink and LiDAR sockets; frames, checks signatures, converts
+//    NED/FRD → ENU/FLU, maps vehicle stamps to the host monotonic clock with TIMESYNC and pushes
+//    IMU, rotor speed, odometry (ATTITUDE_QUATERNION + LOCAL_POSITION_NED of one time_boot_ms)
+//    and scans into the ExternalVehicle; acknowledgements give the command round trip.
+//  - transmit: waits on ExternalVehicle::waitCommand and sends each new rotor command (at most
+//    command_rate_hz) as the signed SET_ACTUATOR_CONTROL_TARGET of link_protocol.hpp, or in
+//    attitude mode (stock firmware) as SET_ATTITUDE_TARGET body rates + thrust; TIMESYNC
+//    requests, HEARTBEAT and the LiDAR port announcement; link-loss detection.
+// Telemetry silence > telemetry_timeout_s is logged as "telemetry lost"; the FlightSystem's
+// stream watchdogs see the stale samples and run its hover/land fallback.
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "dapcf/model/vehicle_params.hpp"
+#include "dapcf/runtime/external_vehicle.hpp"
+#include "dapcf/runtime/link_protocol.hpp"
+
+namespace dapcf {
+
+enum class LinkCommandMode { kRotor, kAttitude };
+
+struct CompanionLinkParams {
+  std::string vehicle_host = "127.0.0.1";  // the flight controller's MAVLink UDP address
+  int vehicle_port = 14560;
+  std::string bind_host = "127.0.0.1";     // our MAVLink and LiDAR sockets
+  int bind_port = 0;                       // 0: any free port (LiDAR: always any)
+  LinkCommandMode mode = LinkCommandMode::kRotor;
+  double command_rate_hz = 500.0;          // rotor commands sent at most this often
+  double telemetry_timeout_s = 0.05;       // silence longer than this: link lost (logged)
+  double timesync_rate_hz = 10.0;
+  double heartbeat_rate_hz = 1.0;
+  bool allow_unsigned_telemetry = false;   // with a key: accept unsigned telemetry too
+  double attitude_rate_time_constant_s = 0.05;  // attitude mode: FC rate loop time constant
+  int round_trip_capacity = 1 << 17;       // round trips kept until takeRoundTrips()
+  void validate() const;
+};
+
+// Cumulative since start(); any thread.
+struct CompanionLinkStats {
+  LinkCounters mavlink;
+  std::uint64_t telemetry_rx = 0, imu_rx = 0, rotor_speed_rx = 0, odometry_rx = 0, heartbeats_rx = 0;
+  std::uint64_t commands_sent = 0, acks = 0, scans_rx = 0, scans_rejected = 0;
+  double max_gap_s = 0.0;                  // longest telemetry silence seen
+  double last_telemetry_mono_s = kNaN;
+  bool link_lost = false;
+  bool timesync_valid = false;
+  double timesync_rtt_s = kNaN, timesync_offset_s = kNaN;  // vehicle − host
+  int local_port = 0, lidar_port = 0;
+};
+
+struct LinkEvent {
+  double t_mono_s;  // host monotonic (companion) or vehicle boot (vehicle side) seconds
+  std::string text;
+};
+
+class CompanionLink {
+ public:
+  // key: none = no MAVLink signing (then unsigned telemetry is accepted as well).
+  CompanionLink(const CompanionLinkParams& params, const VehicleParams& vehicle, std::optional<SigningKey> key,
+                std::shared_ptr<ExternalVehicle> external);
+  ~CompanionLink();  // stops
+  CompanionLink(const CompanionLink&) = delete;
+  CompanionLink& operator=(const CompanionLink&) = delete;
+
+  void start();
+  void stop();
+  // Blocks until an accepted HEARTBEAT came from the vehicle or timeout_s passed.
+  bool waitHeartbeat(double timeout_s) const;
+
+  // Sends one rotor command at once, outside the transmit thread (bench, tests); its sequence.
+  std::uint32_t sendCommandNow(const Vec4& thrust_N);
+  // External odometry to the FC (ODOMETRY, local NED, body FRD).
+  void sendOdometry(double t_mono_s, const Vec3& p_W, const Vec4& q_WB, const Vec3& v_W, const Vec3& w_B);
+
+  CompanionLinkStats stats() const;
+  // Command round trips [s] since the previous call (oldest first).
+  std::vector<double> takeRoundTrips();
+  std::vector<LinkEvent> takeEvents();
+  const std::shared_ptr<ExternalVehicle>& external() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace dapcf

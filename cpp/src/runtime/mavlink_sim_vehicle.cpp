@@ -1,0 +1,617 @@
+#include "dapcf/runtime/mavlink_sim_vehicle.hpp"
+
+#include <poll.h>
+#include <sys/socket.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cerrno>
+#include <cmath>
+#include <condition_variable>
+#include <cstdio>
+#include <cstring>
+#include <mutex>
+#include <thread>
+
+#include "dapcf/core/error.hpp"
+#include "dapcf/core/quaternion.hpp"
+#include "dapcf/model/allocation.hpp"
+#include "mavlink_endpoint.hpp"
+
+namespace dapcf {
+
+const char* toString(SimVehicleMode m) {
+  switch (m) {
+    case SimVehicleMode::kHold: return "hold";
+    case SimVehicleMode::kCompanion: return "companion";
+    case SimVehicleMode::kFailsafeLand: return "failsafe_land";
+    case SimVehicleMode::kFailsafeCut: return "failsafe_cut";
+    case SimVehicleMode::kLanded: return "landed";
+  }
+  return "unknown";
+}
+
+void MavlinkSimVehicleParams::validate() const {
+  requireInRange("port", port, 0, 65535);
+  requireInRange("command_timeout_s", command_timeout_s, 0.001, 10.0);
+  requireInRange("imu_rate_hz", imu_rate_hz, 1.0, 1000.0);
+  requireInRange("attitude_rate_hz", attitude_rate_hz, 0.1, 100.0);
+  requireInRange("heartbeat_rate_hz", heartbeat_rate_hz, 0.1, 50.0);
+  requireInRange("ack_every", ack_every, 1, 1000);
+  requireInRange("max_peers", max_peers, 1, 64);
+  requireInRange("peer_timeout_s", peer_timeout_s, 0.1, 3600.0);
+  requireFinite("hold_p_W", hold_p_W);
+  requireFinite("hold_yaw_rad", hold_yaw_rad);
+  requireFinite("ground_z_m", ground_z_m);
+  requireInRange("max_catchup_steps", max_catchup_steps, 1, 100000);
+}
+
+namespace {
+
+void sleepUntilNs(std::int64_t t_ns) {
+  timespec ts{static_cast<time_t>(t_ns / 1000000000), static_cast<long>(t_ns % 1000000000)};
+  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+  }
+}
+
+// The flight controller's own loops for GUIDED hold and LAND (stand-in for ArduPilot's): PD on
+// position → thrust direction, PD on attitude (SO(3) error) → torque, allocation M_t⁻¹.
+class HoldController {
+ public:
+  explicit HoldController(const VehicleParams& vp) : vp_(vp), alloc_(vp) {}
+  Vec4 thrusts(const VehicleState& s, const Vec3& p_ref, double yaw_ref, const double* v_z_ref) const {
+    const Vec3 kp(4.0, 4.0, 6.0), kd(3.0, 3.0, 4.0);
+    Vec3 a = kp.cwiseProduct(p_ref - s.p_W) - kd.cwiseProduct(s.v_W);
+    if (v_z_ref) a.z() = 3.0 * (*v_z_ref - s.v_W.z());
+    a = a.cwiseMax(-3.0).cwiseMin(3.0);
+    const Vec3 f = vp_.mass_kg * (a + Vec3(0.0, 0.0, vp_.gravity_m_s2));
+    const Mat3 R = rotationFromWxyz(s.q_WB);
+    const Vec3 z_d = f.normalized();
+    const Vec3 x_c(std::cos(yaw_ref), std::sin(yaw_ref), 0.0);
+    const Vec3 y_d = z_d.cross(x_c).normalized();
+    Mat3 R_d;
+    R_d << y_d.cross(z_d), y_d, z_d;
+    const Vec3 e_R = vee(0.5 * (R_d.transpose() * R - R.transpose() * R_d));
+    const Vec3 J = vp_.inertia_kg_m2;
+    const Vec3 w = s.w_B;
+    const Vec3 tau = J.cwiseProduct(-60.0 * e_R - 12.0 * w) + w.cross(J.cwiseProduct(w));
+    Vec4 wrench;
+    wrench << f.dot(R.col(2)), tau;
+    return alloc_.thrusts(wrench).cwiseMax(vp_.rotor_thrust_min_N).cwiseMin(vp_.rotor_thrust_max_N);
+  }
+
+ private:
+  VehicleParams vp_;
+  Allocation alloc_;
+};
+
+struct Peer {
+  wire::Address addr;
+  std::int64_t seen_ns = 0;
+};
+
+}  // namespace
+
+struct MavlinkSimVehicle::Impl {
+  Impl(const MavlinkSimVehicleParams& params, const VehicleParams& vehicle, std::optional<SigningKey> k,
+       std::shared_ptr<SimulatedVehicle> s, std::uint64_t seed)
+      : p((params.validate(), params)),
+        vp((vehicle.validate(), vehicle)),
+        ctrl(vehicle),
+        key(k),
+        sim(std::move(s)),
+        ep(endpointParams(params, k)) {
+    if (!sim) throw ConfigError("sim", "must not be null");
+    sim->reset(seed);
+    state = sim->simulator().state();
+    hold_p = p.hold_p_W;
+    cmd_thrust = Vec4::Constant(vp.hoverThrustPerRotorN());
+    lidar_fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+    if (lidar_fd < 0) throw ConfigError("socket", std::strerror(errno));
+    const int sndbuf = 1 << 22;
+    ::setsockopt(lidar_fd, SOL_SOCKET, SO_SNDBUF, &sndbuf, sizeof(sndbuf));
+    rx_buf.resize(1 << 16);
+    scan_buf.reserve(1 << 17);
+    events.reserve(256);
+    peers.reserve(static_cast<std::size_t>(p.max_peers));
+    t0_ns = monotonicNs();
+  }
+  ~Impl() {
+    if (lidar_fd >= 0) ::close(lidar_fd);
+  }
+
+  static wire::EndpointParams endpointParams(const MavlinkSimVehicleParams& p, const std::optional<SigningKey>& key) {
+    wire::EndpointParams e;
+    e.bind_host = p.host;
+    e.bind_port = p.port;
+    e.key = key;
+    e.sysid = link::kVehicleSysid;
+    e.compid = link::kVehicleCompid;
+    e.unsigned_ids = p.allow_unsigned_ids;
+    return e;
+  }
+
+  double boot(std::int64_t now_ns) const { return static_cast<double>(now_ns - t0_ns) * 1e-9; }
+
+  void event(std::int64_t now_ns, const std::string& text) {
+    std::lock_guard<std::mutex> lock(ev_m);
+    if (events.size() < 10000) events.push_back({boot(now_ns), text});
+  }
+
+  // ---- sending ---------------------------------------------------------------------------
+  template <typename Pack>
+  void toCompanion(Pack&& pack) {
+    wire::Address to;
+    {
+      std::lock_guard<std::mutex> lock(peers_m);
+      if (!companion) return;
+      to = *companion;
+    }
+    ep.send(to, pack);
+  }
+
+  template <typename Pack>
+  void broadcast(std::int64_t now, Pack&& pack) {
+    wire::Address to[64];
+    int n = 0;
+    {
+      std::lock_guard<std::mutex> lock(peers_m);
+      const auto timeout = static_cast<std::int64_t>(p.peer_timeout_s * 1e9);
+      peers.erase(std::remove_if(peers.begin(), peers.end(),
+                                 [&](const Peer& q) {
+                                   return now - q.seen_ns > timeout && !(companion && q.addr == *companion);
+                                 }),
+                  peers.end());
+      for (const Peer& q : peers) to[n++] = q.addr;
+    }
+    for (int i = 0; i < n; ++i) ep.send(to[i], pack);
+  }
+
+  auto heartbeatPack() {
+    SimVehicleMode m;
+    {
+      std::lock_guard<std::mutex> lock(cmd_m);
+      m = mode;
+    }
+    const std::uint32_t custom = m == SimVehicleMode::kHold        ? link::kCopterModeGuided
+                                 : m == SimVehicleMode::kCompanion ? link::kCopterModeGuidedNoGps
+                                                                   : link::kCopterModeLand;
+    const bool armed = m != SimVehicleMode::kLanded && m != SimVehicleMode::kFailsafeCut;
+    const std::uint8_t base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (armed ? MAV_MODE_FLAG_SAFETY_ARMED : 0);
+    return [=](std::uint8_t s, std::uint8_t c, mavlink_status_t* st, mavlink_message_t* msg) {
+      mavlink_msg_heartbeat_pack_status(s, c, st, msg, MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_ARDUPILOTMEGA, base, custom,
+                                        MAV_STATE_ACTIVE);
+    };
+  }
+
+  // ---- receive thread --------------------------------------------------------------------
+  void rxLoop() {
+    pollfd fds[1] = {{ep.fd(), POLLIN, 0}};
+    while (running.load()) {
+      if (::poll(fds, 1, 20) <= 0) continue;
+      wire::Address from;
+      std::size_t n;
+      while ((n = ep.receive(rx_buf.data(), rx_buf.size(), &from)) > 0) {
+        const std::int64_t now = monotonicNs();
+        notePeer(from, now);
+        ep.decode(rx_buf.data(), n, [&](const mavlink_message_t& m) { handle(m, from, now); });
+      }
+    }
+  }
+
+  // Every sender becomes a telemetry peer, as ArduPilot's UDP link answers whoever talks to it;
+  // only accepted (signed) messages act.
+  void notePeer(const wire::Address& from, std::int64_t now) {
+    bool is_new = false;
+    {
+      std::lock_guard<std::mutex> lock(peers_m);
+      auto it = std::find_if(peers.begin(), peers.end(), [&](const Peer& q) { return q.addr == from; });
+      if (it != peers.end()) {
+        it->seen_ns = now;
+      } else if (static_cast<int>(peers.size()) < p.max_peers) {
+        peers.push_back({from, now});
+        is_new = true;
+      }
+    }
+    if (is_new) ep.send(from, heartbeatPack());
+  }
+
+  void handle(const mavlink_message_t& m, const wire::Address& from, std::int64_t now) {
+    switch (m.msgid) {
+      case MAVLINK_MSG_ID_HEARTBEAT: {
+        std::lock_guard<std::mutex> lock(peers_m);
+        if (!companion) companion = from;
+        break;
+      }
+      case MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: {
+        mavlink_set_actuator_control_target_t x;
+        mavlink_msg_set_actuator_control_target_decode(&m, &x);
+        command(x, from, now);
+        break;
+      }
+      case MAVLINK_MSG_ID_TIMESYNC: {
+        mavlink_timesync_t x;
+        mavlink_msg_timesync_decode(&m, &x);
+        if (x.tc1 == 0) {
+          const std::int64_t tc1 = std::max<std::int64_t>(1, now - t0_ns);
+          const std::int64_t ts1 = x.ts1;
+          ep.send(from, [&](std::uint8_t s, std::uint8_t c, mavlink_status_t* st, mavlink_message_t* msg) {
+            mavlink_msg_timesync_pack_status(s, c, st, msg, tc1, ts1);
+          });
+        }
+        break;
+      }
+      case MAVLINK_MSG_ID_NAMED_VALUE_INT: {
+        mavlink_named_value_int_t x;
+        mavlink_msg_named_value_int_decode(&m, &x);
+        if (std::strncmp(x.name, link::kLidarPortName, 10) != 0 || x.value <= 0 || x.value > 65535) break;
+        std::lock_guard<std::mutex> lock(peers_m);
+        if (!companion || *companion == from) {
+          companion = from;
+          lidar_port = x.value;
+        }
+        break;
+      }
+      case MAVLINK_MSG_ID_ODOMETRY:
+        ++odometry_in;
+        break;
+      default:
+        break;
+    }
+  }
+
+  // The script's acceptance rules (dapcf_rotor.lua M.valid): our group, addressed to us, finite,
+  // fractions in [0, 1], an integral sequence number newer than the last (mod 2^24).
+  void command(const mavlink_set_actuator_control_target_t& x, const wire::Address& from, std::int64_t now) {
+    bool ok = x.group_mlx == link::kCommandGroup && x.target_system == link::kVehicleSysid &&
+              (x.target_component == link::kVehicleCompid || x.target_component == 0);
+    for (int i = 0; i < 6 && ok; ++i) ok = std::isfinite(x.controls[i]);
+    for (int i = 0; i < 4 && ok; ++i) ok = x.controls[i] >= 0.0f && x.controls[i] <= 1.0f;
+    const float sf = x.controls[4];
+    ok = ok && sf >= 0.0f && sf < static_cast<float>(link::kSeqMod) && sf == std::floor(sf);
+    const auto seq = ok ? static_cast<std::uint32_t>(sf) : 0u;
+    std::uint64_t accepted = 0;
+    {
+      std::lock_guard<std::mutex> lock(cmd_m);
+      if (ok && last_seq >= 0) {
+        const std::uint32_t d = (seq - static_cast<std::uint32_t>(last_seq)) % link::kSeqMod;
+        ok = d != 0 && d < link::kSeqMod / 2;
+      }
+      if (!ok) {
+        ++commands_rejected;
+        return;
+      }
+      last_seq = seq;
+      accepted = ++commands_accepted;
+      last_cmd_ns = now;
+      for (int i = 0; i < 4; ++i) cmd_thrust(i) = static_cast<double>(x.controls[i]) * vp.rotor_thrust_max_N;
+      if (x.controls[5] >= 0.5f) cmd_thrust.setConstant(vp.rotor_thrust_min_N);
+      if (mode == SimVehicleMode::kHold) {
+        mode = SimVehicleMode::kCompanion;
+        pending_event = "companion took control";
+      } else if (mode == SimVehicleMode::kFailsafeLand || mode == SimVehicleMode::kFailsafeCut) {
+        pending_event = std::string("commands back: control to the companion (was ") + toString(mode) + ")";
+        mode = SimVehicleMode::kCompanion;
+      }
+    }
+    if (!pending_event.empty()) {
+      event(now, pending_event);
+      pending_event.clear();
+    }
+    {
+      std::lock_guard<std::mutex> lock(peers_m);
+      companion = from;
+    }
+    if (accepted % static_cast<std::uint64_t>(p.ack_every) == 0) {
+      const auto t_ms = static_cast<std::uint32_t>((now - t0_ns) / 1000000);
+      const auto value = static_cast<float>(seq);
+      char name[10] = {};  // the library copies all 10 bytes of the field
+      std::strncpy(name, link::kAckName, sizeof name);
+      ep.send(from, [&](std::uint8_t s, std::uint8_t c, mavlink_status_t* st, mavlink_message_t* msg) {
+        mavlink_msg_named_value_float_pack_status(s, c, st, msg, t_ms, name, value);
+      });
+    }
+  }
+
+  // ---- physics thread --------------------------------------------------------------------
+  Vec4 rotorThrusts(std::int64_t now, const VehicleState& st) {
+    std::lock_guard<std::mutex> lock(cmd_m);
+    if (mode == SimVehicleMode::kCompanion && now - last_cmd_ns > static_cast<std::int64_t>(p.command_timeout_s * 1e9)) {
+      mode = p.failsafe == VehicleFailsafe::kLand ? SimVehicleMode::kFailsafeLand : SimVehicleMode::kFailsafeCut;
+      char text[96];
+      std::snprintf(text, sizeof text, "command timeout (%.0f ms > %.0f ms): %s",
+                    static_cast<double>(now - last_cmd_ns) * 1e-6, p.command_timeout_s * 1e3,
+                    p.failsafe == VehicleFailsafe::kLand ? "land" : "cut");
+      pending_phys_event = text;
+      hold_p = st.p_W;
+    }
+    switch (mode) {
+      case SimVehicleMode::kCompanion:
+        return cmd_thrust;
+      case SimVehicleMode::kHold:
+        return ctrl.thrusts(st, hold_p, p.hold_yaw_rad, nullptr);
+      case SimVehicleMode::kFailsafeLand: {
+        if (st.p_W.z() < p.ground_z_m + 0.12 && std::abs(st.v_W.z()) < 0.1) {
+          mode = SimVehicleMode::kLanded;
+          pending_phys_event = "landed (failsafe)";
+        }
+        const double v_down = -0.5;
+        return ctrl.thrusts(st, hold_p, p.hold_yaw_rad, &v_down);
+      }
+      default:
+        return Vec4::Constant(vp.rotor_thrust_min_N);
+    }
+  }
+
+  void physicsLoop(double duration_s) {
+    const double dt = sim->simulator().dt();
+    const auto dt_ns = static_cast<std::int64_t>(std::llround(dt * 1e9));
+    const int imu_every = std::max(1, static_cast<int>(std::lround(1.0 / (dt * p.imu_rate_hz))));
+    std::int64_t k = 0, imu_n = 0, catchup = 0;
+    double next_att = 0.0, next_hb = 0.0;
+    VehicleFeedback fb;
+    VehicleState st = sim->simulator().state();
+    RotorCommand rc;
+    std::uint32_t scan_seq = 0;
+    while (running.load()) {
+      const double t = static_cast<double>(k + 1) * dt;
+      if (t > duration_s) break;
+      const std::int64_t deadline = t0_ns + (k + 1) * dt_ns;
+      std::int64_t now = monotonicNs();
+      if (now < deadline) {
+        sleepUntilNs(deadline);
+        catchup = 0;
+      } else if (now - deadline > dt_ns) {
+        ++overruns;
+        // Late ticks run back to back, at most max_catchup_steps before one pause to let
+        // the receive thread in.
+        if (++catchup >= p.max_catchup_steps) {
+          catchup = 0;
+          std::this_thread::yield();
+        }
+      }
+      now = monotonicNs();
+      rc.t_s = sim->simulator().time();
+      rc.thrust_N = rotorThrusts(now, st);
+      if (!pending_phys_event.empty()) {
+        event(now, pending_phys_event);
+        pending_phys_event.clear();
+      }
+      sim->sendRotorCommand(rc);
+      sim->step(t, &fb);
+      st = sim->simulator().state();
+      ++k;
+      {
+        std::lock_guard<std::mutex> lock(state_m);
+        state = st;
+        steps = static_cast<std::uint64_t>(k);
+        sim_time = sim->simulator().time();
+        max_lag = std::max(max_lag, boot(now) - sim_time);
+        if (std::isfinite(fb.clearance_m))
+          min_clearance = std::isfinite(min_clearance) ? std::min(min_clearance, fb.clearance_m) : fb.clearance_m;
+        if (fb.collided && !collided) {
+          collided = true;
+          contact = fb.contact.point_W;
+          char text[96];
+          std::snprintf(text, sizeof text, "collision at [%.3f, %.3f, %.3f]", contact.x(), contact.y(), contact.z());
+          pending_phys_event = text;
+        }
+      }
+      if (!pending_phys_event.empty()) {
+        event(now, pending_phys_event);
+        pending_phys_event.clear();
+      }
+      telemetry(fb, t, now, &imu_n, imu_every, &next_att, &scan_seq);
+      if (t >= next_hb) {
+        next_hb = t + 1.0 / p.heartbeat_rate_hz;
+        broadcast(now, heartbeatPack());
+      }
+    }
+    {
+      std::lock_guard<std::mutex> lock(done_m);
+      done = true;
+    }
+    done_cv.notify_all();
+  }
+
+  void telemetry(const VehicleFeedback& fb, double t, std::int64_t now, std::int64_t* imu_n, int imu_every,
+                 double* next_att, std::uint32_t* scan_seq) {
+    const SensorOutputs& s = fb.sensors;
+    if (s.has_imu && ++*imu_n % imu_every == 0) {
+      const Vec3 f = fluToFrd(s.imu.specific_force_B), w = fluToFrd(s.imu.gyro_B);
+      const auto t_us = static_cast<std::uint64_t>(std::llround(s.imu.t_s * 1e6));
+      toCompanion([&](std::uint8_t sy, std::uint8_t c, mavlink_status_t* st, mavlink_message_t* m) {
+        mavlink_msg_highres_imu_pack_status(sy, c, st, m, t_us, static_cast<float>(f.x()), static_cast<float>(f.y()),
+                                            static_cast<float>(f.z()), static_cast<float>(w.x()),
+                                            static_cast<float>(w.y()), static_cast<float>(w.z()), 0, 0, 0, 0, 0, 0,
+                                            0, 0b111111, 0);
+      });
+    }
+    if (s.has_rotor_speed) {
+      std::uint16_t rpm[4];
+      for (int i = 0; i < 4; ++i)
+        rpm[i] = static_cast<std::uint16_t>(std::clamp(std::round(s.rotor_speed.rpm(i)), 0.0, 65535.0));
+      const std::uint8_t z8[4] = {0, 0, 0, 0};
+      const std::uint16_t z16[4] = {0, 0, 0, 0};
+      toCompanion([&](std::uint8_t sy, std::uint8_t c, mavlink_status_t* st, mavlink_message_t* m) {
+        mavlink_msg_esc_telemetry_1_to_4_pack_status(sy, c, st, m, z8, z16, z16, z16, rpm, z16);
+      });
+    }
+    if (s.has_odometry) {
+      const OdometrySample& o = s.odometry;
+      const auto t_ms = static_cast<std::uint32_t>(std::llround(o.t_s * 1e3) & 0xFFFFFFFF);
+      const Vec4 q = quatFluEnuToFrdNed(o.q_WB);
+      const Vec3 w = fluToFrd(o.w_B), pn = enuToNed(o.p_W), vn = enuToNed(o.v_W);
+      const float zero4[4] = {0, 0, 0, 0};
+      broadcast(now, [&](std::uint8_t sy, std::uint8_t c, mavlink_status_t* st, mavlink_message_t* m) {
+        mavlink_msg_attitude_quaternion_pack_status(sy, c, st, m, t_ms, static_cast<float>(q(0)),
+                                                    static_cast<float>(q(1)), static_cast<float>(q(2)),
+                                                    static_cast<float>(q(3)), static_cast<float>(w.x()),
+                                                    static_cast<float>(w.y()), static_cast<float>(w.z()), zero4);
+      });
+      broadcast(now, [&](std::uint8_t sy, std::uint8_t c, mavlink_status_t* st, mavlink_message_t* m) {
+        mavlink_msg_local_position_ned_pack_status(sy, c, st, m, t_ms, static_cast<float>(pn.x()),
+                                                   static_cast<float>(pn.y()), static_cast<float>(pn.z()),
+                                                   static_cast<float>(vn.x()), static_cast<float>(vn.y()),
+                                                   static_cast<float>(vn.z()));
+      });
+      if (o.t_s >= *next_att) {  // ATTITUDE for ground stations
+        *next_att = o.t_s + 1.0 / p.attitude_rate_hz;
+        const Vec3 e = eulerZyx(q);
+        broadcast(now, [&](std::uint8_t sy, std::uint8_t c, mavlink_status_t* st, mavlink_message_t* m) {
+          mavlink_msg_attitude_pack_status(sy, c, st, m, t_ms, static_cast<float>(e.x()), static_cast<float>(e.y()),
+                                           static_cast<float>(e.z()), static_cast<float>(w.x()),
+                                           static_cast<float>(w.y()), static_cast<float>(w.z()));
+        });
+      }
+    }
+    if (fb.has_scan) {
+      wire::Address to;
+      {
+        std::lock_guard<std::mutex> lock(peers_m);
+        if (!companion || lidar_port <= 0) return;
+        to = *companion;
+        to.sa.sin_port = htons(static_cast<std::uint16_t>(lidar_port));
+      }
+      const LidarScan& sc = sim->lastScan();
+      if (!tx_enabled.load()) return;
+      if (packScan(key, ++*scan_seq, sc.t_s, sc.points_B.leftCols(sc.count), &scan_buf) &&
+          ::sendto(lidar_fd, scan_buf.data(), scan_buf.size(), 0, reinterpret_cast<const sockaddr*>(&to.sa),
+                   sizeof(to.sa)) == static_cast<ssize_t>(scan_buf.size()))
+        ++scans_sent;
+    }
+    (void)t;
+  }
+
+  MavlinkSimVehicleParams p;
+  VehicleParams vp;
+  HoldController ctrl;
+  std::optional<SigningKey> key;
+  std::shared_ptr<SimulatedVehicle> sim;
+  wire::Endpoint ep;
+  int lidar_fd = -1;
+  std::int64_t t0_ns = 0;
+  std::thread phys, rx;
+  std::atomic<bool> running{false}, tx_enabled{true};
+  std::int64_t start_ns = 0;
+
+  std::mutex done_m;
+  std::condition_variable done_cv;
+  bool done = false;
+
+  std::vector<std::uint8_t> rx_buf, scan_buf;
+
+  mutable std::mutex peers_m;
+  std::vector<Peer> peers;
+  std::optional<wire::Address> companion;
+  int lidar_port = 0;
+
+  mutable std::mutex cmd_m;
+  SimVehicleMode mode = SimVehicleMode::kHold;
+  Vec4 cmd_thrust;
+  std::int64_t last_cmd_ns = 0;
+  std::int64_t last_seq = -1;
+  Vec3 hold_p;
+  std::uint64_t commands_accepted = 0, commands_rejected = 0;
+  std::string pending_event;       // receive thread
+  std::string pending_phys_event;  // physics thread (set under cmd_m or state_m, sent after)
+
+  mutable std::mutex ev_m;
+  std::vector<LinkEvent> events;
+
+  mutable std::mutex state_m;
+  VehicleState state;
+  std::uint64_t steps = 0;
+  double sim_time = 0.0, max_lag = 0.0, min_clearance = kNaN;
+  bool collided = false;
+  Vec3 contact = nanVec3();
+
+  std::atomic<std::uint64_t> overruns{0}, odometry_in{0}, scans_sent{0};
+};
+
+MavlinkSimVehicle::MavlinkSimVehicle(const MavlinkSimVehicleParams& params, const VehicleParams& vehicle,
+                                     std::optional<SigningKey> key, std::shared_ptr<SimulatedVehicle> sim,
+                                     std::uint64_t seed)
+    : impl_(std::make_unique<Impl>(params, vehicle, key, std::move(sim), seed)) {}
+
+MavlinkSimVehicle::~MavlinkSimVehicle() { stop(); }
+
+void MavlinkSimVehicle::start(double duration_s) {
+  if (std::isnan(duration_s) || duration_s <= 0.0) throw ConfigError("duration_s", "must be > 0");
+  if (impl_->running.exchange(true)) return;
+  impl_->t0_ns = monotonicNs();
+  impl_->start_ns = impl_->t0_ns;
+  impl_->rx = std::thread([this] { impl_->rxLoop(); });
+  impl_->phys = std::thread([this, duration_s] { impl_->physicsLoop(duration_s); });
+}
+
+void MavlinkSimVehicle::stop() {
+  impl_->running.store(false);
+  if (impl_->phys.joinable()) impl_->phys.join();
+  if (impl_->rx.joinable()) impl_->rx.join();
+}
+
+bool MavlinkSimVehicle::wait(double timeout_s) {
+  std::unique_lock<std::mutex> lock(impl_->done_m);
+  return impl_->done_cv.wait_for(lock, std::chrono::duration<double>(std::max(0.0, timeout_s)),
+                                 [&] { return impl_->done; });
+}
+
+int MavlinkSimVehicle::localPort() const { return impl_->ep.localPort(); }
+
+double MavlinkSimVehicle::bootSeconds() const { return impl_->boot(monotonicNs()); }
+
+MavlinkSimVehicleRecord MavlinkSimVehicle::record() const {
+  const Impl& i = *impl_;
+  MavlinkSimVehicleRecord r;
+  r.duration_s = i.start_ns ? static_cast<double>(monotonicNs() - i.start_ns) * 1e-9 : 0.0;
+  {
+    std::lock_guard<std::mutex> lock(i.state_m);
+    r.physics_steps = i.steps;
+    r.sim_time_s = i.sim_time;
+    r.max_lag_s = i.max_lag;
+    r.collided = i.collided;
+    r.contact_point_W = i.contact;
+    r.min_clearance_m = i.min_clearance;
+  }
+  {
+    std::lock_guard<std::mutex> lock(i.cmd_m);
+    r.mode = i.mode;
+    r.commands_accepted = i.commands_accepted;
+    r.commands_rejected = i.commands_rejected;
+  }
+  r.overruns = i.overruns.load();
+  r.odometry_in = i.odometry_in.load();
+  r.scans_sent = i.scans_sent.load();
+  r.mavlink = i.ep.counters();
+  return r;
+}
+
+SimVehicleMode MavlinkSimVehicle::mode() const {
+  std::lock_guard<std::mutex> lock(impl_->cmd_m);
+  return impl_->mode;
+}
+
+Vec4 MavlinkSimVehicle::commandThrust() const {
+  std::lock_guard<std::mutex> lock(impl_->cmd_m);
+  return impl_->cmd_thrust;
+}
+
+VehicleState MavlinkSimVehicle::state() const {
+  std::lock_guard<std::mutex> lock(impl_->state_m);
+  return impl_->state;
+}
+
+std::vector<LinkEvent> MavlinkSimVehicle::events() const {
+  std::lock_guard<std::mutex> lock(impl_->ev_m);
+  return impl_->events;
+}
+
+void MavlinkSimVehicle::setTransmitEnabled(bool on) {
+  impl_->tx_enabled.store(on);
+  impl_->ep.setTransmitEnabled(on);
+}
+
+}  // namespace dapcf
