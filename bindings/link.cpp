@@ -1,12 +1,18 @@
 // dapcf._core: the vehicle link (issue 9). ExternalVehicle is the runtime side of a MAVLink
-// vehicle (python/dapcf/link.py feeds it); SimulatedVehicle is exposed for the simulated MAVLink
-// vehicle (python/dapcf/vehicle.py), which steps it in batches with the GIL released.
+// vehicle; CompanionLink feeds it from its own C++ threads (python/dapcf/link.py sets it up);
+// MavlinkSimVehicle serves a SimulatedVehicle as a MAVLink vehicle (python/dapcf/vehicle.py).
 #include <pybind11/functional.h>
 #include <pybind11/numpy.h>
 
+#include <cstring>
+#include <optional>
 #include <vector>
 
+#include "dapcf/core/error.hpp"
+#include "dapcf/runtime/companion_link.hpp"
 #include "dapcf/runtime/external_vehicle.hpp"
+#include "dapcf/runtime/link_protocol.hpp"
+#include "dapcf/runtime/mavlink_sim_vehicle.hpp"
 #include "dapcf/runtime/simulated_vehicle.hpp"
 #include "registry.hpp"
 
@@ -67,6 +73,37 @@ Batch runBatch(SimulatedVehicle& sv, double t_end_s, int max_steps) {
     b.last = fb;
   }
   return b;
+}
+
+// bytes (32) or None → the signing key.
+std::optional<SigningKey> toKey(const py::object& o) {
+  if (o.is_none()) return std::nullopt;
+  const std::string b = o.cast<py::bytes>();
+  if (b.size() != 32) throw ConfigError("key", "signing key must be 32 bytes, got " + std::to_string(b.size()));
+  SigningKey k;
+  std::memcpy(k.data(), b.data(), 32);
+  return k;
+}
+
+py::list eventList(const std::vector<LinkEvent>& ev) {
+  py::list out;
+  for (const auto& e : ev) out.append(py::make_tuple(e.t_mono_s, e.text));
+  return out;
+}
+
+py::dict countersDict(const LinkCounters& c) {
+  py::dict d;
+  d["rx_datagrams"] = c.rx_datagrams;
+  d["rx_packets"] = c.rx_packets;
+  d["malformed"] = c.malformed;
+  d["truncated"] = c.truncated;
+  d["rejected_signature"] = c.rejected_signature;
+  d["rejected_unsigned"] = c.rejected_unsigned;
+  d["unknown"] = c.unknown;
+  d["foreign"] = c.foreign;
+  d["tx_packets"] = c.tx_packets;
+  d["tx_errors"] = c.tx_errors;
+  return d;
 }
 
 }  // namespace
@@ -235,4 +272,153 @@ DAPCF_BINDING(85, link) {
           py::arg("t_end_s"), py::arg("max_steps") = 1000,
           "Physics ticks until t_end_s (at most max_steps), GIL released; returns the sensor samples "
           "(rows: imu t,f_B,w_B; rotor_speed t,rpm; odometry t,p,q,v,w), scans and collision state");
+
+  // ---- protocol helpers ----------------------------------------------------------------------
+  m.def("enu_to_ned", &enuToNed, py::arg("v"), "World vector ENU → NED (its own inverse)");
+  m.def("flu_to_frd", &fluToFrd, py::arg("v"), "Body vector FLU → FRD (its own inverse)");
+  m.def("quat_flu_enu_to_frd_ned", &quatFluEnuToFrdNed, py::arg("q_wxyz"),
+        "Attitude body(FLU)→world(ENU) → body(FRD)→world(NED), [w,x,y,z], w ≥ 0 (its own inverse)");
+  m.def(
+      "pack_scan",
+      [](const py::object& key, std::uint32_t seq, double t_boot_s, const Eigen::Ref<const Eigen::Matrix3Xd>& pts) {
+        std::vector<std::uint8_t> out;
+        if (!packScan(toKey(key), seq, t_boot_s, pts, &out))
+          throw ConfigError("points_B", "scan too large for one datagram");
+        return py::bytes(reinterpret_cast<const char*>(out.data()), out.size());
+      },
+      py::arg("key"), py::arg("seq"), py::arg("t_boot_s"), py::arg("points_B"),
+      "A LiDAR scan datagram (link_protocol.hpp), points_B 3×N");
+
+  py::class_<TimeSync>(m, "TimeSync", "Vehicle boot clock ↔ host monotonic clock from TIMESYNC exchanges")
+      .def(py::init<int>(), py::arg("window") = 20)
+      .def("add", &TimeSync::add, py::arg("tc1_ns"), py::arg("ts1_ns"), py::arg("now_ns"))
+      .def_property_readonly("offset_ns",
+                             [](const TimeSync& t) { return t.synced() ? py::object(py::int_(t.offsetNs())) : py::none(); })
+      .def_property_readonly("rtt_ns",
+                             [](const TimeSync& t) { return t.synced() ? py::object(py::int_(t.rttNs())) : py::none(); })
+      .def("to_host_s", &TimeSync::toHostSeconds, py::arg("vehicle_ns"), py::arg("arrival_ns"));
+
+  // ---- companion side ------------------------------------------------------------------------
+  py::enum_<LinkCommandMode>(m, "LinkCommandMode")
+      .value("rotor", LinkCommandMode::kRotor)
+      .value("attitude", LinkCommandMode::kAttitude);
+  py::class_<CompanionLinkParams>(m, "CompanionLinkParams")
+      .def(py::init<>())
+      .def_readwrite("vehicle_host", &CompanionLinkParams::vehicle_host)
+      .def_readwrite("vehicle_port", &CompanionLinkParams::vehicle_port)
+      .def_readwrite("bind_host", &CompanionLinkParams::bind_host)
+      .def_readwrite("bind_port", &CompanionLinkParams::bind_port)
+      .def_readwrite("mode", &CompanionLinkParams::mode)
+      .def_readwrite("command_rate_hz", &CompanionLinkParams::command_rate_hz)
+      .def_readwrite("telemetry_timeout_s", &CompanionLinkParams::telemetry_timeout_s)
+      .def_readwrite("timesync_rate_hz", &CompanionLinkParams::timesync_rate_hz)
+      .def_readwrite("heartbeat_rate_hz", &CompanionLinkParams::heartbeat_rate_hz)
+      .def_readwrite("allow_unsigned_telemetry", &CompanionLinkParams::allow_unsigned_telemetry)
+      .def_readwrite("attitude_rate_time_constant_s", &CompanionLinkParams::attitude_rate_time_constant_s)
+      .def_readwrite("round_trip_capacity", &CompanionLinkParams::round_trip_capacity)
+      .def("validate", &CompanionLinkParams::validate);
+
+  py::class_<CompanionLink>(m, "CompanionLink",
+                            "Companion side of the MAVLink link: its own receive/transmit threads feed an ExternalVehicle")
+      .def(py::init([](const CompanionLinkParams& p, const VehicleParams& v, const py::object& key,
+                       std::shared_ptr<ExternalVehicle> ev) {
+             return std::make_unique<CompanionLink>(p, v, toKey(key), std::move(ev));
+           }),
+           py::arg("params"), py::arg("vehicle"), py::arg("key"), py::arg("external"))
+      .def("start", &CompanionLink::start)
+      .def("stop", &CompanionLink::stop, py::call_guard<py::gil_scoped_release>())
+      .def("wait_heartbeat", &CompanionLink::waitHeartbeat, py::arg("timeout_s"),
+           py::call_guard<py::gil_scoped_release>())
+      .def("send_command_now", &CompanionLink::sendCommandNow, py::arg("thrust_N"),
+           py::call_guard<py::gil_scoped_release>())
+      .def("send_odometry", &CompanionLink::sendOdometry, py::arg("t_mono_s"), py::arg("p_W"), py::arg("q_WB"),
+           py::arg("v_W"), py::arg("w_B"))
+      .def("take_round_trips",
+           [](CompanionLink& l) {
+             const std::vector<double> v = l.takeRoundTrips();
+             py::array_t<double> a(static_cast<py::ssize_t>(v.size()));
+             std::copy(v.begin(), v.end(), a.mutable_data());
+             return a;
+           },
+           "Command round trips [s] since the previous call")
+      .def("take_events", [](CompanionLink& l) { return eventList(l.takeEvents()); },
+           "[(host monotonic s, text)] since the previous call")
+      .def_property_readonly("stats", [](const CompanionLink& l) {
+        const CompanionLinkStats s = l.stats();
+        py::dict d = countersDict(s.mavlink);
+        d["telemetry_rx"] = s.telemetry_rx;
+        d["imu_rx"] = s.imu_rx;
+        d["rotor_speed_rx"] = s.rotor_speed_rx;
+        d["odometry_rx"] = s.odometry_rx;
+        d["heartbeats_rx"] = s.heartbeats_rx;
+        d["commands_sent"] = s.commands_sent;
+        d["acks"] = s.acks;
+        d["scans_rx"] = s.scans_rx;
+        d["scans_rejected"] = s.scans_rejected;
+        d["max_gap_s"] = s.max_gap_s;
+        d["last_telemetry_mono_s"] = s.last_telemetry_mono_s;
+        d["link_lost"] = s.link_lost;
+        d["timesync_rtt_s"] = s.timesync_valid ? py::object(py::float_(s.timesync_rtt_s)) : py::none();
+        d["timesync_offset_s"] = s.timesync_valid ? py::object(py::float_(s.timesync_offset_s)) : py::none();
+        d["local_port"] = s.local_port;
+        d["lidar_port"] = s.lidar_port;
+        return d;
+      });
+
+  // ---- vehicle side --------------------------------------------------------------------------
+  py::enum_<VehicleFailsafe>(m, "VehicleFailsafe").value("land", VehicleFailsafe::kLand).value("cut", VehicleFailsafe::kCut);
+  py::class_<MavlinkSimVehicleParams>(m, "MavlinkSimVehicleParams")
+      .def(py::init<>())
+      .def_readwrite("host", &MavlinkSimVehicleParams::host)
+      .def_readwrite("port", &MavlinkSimVehicleParams::port)
+      .def_readwrite("command_timeout_s", &MavlinkSimVehicleParams::command_timeout_s)
+      .def_readwrite("failsafe", &MavlinkSimVehicleParams::failsafe)
+      .def_readwrite("imu_rate_hz", &MavlinkSimVehicleParams::imu_rate_hz)
+      .def_readwrite("attitude_rate_hz", &MavlinkSimVehicleParams::attitude_rate_hz)
+      .def_readwrite("heartbeat_rate_hz", &MavlinkSimVehicleParams::heartbeat_rate_hz)
+      .def_readwrite("ack_every", &MavlinkSimVehicleParams::ack_every)
+      .def_readwrite("max_peers", &MavlinkSimVehicleParams::max_peers)
+      .def_readwrite("peer_timeout_s", &MavlinkSimVehicleParams::peer_timeout_s)
+      .def_readwrite("allow_unsigned_ids", &MavlinkSimVehicleParams::allow_unsigned_ids)
+      .def_readwrite("hold_p_W", &MavlinkSimVehicleParams::hold_p_W)
+      .def_readwrite("hold_yaw_rad", &MavlinkSimVehicleParams::hold_yaw_rad)
+      .def_readwrite("ground_z_m", &MavlinkSimVehicleParams::ground_z_m)
+      .def_readwrite("max_catchup_steps", &MavlinkSimVehicleParams::max_catchup_steps)
+      .def("validate", &MavlinkSimVehicleParams::validate);
+
+  py::class_<MavlinkSimVehicle>(m, "MavlinkSimVehicle",
+                                "A SimulatedVehicle served as a MAVLink vehicle (physics and receive threads in C++)")
+      .def(py::init([](const MavlinkSimVehicleParams& p, const VehicleParams& v, const py::object& key,
+                       std::shared_ptr<SimulatedVehicle> sim, std::uint64_t seed) {
+             return std::make_unique<MavlinkSimVehicle>(p, v, toKey(key), std::move(sim), seed);
+           }),
+           py::arg("params"), py::arg("vehicle"), py::arg("key"), py::arg("sim"), py::arg("seed") = 0)
+      .def("start", &MavlinkSimVehicle::start, py::arg("duration_s"))
+      .def("stop", &MavlinkSimVehicle::stop, py::call_guard<py::gil_scoped_release>())
+      .def("wait", &MavlinkSimVehicle::wait, py::arg("timeout_s"), py::call_guard<py::gil_scoped_release>())
+      .def_property_readonly("local_port", &MavlinkSimVehicle::localPort)
+      .def("boot_s", &MavlinkSimVehicle::bootSeconds)
+      .def_property_readonly("mode", [](const MavlinkSimVehicle& v) { return std::string(toString(v.mode())); })
+      .def_property_readonly("command_thrust", &MavlinkSimVehicle::commandThrust)
+      .def_property_readonly("state", &MavlinkSimVehicle::state)
+      .def_property_readonly("events", [](const MavlinkSimVehicle& v) { return eventList(v.events()); })
+      .def("set_transmit_enabled", &MavlinkSimVehicle::setTransmitEnabled, py::arg("on"))
+      .def_property_readonly("record", [](const MavlinkSimVehicle& v) {
+        const MavlinkSimVehicleRecord r = v.record();
+        py::dict d = countersDict(r.mavlink);
+        d["duration_s"] = r.duration_s;
+        d["physics_steps"] = r.physics_steps;
+        d["sim_time_s"] = r.sim_time_s;
+        d["max_lag_s"] = r.max_lag_s;
+        d["overruns"] = r.overruns;
+        d["collided"] = r.collided;
+        d["contact_point_W"] = r.contact_point_W;
+        d["min_clearance_m"] = std::isfinite(r.min_clearance_m) ? py::object(py::float_(r.min_clearance_m)) : py::none();
+        d["mode"] = std::string(toString(r.mode));
+        d["commands_accepted"] = r.commands_accepted;
+        d["commands_rejected"] = r.commands_rejected;
+        d["odometry_in"] = r.odometry_in;
+        d["scans_sent"] = r.scans_sent;
+        return d;
+      });
 }

@@ -1,5 +1,13 @@
 """The vehicle link (issue 9): MAVLink 2 between the companion computer and the flight controller.
 
+The data path is C++ (``dapcf._core.CompanionLink`` on the companion, ``MavlinkSimVehicle`` in
+``python -m dapcf.vehicle``; the MAVLink C library is generated at build time from pymavlink's
+dialect XML): its own threads frame, check signatures, convert frames and feed the
+ExternalVehicle. This module sets it up (addresses, keys, parameters) and turns its counters
+into link statistics. The pymavlink pieces below (:class:`Endpoint`, the encode/decode helpers,
+:func:`pack_scan`) are the protocol written a second way: tests use them as an independent
+peer, attacker and reference.
+
 Protocol (what ``firmware/ardupilot/dapcf_rotor.lua`` consumes and ``python -m dapcf.vehicle``
 speaks):
 
@@ -15,17 +23,19 @@ speaks):
 * **Acknowledgement, FC → companion.** ``NAMED_VALUE_FLOAT`` name ``DPC_SEQ`` with the sequence
   of an accepted command (``gcs:send_named_float`` in Lua): command round trip and loss.
 * **Fallback for stock firmware.** ``SET_ATTITUDE_TARGET`` body rates + normalised thrust in
-  GUIDED_NOGPS (:func:`attitude_target_from_rotor_command`); the FC's rate loop replaces INDI.
+  GUIDED_NOGPS (``LinkParams(mode="attitude")``); the FC's rate loop replaces INDI.
 * **Telemetry, FC → companion.** ``HIGHRES_IMU`` (FRD), ``ESC_TELEMETRY_1_TO_4`` (rpm),
   ``ATTITUDE_QUATERNION`` + ``LOCAL_POSITION_NED`` with one ``time_boot_ms`` (paired into one
   odometry sample), ``HEARTBEAT``, ``TIMESYNC`` replies. External odometry out: ``ODOMETRY``.
 * **LiDAR.** Not a flight-controller stream: the sensor talks to the companion directly (a
-  Livox sends UDP). The simulated vehicle sends its scans as :func:`pack_scan` datagrams on the
-  MAVLink port + 1, authenticated with an HMAC-SHA256 tag under the same key.
+  Livox sends UDP). The simulated vehicle sends its scans as :func:`pack_scan` datagrams to the
+  port the companion announces (NAMED_VALUE_INT ``DPC_LIDAR``), authenticated with an
+  HMAC-SHA256 tag under the same key.
 
 Security: MAVLink 2 signing on by default with a 32-byte key from a file (:func:`load_key`).
-Signatures are checked before the replay timestamp is accepted (pymavlink records the timestamp
-first, so one forged packet with a far-future timestamp would lock the real sender out).
+Signatures are checked before the replay timestamp is accepted (the C library does; pymavlink
+records the timestamp first, so :class:`_MAVLink` reorders it: one forged packet with a
+far-future timestamp must not lock the real sender out).
 
 Frames: ArduPilot is NED / FRD; DAPCF is ENU (world z up) / FLU (body x forward, y left, z up),
 quaternions [w, x, y, z] body → world. :func:`enu_to_ned`, :func:`flu_to_frd` and
@@ -39,15 +49,16 @@ import math
 import os
 import socket
 import struct
-import sys
 import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Optional
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from ._core import TimeSync  # noqa: F401  (C++, link_protocol.hpp: the link's own clock mapping)
 
 CMD_GROUP = 4
 ACK_NAME = "DPC_SEQ"
@@ -339,30 +350,6 @@ def decode_rotor_command(msg, system: int = VEHICLE_SYSID, component: int = VEHI
     return RotorCommandMsg(int(c[4]), c[:4].copy(), bool(c[5] >= 0.5), int(msg.time_usec))
 
 
-def attitude_target_from_rotor_command(thrust_N, w_B, vehicle, rate_time_constant_s: float = 0.05):
-    """Fallback mode (stock firmware): the rotor command as body rates + normalised thrust for
-    SET_ATTITUDE_TARGET. The torque τ = M_t·T of the command, integrated over the FC rate loop's
-    time constant, is the rate the FC should reach: ω_sp = ω + J⁻¹(τ − ω × Jω)·τ_rc (FLU → FRD
-    for the message). Thrust: ΣT / (4 T_max)."""
-    from ._core import Allocation
-
-    T = np.asarray(thrust_N, dtype=float)
-    wrench = np.asarray(Allocation(vehicle).matrix) @ T
-    J = np.diag(np.asarray(vehicle.inertia_kg_m2, dtype=float).ravel()[:3]) if np.ndim(vehicle.inertia_kg_m2) == 1 \
-        else np.asarray(vehicle.inertia_kg_m2, dtype=float)
-    w = np.asarray(w_B, dtype=float)
-    w_dot = np.linalg.solve(J, wrench[1:] - np.cross(w, J @ w))
-    w_sp = flu_to_frd(w + w_dot * rate_time_constant_s)
-    thrust = float(np.clip(T.sum() / (4.0 * vehicle.rotor_thrust_max_N), 0.0, 1.0))
-    return w_sp, thrust
-
-
-def encode_attitude_target(mav, t_boot_ms: int, w_sp_frd, thrust01: float, target=(VEHICLE_SYSID, VEHICLE_COMPID)):
-    # type_mask bit 7 (128): ignore attitude; body rates and thrust used.
-    return mav.set_attitude_target_encode(t_boot_ms, target[0], target[1], 128, [1.0, 0.0, 0.0, 0.0],
-                                          float(w_sp_frd[0]), float(w_sp_frd[1]), float(w_sp_frd[2]), thrust01)
-
-
 # ---------------------------------------------------------------------------------------------
 # LiDAR datagrams (vehicle → companion, port + 1)
 
@@ -406,48 +393,31 @@ class LinkParams:
     telemetry_timeout_s: float = 0.05   # no telemetry for longer → link lost (logged)
     timesync_rate_hz: float = 10.0
     heartbeat_rate_hz: float = 1.0
-    stats_period_s: float = 0.5         # link statistics records
     allow_unsigned_telemetry: bool = False
     mode: str = "rotor"                 # "rotor" (Lua script) or "attitude" (SET_ATTITUDE_TARGET)
 
     def validate(self) -> None:
-        from ._core import ConfigError
+        self.to_core(("127.0.0.1", 1)).validate()
 
-        if not 1.0 <= self.command_rate_hz <= 2000.0:
-            raise ConfigError("link.command_rate_hz: must be in [1, 2000]")
-        if not 0.001 <= self.telemetry_timeout_s <= 10.0:
-            raise ConfigError("link.telemetry_timeout_s: must be in [0.001, 10]")
+    def to_core(self, peer: tuple[str, int], bind_port: int = 0):
+        from ._core import CompanionLinkParams, ConfigError, LinkCommandMode
+
         if self.mode not in ("rotor", "attitude"):
             raise ConfigError("link.mode: must be rotor or attitude")
-
-
-class TimeSync:
-    """Vehicle boot clock ↔ host monotonic clock from TIMESYNC exchanges: offset from the
-    exchange with the smallest round trip among the recent ones (least queueing)."""
-
-    def __init__(self, window: int = 20):
-        self.samples: list[tuple[int, int]] = []  # (rtt_ns, offset_ns = vehicle − host)
-        self.window = window
-        self.offset_ns: Optional[int] = None
-        self.rtt_ns: Optional[int] = None
-
-    def add(self, tc1_ns: int, ts1_ns: int, now_ns: int) -> None:
-        rtt = now_ns - ts1_ns
-        if rtt < 0 or tc1_ns <= 0:
-            return
-        self.samples.append((rtt, tc1_ns - (ts1_ns + now_ns) // 2))
-        self.samples = self.samples[-self.window:]
-        self.rtt_ns, self.offset_ns = min(self.samples)
-
-    def to_host_s(self, vehicle_ns: int, arrival_ns: int) -> float:
-        if self.offset_ns is None:
-            return arrival_ns * 1e-9
-        return (vehicle_ns - self.offset_ns) * 1e-9
+        p = CompanionLinkParams()
+        p.vehicle_host, p.vehicle_port = peer
+        p.bind_port = bind_port
+        p.mode = getattr(LinkCommandMode, self.mode)
+        for name in ("command_rate_hz", "telemetry_timeout_s", "timesync_rate_hz", "heartbeat_rate_hz",
+                     "allow_unsigned_telemetry"):
+            setattr(p, name, getattr(self, name))
+        return p
 
 
 class VehicleLink:
-    """Companion side of the link: an ExternalVehicle for the FlightSystem, fed by a receive
-    thread; a send thread forwards each new rotor command. No Python runs in the flight loops.
+    """Companion side of the link: set-up and statistics around the C++ CompanionLink, whose
+    own receive and transmit threads feed an ExternalVehicle for the FlightSystem and send each
+    new rotor command. No Python runs in the data path.
 
     >>> link = VehicleLink("udp:127.0.0.1:14600", key=load_key("key"), vehicle=vehicle_params)
     >>> link.start(); FlightSystem(world, params, link.vehicle) ...; link.stop()
@@ -455,63 +425,30 @@ class VehicleLink:
 
     def __init__(self, url: str, key: Optional[bytes], vehicle, params: Optional[LinkParams] = None,
                  external_params=None, bind_port: int = 0):
-        from ._core import ExternalVehicle, ExternalVehicleParams
+        from ._core import CompanionLink, ExternalVehicle, ExternalVehicleParams
 
         self.params = params or LinkParams()
-        self.params.validate()
         self.peer = parse_address(url)
         self.key = key
         self.vehicle_params = vehicle
-        self.thrust_max_N = float(vehicle.rotor_thrust_max_N)
         self.vehicle = ExternalVehicle(external_params or ExternalVehicleParams())
-        allow = self.params.allow_unsigned_telemetry
-        self.ep = Endpoint(("127.0.0.1", bind_port), key, COMPANION_SYSID, COMPANION_COMPID, allow_unsigned=allow)
-        self.lidar_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.lidar_sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
-        self.lidar_sock.bind(("127.0.0.1", 0))
-        self.timesync = TimeSync()
-        self._stop = threading.Event()
-        self._threads: list[threading.Thread] = []
-        self._lock = threading.Lock()
-        self._pending_att: dict[int, tuple] = {}
-        self._pending_pos: dict[int, tuple] = {}
-        self._sent: dict[int, int] = {}  # seq → send time (ns)
-        self._seq = 0
-        self._last_w_B = np.zeros(3)
-        self.rtt_ms: list[float] = []
-        self.acks = 0
-        self.commands_sent = 0
-        self.telemetry_rx = 0
-        self.scans_rx = 0
-        self.scans_rejected = 0
-        self.last_telemetry_ns: Optional[int] = None
-        self.max_gap_s = 0.0
-        self.link_lost = False
-        self.events: list[tuple[float, str]] = []  # (host monotonic s, text)
+        self.core = CompanionLink(self.params.to_core(self.peer, bind_port), vehicle, key, self.vehicle)
         self.stats_records: list[dict] = []
-        self.heartbeat_seen = threading.Event()
-        self._last_stats = (time.monotonic(), 0, 0, 0)
+        self._last = (time.monotonic(), self.core.stats)
+        self._started = False
 
     # -- lifecycle ---------------------------------------------------------------------------
     def start(self, wait_heartbeat_s: float = 5.0) -> None:
-        # The receive thread must get the GIL within a fraction of the telemetry timeout while
-        # the main thread writes logs: Python's default 5 ms switch interval is too coarse.
-        sys.setswitchinterval(min(sys.getswitchinterval(), 0.0005))
-        for target, name in ((self._rx_loop, "link-rx"), (self._tx_loop, "link-tx"), (self._lidar_loop, "link-lidar")):
-            th = threading.Thread(target=target, name=name, daemon=True)
-            th.start()
-            self._threads.append(th)
-        if wait_heartbeat_s > 0 and not self.heartbeat_seen.wait(wait_heartbeat_s):
+        self.core.start()
+        self._started = True
+        if wait_heartbeat_s > 0 and not self.core.wait_heartbeat(wait_heartbeat_s):
             self.stop()
             raise TimeoutError(f"no signed heartbeat from {self.peer[0]}:{self.peer[1]} within {wait_heartbeat_s} s")
 
     def stop(self) -> None:
-        self._stop.set()
-        for th in self._threads:
-            th.join(timeout=2.0)
-        self._threads.clear()
-        self.ep.close()
-        self.lidar_sock.close()
+        if self._started:
+            self.core.stop()
+            self._started = False
 
     def __enter__(self):
         self.start()
@@ -520,192 +457,57 @@ class VehicleLink:
     def __exit__(self, *exc):
         self.stop()
 
-    # -- threads -----------------------------------------------------------------------------
-    def _tx_loop(self) -> None:
-        period_ns = int(1e9 / self.params.command_rate_hz)
-        next_sync = next_hb = 0
-        last_seq = 0
-        last_tx = 0
-        while not self._stop.is_set():
-            seq, _t_cmd, _thrust, _rpm = self.vehicle.wait_command(last_seq, 0.005)
-            now = time.monotonic_ns()
-            if seq != last_seq:
-                early = last_tx + int(period_ns * 0.9) - now
-                if early > 0:  # rate limit, then send the newest command
-                    time.sleep(early * 1e-9)
-                    seq, _t_cmd, _thrust, _rpm = self.vehicle.latest_command()
-                    now = time.monotonic_ns()
-                last_seq = seq
-                if np.all(np.isfinite(_thrust)):
-                    last_tx = now
-                    self._send_command(_thrust, now)
-            if now >= next_sync:
-                next_sync = now + int(1e9 / self.params.timesync_rate_hz)
-                self.ep.send(self.ep.mav.timesync_encode(0, now), self.peer)
-            if now >= next_hb:
-                next_hb = now + int(1e9 / self.params.heartbeat_rate_hz)
-                self.ep.send(self.ep.mav.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
-                                                          mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE),
-                             self.peer)
-                self.ep.send(self.ep.mav.named_value_int_encode(0, b"DPC_LIDAR", self.lidar_sock.getsockname()[1]),
-                             self.peer)
-            self._check_link(now)
-
-    def _send_command(self, thrust, now_ns: int) -> None:
-        self._seq = (self._seq + 1) % SEQ_MOD
-        with self._lock:
-            self._sent[self._seq] = now_ns
-            if len(self._sent) > 2000:
-                for k in list(self._sent)[:1000]:
-                    del self._sent[k]
-        if self.params.mode == "rotor":
-            msg = encode_rotor_command(self.ep.mav, self._seq, thrust, self.thrust_max_N, now_ns * 1e-9)
-        else:
-            w_sp, thr = attitude_target_from_rotor_command(thrust, self._last_w_B, self.vehicle_params)
-            msg = encode_attitude_target(self.ep.mav, int(now_ns // 1_000_000) & 0xFFFFFFFF, w_sp, thr)
-        self.ep.send(msg, self.peer)
-        self.commands_sent += 1
-
+    # -- commands ----------------------------------------------------------------------------
     def send_command_now(self, thrust_N) -> int:
         """Sends one rotor command at once (bench, tests); returns its sequence number."""
-        self._send_command(np.asarray(thrust_N, dtype=float), time.monotonic_ns())
-        return self._seq
+        return self.core.send_command_now(np.asarray(thrust_N, dtype=float))
 
     def send_odometry(self, t_host_s: float, p_W, q_WB, v_W, w_B) -> None:
-        """External odometry to the FC (ODOMETRY, local FRD world = NED here, body FRD)."""
-        p, v = enu_to_ned(p_W), flu_to_frd(np.asarray(v_W, dtype=float))
-        q = quat_flu_enu_to_frd_ned(q_WB)
-        w = flu_to_frd(w_B)
-        # velocity in the body frame (child_frame_id BODY_FRD): v_B = R_NED_FRDᵀ v_NED
-        R = _rotation(q)
-        v_b = R.T @ enu_to_ned(v_W)
-        del v
-        nan21 = [float("nan")] * 21
-        msg = self.ep.mav.odometry_encode(int(t_host_s * 1e6), mavlink.MAV_FRAME_LOCAL_FRD, mavlink.MAV_FRAME_BODY_FRD,
-                                          *map(float, p), list(map(float, q)), *map(float, v_b), *map(float, w),
-                                          nan21, nan21, 0, mavlink.MAV_ESTIMATOR_TYPE_VIO, 100)
-        self.ep.send(msg, self.peer)
+        """External odometry to the FC (ODOMETRY, local NED, body FRD)."""
+        self.core.send_odometry(t_host_s, p_W, q_WB, v_W, w_B)
 
-    def _rx_loop(self) -> None:
-        while not self._stop.is_set():
-            for m, addr in self.ep.receive(0.005):
-                if addr != self.peer:
-                    continue  # only the vehicle we talk to
-                self._handle(m, time.monotonic_ns())
+    # -- statistics --------------------------------------------------------------------------
+    @property
+    def stats(self) -> dict:
+        return self.core.stats
 
-    def _lidar_loop(self) -> None:
-        self.lidar_sock.settimeout(0.05)
-        while not self._stop.is_set():
-            try:
-                data, _addr = self.lidar_sock.recvfrom(1 << 17)
-            except (socket.timeout, OSError):
-                continue
-            r = unpack_scan(self.key, data, self.params.allow_unsigned_telemetry)
-            if r is None:
-                self.scans_rejected += 1
-                continue
-            _seq, t_boot, pts = r
-            self.scans_rx += 1
-            self.vehicle.push_scan(self.timesync.to_host_s(int(t_boot * 1e9), time.monotonic_ns()),
-                                   np.ascontiguousarray(pts.T))
+    @property
+    def acks(self) -> int:
+        return self.core.stats["acks"]
 
-    def _handle(self, m, now_ns: int) -> None:
-        t = m.get_type()
-        ts = self.timesync
-        if t == "HIGHRES_IMU":
-            self._telemetry(now_ns)
-            self.vehicle.push_imu(ts.to_host_s(m.time_usec * 1000, now_ns),
-                                  frd_to_flu([m.xacc, m.yacc, m.zacc]), frd_to_flu([m.xgyro, m.ygyro, m.zgyro]))
-        elif t == "SCALED_IMU":
-            self._telemetry(now_ns)
-            self.vehicle.push_imu(ts.to_host_s(m.time_boot_ms * 1_000_000, now_ns),
-                                  frd_to_flu(np.array([m.xacc, m.yacc, m.zacc]) * 9.80665e-3),
-                                  frd_to_flu(np.array([m.xgyro, m.ygyro, m.zgyro]) * 1e-3))
-        elif t == "ESC_TELEMETRY_1_TO_4":
-            self._telemetry(now_ns)
-            self.vehicle.push_rotor_speed(now_ns * 1e-9, np.asarray(m.rpm, dtype=float))
-        elif t == "ATTITUDE_QUATERNION":
-            self._telemetry(now_ns)
-            q = quat_frd_ned_to_flu_enu([m.q1, m.q2, m.q3, m.q4])
-            w = frd_to_flu([m.rollspeed, m.pitchspeed, m.yawspeed])
-            self._last_w_B = w
-            self._pair(m.time_boot_ms, att=(q, w), now_ns=now_ns)
-        elif t == "LOCAL_POSITION_NED":
-            self._telemetry(now_ns)
-            self._pair(m.time_boot_ms, pos=(ned_to_enu([m.x, m.y, m.z]), ned_to_enu([m.vx, m.vy, m.vz])), now_ns=now_ns)
-        elif t == "NAMED_VALUE_FLOAT" and m.name == ACK_NAME:
-            with self._lock:
-                sent = self._sent.pop(int(m.value), None)
-            if sent is not None:
-                self.acks += 1
-                self.rtt_ms.append((now_ns - sent) * 1e-6)
-                if len(self.rtt_ms) > 100000:
-                    del self.rtt_ms[:50000]
-        elif t == "TIMESYNC":
-            if m.tc1 != 0:
-                ts.add(m.tc1, m.ts1, now_ns)
-        elif t == "HEARTBEAT":
-            self._telemetry(now_ns)
-            self.heartbeat_seen.set()
+    @property
+    def commands_sent(self) -> int:
+        return self.core.stats["commands_sent"]
 
-    def _pair(self, t_ms: int, now_ns: int, att=None, pos=None) -> None:
-        if att is not None:
-            other = self._pending_pos.pop(t_ms, None)
-            if other is None:
-                self._pending_att[t_ms] = att
-        else:
-            other = self._pending_att.pop(t_ms, None)
-            if other is None:
-                self._pending_pos[t_ms] = pos
-        if other is None:
-            for d in (self._pending_att, self._pending_pos):
-                while len(d) > 8:
-                    d.pop(next(iter(d)))
-            return
-        (q, w), (p, v) = (att, other) if att is not None else (other, pos)
-        self.vehicle.push_odometry(self.timesync.to_host_s(t_ms * 1_000_000, now_ns), p, q, v, w)
+    @property
+    def scans_rx(self) -> int:
+        return self.core.stats["scans_rx"]
 
-    def _telemetry(self, now_ns: int) -> None:
-        self.telemetry_rx += 1
-        with self._lock:
-            if self.link_lost:
-                self.link_lost = False
-                gap = (now_ns - self.last_telemetry_ns) * 1e-9 if self.last_telemetry_ns else 0.0
-                self.events.append((now_ns * 1e-9, f"telemetry back after {gap * 1e3:.0f} ms"))
-            if self.last_telemetry_ns is not None:
-                self.max_gap_s = max(self.max_gap_s, (now_ns - self.last_telemetry_ns) * 1e-9)
-            self.last_telemetry_ns = now_ns
-
-    def _check_link(self, now_ns: int) -> None:
-        with self._lock:
-            if (self.last_telemetry_ns is not None and not self.link_lost
-                    and now_ns - self.last_telemetry_ns > self.params.telemetry_timeout_s * 1e9):
-                self.link_lost = True
-                self.events.append((now_ns * 1e-9, f"telemetry lost (> {self.params.telemetry_timeout_s * 1e3:.0f} ms)"))
-        t0, rx0, tx0, ack0 = self._last_stats
-        now_s = now_ns * 1e-9
-        if now_s - t0 >= self.params.stats_period_s:
-            dt = now_s - t0
-            rtt = self.rtt_ms[-500:]
-            tx, ack = self.commands_sent - tx0, self.acks - ack0
-            rec = {"t_mono_s": now_s, "telemetry_hz": (self.telemetry_rx - rx0) / dt, "command_hz": tx / dt,
-                   "ack_hz": ack / dt, "loss": max(0.0, 1.0 - ack / tx) if tx else None,
-                   "rtt_median_ms": float(np.median(rtt)) if rtt else None,
-                   "rtt_p99_ms": float(np.percentile(rtt, 99)) if rtt else None,
-                   "timesync_rtt_ms": self.timesync.rtt_ns * 1e-6 if self.timesync.rtt_ns is not None else None,
-                   "link_lost": self.link_lost, "max_gap_ms": self.max_gap_s * 1e3,
-                   "malformed": self.ep.stats.malformed, "truncated": self.ep.stats.truncated,
-                   "rejected_signature": self.ep.stats.rejected_signature,
-                   "rejected_unsigned": self.ep.stats.rejected_unsigned, "scans": self.scans_rx}
-            self.stats_records.append(rec)
-            self._last_stats = (now_s, self.telemetry_rx, self.commands_sent, self.acks)
+    def take_round_trips_ms(self) -> np.ndarray:
+        """Command round trips [ms] since the previous call (also consumed by drain_stats)."""
+        return self.core.take_round_trips() * 1e3
 
     def drain_stats(self) -> tuple[list[dict], list[tuple[float, str]]]:
-        """Link statistics records and events since the last call (host monotonic stamps)."""
-        with self._lock:
-            recs, self.stats_records = self.stats_records, []
-            ev, self.events = self.events, []
-        return recs, ev
+        """One link statistics record for the period since the previous call, and the events
+        (host monotonic stamps)."""
+        now = time.monotonic()
+        s = self.core.stats
+        t0, s0 = self._last
+        dt = max(now - t0, 1e-9)
+        rtt = self.take_round_trips_ms()
+        tx, ack = s["commands_sent"] - s0["commands_sent"], s["acks"] - s0["acks"]
+        rec = {"t_mono_s": now, "telemetry_hz": (s["telemetry_rx"] - s0["telemetry_rx"]) / dt, "command_hz": tx / dt,
+               "ack_hz": ack / dt, "loss": max(0.0, 1.0 - ack / tx) if tx else None,
+               "rtt_median_ms": float(np.median(rtt)) if len(rtt) else None,
+               "rtt_p99_ms": float(np.percentile(rtt, 99)) if len(rtt) else None,
+               "timesync_rtt_ms": s["timesync_rtt_s"] * 1e3 if s["timesync_rtt_s"] is not None else None,
+               "link_lost": s["link_lost"], "max_gap_ms": s["max_gap_s"] * 1e3,
+               "malformed": s["malformed"], "truncated": s["truncated"],
+               "rejected_signature": s["rejected_signature"], "rejected_unsigned": s["rejected_unsigned"],
+               "scans": s["scans_rx"]}
+        self._last = (now, s)
+        self.stats_records.append(rec)
+        return [rec], self.core.take_events()
 
 
 def _rotation(q) -> np.ndarray:

@@ -249,7 +249,7 @@ def test_link_delivers_telemetry_and_commands(sim_vehicle, key_file):
         fb = ev.step(time.monotonic() - e0)
         assert fb["odometry"] is not None and fb["imu"] is not None
         _t, p_W, q_WB, _v, _w = fb["odometry"]
-        truth = v.sim.state
+        truth = v.state
         assert np.linalg.norm(np.asarray(p_W) - np.asarray(truth.p_W)) < 0.1
         assert abs(float(np.dot(q_WB, truth.q_WB))) > 0.99
         # Specific force along +z_B (FLU) near hover: about +g.
@@ -263,6 +263,7 @@ def test_attacker_without_key_does_not_change_the_motor_output(sim_vehicle, key_
     vp = load_vehicle()
     hover = vp.hover_thrust_per_rotor_N()
     with L.VehicleLink(f"udp:127.0.0.1:{port}", L.load_key(key_file), vp) as lk:
+        signer = L.Endpoint(("127.0.0.1", 0), L.load_key(key_file), 42, 191)  # valid packets to mangle
         attacker = L.Endpoint(("127.0.0.1", 0), None, 42, 191)
         forger = L.Endpoint(("127.0.0.1", 0), os.urandom(32), 42, 191)
         junk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -275,19 +276,20 @@ def test_attacker_without_key_does_not_change_the_motor_output(sim_vehicle, key_
                     seq += 1
                     ep.send(L.encode_rotor_command(ep.mav, seq, [8.0, 0.1, 8.0, 0.1], 8.0, time.monotonic()),
                             ("127.0.0.1", port))
-                good = _cmd(lk.ep, 5)
-                raw = bytearray(good.pack(lk.ep.mav))
+                good = _cmd(signer, 5)
+                raw = bytearray(good.pack(signer.mav))
                 junk.sendto(bytes(raw[: len(raw) // 2]), ("127.0.0.1", port))  # truncated
                 raw[12] ^= 0x55
                 junk.sendto(bytes(raw), ("127.0.0.1", port))                     # corrupted
                 junk.sendto(os.urandom(40), ("127.0.0.1", port))                  # junk
                 assert np.allclose(v.cmd_thrust, hover, atol=1e-5)
                 time.sleep(0.004)
-            s = v.ep.stats
-            assert s.rejected_unsigned > 50 and s.rejected_signature > 50
-            assert s.truncated > 50 and s.malformed > 50
+            s = v.counters
+            assert s["rejected_unsigned"] > 50 and s["rejected_signature"] > 50
+            assert s["truncated"] > 50 and s["malformed"] > 50
             assert v.commands_accepted > 100
         finally:
+            signer.close()
             attacker.close()
             forger.close()
             junk.close()
@@ -310,9 +312,9 @@ def test_vehicle_failsafe_on_command_silence_and_recovery(sim_vehicle, key_file)
         ev = [(t, s) for t, s in v.events if "command timeout" in s]
         # 50 ms timeout, detected within the vehicle loop's scheduling slack on a loaded machine.
         assert ev and t_stop - 0.02 + 0.05 <= ev[-1][0] <= t_stop + 0.05 + 0.06
-        z0 = v.sim.state.p_W[2]
+        z0 = v.state.p_W[2]
         time.sleep(1.0)
-        assert v.sim.state.p_W[2] < z0 - 0.05  # its own descent
+        assert v.state.p_W[2] < z0 - 0.05  # its own descent
         for _ in range(20):
             lk.send_command_now(np.full(4, hover))
             time.sleep(0.002)
@@ -333,14 +335,13 @@ def test_companion_sees_telemetry_loss_and_its_return(sim_vehicle, key_file):
         ev.step(0.0)
         e0 = ev.stats.epoch_monotonic_s
         # Cut the vehicle's sending for 200 ms.
-        real_send = v.ep.send
-        v.ep.send = lambda *a, **k: None
+        v.set_transmit_enabled(False)
         t_cut = time.monotonic()
         time.sleep(0.2)
         fb = ev.step(time.monotonic() - e0)
         fb = ev.step(time.monotonic() - e0)
         assert fb["imu"] is None and fb["odometry"] is None
-        v.ep.send = real_send
+        v.set_transmit_enabled(True)
         time.sleep(0.2)
         _recs, events = lk.drain_stats()
         lost = [t for t, s in events if "lost" in s]
@@ -446,7 +447,7 @@ def test_mavproxy_sees_heartbeat_and_attitude(sim_vehicle, tmp_path):
         if m.get_srcSystem() == L.VEHICLE_SYSID:
             seen.add(m.get_type())
     assert "HEARTBEAT" in seen and "ATTITUDE" in seen, seen
-    assert v.ep.stats.rejected_unsigned > 0 or v.commands_accepted == 0  # MAVProxy cannot command
+    assert v.counters["rejected_unsigned"] > 0 or v.commands_accepted == 0  # MAVProxy cannot command
 
 
 # --- end to end (real time, ~15-40 s) -----------------------------------------------------------

@@ -1,9 +1,10 @@
 """python -m dapcf.bench link [--seconds S] [--rate HZ] [--json]
 
-Command round trip over loopback: the companion side (dapcf.link.VehicleLink) sends signed
-rotor commands at 500 Hz to the simulated MAVLink vehicle (dapcf.vehicle, its own process,
-physics at 1 kHz), which acknowledges each accepted command (NAMED_VALUE_FLOAT DPC_SEQ, as the
-Lua script does). Round trip = acknowledgement arrival − command send, host monotonic clock.
+Command round trip over loopback: the companion side (dapcf.link.VehicleLink, C++ threads)
+sends signed rotor commands at 500 Hz to the simulated MAVLink vehicle (dapcf.vehicle, its own
+process, C++ physics at 1 kHz), which acknowledges each accepted command (NAMED_VALUE_FLOAT
+DPC_SEQ, as the Lua script does). Round trip = acknowledgement arrival (C++ receive thread) −
+command send (C++, just before sendto), host monotonic clock; Python only paces the sends.
 Reports median_ms, p99_ms, max_ms and loss (commands never acknowledged).
 """
 from __future__ import annotations
@@ -50,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
             hover = np.full(4, vp.hover_thrust_per_rotor_N())
             period = 1.0 / args.rate
             time.sleep(0.5)  # settle (time sync, first scans)
-            lk.rtt_ms.clear()
+            lk.take_round_trips_ms()
             acks0 = lk.acks
             n = 0
             t0 = time.monotonic()
@@ -64,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
                         break
                     time.sleep(min(rem, 0.0005) if rem > 0.0006 else 0)
             time.sleep(0.05)
-            rtt = np.asarray(lk.rtt_ms)
+            rtt = lk.take_round_trips_ms()
             acks = lk.acks - acks0
             achieved = n / (time.monotonic() - t0 - 0.05)
             lk.stop()
