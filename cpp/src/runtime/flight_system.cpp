@@ -801,6 +801,9 @@ void FlightSystem::supervisorStep(double t) {
     r.tau_true_B = truth.disturbance.torque_B;
     r.clearance_m = truth.clearance_m;
     if (world_->hasTunnel()) r.tunnel_s_m = world_->project(truth.state.p_W).s_m;
+  } else if (world_->hasTunnel() && st.state.p_W.allFinite()) {
+    // A vehicle without ground truth (MAVLink): tunnel progress from the estimate.
+    r.tunnel_s_m = world_->project(st.state.p_W).s_m;
   }
   r.p_est = st.state.p_W;
   r.v_est = st.state.v_W;
