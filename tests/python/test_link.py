@@ -465,7 +465,7 @@ def test_end_to_end_tunnel_flight_over_mavlink(key_file, tmp_path):
         time.sleep(1.5)
         log = tmp_path / "flight.mcap"
         fly = subprocess.run([sys.executable, "-m", "dapcf.fly", "--tunnel", "straight", "--connect",
-                              f"udp:127.0.0.1:{port}", "--key", str(key_file), "--controller", "mdnmpc", "--json",
+                              f"udp:127.0.0.1:{port}", "--key", str(key_file), "--json",
                               "--log", str(log)], capture_output=True, text=True, env=env, timeout=58)
     finally:
         veh.terminate()
