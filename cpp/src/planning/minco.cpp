@@ -59,8 +59,6 @@ void BandedMatrix::create(int n, int kl, int ku) {
   piv_.assign(n, 0);
 }
 void BandedMatrix::setZero() { std::fill(a_.begin(), a_.end(), 0.0); }
-double& BandedMatrix::operator()(int r, int c) { return a_[static_cast<std::size_t>(r) * w_ + (c - r + kl_)]; }
-double BandedMatrix::operator()(int r, int c) const { return a_[static_cast<std::size_t>(r) * w_ + (c - r + kl_)]; }
 
 bool BandedMatrix::factorize() noexcept {
   auto at = [&](int r, int c) -> double& { return a_[static_cast<std::size_t>(r) * w_ + (c - r + kl_)]; };
@@ -89,30 +87,62 @@ bool BandedMatrix::factorize() noexcept {
   return true;
 }
 
+// The solves run on raw column pointers: the right-hand sides have 3 columns (x, y, z), and
+// Eigen row expressions on a dynamic Ref cost more than the arithmetic here.
 void BandedMatrix::solve(Eigen::Ref<Eigen::MatrixXd> b) const noexcept {
+  const int nc = static_cast<int>(b.cols());
+  const Eigen::Index ld = b.outerStride();
+  double* B = b.data();
+  const double* a = a_.data();
   for (int k = 0; k < n_; ++k) {
-    if (piv_[k] != k) b.row(k).swap(b.row(piv_[k]));
+    if (piv_[k] != k)
+      for (int j = 0; j < nc; ++j) std::swap(B[k + j * ld], B[piv_[k] + j * ld]);
     const int rmax = std::min(n_ - 1, k + kl_);
-    for (int r = k + 1; r <= rmax; ++r) b.row(r) -= (*this)(r, k) * b.row(k);
+    for (int r = k + 1; r <= rmax; ++r) {
+      const double l = a[static_cast<std::size_t>(r) * w_ + (k - r + kl_)];
+      if (l != 0.0)
+        for (int j = 0; j < nc; ++j) B[r + j * ld] -= l * B[k + j * ld];
+    }
   }
   for (int k = n_ - 1; k >= 0; --k) {
     const int cmax = std::min(n_ - 1, k + kl_ + ku_);
-    for (int c = k + 1; c <= cmax; ++c) b.row(k) -= (*this)(k, c) * b.row(c);
-    b.row(k) /= (*this)(k, k);
+    const double* row = a + static_cast<std::size_t>(k) * w_ + (kl_ - k);  // row[c] = A(k, c)
+    for (int j = 0; j < nc; ++j) {
+      double* col = B + j * ld;
+      double v = col[k];
+      for (int c = k + 1; c <= cmax; ++c) v -= row[c] * col[c];
+      col[k] = v / row[k];
+    }
   }
 }
 
 void BandedMatrix::solveTranspose(Eigen::Ref<Eigen::MatrixXd> b) const noexcept {
   // A = F⁻¹U with F = L_{n−1}⁻¹P_{n−1}…L_0⁻¹P_0, so Aᵀx = b ⇔ Uᵀy = b, x = Fᵀy.
+  const int nc = static_cast<int>(b.cols());
+  const Eigen::Index ld = b.outerStride();
+  double* B = b.data();
+  const double* a = a_.data();
+  auto at = [&](int r, int c) { return a[static_cast<std::size_t>(r) * w_ + (c - r + kl_)]; };
   for (int k = 0; k < n_; ++k) {
     const int cmin = std::max(0, k - kl_ - ku_);
-    for (int c = cmin; c < k; ++c) b.row(k) -= (*this)(c, k) * b.row(c);
-    b.row(k) /= (*this)(k, k);
+    const double d = at(k, k);
+    for (int j = 0; j < nc; ++j) {
+      double* col = B + j * ld;
+      double v = col[k];
+      for (int c = cmin; c < k; ++c) v -= at(c, k) * col[c];
+      col[k] = v / d;
+    }
   }
   for (int k = n_ - 1; k >= 0; --k) {
     const int rmax = std::min(n_ - 1, k + kl_);
-    for (int r = k + 1; r <= rmax; ++r) b.row(k) -= (*this)(r, k) * b.row(r);
-    if (piv_[k] != k) b.row(k).swap(b.row(piv_[k]));
+    for (int j = 0; j < nc; ++j) {
+      double* col = B + j * ld;
+      double v = col[k];
+      for (int r = k + 1; r <= rmax; ++r) v -= at(r, k) * col[r];
+      col[k] = v;
+    }
+    if (piv_[k] != k)
+      for (int j = 0; j < nc; ++j) std::swap(B[k + j * ld], B[piv_[k] + j * ld]);
   }
 }
 

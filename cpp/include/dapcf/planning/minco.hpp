@@ -64,8 +64,8 @@ class BandedMatrix {
   void create(int n, int kl, int ku);
   void setZero();
   int size() const { return n_; }
-  double& operator()(int r, int c);
-  double operator()(int r, int c) const;
+  double& operator()(int r, int c) { return a_[static_cast<std::size_t>(r) * w_ + (c - r + kl_)]; }
+  double operator()(int r, int c) const { return a_[static_cast<std::size_t>(r) * w_ + (c - r + kl_)]; }
   bool factorize() noexcept;  // false if singular
   void solve(Eigen::Ref<Eigen::MatrixXd> b) const noexcept;           // A x = b in place
   void solveTranspose(Eigen::Ref<Eigen::MatrixXd> b) const noexcept;  // Aᵀ x = b in place
