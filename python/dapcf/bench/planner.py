@@ -2,9 +2,11 @@
 
 Planner benchmark in the three paper tunnels (straight, sloped, curved) at 0.05 m voxels:
 
-* map update: the simulated LiDAR (dapcf.Lidar, 180 x 16 beams) scans from the centre line every
-  0.1 m (10 Hz at 1 m/s) and every scan is inserted into the OctoMap with ray casting and the
-  incremental dynamicEDT3D update; ``map_update_ms`` is the mean time per scan;
+* map update: the flight's LiDAR (dapcf.Lidar defaults: 180 x 16 beams, 1 cm range noise,
+  non-repetitive pattern, no-return beams at max range) scans from the centre line every 0.1 m
+  (10 Hz at 1 m/s) and every scan goes into the flight's map (FlightParams().map: 2 m carving
+  range, 0.6 m distance field, bounds = the world's box plus the flight's margin) with ray casting
+  and the incremental dynamicEDT3D update; ``map_update_ms`` is the mean time per scan;
 * front end: A* (median of warm runs: the distance-field cache is reused while the map is
   unchanged; ``front_end_cold_ms`` is one run of a fresh A*) from 0.3 m inside the entry to 0.3 m before the exit on the map built from scans;
 * back end: MINCO with the collision term, warm-started from the A* waypoints (``pieces``,
@@ -31,14 +33,13 @@ TUNNELS = ("straight", "sloped", "curved")
 def _build_map(core, world, resolution: float, spacing: float = 0.1):
     """Occupancy map of a tunnel from LiDAR scans along its centre line; per-scan times (ms)."""
     box = world.bounds
-    margin = np.array([0.8, 0.8, 0.3])
-    mp = core.OccupancyMapParams()
+    flight = core.FlightParams()
+    mp = flight.map
     mp.resolution_m = resolution
-    mp.bounds_min_W = np.asarray(box.min_m) - margin
-    mp.bounds_max_W = np.asarray(box.max_m) + margin
+    mp.bounds_min_W = np.asarray(box.min_m) - flight.map_margin_m
+    mp.bounds_max_W = np.asarray(box.max_m) + flight.map_margin_m
     omap = core.OccupancyMap(mp)
     lidar_params = core.LidarParams()
-    lidar_params.range_noise_m = 0.0
     lidar = core.Lidar(world, lidar_params)
     scan = core.LidarScan()
     lidar.reset(1, scan)
