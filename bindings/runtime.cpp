@@ -189,6 +189,7 @@ DAPCF_BINDING(80, runtime) {
       .def_readwrite("fixed_speed_m_s", &FlightParams::fixed_speed_m_s)
       .def_readwrite("clock", &FlightParams::clock)
       .def_readwrite("seed", &FlightParams::seed)
+      .def_readwrite("realtime_priority", &FlightParams::realtime_priority)
       .def_readwrite("rates", &FlightParams::rates)
       .def_readwrite("vehicle", &FlightParams::vehicle)
       .def_readwrite("sim", &FlightParams::sim)

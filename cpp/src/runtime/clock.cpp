@@ -1,10 +1,20 @@
 #include "dapcf/runtime/clock.hpp"
 
+#include <pthread.h>
+#include <sched.h>
+
 #include <thread>
 
 #include "dapcf/core/error.hpp"
 
 namespace dapcf {
+
+bool setThreadRealtimePriority(int priority) noexcept {
+  if (priority < 1 || priority > 99) return false;
+  sched_param sp{};
+  sp.sched_priority = priority;
+  return pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
+}
 
 DeadlineTimer::DeadlineTimer(double period_s) : period_s_(period_s) { requirePositive("period_s", period_s); }
 

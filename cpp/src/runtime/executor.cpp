@@ -1,6 +1,8 @@
 #include "dapcf/runtime/executor.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "dapcf/core/error.hpp"
 
@@ -18,6 +20,19 @@ Executor::~Executor() {
     }
     l->cv.notify_all();
     if (l->thread.joinable()) l->thread.join();
+  }
+}
+
+void Executor::useRateMonotonicPriorities(int base, double min_rate_hz) {
+  requireInRange("realtime_priority", base, 0, 90);
+  std::vector<double> rates;
+  for (const auto& l : loops_)
+    if (l->spec.rate_hz >= min_rate_hz) rates.push_back(l->spec.rate_hz);
+  std::sort(rates.begin(), rates.end());
+  rates.erase(std::unique(rates.begin(), rates.end()), rates.end());
+  for (auto& l : loops_) {
+    const auto it = std::find(rates.begin(), rates.end(), l->spec.rate_hz);
+    l->spec.realtime_priority = base > 0 && it != rates.end() ? base + static_cast<int>(it - rates.begin()) : 0;
   }
 }
 
@@ -182,6 +197,7 @@ void Executor::realTimeWorker(Loop* loop, DeadlineTimer::Clock::time_point t0, d
   const double phase = static_cast<double>(loop->phase_ticks) * tick_;
   DeadlineTimer timer(period);
   timer.start(t0 + std::chrono::duration_cast<DeadlineTimer::Clock::duration>(std::chrono::duration<double>(phase)));
+  if (loop->spec.realtime_priority > 0) setThreadRealtimePriority(loop->spec.realtime_priority);
   for (std::uint64_t k = 0; !stop_.load(); ++k) {
     const double t = phase + static_cast<double>(k) * period;
     if (t > duration_s + 1e-9) break;

@@ -30,6 +30,7 @@ void FlightParams::validate() const {
   if (controller != ControllerKind::kMdnmpcIndi && controller != ControllerKind::kMdnmpc)
     throw ConfigError("controller", "must be mdnmpc-indi or mdnmpc");
   requireInRange("fixed_speed_m_s", fixed_speed_m_s, 0.05, 10.0);
+  requireInRange("realtime_priority", realtime_priority, 0, 80);
   validateNested("rates", [&] { rates.validate(); });
   validateNested("vehicle", [&] { vehicle.validate(); });
   validateNested("sim", [&] { sim.validate(); });
@@ -367,6 +368,7 @@ void FlightSystem::build() {
   LoopSpec mapping{"mapping", p_.rates.mapping_hz, 2.0 * tick, [this](double t) { mappingStep(t); }};
   mapping.budget_s = std::min(0.04, 0.4 / p_.rates.mapping_hz);
   exec_->addLoop(std::move(mapping));
+  exec_->useRateMonotonicPriorities(p_.realtime_priority, 100.0);
   recorder_.event(0.0, "supervisor",
                   std::string("mission start: ") + (p_.mission.kind == MissionKind::kTunnel ? "tunnel " : "trajectory ") +
                       world_->name());

@@ -25,6 +25,11 @@ struct LoopStats {
 
 // Sleeps to absolute deadlines t0 + k·period on the steady clock, so a slow step does not
 // shift every later release (no drift as with relative sleeps).
+// Puts the calling thread under SCHED_FIFO at `priority` (1..99): a real-time loop must not
+// wait behind compute threads of the default scheduler on a small machine. false when the
+// system does not permit it (no CAP_SYS_NICE); the thread then keeps the default scheduler.
+bool setThreadRealtimePriority(int priority) noexcept;
+
 class DeadlineTimer {
  public:
   using Clock = std::chrono::steady_clock;

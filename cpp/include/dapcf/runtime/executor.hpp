@@ -38,6 +38,8 @@ struct LoopSpec {
   // it may write state it owns or guards, read by loops that run after its budget. 0 = the step
   // completes within its own tick.
   double budget_s = 0.0;
+  // Real time only: SCHED_FIFO priority of the loop's thread (1..99), 0 = default scheduler.
+  int realtime_priority = 0;
 };
 
 class Executor {
@@ -50,6 +52,10 @@ class Executor {
   // Set-up (before run). Rates must divide the tick rate; throws ConfigError otherwise.
   int addLoop(LoopSpec spec);
   void addChannel(Committable* channel);
+  // Real time: SCHED_FIFO for the loops at ≥ min_rate_hz, rate-monotonic (the faster loop gets
+  // the higher priority) from base upwards; slower loops keep the default scheduler, since they
+  // compute for milliseconds and must not starve other threads. base 0: none. After addLoop.
+  void useRateMonotonicPriorities(int base, double min_rate_hz);
 
   // Runs until duration_s of (simulated or wall) time or until stop(). Rethrows the first
   // exception a loop step threw, after stopping every loop.

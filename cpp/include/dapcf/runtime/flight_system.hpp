@@ -58,6 +58,9 @@ struct FlightParams {
   SpeedPolicy speed_policy = SpeedPolicy::kAdaptive;
   double fixed_speed_m_s = 0.6;
   ClockMode clock = ClockMode::kLockstep;
+  // Real time: SCHED_FIFO base priority of the ≥ 100 Hz loops (rate-monotonic above it) where
+  // the system permits it; 0 = default scheduler. Below a MAVLink link's threads (35, 40).
+  int realtime_priority = 20;
   std::uint64_t seed = 0;
   LoopRates rates;
   VehicleParams vehicle;
