@@ -316,6 +316,7 @@ DAPCF_BINDING(85, link) {
       .def_readwrite("allow_unsigned_telemetry", &CompanionLinkParams::allow_unsigned_telemetry)
       .def_readwrite("attitude_rate_time_constant_s", &CompanionLinkParams::attitude_rate_time_constant_s)
       .def_readwrite("round_trip_capacity", &CompanionLinkParams::round_trip_capacity)
+      .def_readwrite("realtime_priority", &CompanionLinkParams::realtime_priority)
       .def("validate", &CompanionLinkParams::validate);
 
   py::class_<CompanionLink>(m, "CompanionLink",
@@ -362,6 +363,7 @@ DAPCF_BINDING(85, link) {
         d["timesync_offset_s"] = s.timesync_valid ? py::object(py::float_(s.timesync_offset_s)) : py::none();
         d["local_port"] = s.local_port;
         d["lidar_port"] = s.lidar_port;
+        d["realtime"] = s.realtime;
         return d;
       });
 
@@ -384,6 +386,7 @@ DAPCF_BINDING(85, link) {
       .def_readwrite("hold_yaw_rad", &MavlinkSimVehicleParams::hold_yaw_rad)
       .def_readwrite("ground_z_m", &MavlinkSimVehicleParams::ground_z_m)
       .def_readwrite("max_catchup_steps", &MavlinkSimVehicleParams::max_catchup_steps)
+      .def_readwrite("realtime_priority", &MavlinkSimVehicleParams::realtime_priority)
       .def("validate", &MavlinkSimVehicleParams::validate);
 
   py::class_<MavlinkSimVehicle>(m, "MavlinkSimVehicle",
@@ -411,6 +414,8 @@ DAPCF_BINDING(85, link) {
         d["sim_time_s"] = r.sim_time_s;
         d["max_lag_s"] = r.max_lag_s;
         d["overruns"] = r.overruns;
+        d["max_step_s"] = r.max_step_s;
+        d["max_wake_late_s"] = r.max_wake_late_s;
         d["collided"] = r.collided;
         d["contact_point_W"] = r.contact_point_W;
         d["min_clearance_m"] = std::isfinite(r.min_clearance_m) ? py::object(py::float_(r.min_clearance_m)) : py::none();
@@ -419,6 +424,7 @@ DAPCF_BINDING(85, link) {
         d["commands_rejected"] = r.commands_rejected;
         d["odometry_in"] = r.odometry_in;
         d["scans_sent"] = r.scans_sent;
+        d["realtime"] = r.realtime;
         return d;
       });
 }

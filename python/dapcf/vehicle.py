@@ -124,13 +124,14 @@ class MavlinkVehicle:
         st = self.core.state
         return {"duration_s": r["duration_s"], "physics_steps": r["physics_steps"],
                 "realtime_factor": r["sim_time_s"] / r["duration_s"] if r["duration_s"] else None,
-                "max_lag_s": r["max_lag_s"], "overruns": r["overruns"], "collided": r["collided"],
+                "max_lag_s": r["max_lag_s"], "overruns": r["overruns"], "max_step_s": r["max_step_s"],
+                "max_wake_late_s": r["max_wake_late_s"], "collided": r["collided"],
                 "min_clearance_m": r["min_clearance_m"],
                 "final_position_W": [float(x) for x in st.p_W], "mode": r["mode"],
                 "commands_accepted": r["commands_accepted"], "commands_rejected": r["commands_rejected"],
                 "rejected_signature": r["rejected_signature"], "rejected_unsigned": r["rejected_unsigned"],
                 "malformed": r["malformed"], "truncated": r["truncated"], "unknown": r["unknown"],
-                "odometry_in": r["odometry_in"], "scans_sent": r["scans_sent"],
+                "odometry_in": r["odometry_in"], "scans_sent": r["scans_sent"], "realtime": r["realtime"],
                 "events": [(round(t, 4), text) for t, text in self.core.events]}
 
     def stop(self, *_a) -> None:

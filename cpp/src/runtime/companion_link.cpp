@@ -19,6 +19,7 @@
 #include "dapcf/core/error.hpp"
 #include "dapcf/core/quaternion.hpp"
 #include "dapcf/model/allocation.hpp"
+#include "dapcf/runtime/clock.hpp"
 #include "mavlink_endpoint.hpp"
 
 namespace dapcf {
@@ -32,6 +33,7 @@ void CompanionLinkParams::validate() const {
   requireInRange("heartbeat_rate_hz", heartbeat_rate_hz, 0.1, 50.0);
   requireInRange("attitude_rate_time_constant_s", attitude_rate_time_constant_s, 0.001, 1.0);
   requireInRange("round_trip_capacity", round_trip_capacity, 16, 1 << 22);
+  requireInRange("realtime_priority", realtime_priority, 0, 99);
 }
 
 namespace {
@@ -104,6 +106,7 @@ struct CompanionLink::Impl {
 
   // ---- receive thread --------------------------------------------------------------------
   void rxLoop() {
+    if (p.realtime_priority > 0 && setThreadRealtimePriority(p.realtime_priority)) ++rt_threads;
     pollfd fds[2] = {{ep.fd(), POLLIN, 0}, {lidar_fd, POLLIN, 0}};
     while (running.load()) {
       if (::poll(fds, 2, 20) <= 0) continue;
@@ -300,6 +303,7 @@ struct CompanionLink::Impl {
 
   // ---- transmit thread -------------------------------------------------------------------
   void txLoop() {
+    if (p.realtime_priority > 0 && setThreadRealtimePriority(p.realtime_priority)) ++rt_threads;
     const auto period = static_cast<std::int64_t>(1e9 / p.command_rate_hz);
     const auto sync_period = static_cast<std::int64_t>(1e9 / p.timesync_rate_hz);
     const auto hb_period = static_cast<std::int64_t>(1e9 / p.heartbeat_rate_hz);
@@ -412,6 +416,7 @@ struct CompanionLink::Impl {
   int lidar_port = 0;
   std::thread rx, tx;
   std::atomic<bool> running{false};
+  std::atomic<int> rt_threads{0};
 
   // receive-thread state
   std::vector<std::uint8_t> rx_buf, scan_buf;
@@ -521,6 +526,7 @@ CompanionLinkStats CompanionLink::stats() const {
   }
   s.local_port = i.ep.localPort();
   s.lidar_port = i.lidar_port;
+  s.realtime = i.rt_threads.load() == 2;
   return s;
 }
 

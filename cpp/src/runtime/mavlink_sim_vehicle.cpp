@@ -18,6 +18,7 @@
 #include "dapcf/core/error.hpp"
 #include "dapcf/core/quaternion.hpp"
 #include "dapcf/model/allocation.hpp"
+#include "dapcf/runtime/clock.hpp"
 #include "mavlink_endpoint.hpp"
 
 namespace dapcf {
@@ -46,6 +47,7 @@ void MavlinkSimVehicleParams::validate() const {
   requireFinite("hold_yaw_rad", hold_yaw_rad);
   requireFinite("ground_z_m", ground_z_m);
   requireInRange("max_catchup_steps", max_catchup_steps, 1, 100000);
+  requireInRange("realtime_priority", realtime_priority, 0, 99);
 }
 
 namespace {
@@ -188,6 +190,7 @@ struct MavlinkSimVehicle::Impl {
 
   // ---- receive thread --------------------------------------------------------------------
   void rxLoop() {
+    if (p.realtime_priority > 0 && setThreadRealtimePriority(p.realtime_priority)) ++rt_threads;
     pollfd fds[1] = {{ep.fd(), POLLIN, 0}};
     while (running.load()) {
       if (::poll(fds, 1, 20) <= 0) continue;
@@ -346,6 +349,7 @@ struct MavlinkSimVehicle::Impl {
   }
 
   void physicsLoop(double duration_s) {
+    if (p.realtime_priority > 0 && setThreadRealtimePriority(p.realtime_priority)) ++rt_threads;
     const double dt = sim->simulator().dt();
     const auto dt_ns = static_cast<std::int64_t>(std::llround(dt * 1e9));
     const int imu_every = std::max(1, static_cast<int>(std::lround(1.0 / (dt * p.imu_rate_hz))));
@@ -373,6 +377,7 @@ struct MavlinkSimVehicle::Impl {
         }
       }
       now = monotonicNs();
+      const std::int64_t late_ns = now - deadline;
       rc.t_s = sim->simulator().time();
       rc.thrust_N = rotorThrusts(now, st);
       if (!pending_phys_event.empty()) {
@@ -381,10 +386,13 @@ struct MavlinkSimVehicle::Impl {
       }
       sim->sendRotorCommand(rc);
       sim->step(t, &fb);
+      const std::int64_t step_ns = monotonicNs() - now;
       st = sim->simulator().state();
       ++k;
       {
         std::lock_guard<std::mutex> lock(state_m);
+        max_step_s = std::max(max_step_s, static_cast<double>(step_ns) * 1e-9);
+        max_wake_late_s = std::max(max_wake_late_s, static_cast<double>(late_ns) * 1e-9);
         state = st;
         steps = static_cast<std::uint64_t>(k);
         sim_time = sim->simulator().time();
@@ -495,6 +503,7 @@ struct MavlinkSimVehicle::Impl {
   std::int64_t t0_ns = 0;
   std::thread phys, rx;
   std::atomic<bool> running{false}, tx_enabled{true};
+  std::atomic<int> rt_threads{0};
   std::int64_t start_ns = 0;
 
   std::mutex done_m;
@@ -524,7 +533,7 @@ struct MavlinkSimVehicle::Impl {
   mutable std::mutex state_m;
   VehicleState state;
   std::uint64_t steps = 0;
-  double sim_time = 0.0, max_lag = 0.0, min_clearance = kNaN;
+  double sim_time = 0.0, max_lag = 0.0, min_clearance = kNaN, max_step_s = 0.0, max_wake_late_s = 0.0;
   bool collided = false;
   Vec3 contact = nanVec3();
 
@@ -572,6 +581,8 @@ MavlinkSimVehicleRecord MavlinkSimVehicle::record() const {
     r.physics_steps = i.steps;
     r.sim_time_s = i.sim_time;
     r.max_lag_s = i.max_lag;
+    r.max_step_s = i.max_step_s;
+    r.max_wake_late_s = i.max_wake_late_s;
     r.collided = i.collided;
     r.contact_point_W = i.contact;
     r.min_clearance_m = i.min_clearance;
@@ -586,6 +597,7 @@ MavlinkSimVehicleRecord MavlinkSimVehicle::record() const {
   r.odometry_in = i.odometry_in.load();
   r.scans_sent = i.scans_sent.load();
   r.mavlink = i.ep.counters();
+  r.realtime = i.rt_threads.load() == 2;
   return r;
 }
 

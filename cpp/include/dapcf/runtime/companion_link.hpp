@@ -39,6 +39,9 @@ struct CompanionLinkParams {
   bool allow_unsigned_telemetry = false;   // with a key: accept unsigned telemetry too
   double attitude_rate_time_constant_s = 0.05;  // attitude mode: FC rate loop time constant
   int round_trip_capacity = 1 << 17;       // round trips kept until takeRoundTrips()
+  // SCHED_FIFO priority of both threads where permitted (above the flight loops, which the
+  // link feeds); 0 = default scheduler.
+  int realtime_priority = 35;
   void validate() const;
 };
 
@@ -53,6 +56,7 @@ struct CompanionLinkStats {
   bool timesync_valid = false;
   double timesync_rtt_s = kNaN, timesync_offset_s = kNaN;  // vehicle − host
   int local_port = 0, lidar_port = 0;
+  bool realtime = false;                   // both threads run under SCHED_FIFO
 };
 
 struct LinkEvent {

@@ -46,6 +46,9 @@ struct MavlinkSimVehicleParams {
   double hold_yaw_rad = 0.0;
   double ground_z_m = kNaN;         // LAND ends below ground_z_m + 0.12 m at < 0.1 m/s
   int max_catchup_steps = 50;       // physics ticks run back to back after a stall
+  // SCHED_FIFO priority of both threads where permitted (a flight controller's loop runs
+  // above everything on its board); 0 = default scheduler.
+  int realtime_priority = 40;
   void validate() const;
 };
 
@@ -55,13 +58,16 @@ struct MavlinkSimVehicleRecord {
   std::uint64_t physics_steps = 0;
   double sim_time_s = 0.0;
   double max_lag_s = 0.0;           // wall clock ahead of the physics
-  std::uint64_t overruns = 0;       // ticks that started after their deadline
+  std::uint64_t overruns = 0;       // ticks that started more than one period late
+  double max_step_s = 0.0;          // longest physics tick (sensors, LiDAR, collisions)
+  double max_wake_late_s = 0.0;     // longest start after a tick's deadline
   bool collided = false;
   Vec3 contact_point_W = nanVec3();
   double min_clearance_m = kNaN;
   SimVehicleMode mode = SimVehicleMode::kHold;
   std::uint64_t commands_accepted = 0, commands_rejected = 0, odometry_in = 0, scans_sent = 0;
   LinkCounters mavlink;
+  bool realtime = false;            // both threads run under SCHED_FIFO
 };
 
 class MavlinkSimVehicle {
