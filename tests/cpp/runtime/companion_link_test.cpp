@@ -1,0 +1,208 @@
+// CompanionLink against the simulated MAVLink vehicle on loopback: signed round trip with frame
+// conversion, wrong and missing keys, malformed/truncated/replayed packets, link-loss events.
+#include "dapcf/runtime/companion_link.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "runtime/link_test_util.hpp"
+
+namespace dapcf {
+namespace {
+
+using test::CompanionEnd;
+using test::eventually;
+using test::keyOf;
+using test::RawSocket;
+using test::SimVehicleEnd;
+using test::sleepS;
+
+constexpr std::uint32_t kSetActuatorControlTarget = 139;
+
+// The vehicle loop's side of the ExternalVehicle: new commands at 500 Hz for `seconds`.
+void commandFor(ExternalVehicle& ev, double seconds, const Vec4& thrust) {
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int k = 1; std::chrono::steady_clock::now() - t0 < std::chrono::duration<double>(seconds); ++k) {
+    RotorCommand c;
+    c.t_s = 0.002 * k;
+    c.thrust_N = thrust;
+    ev.sendRotorCommand(c);
+    sleepS(0.002);
+  }
+}
+
+TEST(CompanionLink, SignedRoundTripDeliversTelemetryInOurFramesAndCommandsExactly) {
+  const SigningKey key = keyOf(1);
+  SimVehicleEnd veh(key);
+  veh.vehicle->start(30.0);
+  CompanionEnd comp(veh.vehicle->localPort(), key);
+  comp.link->start();
+  ASSERT_TRUE(comp.link->waitHeartbeat(3.0));
+
+  const Vec4 thrust(2.5, 2.7, 2.5, 2.6);
+  commandFor(*comp.external, 0.6, thrust);
+  EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
+  // Fractions of T_max travel as float32.
+  EXPECT_LT((veh.vehicle->commandThrust() - thrust).cwiseAbs().maxCoeff(), 1e-5);
+
+  const CompanionLinkStats s = comp.link->stats();
+  EXPECT_GT(s.imu_rx, 200u);
+  EXPECT_GT(s.rotor_speed_rx, 200u);
+  EXPECT_GT(s.odometry_rx, 40u);
+  EXPECT_GT(s.acks, s.commands_sent * 9 / 10);
+  EXPECT_GT(s.commands_sent, 200u);
+  EXPECT_TRUE(s.timesync_valid);
+  EXPECT_EQ(s.mavlink.rejected_signature + s.mavlink.rejected_unsigned + s.mavlink.malformed, 0u);
+  EXPECT_TRUE(eventually(1.0, [&] { return comp.link->stats().scans_rx >= 2; }));
+  const std::vector<double> rtt = comp.link->takeRoundTrips();
+  ASSERT_FALSE(rtt.empty());
+  for (double r : rtt) EXPECT_LT(r, 0.05);
+
+  // What the flight loops see: ENU position at the vehicle's true one, its attitude, +g along z_B.
+  VehicleFeedback fb;
+  comp.external->step(0.0, &fb);
+  const double e0 = comp.external->stats().epoch_monotonic_s;
+  sleepS(0.05);
+  comp.external->step(ExternalVehicle::steadySeconds() - e0, &fb);
+  ASSERT_TRUE(fb.sensors.has_odometry);
+  ASSERT_TRUE(fb.sensors.has_imu);
+  const VehicleState truth = veh.vehicle->state();
+  EXPECT_LT((fb.sensors.odometry.p_W - truth.p_W).norm(), 0.1);
+  EXPECT_GT(std::abs(fb.sensors.odometry.q_WB.dot(truth.q_WB)), 0.99);
+  EXPECT_GT(fb.sensors.imu.specific_force_B.z(), 7.0);
+  EXPECT_LT(fb.sensors.imu.specific_force_B.z(), 12.5);
+  EXPECT_FALSE(fb.has_truth);
+  EXPECT_TRUE(comp.external->lastScan().count > 0 || fb.has_scan || comp.link->stats().scans_rx > 0);
+}
+
+TEST(CompanionLink, WrongKeyOrNoKeyChangesNothingOnEitherSide) {
+  const SigningKey key = keyOf(2);
+  SimVehicleEnd veh(key);
+  veh.vehicle->start(30.0);
+  const Vec4 attack(8.0, 0.1, 8.0, 0.1);
+  {
+    CompanionEnd forger(veh.vehicle->localPort(), keyOf(3));
+    forger.link->start();
+    EXPECT_FALSE(forger.link->waitHeartbeat(0.3));  // the vehicle's telemetry is not ours either
+    commandFor(*forger.external, 0.3, attack);
+    EXPECT_GT(forger.link->stats().mavlink.rejected_signature, 50u);
+    EXPECT_EQ(forger.link->stats().imu_rx, 0u);
+  }
+  {
+    CompanionEnd unsigned_(veh.vehicle->localPort(), std::nullopt);
+    unsigned_.link->start();
+    commandFor(*unsigned_.external, 0.3, attack);
+  }
+  const MavlinkSimVehicleRecord r = veh.vehicle->record();
+  EXPECT_GT(r.mavlink.rejected_signature, 50u);
+  EXPECT_GT(r.mavlink.rejected_unsigned, 50u);
+  EXPECT_EQ(r.commands_accepted, 0u);
+  EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kHold);
+}
+
+TEST(CompanionLink, UnsignedTelemetryOnlyWhenAllowed) {
+  SimVehicleEnd veh(std::nullopt);  // an unsigned vehicle
+  veh.vehicle->start(30.0);
+  CompanionEnd strict(veh.vehicle->localPort(), keyOf(4));
+  strict.link->start();
+  EXPECT_FALSE(strict.link->waitHeartbeat(0.5));
+  EXPECT_GT(strict.link->stats().mavlink.rejected_unsigned, 100u);
+  EXPECT_EQ(strict.link->stats().imu_rx, 0u);
+  // A fresh vehicle: the first one streams its companion-only telemetry to `strict`.
+  SimVehicleEnd veh2(std::nullopt);
+  veh2.vehicle->start(30.0);
+  CompanionLinkParams p;
+  p.allow_unsigned_telemetry = true;
+  CompanionEnd lax(veh2.vehicle->localPort(), keyOf(4), p);
+  lax.link->start();
+  EXPECT_TRUE(lax.link->waitHeartbeat(2.0));
+  EXPECT_TRUE(eventually(1.0, [&] { return lax.link->stats().imu_rx > 50; }));
+}
+
+TEST(CompanionLink, MalformedTruncatedAndReplayedPacketsAreCountedAndDropped) {
+  const SigningKey key = keyOf(5);
+  // A genuine signed command, captured by a fake vehicle.
+  RawSocket capture;
+  CompanionEnd comp(capture.port(), key);
+  comp.link->sendCommandNow(Vec4::Constant(8.0));
+  const std::vector<std::uint8_t> good = capture.receiveMessage(kSetActuatorControlTarget);
+  ASSERT_GT(good.size(), 20u);
+  EXPECT_EQ(good[2] & 0x01, 0x01);  // signed
+
+  SimVehicleEnd veh(key);
+  veh.vehicle->start(30.0);
+  const int port = veh.vehicle->localPort();
+  RawSocket attacker;
+  const Vec4 before = veh.vehicle->commandThrust();
+  std::vector<std::uint8_t> truncated(good.begin(), good.begin() + static_cast<long>(good.size() / 2));
+  std::vector<std::uint8_t> corrupt = good;
+  corrupt[14] ^= 0x55;  // payload byte: CRC fails
+  std::vector<std::uint8_t> junk = {0x00, 'g', 'a', 'r', 'b', 'a', 'g', 'e'};
+  for (int i = 0; i < 20; ++i) {
+    attacker.sendTo(port, truncated);
+    attacker.sendTo(port, corrupt);
+    attacker.sendTo(port, junk);
+    attacker.sendTo(port, {0xFD});
+    sleepS(0.002);
+  }
+  ASSERT_TRUE(eventually(1.0, [&] { return veh.vehicle->record().mavlink.rx_datagrams >= 80; }));
+  MavlinkSimVehicleRecord r = veh.vehicle->record();
+  EXPECT_GE(r.mavlink.truncated, 40u);
+  EXPECT_GE(r.mavlink.malformed, 40u);
+  EXPECT_EQ(r.commands_accepted, 0u);
+  EXPECT_EQ(veh.vehicle->commandThrust(), before);
+
+  // The genuine packet is accepted once; the same bytes again are a replay.
+  attacker.sendTo(port, good);
+  ASSERT_TRUE(eventually(1.0, [&] { return veh.vehicle->record().commands_accepted == 1; }));
+  EXPECT_NEAR(veh.vehicle->commandThrust()(0), 8.0, 1e-5);
+  attacker.sendTo(port, good);
+  ASSERT_TRUE(eventually(1.0, [&] { return veh.vehicle->record().mavlink.rejected_signature == 1; }));
+  EXPECT_EQ(veh.vehicle->record().commands_accepted, 1u);
+  // A datagram of two packets: both framed (here: both replays).
+  std::vector<std::uint8_t> two = good;
+  two.insert(two.end(), good.begin(), good.end());
+  attacker.sendTo(port, two);
+  EXPECT_TRUE(eventually(1.0, [&] { return veh.vehicle->record().mavlink.rejected_signature == 3; }));
+}
+
+TEST(CompanionLink, TelemetrySilenceIsLoggedAsLinkLossAndItsReturn) {
+  const SigningKey key = keyOf(6);
+  SimVehicleEnd veh(key);
+  veh.vehicle->start(30.0);
+  CompanionEnd comp(veh.vehicle->localPort(), key);
+  comp.link->start();
+  ASSERT_TRUE(comp.link->waitHeartbeat(3.0));
+  sleepS(0.2);
+  comp.link->takeEvents();
+  const double t_cut = ExternalVehicle::steadySeconds();
+  veh.vehicle->setTransmitEnabled(false);
+  sleepS(0.2);
+  EXPECT_TRUE(comp.link->stats().link_lost);
+  veh.vehicle->setTransmitEnabled(true);
+  ASSERT_TRUE(eventually(1.0, [&] { return !comp.link->stats().link_lost; }));
+  const std::vector<LinkEvent> ev = comp.link->takeEvents();
+  ASSERT_EQ(ev.size(), 2u);
+  EXPECT_NE(ev[0].text.find("telemetry lost"), std::string::npos);
+  EXPECT_LT(ev[0].t_mono_s - t_cut, 0.05 + 0.03);
+  EXPECT_NE(ev[1].text.find("telemetry back"), std::string::npos);
+  EXPECT_GT(comp.link->stats().max_gap_s, 0.15);
+}
+
+TEST(CompanionLink, ParamsNameTheField) {
+  CompanionLinkParams p;
+  p.command_rate_hz = 0.0;
+  try {
+    p.validate();
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.field(), "command_rate_hz");
+  }
+  p = CompanionLinkParams{};
+  p.vehicle_host = "not-an-address";
+  EXPECT_THROW(CompanionEnd(14560, std::nullopt, p), ConfigError);
+}
+
+}  // namespace
+}  // namespace dapcf
