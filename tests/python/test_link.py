@@ -72,6 +72,18 @@ def test_frames_rotate_vectors_consistently(qv, v):
     assert np.allclose(L._rotation(q3), L._rotation(q), atol=1e-9)
 
 
+@given(st.lists(st.floats(-1, 1), min_size=4, max_size=4), st.lists(st.floats(-5, 5), min_size=3, max_size=3))
+def test_cpp_frames_match_the_python_ones(qv, v):
+    from dapcf import _core
+
+    q = np.asarray(qv)
+    if np.linalg.norm(q) < 1e-3:
+        return
+    q = q / np.linalg.norm(q)
+    assert np.allclose(_core.quat_flu_enu_to_frd_ned(q), L.quat_flu_enu_to_frd_ned(q), atol=1e-12)
+    assert np.allclose(_core.enu_to_ned(v), L.enu_to_ned(v)) and np.allclose(_core.flu_to_frd(v), L.flu_to_frd(v))
+
+
 # --- keys, signing, malformed packets -----------------------------------------------------------
 
 def test_load_key_formats(tmp_path):
@@ -187,6 +199,18 @@ def test_scan_datagrams_are_authenticated():
     assert L.unpack_scan(key, L.pack_scan(None, 3, 1.25, pts)) is None
 
 
+def test_cpp_scan_datagrams_read_by_the_python_reader():
+    from dapcf import _core
+
+    key = os.urandom(32)
+    pts = np.random.default_rng(2).normal(size=(3, 50))
+    data = _core.pack_scan(key, 9, 2.5, pts)
+    seq, t, back = L.unpack_scan(key, data)
+    assert seq == 9 and t == 2.5 and np.allclose(back, pts.T, atol=1e-5)
+    assert data == L.pack_scan(key, 9, 2.5, pts.T)  # byte for byte
+    assert L.unpack_scan(os.urandom(32), data) is None
+
+
 def test_timesync_offset_from_the_fastest_exchange():
     ts = L.TimeSync()
     offset = 5_000_000_000  # vehicle clock ahead by 5 s
@@ -293,6 +317,45 @@ def test_attacker_without_key_does_not_change_the_motor_output(sim_vehicle, key_
             attacker.close()
             forger.close()
             junk.close()
+
+
+def test_vehicle_applies_the_scripts_acceptance_rules(sim_vehicle, key_file):
+    """Signed but invalid commands (pymavlink-built, as an independent sender) are rejected by the
+    C++ vehicle exactly as dapcf_rotor.lua rejects them; the motor output stays."""
+    v, port, _ = sim_vehicle
+    ep = L.Endpoint(("127.0.0.1", 0), L.load_key(key_file), 42, 191)
+    to = ("127.0.0.1", port)
+    mav = ep.mav
+    try:
+        ep.send(L.encode_rotor_command(mav, 10, [2.0] * 4, 8.0, time.monotonic()), to)
+        assert eventually(lambda: v.commands_accepted == 1)
+        bad = [mav.set_actuator_control_target_encode(0, L.CMD_GROUP, 1, 1, [float("nan"), 0, 0, 0, 11, 0, 0, 0]),
+               mav.set_actuator_control_target_encode(0, L.CMD_GROUP, 1, 1, [1.5, 0, 0, 0, 12, 0, 0, 0]),
+               mav.set_actuator_control_target_encode(0, L.CMD_GROUP, 1, 1, [-0.1, 0, 0, 0, 13, 0, 0, 0]),
+               mav.set_actuator_control_target_encode(0, 0, 1, 1, [0.5, 0, 0, 0, 14, 0, 0, 0]),         # group
+               mav.set_actuator_control_target_encode(0, L.CMD_GROUP, 2, 1, [0.5, 0, 0, 0, 15, 0, 0, 0]),  # system
+               mav.set_actuator_control_target_encode(0, L.CMD_GROUP, 1, 5, [0.5, 0, 0, 0, 16, 0, 0, 0]),  # component
+               mav.set_actuator_control_target_encode(0, L.CMD_GROUP, 1, 1, [0.5, 0, 0, 0, 16.5, 0, 0, 0]),  # seq
+               L.encode_rotor_command(mav, 9, [7.0] * 4, 8.0, 0.0),                                      # stale
+               L.encode_rotor_command(mav, 10, [7.0] * 4, 8.0, 0.0)]                                     # same
+        for m in bad:
+            ep.send(m, to)
+        assert eventually(lambda: v.counters["commands_rejected"] == len(bad))
+        assert v.commands_accepted == 1 and np.allclose(v.cmd_thrust, 2.0, atol=1e-5)
+        ep.send(L.encode_rotor_command(mav, 11, [7.0] * 4, 8.0, 0.0, motors_off=True), to)
+        assert eventually(lambda: v.commands_accepted == 2)
+        assert np.allclose(v.cmd_thrust, 0.1)  # motors off: minimum thrust
+    finally:
+        ep.close()
+
+
+def eventually(cond, timeout_s: float = 1.0) -> bool:
+    t_end = time.monotonic() + timeout_s
+    while time.monotonic() < t_end:
+        if cond():
+            return True
+        time.sleep(0.002)
+    return cond()
 
 
 def test_vehicle_failsafe_on_command_silence_and_recovery(sim_vehicle, key_file):
