@@ -1,6 +1,6 @@
 """The vehicle link (issue 9): frames, signing, attacker and malformed traffic, failsafes, the Lua
-script against a stub of ArduPilot's scripting API, MAVProxy, and (slow, real time) an end-to-end
-tunnel flight over MAVLink. All traffic on 127.0.0.1."""
+script against a stub of ArduPilot's scripting API, MAVProxy, and (real time, ~18 s) an
+end-to-end tunnel flight over MAVLink. All traffic on 127.0.0.1."""
 from __future__ import annotations
 
 import json
@@ -513,10 +513,17 @@ def test_mavproxy_sees_heartbeat_and_attitude(sim_vehicle, tmp_path):
     assert v.counters["rejected_unsigned"] > 0 or v.commands_accepted == 0  # MAVProxy cannot command
 
 
-# --- end to end (real time, ~15-40 s) -----------------------------------------------------------
+# --- end to end (real time, ~18 s) ------------------------------------------------------------------
 
-@pytest.mark.skipif(os.environ.get("DAPCF_LINK_E2E") != "1",
-                    reason="real-time flight (~20 s) needing an idle machine: run with DAPCF_LINK_E2E=1")
+def _realtime_scheduling_permitted() -> bool:
+    """Whether SCHED_FIFO is allowed here (checked in a child, not to change this process)."""
+    code = "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))"
+    return subprocess.run([sys.executable, "-c", code], capture_output=True).returncode == 0
+
+
+@pytest.mark.skipif(os.environ.get("DAPCF_LINK_E2E") != "1" and not _realtime_scheduling_permitted(),
+                    reason="real-time flight whose 50 ms link watchdogs need SCHED_FIFO for the link and loop "
+                           "threads on a loaded machine (not permitted here); force with DAPCF_LINK_E2E=1")
 def test_end_to_end_tunnel_flight_over_mavlink(key_file, tmp_path):
     """REAL TIME: dapcf.vehicle (subprocess) + dapcf.fly --connect, signed, straight tunnel."""
     port = free_port()
@@ -541,3 +548,7 @@ def test_end_to_end_tunnel_flight_over_mavlink(key_file, tmp_path):
     assert record["commands_accepted"] > 1000
     assert summary["success"], (summary, record["events"], fly.stderr[-2000:])
     assert not record["collided"]
+    assert summary["duration_s"] is not None and 4.0 < summary["duration_s"] < 15.0  # through the tunnel
+    # The vehicle's own failsafe acted only after the companion had finished (landed, exited).
+    timeouts = [t for t, s in record["events"] if "command timeout" in s]
+    assert len(timeouts) <= 1, record["events"]
