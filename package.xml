@@ -17,6 +17,7 @@
   <depend>liboctomap-dev</depend>
   <depend>libdynamicedt3d-dev</depend>
   <depend>ompl</depend>
+  <depend>libssl-dev</depend>
   <build_depend>liblbfgspp-dev</build_depend>
   <build_depend>pkg-config</build_depend>
   <test_depend>gtest</test_depend>
