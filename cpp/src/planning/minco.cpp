@@ -318,6 +318,17 @@ void MincoOptimizer::setProblem(const BoundaryState& head, const BoundaryState& 
   minco_.setConditions(head, tail, pieces);
   map_ = map;
   vmax_ = v_max;
+  // The map may have changed since the last problem: start a new cache generation.
+  if (++generation_ == 0) {  // wrapped: forget every entry
+    std::fill(voxel_cache_.begin(), voxel_cache_.end(), VoxelObstacle());
+    generation_ = 1;
+  }
+  if (map_) {
+    map_res_ = map_->resolution();
+    map_min_ = map_->boundsMin();
+    map_max_distance_ = map_->maxDistance();
+    if (params_.collision_stencil && voxel_cache_.empty()) voxel_cache_.resize(std::size_t{1} << 13);
+  }
   m_ = pieces;
   W_.resize(3, m_ - 1);
   gW_.resize(3, m_ - 1);
@@ -357,6 +368,65 @@ inline double hinge(double x, double mu, double* dh) {
 }
 }  // namespace
 
+const MincoOptimizer::VoxelObstacle& MincoOptimizer::fillStencil(std::int64_t i, std::int64_t j, std::int64_t k,
+                                                                  std::uint64_t key) {
+  VoxelObstacle& e = voxel_cache_[voxelSlot(key)];
+  e.key = key;
+  e.generation = generation_;
+  e.has_obstacle = 0;
+  ObstacleQuery q;
+  for (int c = 0; c < 8; ++c) {
+    const Vec3 centre = map_min_ + map_res_ * Vec3(static_cast<double>(i + (c & 1)) + 0.5,
+                                                   static_cast<double>(j + ((c >> 1) & 1)) + 0.5,
+                                                   static_cast<double>(k + (c >> 2)) + 0.5);
+    map_->nearest(centre, &q);
+    for (int a = 0; a < 3; ++a) e.s[c][a] = static_cast<float>(q.nearest_W(a));
+    e.offset[c] = q.has_obstacle ? static_cast<float>((centre - q.nearest_W).norm() - q.distance_m) : 0.0f;
+    if (q.has_obstacle) e.has_obstacle |= 1u << c;
+  }
+  return e;
+}
+
+double MincoOptimizer::obstacleDistance(const Vec3& p, Vec3* normal) {
+  if (!params_.collision_stencil) {
+    ObstacleQuery q;
+    map_->nearest(p, &q);
+    *normal = q.normal_W;
+    return q.distance_m;
+  }
+  const Vec3 u = (p - map_min_) / map_res_ - Vec3::Constant(0.5);
+  if (!u.allFinite()) {
+    normal->setZero();
+    return 0.0;
+  }
+  const Eigen::Array3d f0 = u.array().floor();
+  const VoxelObstacle& e = stencil(static_cast<std::int64_t>(f0(0)), static_cast<std::int64_t>(f0(1)),
+                                   static_cast<std::int64_t>(f0(2)));
+  // Smallest |p − s| − offset over the stencil; squared lengths compared while offsets agree.
+  double best_d2 = 0.0, best_off = 0.0;
+  Vec3 best_diff = Vec3::Zero();
+  bool found = false;
+  for (int c = 0; c < 8; ++c) {
+    if (!(e.has_obstacle & (1u << c))) continue;
+    const Vec3 diff(p.x() - e.s[c][0], p.y() - e.s[c][1], p.z() - e.s[c][2]);
+    const double d2 = diff.squaredNorm(), off = e.offset[c];
+    const bool better = !found || (off == best_off ? d2 < best_d2 : std::sqrt(d2) - off < std::sqrt(best_d2) - best_off);
+    if (better) {
+      best_d2 = d2;
+      best_off = off;
+      best_diff = diff;
+      found = true;
+    }
+  }
+  if (!found) {
+    normal->setZero();
+    return map_max_distance_;
+  }
+  const double len = std::sqrt(best_d2);
+  *normal = len > 1e-12 ? Vec3(best_diff / len) : Vec3::Zero();
+  return std::min(len - best_off, map_max_distance_);
+}
+
 double MincoOptimizer::cost(const Eigen::VectorXd& x, Eigen::VectorXd* grad) {
   ++last_.evaluations;
   const int nw = 3 * (m_ - 1);
@@ -389,7 +459,6 @@ double MincoOptimizer::cost(const Eigen::VectorXd& x, Eigen::VectorXd* grad) {
   double Jd = 0.0, Jc = 0.0;
   double t_start = 0.0;
   double b0[6], b1[6], b2[6], b3[6], b4[6];
-  ObstacleQuery q;
   for (int g = 0; g < m_; ++g) {
     const double T = T_(g), dt = T / K;
     const auto cg = c.middleRows<6>(6 * g);
@@ -427,11 +496,11 @@ double MincoOptimizer::cost(const Eigen::VectorXd& x, Eigen::VectorXd* grad) {
         gj += lam_d * dh * 2.0 * jr;
       }
       if (map_ && lam_c > 0.0) {
-        map_->nearest(p, &q);
-        const double viol = Co - q.distance_m;
+        Vec3 normal;
+        const double viol = Co - obstacleDistance(p, &normal);
         if (viol > 0.0) {
           phi_c = viol * viol;
-          gp += -lam_c * 2.0 * viol * q.normal_W;
+          gp += -lam_c * 2.0 * viol * normal;
         }
       }
       const double phi = lam_d * phi_d + lam_c * phi_c;

@@ -79,12 +79,13 @@ TEST(Planner, HalvingVmaxRetimesKeepingTopology) {
   EXPECT_LT((a0.p - cur.p_W).norm(), 1e-9);
   EXPECT_LT((a0.v - cur.v_W).norm(), 1e-9);
   EXPECT_LT((a0.a - cur.a_W).norm(), 1e-8);
-  // Same topology: the remaining via-points are the old ones (warm start), barely moved.
+  // Same topology: the remaining via-points are the old ones (warm start), moved by less than a
+  // quarter of the tunnel's width (the slower trajectory may cut the bend a little tighter).
   const std::vector<Vec3> via_after = planner.viaPoints();
   ASSERT_GE(via_after.size(), 2u);
   ASSERT_LE(via_after.size(), via_before.size());
   const std::size_t offset = via_before.size() - via_after.size();
-  for (std::size_t i = 0; i < via_after.size(); ++i) EXPECT_LT((via_after[i] - via_before[i + offset]).norm(), 0.1);
+  for (std::size_t i = 0; i < via_after.size(); ++i) EXPECT_LT((via_after[i] - via_before[i + offset]).norm(), 0.15);
   // Half the speed: the remaining part takes about twice as long.
   const double remaining_before = before.endTime() - t1;
   const double remaining_after = after.endTime() - t1;

@@ -5,6 +5,7 @@
 #include <random>
 
 #include "dapcf/core/error.hpp"
+#include "dapcf/planning/voxel_grid.hpp"
 
 namespace dapcf {
 namespace {
@@ -130,7 +131,8 @@ TEST(MincoQuintic, JerkEnergyMatchesQuadrature) {
 
 // The full cost with every term active: velocity above a per-time limit, acceleration and
 // jerk limits violated, samples inside the collision margin of the sphere.
-TEST(MincoOptimizer, GradientMatchesFiniteDifferences) {
+// (Single-voxel obstacle lookup: the sphere's analytic nearest point at every sample.)
+MincoParams gradientTestParams() {
   MincoParams p;
   p.a_max_m_s2 = 0.5;
   p.j_max_m_s3 = 1.0;
@@ -139,8 +141,10 @@ TEST(MincoOptimizer, GradientMatchesFiniteDifferences) {
   p.weight_collision = 200.0;
   p.weight_time = 3.0;
   p.samples_per_piece = 8;
-  MincoOptimizer opt(p);
-  SphereMap map(Vec3(1.5, 0.35, 0.0), 0.2);
+  return p;
+}
+
+void expectGradientMatchesFiniteDifferences(MincoOptimizer& opt, const ObstacleMap& map) {
   BoundaryState head, tail;
   head.p_W = Vec3(0, 0, 0);
   head.v_W = Vec3(0.4, 0, 0);
@@ -168,6 +172,56 @@ TEST(MincoOptimizer, GradientMatchesFiniteDifferences) {
     const double fd = (opt.cost(xp, nullptr) - opt.cost(xm, nullptr)) / (2 * h);
     EXPECT_NEAR(g(i), fd, 1e-5 * std::max(1.0, std::abs(fd))) << "variable " << i;
   }
+}
+
+TEST(MincoOptimizer, GradientMatchesFiniteDifferences) {
+  MincoParams p = gradientTestParams();
+  p.collision_stencil = false;
+  MincoOptimizer opt(p);
+  expectGradientMatchesFiniteDifferences(opt, SphereMap(Vec3(1.5, 0.35, 0.0), 0.2));
+}
+
+// The 8-voxel stencil: d_o is the minimum over the voxels' obstacle points, smooth away from
+// ties between them (the sphere is placed off the voxel lattice's symmetry planes).
+TEST(MincoOptimizer, GradientMatchesFiniteDifferencesWithVoxelStencil) {
+  MincoParams p = gradientTestParams();
+  ASSERT_TRUE(p.collision_stencil);
+  MincoOptimizer opt(p);
+  expectGradientMatchesFiniteDifferences(opt, SphereMap(Vec3(1.5137, 0.3411, 0.0123), 0.2));
+}
+
+// Along a line past a voxelised obstacle the single-voxel lookup jumps where the line crosses
+// voxel faces (the voxel's nearest obstacle changes); the stencil's distance moves no faster
+// than the line (1-Lipschitz up to rounding), so L-BFGS sees a continuous J_c.
+TEST(MincoOptimizer, VoxelStencilDistanceIsContinuous) {
+  VoxelGridParams gp;
+  gp.origin_W = Vec3(-1, -1, -1);
+  gp.size_m = Vec3(2, 2, 2);
+  VoxelGrid grid(gp);
+  grid.fill(Occupancy::kFree);
+  // A staircase of voxels (a wall at 30° to the x axis) below the line.
+  for (double x = -0.8; x < 0.8; x += 0.01) grid.setPoint(Vec3(x, -0.3 + 0.577 * x * 0.3, 0.0), Occupancy::kOccupied);
+  grid.updateDistanceField();
+  BoundaryState head, tail;
+  head.p_W = Vec3(-0.5, 0, 0);
+  tail.p_W = Vec3(0.5, 0, 0);
+  double max_step[2] = {0.0, 0.0};
+  for (int stencil = 0; stencil < 2; ++stencil) {
+    MincoParams p;
+    p.collision_stencil = stencil == 1;
+    MincoOptimizer opt(p);
+    opt.setProblem(head, tail, 1, &grid, SpeedLimitProfile::constant(1.0));
+    const double ds = 0.0005;
+    Vec3 n;
+    double prev = opt.obstacleDistance(Vec3(-0.6, 0.013, 0.007), &n);
+    for (double x = -0.6 + ds; x < 0.6; x += ds) {
+      const double d = opt.obstacleDistance(Vec3(x, 0.013, 0.007), &n);
+      max_step[stencil] = std::max(max_step[stencil], std::abs(d - prev));
+      prev = d;
+    }
+  }
+  EXPECT_GT(max_step[0], 4.0 * 0.0005);   // the single-voxel lookup jumps
+  EXPECT_LE(max_step[1], 1.0001 * 0.0005);  // the stencil does not
 }
 
 TEST(MincoOptimizer, RespectsSpeedLimitAndAvoidsObstacle) {

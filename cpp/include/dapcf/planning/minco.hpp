@@ -113,9 +113,19 @@ struct MincoParams {
   double penalty_smoothing = 1.0e-2; // μ of the C¹ hinge, in the squared units of each limit
   double limit_scale = 0.95;         // fraction of v/a/j limits used inside the cost
   int max_iterations = 300;
-  double rel_cost_tolerance = 1.0e-4;  // stop when J changed relatively by less over 3 iterations
+  // Stop when J changed relatively by less over 3 iterations. With the stencil's continuous
+  // J_c, 1e-3 ends within 0.5 % of the cost that 1e-4 reaches, in 2–3× fewer evaluations
+  // (planner_bench, paper tunnels).
+  double rel_cost_tolerance = 1.0e-3;
   double grad_tolerance = 1.0e-6;      // ‖∂J/∂x‖ relative to max(1, ‖x‖)
   int memory = 8;                      // L-BFGS history
+  // J_c's nearest obstacle for a sample: the nearest among the obstacles that the distance field
+  // holds for the 8 voxels around the sample (true), or the one of the sample's own voxel
+  // (false). A voxel's nearest obstacle switches at voxel faces, so with one voxel d_o(p) jumps
+  // there and line searches stall; the 8-voxel minimum is continuous except where the stencil's
+  // best obstacle changes (≈ half the cost evaluations in the paper tunnels). Lookups are cached
+  // per optimisation (the map is constant during one).
+  bool collision_stencil = true;
   void validate() const;
 };
 
@@ -152,6 +162,9 @@ class MincoOptimizer {
                   double t0_s, double yaw_rad, PolynomialTrajectory* out, MincoInfo* info = nullptr);
 
   const MincoQuintic& minco() const { return minco_; }
+  // d_o(p) and its normal n^o as J_c sees them (MincoParams::collision_stencil), on the map of
+  // the last setProblem()/optimize(); requires a map.
+  double obstacleDistance(const Vec3& p, Vec3* normal);
 
  private:
   MincoParams params_;
@@ -164,6 +177,36 @@ class MincoOptimizer {
   Eigen::VectorXd T_, gT_;
   Eigen::MatrixX3d gc_;
   Eigen::VectorXd piece_slope_sum_;
+  // Direct-mapped cache of the stencils (the map's nearest obstacle point for each voxel centre
+  // of a 2×2×2 block, keyed by the block's lower corner), valid for one optimize(). Compact:
+  // floats are ample for points within a map, and 2^13 entries stay in cache.
+  struct VoxelObstacle {
+    std::uint64_t key = ~std::uint64_t{0};
+    std::uint32_t generation = 0;
+    std::uint32_t has_obstacle = 0;  // bit c: voxel c has an obstacle within the maximum distance
+    float s[8][3] = {};              // nearest obstacle point seen from voxel c's centre
+    float offset[8] = {};  // |centre − s| − distance(centre): half a voxel for voxel obstacles
+  };
+  const VoxelObstacle& stencil(std::int64_t i, std::int64_t j, std::int64_t k) {
+    const std::uint64_t key = voxelKey(i, j, k);
+    const VoxelObstacle& e = voxel_cache_[voxelSlot(key)];
+    return (e.key == key && e.generation == generation_) ? e : fillStencil(i, j, k, key);
+  }
+  static std::uint64_t voxelKey(std::int64_t i, std::int64_t j, std::int64_t k) {
+    // 21 bits per axis (±1e6 voxels around the bounds' corner) identify the voxel.
+    constexpr std::int64_t kBias = std::int64_t{1} << 20;
+    return (static_cast<std::uint64_t>(i + kBias) << 42) | (static_cast<std::uint64_t>(j + kBias) << 21) |
+           static_cast<std::uint64_t>(k + kBias);
+  }
+  std::size_t voxelSlot(std::uint64_t key) const {
+    return static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> 51) & (voxel_cache_.size() - 1);
+  }
+  const VoxelObstacle& fillStencil(std::int64_t i, std::int64_t j, std::int64_t k, std::uint64_t key);
+  std::vector<VoxelObstacle> voxel_cache_;
+  // The map's constants, read once per problem (virtual calls in the hot loop otherwise).
+  double map_res_ = 0.0, map_max_distance_ = 0.0;
+  Vec3 map_min_ = Vec3::Zero();
+  std::uint32_t generation_ = 0;
 };
 
 }  // namespace dapcf
