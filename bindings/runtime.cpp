@@ -153,6 +153,7 @@ DAPCF_BINDING(80, runtime) {
       .def_readwrite("initial_free_half_width_m", &MissionParams::initial_free_half_width_m)
       .def_readwrite("hover_time_s", &MissionParams::hover_time_s)
       .def_readwrite("land_speed_m_s", &MissionParams::land_speed_m_s)
+      .def_readwrite("touchdown_speed_m_s", &MissionParams::touchdown_speed_m_s)
       .def_readwrite("goal_tolerance_m", &MissionParams::goal_tolerance_m)
       .def_readwrite("settle_tolerance_m", &MissionParams::settle_tolerance_m)
       .def_readwrite("hold_timeout_s", &MissionParams::hold_timeout_s)

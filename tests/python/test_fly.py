@@ -47,14 +47,26 @@ def test_planner_failure_mid_flight_makes_the_vehicle_hover(tmp_path):
                                "mission": {"hold_timeout_s": 2.0}}))
     s = r.summary
     assert not s["collided"]
+    assert s["reason"] == "landed without reaching the goal"
     texts = [e[2] for e in r.events]
     assert any("hold: planner: stop and hover" in t for t in texts)
     assert any("-> land" in t for t in texts)  # held, then landed after the hold timeout
+    assert any("-> landed" in t for t in texts)
     tel = r.telemetry
     hold = tel["phase"] == 7
     assert hold.any()
     v = np.linalg.norm(tel["v_true"][hold], axis=1)
     assert v[-1] < 0.2  # it came to rest
+
+
+def test_floor_contact_in_a_landing_is_a_touchdown_only_when_slow(tmp_path):
+    # Same flight as above: its landing in the tunnel meets the floor at ≈ 0.15 m/s.
+    params = {"faults": {"planner_failure_after_s": 2.5}, "mission": {"hold_timeout_s": 2.0}}
+    slow = run_flight(cfg(tunnel="straight", seed=2, params=params), write_log=False).summary
+    params["mission"]["touchdown_speed_m_s"] = 0.01
+    strict = run_flight(cfg(tunnel="straight", seed=2, params=params), write_log=False).summary
+    assert not slow["collided"] and strict["collided"]
+    assert strict["reason"].startswith("collision")
 
 
 def test_nan_odometry_trips_the_watchdog(tmp_path):

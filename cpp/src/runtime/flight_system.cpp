@@ -646,8 +646,16 @@ void FlightSystem::supervisorStep(double t) {
     exec_->stop();
   };
 
-  // Collisions end the flight at once (the simulator's contact report).
-  if (truth.collided && !s.collided) {
+  // Collisions end the flight at once (the simulator's contact report), except the floor meeting
+  // a landing vehicle slowly: that is the touchdown, a little before the landing's end.
+  const bool touchdown = truth.collided && s.phase == MissionPhase::kLand && truth.contact.normal_W.z() > 0.9 &&
+                         truth.state.v_W.norm() <= m.touchdown_speed_m_s;
+  if (touchdown && !s.done) {
+    a.motors_off = true;
+    setPhase(t, MissionPhase::kLanded, "touchdown (floor contact)");
+    finish(false, s.reached_goal ? "mission complete" : "landed without reaching the goal");
+  }
+  if (truth.collided && !s.collided && !s.done) {
     s.collided = true;
     setPhase(t, MissionPhase::kAborted, "collision");
     a.motors_off = true;

@@ -31,6 +31,7 @@ void MissionParams::validate() const {
   requireInRange("initial_free_half_width_m", initial_free_half_width_m, 0.0, 5.0);
   requireNonNegative("hover_time_s", hover_time_s);
   requirePositive("land_speed_m_s", land_speed_m_s);
+  requirePositive("touchdown_speed_m_s", touchdown_speed_m_s);
   requirePositive("goal_tolerance_m", goal_tolerance_m);
   requirePositive("settle_tolerance_m", settle_tolerance_m);
   requirePositive("hold_timeout_s", hold_timeout_s);

@@ -40,6 +40,9 @@ struct MissionParams {
   double initial_free_half_width_m = 0.4;
   double hover_time_s = 1.5;          // hover at the goal before landing
   double land_speed_m_s = 0.3;
+  // Floor contact during the landing at up to this speed is the touchdown, not a collision
+  // (ArduPilot's final-descent LAND_SPEED default is 0.5 m/s).
+  double touchdown_speed_m_s = 0.5;
   double goal_tolerance_m = 0.15;
   double settle_tolerance_m = 0.08;   // take-off done when this close to its end point
   double hold_timeout_s = 6.0;        // hold (planner failure) longer than this → land
