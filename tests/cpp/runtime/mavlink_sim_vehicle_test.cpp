@@ -4,6 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
+#include "dapcf/runtime/clock.hpp"
 #include "runtime/link_test_util.hpp"
 
 namespace dapcf {
@@ -23,10 +26,12 @@ void commandFor(CompanionLink& link, double seconds, const Vec4& thrust) {
   }
 }
 
-double eventTime(const MavlinkSimVehicle& v, const std::string& what) {
+// The last event containing `what` (its vehicle boot time and text).
+LinkEvent lastEvent(const MavlinkSimVehicle& v, const std::string& what) {
+  LinkEvent out{kNaN, ""};
   for (const LinkEvent& e : v.events())
-    if (e.text.find(what) != std::string::npos) return e.t_mono_s;
-  return kNaN;
+    if (e.text.find(what) != std::string::npos) out = e;
+  return out;
 }
 
 TEST(MavlinkSimVehicle, HoldsUntilCommandedThenLandsOnSilenceAndRecovers) {
@@ -41,20 +46,26 @@ TEST(MavlinkSimVehicle, HoldsUntilCommandedThenLandsOnSilenceAndRecovers) {
 
   CompanionEnd comp(veh.vehicle->localPort(), key);
   const double hover = VehicleParams{}.hoverThrustPerRotorN();
+  setThreadRealtimePriority(30);  // this thread plays the flight loop (where permitted)
   commandFor(*comp.link, 0.2, Vec4::Constant(hover));
   EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
   const double t_stop = veh.vehicle->bootSeconds();
   ASSERT_TRUE(eventually(0.5, [&] { return veh.vehicle->mode() == SimVehicleMode::kFailsafeLand; }));
-  const double t_fs = eventTime(*veh.vehicle, "command timeout");
-  ASSERT_TRUE(std::isfinite(t_fs));
-  EXPECT_GE(t_fs, t_stop + 0.05 - 0.003);
-  EXPECT_LE(t_fs, t_stop + 0.05 + 0.03);  // 1 kHz detection plus scheduling slack
+  const LinkEvent fs = lastEvent(*veh.vehicle, "command timeout");
+  ASSERT_TRUE(std::isfinite(fs.t_mono_s));
+  EXPECT_GE(fs.t_mono_s, t_stop - 0.01);
+  EXPECT_LE(fs.t_mono_s, t_stop + 0.05 + 0.03);
+  // The silence the vehicle measured: past the 50 ms bound by at most its 1 kHz tick plus slack.
+  double silence_ms = 0.0;
+  ASSERT_EQ(std::sscanf(fs.text.c_str(), "command timeout (%lf ms", &silence_ms), 1) << fs.text;
+  EXPECT_GE(silence_ms, 50.0);
+  EXPECT_LE(silence_ms, 50.0 + 30.0);
   const double z0 = veh.vehicle->state().p_W.z();
   sleepS(0.8);
   EXPECT_LT(veh.vehicle->state().p_W.z(), z0 - 0.05);  // its own descent
   commandFor(*comp.link, 0.05, Vec4::Constant(hover));
   EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
-  EXPECT_TRUE(std::isfinite(eventTime(*veh.vehicle, "commands back")));
+  EXPECT_TRUE(std::isfinite(lastEvent(*veh.vehicle, "commands back").t_mono_s));
 
   const MavlinkSimVehicleRecord r = veh.vehicle->record();
   EXPECT_GT(r.physics_steps, 1000u);
