@@ -504,7 +504,7 @@ class VehicleLink:
                "link_lost": s["link_lost"], "max_gap_ms": s["max_gap_s"] * 1e3,
                "malformed": s["malformed"], "truncated": s["truncated"],
                "rejected_signature": s["rejected_signature"], "rejected_unsigned": s["rejected_unsigned"],
-               "scans": s["scans_rx"]}
+               "scans": s["scans_rx"], "realtime": s["realtime"]}
         self._last = (now, s)
         self.stats_records.append(rec)
         return [rec], self.core.take_events()
