@@ -188,6 +188,59 @@ def test_rotor_command_acceptance_rules():
     assert L.decode_rotor_command(m) is None
 
 
+def _capture(ep, msg_type, timeout_s=1.0):
+    """The next accepted message of msg_type at a pymavlink endpoint (a fake vehicle)."""
+    t_end = time.monotonic() + timeout_s
+    while time.monotonic() < t_end:
+        for m, _addr in ep.receive(0.05):
+            if m.get_type() == msg_type:
+                return m
+    return None
+
+
+def test_cpp_commands_decode_with_pymavlink(key_file):
+    """The C++ companion's rotor command, attitude fallback and ODOMETRY as pymavlink (an
+    independent MAVLink implementation with the same key) reads them."""
+    from dapcf.vehicles import load_vehicle
+
+    vp = load_vehicle()
+    key = L.load_key(key_file)
+    fake = L.Endpoint(("127.0.0.1", 0), key, L.VEHICLE_SYSID, L.VEHICLE_COMPID)
+    url = f"udp:127.0.0.1:{fake.address[1]}"
+    try:
+        lk = L.VehicleLink(url, key, vp)
+        seq = lk.send_command_now([1.0, 2.0, 3.0, 4.0])
+        c = L.decode_rotor_command(_capture(fake, "SET_ACTUATOR_CONTROL_TARGET"))
+        assert c is not None and c.seq == seq and not c.motors_off
+        assert np.allclose(c.thrust_frac, np.array([1.0, 2.0, 3.0, 4.0]) / vp.rotor_thrust_max_N, atol=1e-7)
+        assert fake.stats.rejected_signature == fake.stats.rejected_unsigned == 0
+
+        # Stock-firmware fallback: more thrust on the left rotors (1 rear-left, 2 front-left)
+        # lifts the left side: positive torque about x (same axis in FLU and FRD), a roll to the
+        # right, a positive roll rate.
+        att = L.VehicleLink(url, key, vp, params=L.LinkParams(mode="attitude"))
+        hover = vp.hover_thrust_per_rotor_N()
+        att.send_command_now([hover, hover + 0.2, hover + 0.2, hover])
+        m = _capture(fake, "SET_ATTITUDE_TARGET")
+        assert m is not None and m.type_mask == 128 and m.target_system == L.VEHICLE_SYSID
+        assert m.thrust == pytest.approx((4 * hover + 0.4) / (4 * vp.rotor_thrust_max_N), rel=1e-6)
+        assert m.body_roll_rate > 0.1 and abs(m.body_pitch_rate) < 1e-6
+
+        # External odometry: ENU/FLU in, NED/FRD (velocity in the body frame) out.
+        yaw = 0.3
+        q = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+        lk.send_odometry(12.5, [1.0, 2.0, 3.0], q, [0.5, 0.0, 0.0], [0.0, 0.0, 0.1])
+        o = _capture(fake, "ODOMETRY")
+        assert o is not None and o.time_usec == 12_500_000
+        assert np.allclose([o.x, o.y, o.z], [2.0, 1.0, -3.0], atol=1e-6)
+        assert np.allclose(o.q, L.quat_flu_enu_to_frd_ned(q), atol=1e-6)
+        v_body_frd = L.flu_to_frd(L._rotation(q).T @ np.array([0.5, 0.0, 0.0]))
+        assert np.allclose([o.vx, o.vy, o.vz], v_body_frd, atol=1e-6)
+        assert np.allclose([o.rollspeed, o.pitchspeed, o.yawspeed], [0.0, 0.0, -0.1], atol=1e-7)
+    finally:
+        fake.close()
+
+
 def test_scan_datagrams_are_authenticated():
     key = os.urandom(32)
     pts = np.random.default_rng(1).normal(size=(100, 3))
