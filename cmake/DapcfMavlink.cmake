@@ -34,3 +34,12 @@ find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 
 add_dependencies(dapcf_runtime dapcf_mavlink_generate)
 dapcf_vendor(dapcf_runtime LIBS dapcf_mavlink OpenSSL::Crypto)
+
+# No MAVLink header in a public header (DESIGN §3): such an include fails the configure.
+file(GLOB_RECURSE _dapcf_public_headers CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cpp/include/*.hpp)
+foreach(h ${_dapcf_public_headers})
+  file(STRINGS ${h} _mavlink_incs REGEX "^[ \t]*#[ \t]*include[ \t]*[<\"](ardupilotmega|common|standard|minimal|mavlink)[/_.]")
+  if(_mavlink_incs)
+    message(FATAL_ERROR "${h}: includes MAVLink; MAVLink stays in the runtime's .cpp files (DESIGN §3)")
+  endif()
+endforeach()
