@@ -12,10 +12,16 @@ namespace {
 using testing::Tunnel;
 using testing::TunnelKind;
 
-std::unique_ptr<OccupancyMap> mapFromScans(const Tunnel& t, double spacing = 0.3) {
+// The default map over the tunnel fixture's bounds.
+OccupancyMapParams paramsFor(const Tunnel& t) {
   OccupancyMapParams p;
   p.bounds_min_W = t.boundsMin();
   p.bounds_max_W = t.boundsMax();
+  return p;
+}
+
+std::unique_ptr<OccupancyMap> mapFromScans(const Tunnel& t, double spacing = 0.3) {
+  const OccupancyMapParams p = paramsFor(t);
   auto map = std::make_unique<OccupancyMap>(p);
   for (double s = -0.4; s <= t.length() + 0.4; s += spacing) {
     const Vec3 o = t.centreAt(s);
@@ -26,9 +32,7 @@ std::unique_ptr<OccupancyMap> mapFromScans(const Tunnel& t, double spacing = 0.3
 
 TEST(OccupancyMap, StartsUnknownAndScansCarveFreeSpace) {
   Tunnel t;
-  OccupancyMapParams p;
-  p.bounds_min_W = t.boundsMin();
-  p.bounds_max_W = t.boundsMax();
+  const OccupancyMapParams p = paramsFor(t);
   OccupancyMap map(p);
   const Vec3 c(1.0, 0.0, 0.3);
   EXPECT_EQ(map.occupancy(c), Occupancy::kUnknown);
@@ -49,9 +53,7 @@ TEST(OccupancyMap, StartsUnknownAndScansCarveFreeSpace) {
 // update, and leaves the rest of the scan as it is.
 TEST(OccupancyMap, ClearBoxWinsOverReturnsInside) {
   Tunnel t;
-  OccupancyMapParams p;
-  p.bounds_min_W = t.boundsMin();
-  p.bounds_max_W = t.boundsMax();
+  const OccupancyMapParams p = paramsFor(t);
   OccupancyMap with_box(p), without_box(p);
   const Vec3 o(1.0, 0.0, 0.3);
   std::vector<Vec3> pts = testing::syntheticScan(t, o, 8.0);
@@ -75,9 +77,7 @@ TEST(OccupancyMap, ClearBoxWinsOverReturnsInside) {
 // once), and would turn occupied if both returns counted.
 TEST(OccupancyMap, ReturnsInOneVoxelCountOncePerScan) {
   Tunnel t;
-  OccupancyMapParams p;
-  p.bounds_min_W = t.boundsMin();
-  p.bounds_max_W = t.boundsMax();
+  const OccupancyMapParams p = paramsFor(t);
   OccupancyMap map(p);
   const Vec3 o(1.0, 0.0, 0.3), target(1.5251, 0.0251, 0.3251), beyond(2.0, 0.05, 0.35);
   for (int i = 0; i < 3; ++i) ASSERT_EQ(map.insertScan(o, std::vector<Vec3>{beyond}), Status::kOk);
