@@ -63,8 +63,10 @@ Vec3 AStarFrontEnd::centre(std::int32_t idx) const {
 float AStarFrontEnd::clearance(const ObstacleMap& map, std::int32_t idx) {
   float& c = clear_[idx];
   if (std::isnan(c)) {
-    const Vec3 p = centre(idx);
-    c = map.occupancy(p) == Occupancy::kFree ? static_cast<float>(map.distance(p)) : -1.0f;
+    // The distance field counts unknown and occupied space as obstacles (ObstacleMap), so a
+    // positive distance means a free cell: no separate occupancy lookup (an octree descent).
+    const double d = map.distance(centre(idx));
+    c = d > 0.0 ? static_cast<float>(d) : -1.0f;
   }
   return c;
 }
