@@ -390,19 +390,25 @@ struct CompanionLink::Impl {
       const Vec3 J = vp.inertia_kg_m2;
       const Vec3 Jw = J.cwiseProduct(w);
       const Vec3 w_dot = (wrench.tail<3>() - w.cross(Jw)).cwiseQuotient(J);
-      const Vec3 w_sp = fluToFrd(w + w_dot * p.attitude_rate_time_constant_s);
-      const float thrust = static_cast<float>(std::clamp(thrust_N.sum() / (4.0 * vp.rotor_thrust_max_N), 0.0, 1.0));
-      const float q[4] = {1.0f, 0.0f, 0.0f, 0.0f};
-      ep.send(peer, [&](std::uint8_t s, std::uint8_t c, mavlink_status_t* st, mavlink_message_t* m) {
-        // type_mask 128: attitude ignored, body rates and thrust used.
-        mavlink_msg_set_attitude_target_pack_status(
-            s, c, st, m, static_cast<std::uint32_t>((now / 1000000) & 0xFFFFFFFF), link::kVehicleSysid,
-            link::kVehicleCompid, 128, q, static_cast<float>(w_sp.x()), static_cast<float>(w_sp.y()),
-            static_cast<float>(w_sp.z()), thrust);
-      });
+      sendRateTarget(w + w_dot * p.attitude_rate_time_constant_s, thrust_N.sum() / (4.0 * vp.rotor_thrust_max_N),
+                     now);
     }
     ++commands_sent;
     return s_now;
+  }
+
+  // w_sp_B: FLU [rad/s] (FRD on the wire); thrust: collective / (4 T_max), clamped to [0, 1].
+  void sendRateTarget(const Vec3& w_sp_B, double thrust, std::int64_t now) {
+    const Vec3 w_sp = fluToFrd(w_sp_B);
+    const auto t = static_cast<float>(std::clamp(thrust, 0.0, 1.0));
+    const float q[4] = {1.0f, 0.0f, 0.0f, 0.0f};
+    ep.send(peer, [&](std::uint8_t s, std::uint8_t c, mavlink_status_t* st, mavlink_message_t* m) {
+      // type_mask 128: attitude ignored, body rates and thrust used.
+      mavlink_msg_set_attitude_target_pack_status(s, c, st, m, static_cast<std::uint32_t>((now / 1000000) & 0xFFFFFFFF),
+                                                  link::kVehicleSysid, link::kVehicleCompid, 128, q,
+                                                  static_cast<float>(w_sp.x()), static_cast<float>(w_sp.y()),
+                                                  static_cast<float>(w_sp.z()), t);
+    });
   }
 
   CompanionLinkParams p;
@@ -478,6 +484,12 @@ bool CompanionLink::waitHeartbeat(double timeout_s) const {
 std::uint32_t CompanionLink::sendCommandNow(const Vec4& thrust_N) {
   if (!thrust_N.allFinite()) throw ConfigError("thrust_N", "must be finite");
   return impl_->sendCommand(thrust_N, monotonicNs());
+}
+
+void CompanionLink::sendRateTargetNow(const Vec3& w_B, double thrust_fraction) {
+  if (!w_B.allFinite() || !std::isfinite(thrust_fraction)) throw ConfigError("w_B", "must be finite");
+  impl_->sendRateTarget(w_B, thrust_fraction, monotonicNs());
+  ++impl_->commands_sent;
 }
 
 void CompanionLink::sendOdometry(double t_mono_s, const Vec3& p_W, const Vec4& q_WB, const Vec3& v_W,

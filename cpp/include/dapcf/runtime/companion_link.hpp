@@ -80,6 +80,9 @@ class CompanionLink {
 
   // Sends one rotor command at once, outside the transmit thread (bench, tests); its sequence.
   std::uint32_t sendCommandNow(const Vec4& thrust_N);
+  // Sends one SET_ATTITUDE_TARGET at once, whatever the mode (tests, bench): body rates w_B in
+  // FLU [rad/s] (FRD on the wire), thrust_fraction = collective / (4·rotor_thrust_max_N).
+  void sendRateTargetNow(const Vec3& w_B, double thrust_fraction);
   // External odometry to the FC (ODOMETRY, local NED, body FRD).
   void sendOdometry(double t_mono_s, const Vec3& p_W, const Vec4& q_WB, const Vec3& v_W, const Vec3& w_B);
 
