@@ -332,6 +332,8 @@ DAPCF_BINDING(85, link) {
            py::call_guard<py::gil_scoped_release>())
       .def("send_command_now", &CompanionLink::sendCommandNow, py::arg("thrust_N"),
            py::call_guard<py::gil_scoped_release>())
+      .def("send_rate_target_now", &CompanionLink::sendRateTargetNow, py::arg("w_B"), py::arg("thrust_fraction"),
+           py::call_guard<py::gil_scoped_release>())
       .def("send_odometry", &CompanionLink::sendOdometry, py::arg("t_mono_s"), py::arg("p_W"), py::arg("q_WB"),
            py::arg("v_W"), py::arg("w_B"))
       .def("take_round_trips",
@@ -369,6 +371,18 @@ DAPCF_BINDING(85, link) {
 
   // ---- vehicle side --------------------------------------------------------------------------
   py::enum_<VehicleFailsafe>(m, "VehicleFailsafe").value("land", VehicleFailsafe::kLand).value("cut", VehicleFailsafe::kCut);
+  py::enum_<SimFirmware>(m, "SimFirmware").value("lua", SimFirmware::kLuaScript).value("stock", SimFirmware::kStock);
+  py::class_<RatePidParams>(m, "RatePidParams", "One axis of the stock rate loop (ArduPilot ATC_RAT_* units)")
+      .def(py::init<>())
+      .def_readwrite("p", &RatePidParams::p)
+      .def_readwrite("i", &RatePidParams::i)
+      .def_readwrite("d", &RatePidParams::d)
+      .def_readwrite("ff", &RatePidParams::ff)
+      .def_readwrite("imax", &RatePidParams::imax)
+      .def_readwrite("fltt_hz", &RatePidParams::fltt_hz)
+      .def_readwrite("flte_hz", &RatePidParams::flte_hz)
+      .def_readwrite("fltd_hz", &RatePidParams::fltd_hz)
+      .def("validate", &RatePidParams::validate, py::arg("prefix"));
   py::class_<MavlinkSimVehicleParams>(m, "MavlinkSimVehicleParams")
       .def(py::init<>())
       .def_readwrite("host", &MavlinkSimVehicleParams::host)
@@ -387,6 +401,11 @@ DAPCF_BINDING(85, link) {
       .def_readwrite("ground_z_m", &MavlinkSimVehicleParams::ground_z_m)
       .def_readwrite("max_catchup_steps", &MavlinkSimVehicleParams::max_catchup_steps)
       .def_readwrite("realtime_priority", &MavlinkSimVehicleParams::realtime_priority)
+      .def_readwrite("firmware", &MavlinkSimVehicleParams::firmware)
+      .def_readwrite("rate_roll", &MavlinkSimVehicleParams::rate_roll)
+      .def_readwrite("rate_pitch", &MavlinkSimVehicleParams::rate_pitch)
+      .def_readwrite("rate_yaw", &MavlinkSimVehicleParams::rate_yaw)
+      .def_readwrite("max_body_rate_rad_s", &MavlinkSimVehicleParams::max_body_rate_rad_s)
       .def("validate", &MavlinkSimVehicleParams::validate);
 
   py::class_<MavlinkSimVehicle>(m, "MavlinkSimVehicle",
@@ -403,6 +422,7 @@ DAPCF_BINDING(85, link) {
       .def("boot_s", &MavlinkSimVehicle::bootSeconds)
       .def_property_readonly("mode", [](const MavlinkSimVehicle& v) { return std::string(toString(v.mode())); })
       .def_property_readonly("command_thrust", &MavlinkSimVehicle::commandThrust)
+      .def_property_readonly("attitude_target", &MavlinkSimVehicle::attitudeTarget)
       .def_property_readonly("state", &MavlinkSimVehicle::state)
       .def_property_readonly("events", [](const MavlinkSimVehicle& v) { return eventList(v.events()); })
       .def("set_transmit_enabled", &MavlinkSimVehicle::setTransmitEnabled, py::arg("on"))
@@ -422,6 +442,8 @@ DAPCF_BINDING(85, link) {
         d["mode"] = std::string(toString(r.mode));
         d["commands_accepted"] = r.commands_accepted;
         d["commands_rejected"] = r.commands_rejected;
+        d["commands_ignored"] = r.commands_ignored;
+        d["firmware"] = r.firmware == SimFirmware::kStock ? "stock" : "lua";
         d["odometry_in"] = r.odometry_in;
         d["scans_sent"] = r.scans_sent;
         d["realtime"] = r.realtime;

@@ -34,6 +34,17 @@ const char* toString(SimVehicleMode m) {
   return "unknown";
 }
 
+void RatePidParams::validate(const std::string& prefix) const {
+  requireInRange(prefix + ".p", p, 0.0, 10.0);
+  requireInRange(prefix + ".i", i, 0.0, 20.0);
+  requireInRange(prefix + ".d", d, 0.0, 1.0);
+  requireInRange(prefix + ".ff", ff, 0.0, 10.0);
+  requireInRange(prefix + ".imax", imax, 0.0, 1.0);
+  requireInRange(prefix + ".fltt_hz", fltt_hz, 0.0, 500.0);
+  requireInRange(prefix + ".flte_hz", flte_hz, 0.0, 500.0);
+  requireInRange(prefix + ".fltd_hz", fltd_hz, 0.0, 500.0);
+}
+
 void MavlinkSimVehicleParams::validate() const {
   requireInRange("port", port, 0, 65535);
   requireInRange("command_timeout_s", command_timeout_s, 0.001, 10.0);
@@ -48,6 +59,10 @@ void MavlinkSimVehicleParams::validate() const {
   requireFinite("ground_z_m", ground_z_m);
   requireInRange("max_catchup_steps", max_catchup_steps, 1, 100000);
   requireInRange("realtime_priority", realtime_priority, 0, 99);
+  rate_roll.validate("rate_roll");
+  rate_pitch.validate("rate_pitch");
+  rate_yaw.validate("rate_yaw");
+  requireInRange("max_body_rate_rad_s", max_body_rate_rad_s, 0.1, 50.0);
 }
 
 namespace {
@@ -89,6 +104,103 @@ class HoldController {
   Allocation alloc_;
 };
 
+// One axis of the stock flight controller's rate PID (AC_PID semantics, our own code): target,
+// error and derivative low-pass filters, P on the filtered error, D on its derivative, I limited
+// to ±imax and frozen while the mixer saturates, FF on the filtered target.
+class RatePid {
+ public:
+  void configure(const RatePidParams& p, double dt) {
+    p_ = p;
+    dt_ = dt;
+    a_t_ = alpha(p.fltt_hz);
+    a_e_ = alpha(p.flte_hz);
+    a_d_ = alpha(p.fltd_hz);
+    reset();
+  }
+  void reset() {
+    first_ = true;
+    target_ = error_ = deriv_ = integ_ = 0.0;
+  }
+  // Normalised output (before the mixer's limits).
+  double update(double target, double measured, bool freeze_i) {
+    if (first_) {
+      target_ = target;
+      error_ = target - measured;
+      deriv_ = 0.0;
+      first_ = false;
+    } else {
+      target_ += a_t_ * (target - target_);
+      const double e_prev = error_;
+      error_ += a_e_ * ((target_ - measured) - error_);
+      deriv_ += a_d_ * ((error_ - e_prev) / dt_ - deriv_);
+    }
+    if (!freeze_i) integ_ = std::clamp(integ_ + p_.i * error_ * dt_, -p_.imax, p_.imax);
+    return p_.p * error_ + integ_ + p_.d * deriv_ + p_.ff * target_;
+  }
+
+ private:
+  double alpha(double hz) const { return hz > 0.0 ? dt_ / (dt_ + 1.0 / (2.0 * M_PI * hz)) : 1.0; }
+  RatePidParams p_;
+  double dt_ = 1e-3, a_t_ = 1.0, a_e_ = 1.0, a_d_ = 1.0;
+  bool first_ = true;
+  double target_ = 0.0, error_ = 0.0, deriv_ = 0.0, integ_ = 0.0;
+};
+
+// Stock firmware's rate loop and mixer: body-rate PIDs → normalised roll/pitch/yaw (1 = each
+// rotor ±0.5·T_max on that axis, ArduPilot's normalised quad-X factors) → torque → rotor thrusts
+// by M_t⁻¹; limits: roll/pitch scaled to fit the rotor range, then yaw reduced to what fits,
+// then the collective moved (ArduPilot's output_armed_stabilizing priorities).
+class StockRateLoop {
+ public:
+  StockRateLoop(const MavlinkSimVehicleParams& p, const VehicleParams& vp, double dt) : vp_(vp), alloc_(vp) {
+    const RatePidParams* axes[3] = {&p.rate_roll, &p.rate_pitch, &p.rate_yaw};
+    for (int a = 0; a < 3; ++a) {
+      pid_[a].configure(*axes[a], dt);
+      tau_full_(a) = 0.5 * vp.rotor_thrust_max_N / alloc_.inverse().col(a + 1).cwiseAbs().maxCoeff();
+    }
+  }
+  void reset() {
+    for (RatePid& r : pid_) r.reset();
+    sat_rp_ = sat_y_ = false;
+  }
+  // w_sp_B, w_B: FLU [rad/s]; thrust_frac: collective / (4 T_max).
+  Vec4 thrusts(const Vec3& w_sp_B, const Vec3& w_B, double thrust_frac) {
+    Vec3 tau;
+    for (int a = 0; a < 3; ++a)
+      tau(a) = std::clamp(pid_[a].update(w_sp_B(a), w_B(a), a < 2 ? sat_rp_ : sat_y_), -1.0, 1.0) * tau_full_(a);
+    const Mat4& Mi = alloc_.inverse();
+    const double lo = vp_.rotor_thrust_min_N, hi = vp_.rotor_thrust_max_N, range = hi - lo;
+    auto span = [](const Vec4& v) { return v.maxCoeff() - v.minCoeff(); };
+    Vec4 rp = Mi.col(1) * tau.x() + Mi.col(2) * tau.y();
+    const Vec4 y = Mi.col(3) * tau.z();
+    double s = 1.0;
+    sat_rp_ = sat_y_ = false;
+    if (span(rp) > range) {
+      rp *= range / span(rp);
+      s = 0.0;
+      sat_rp_ = sat_y_ = true;
+    } else if (span(rp + y) > range) {
+      double a = 0.0, b = 1.0;  // span(rp + s·y) is convex in s with span(rp) ≤ range
+      for (int k = 0; k < 30; ++k) {
+        const double m = 0.5 * (a + b);
+        (span(rp + m * y) <= range ? a : b) = m;
+      }
+      s = a;
+      sat_y_ = true;
+    }
+    const Vec4 v = rp + s * y + Mi.col(0) * (thrust_frac * 4.0 * vp_.rotor_thrust_max_N);
+    const double shift = std::min(std::max(0.0, lo - v.minCoeff()), hi - v.maxCoeff());
+    return (v.array() + shift).cwiseMax(lo).cwiseMin(hi).matrix();
+  }
+
+ private:
+  VehicleParams vp_;
+  Allocation alloc_;
+  RatePid pid_[3];
+  Vec3 tau_full_;
+  bool sat_rp_ = false, sat_y_ = false;
+};
+
 struct Peer {
   wire::Address addr;
   std::int64_t seen_ns = 0;
@@ -102,6 +214,7 @@ struct MavlinkSimVehicle::Impl {
       : p((params.validate(), params)),
         vp((vehicle.validate(), vehicle)),
         ctrl(vehicle),
+        rate_loop(p, vp, s ? s->simulator().dt() : 1e-3),
         key(k),
         sim(std::move(s)),
         ep(endpointParams(params, k)) {
@@ -229,9 +342,25 @@ struct MavlinkSimVehicle::Impl {
         break;
       }
       case MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: {
+        if (p.firmware != SimFirmware::kLuaScript) {  // stock Copter does not handle it
+          std::lock_guard<std::mutex> lock(cmd_m);
+          ++commands_ignored;
+          break;
+        }
         mavlink_set_actuator_control_target_t x;
         mavlink_msg_set_actuator_control_target_decode(&m, &x);
         command(x, from, now);
+        break;
+      }
+      case MAVLINK_MSG_ID_SET_ATTITUDE_TARGET: {
+        if (p.firmware != SimFirmware::kStock) {  // the script registers only for #139
+          std::lock_guard<std::mutex> lock(cmd_m);
+          ++commands_ignored;
+          break;
+        }
+        mavlink_set_attitude_target_t x;
+        mavlink_msg_set_attitude_target_decode(&m, &x);
+        attitudeTarget(x, from, now);
         break;
       }
       case MAVLINK_MSG_ID_TIMESYNC: {
@@ -291,13 +420,7 @@ struct MavlinkSimVehicle::Impl {
       last_cmd_ns = now;
       for (int i = 0; i < 4; ++i) cmd_thrust(i) = static_cast<double>(x.controls[i]) * vp.rotor_thrust_max_N;
       if (x.controls[5] >= 0.5f) cmd_thrust.setConstant(vp.rotor_thrust_min_N);
-      if (mode == SimVehicleMode::kHold) {
-        mode = SimVehicleMode::kCompanion;
-        pending_event = "companion took control";
-      } else if (mode == SimVehicleMode::kFailsafeLand || mode == SimVehicleMode::kFailsafeCut) {
-        pending_event = std::string("commands back: control to the companion (was ") + toString(mode) + ")";
-        mode = SimVehicleMode::kCompanion;
-      }
+      takeControl();
     }
     if (!pending_event.empty()) {
       event(now, pending_event);
@@ -318,8 +441,54 @@ struct MavlinkSimVehicle::Impl {
     }
   }
 
+  // Stock GUIDED_NOGPS: addressed to us, attitude ignored with body rates and thrust used
+  // (type_mask bits 0-2 and 6 clear, bit 7 set), finite, thrust in [0, 1]. Replays are the
+  // signature's business (MAVLink 2 timestamps); the message has no sequence of its own.
+  void attitudeTarget(const mavlink_set_attitude_target_t& x, const wire::Address& from, std::int64_t now) {
+    constexpr std::uint8_t kRates = 0b00000111, kThrust = 0b01000000, kAttitude = 0b10000000;
+    const bool ok = x.target_system == link::kVehicleSysid &&
+                    (x.target_component == link::kVehicleCompid || x.target_component == 0) &&
+                    (x.type_mask & (kRates | kThrust | kAttitude)) == kAttitude && std::isfinite(x.body_roll_rate) &&
+                    std::isfinite(x.body_pitch_rate) && std::isfinite(x.body_yaw_rate) && std::isfinite(x.thrust) &&
+                    x.thrust >= 0.0f && x.thrust <= 1.0f;
+    {
+      std::lock_guard<std::mutex> lock(cmd_m);
+      if (!ok) {
+        ++commands_rejected;
+        return;
+      }
+      ++commands_accepted;
+      last_cmd_ns = now;
+      const Vec3 w_frd(x.body_roll_rate, x.body_pitch_rate, x.body_yaw_rate);
+      att_w_B = fluToFrd(w_frd).cwiseMax(-p.max_body_rate_rad_s).cwiseMin(p.max_body_rate_rad_s);  // FRD → FLU
+      att_thrust = x.thrust;
+      have_att = true;
+      takeControl();
+    }
+    if (!pending_event.empty()) {
+      event(now, pending_event);
+      pending_event.clear();
+    }
+    std::lock_guard<std::mutex> lock(peers_m);
+    companion = from;
+  }
+
+  // Under cmd_m: an accepted command hands control to the companion.
+  void takeControl() {
+    if (mode == SimVehicleMode::kHold) {
+      mode = SimVehicleMode::kCompanion;
+      pending_event = "companion took control";
+      rate_reset = true;
+    } else if (mode == SimVehicleMode::kFailsafeLand || mode == SimVehicleMode::kFailsafeCut) {
+      pending_event = std::string("commands back: control to the companion (was ") + toString(mode) + ")";
+      mode = SimVehicleMode::kCompanion;
+      rate_reset = true;
+    }
+  }
+
   // ---- physics thread --------------------------------------------------------------------
-  Vec4 rotorThrusts(std::int64_t now, const VehicleState& st) {
+  // w_meas_B: the flight controller's gyro (FLU), for its rate loop.
+  Vec4 rotorThrusts(std::int64_t now, const VehicleState& st, const Vec3& w_meas_B) {
     std::lock_guard<std::mutex> lock(cmd_m);
     if (mode == SimVehicleMode::kCompanion && now - last_cmd_ns > static_cast<std::int64_t>(p.command_timeout_s * 1e9)) {
       mode = p.failsafe == VehicleFailsafe::kLand ? SimVehicleMode::kFailsafeLand : SimVehicleMode::kFailsafeCut;
@@ -332,6 +501,13 @@ struct MavlinkSimVehicle::Impl {
     }
     switch (mode) {
       case SimVehicleMode::kCompanion:
+        if (p.firmware == SimFirmware::kStock) {
+          if (rate_reset) {
+            rate_loop.reset();
+            rate_reset = false;
+          }
+          return rate_loop.thrusts(att_w_B, w_meas_B, att_thrust);
+        }
         return cmd_thrust;
       case SimVehicleMode::kHold:
         return ctrl.thrusts(st, hold_p, p.hold_yaw_rad, nullptr);
@@ -359,6 +535,7 @@ struct MavlinkSimVehicle::Impl {
     VehicleState st = sim->simulator().state();
     RotorCommand rc;
     std::uint32_t scan_seq = 0;
+    Vec3 gyro_B = st.w_B;  // until the first IMU sample
     while (running.load()) {
       const double t = static_cast<double>(k + 1) * dt;
       if (t > duration_s) break;
@@ -379,7 +556,7 @@ struct MavlinkSimVehicle::Impl {
       now = monotonicNs();
       const std::int64_t late_ns = now - deadline;
       rc.t_s = sim->simulator().time();
-      rc.thrust_N = rotorThrusts(now, st);
+      rc.thrust_N = rotorThrusts(now, st, gyro_B);
       if (!pending_phys_event.empty()) {
         event(now, pending_phys_event);
         pending_phys_event.clear();
@@ -388,6 +565,7 @@ struct MavlinkSimVehicle::Impl {
       sim->step(t, &fb);
       const std::int64_t step_ns = monotonicNs() - now;
       st = sim->simulator().state();
+      if (fb.sensors.has_imu && fb.sensors.imu.gyro_B.allFinite()) gyro_B = fb.sensors.imu.gyro_B;
       ++k;
       {
         std::lock_guard<std::mutex> lock(state_m);
@@ -496,6 +674,7 @@ struct MavlinkSimVehicle::Impl {
   MavlinkSimVehicleParams p;
   VehicleParams vp;
   HoldController ctrl;
+  StockRateLoop rate_loop;  // physics thread
   std::optional<SigningKey> key;
   std::shared_ptr<SimulatedVehicle> sim;
   wire::Endpoint ep;
@@ -523,7 +702,11 @@ struct MavlinkSimVehicle::Impl {
   std::int64_t last_cmd_ns = 0;
   std::int64_t last_seq = -1;
   Vec3 hold_p;
-  std::uint64_t commands_accepted = 0, commands_rejected = 0;
+  std::uint64_t commands_accepted = 0, commands_rejected = 0, commands_ignored = 0;
+  Vec3 att_w_B = Vec3::Zero();     // stock: rate setpoint FLU
+  double att_thrust = 0.0;         // stock: collective / (4 T_max)
+  bool have_att = false;
+  bool rate_reset = true;
   std::string pending_event;       // receive thread
   std::string pending_phys_event;  // physics thread (set under cmd_m or state_m, sent after)
 
@@ -592,7 +775,9 @@ MavlinkSimVehicleRecord MavlinkSimVehicle::record() const {
     r.mode = i.mode;
     r.commands_accepted = i.commands_accepted;
     r.commands_rejected = i.commands_rejected;
+    r.commands_ignored = i.commands_ignored;
   }
+  r.firmware = i.p.firmware;
   r.overruns = i.overruns.load();
   r.odometry_in = i.odometry_in.load();
   r.scans_sent = i.scans_sent.load();
@@ -609,6 +794,14 @@ SimVehicleMode MavlinkSimVehicle::mode() const {
 Vec4 MavlinkSimVehicle::commandThrust() const {
   std::lock_guard<std::mutex> lock(impl_->cmd_m);
   return impl_->cmd_thrust;
+}
+
+Vec4 MavlinkSimVehicle::attitudeTarget() const {
+  std::lock_guard<std::mutex> lock(impl_->cmd_m);
+  if (!impl_->have_att) return nanVec4();
+  Vec4 out;
+  out << impl_->att_thrust, impl_->att_w_B;
+  return out;
 }
 
 VehicleState MavlinkSimVehicle::state() const {

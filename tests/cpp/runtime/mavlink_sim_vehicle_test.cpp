@@ -5,7 +5,9 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <functional>
 
+#include "dapcf/core/quaternion.hpp"
 #include "dapcf/runtime/clock.hpp"
 #include "runtime/link_test_util.hpp"
 
@@ -89,6 +91,157 @@ TEST(MavlinkSimVehicle, CutFailsafeStopsTheMotors) {
   EXPECT_LT(s.thrust_N.maxCoeff(), 0.5);
 }
 
+// Signed SET_ATTITUDE_TARGET at 500 Hz for `seconds`; calls sample() after each.
+void rateTargetFor(CompanionLink& link, double seconds, const Vec3& w_B, double thrust,
+                   const std::function<void(double)>& sample = nullptr) {
+  const auto t0 = std::chrono::steady_clock::now();
+  for (;;) {
+    const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (t >= seconds) break;
+    link.sendRateTargetNow(w_B, thrust);
+    sleepS(0.002);
+    if (sample) sample(t);
+  }
+}
+
+MavlinkSimVehicleParams stockParams() {
+  MavlinkSimVehicleParams p;
+  p.firmware = SimFirmware::kStock;
+  return p;
+}
+
+// Still in its own hold at the take-off point, level: the ignored or rejected targets asked
+// for 3 rad/s of roll or 90 % thrust.
+void expectHolding(const MavlinkSimVehicle& v) {
+  const VehicleState s = v.state();
+  EXPECT_LT((s.p_W - Vec3(-0.6, 0.0, 0.3)).norm(), 0.1);
+  EXPECT_GT(rotationFromWxyz(s.q_WB)(2, 2), std::cos(0.15));
+}
+
+double hoverFraction() {
+  const VehicleParams vp;
+  return vp.hoverThrustPerRotorN() / vp.rotor_thrust_max_N;
+}
+
+// The stock rate loop tracks a body-rate step on all three axes. The step has y and z
+// components, whose sign FRD ↔ FLU flips: a vehicle reading the wire's FRD rates as FLU would
+// turn the other way on pitch and yaw and miss by 1.2 / 1.0 rad/s.
+TEST(MavlinkSimVehicle, StockFirmwareTracksABodyRateStep) {
+  const SigningKey key = keyOf(9);
+  SimVehicleEnd veh(key, stockParams());
+  veh.vehicle->start(30.0);
+  sleepS(0.5);  // its own hold settles first
+  CompanionEnd comp(veh.vehicle->localPort(), key);
+  setThreadRealtimePriority(30);  // this thread plays the companion's loop (where permitted)
+  Vec3 w_hold_max = Vec3::Zero();
+  rateTargetFor(*comp.link, 0.4, Vec3::Zero(), hoverFraction(), [&](double t) {
+    if (t > 0.2) w_hold_max = w_hold_max.cwiseMax(veh.vehicle->state().w_B.cwiseAbs());
+  });
+  ASSERT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
+  std::printf("zero-rate target: max |w| %.3f %.3f %.3f\n", w_hold_max.x(), w_hold_max.y(), w_hold_max.z());
+  // The tunnel entrance's turbulent aerodynamic torque (≈ 0.018 Nm mean norm, `dapcf.world
+  // probe`) moves it by up to ≈ 0.17 rad/s against the 0.05 s rate loop.
+  EXPECT_LT(w_hold_max.maxCoeff(), 0.25);
+  const Vec4 tgt = veh.vehicle->attitudeTarget();
+  EXPECT_NEAR(tgt(0), hoverFraction(), 1e-6);
+
+  const Vec3 step(0.8, -0.6, 0.5);  // FLU: roll right... (x), nose up (−y), yaw left (+z)
+  Vec3 err_sum = Vec3::Zero(), err_max = Vec3::Zero();
+  int n = 0;
+  double t_reach = kNaN;
+  rateTargetFor(*comp.link, 0.55, step, hoverFraction(), [&](double t) {
+    const Vec3 e = veh.vehicle->state().w_B - step;
+    if (std::isnan(t_reach) && e.cwiseAbs().maxCoeff() < 0.1) t_reach = t;
+    if (t < 0.3) return;
+    err_sum += e.cwiseAbs();
+    err_max = err_max.cwiseMax(e.cwiseAbs());
+    ++n;
+  });
+  ASSERT_GT(n, 30);
+  const Vec3 err_mean = err_sum / n;
+  std::printf("rate step: reached within 0.1 rad/s after %.3f s; after 0.3 s mean |e| %.3f %.3f %.3f, max %.3f %.3f %.3f\n",
+              t_reach, err_mean.x(), err_mean.y(), err_mean.z(), err_max.x(), err_max.y(), err_max.z());
+  EXPECT_LT(t_reach, 0.3);
+  EXPECT_LT(err_mean.maxCoeff(), 0.06);
+  EXPECT_LT(err_max.maxCoeff(), 0.2);
+  const Vec4 tgt2 = veh.vehicle->attitudeTarget();
+  EXPECT_LT((tgt2.tail<3>() - step).norm(), 1e-6);  // FRD on the wire, FLU inside
+}
+
+TEST(MavlinkSimVehicle, EachFirmwareIgnoresTheOtherCommand) {
+  const SigningKey key = keyOf(10);
+  const double hover = VehicleParams{}.hoverThrustPerRotorN();
+  {
+    SimVehicleEnd stock(key, stockParams());
+    stock.vehicle->start(30.0);
+    CompanionEnd comp(stock.vehicle->localPort(), key);
+    commandFor(*comp.link, 0.15, Vec4::Constant(hover));  // SET_ACTUATOR_CONTROL_TARGET
+    ASSERT_TRUE(eventually(0.5, [&] { return stock.vehicle->record().commands_ignored > 30; }));
+    const MavlinkSimVehicleRecord r = stock.vehicle->record();
+    EXPECT_EQ(r.commands_accepted, 0u);
+    EXPECT_EQ(r.firmware, SimFirmware::kStock);
+    EXPECT_EQ(stock.vehicle->mode(), SimVehicleMode::kHold);
+    EXPECT_EQ(r.mavlink.rejected_signature + r.mavlink.rejected_unsigned, 0u);
+  }
+  {
+    SimVehicleEnd lua(key);
+    lua.vehicle->start(30.0);
+    CompanionEnd comp(lua.vehicle->localPort(), key);
+    rateTargetFor(*comp.link, 0.15, Vec3(1.0, 0.0, 0.0), 0.9);
+    ASSERT_TRUE(eventually(0.5, [&] { return lua.vehicle->record().commands_ignored > 30; }));
+    EXPECT_EQ(lua.vehicle->record().commands_accepted, 0u);
+    EXPECT_EQ(lua.vehicle->mode(), SimVehicleMode::kHold);
+    EXPECT_TRUE(lua.vehicle->attitudeTarget().hasNaN());
+    expectHolding(*lua.vehicle);
+  }
+}
+
+TEST(MavlinkSimVehicle, StockRejectsUnsignedAndWrongKeyAttitudeTargets) {
+  const SigningKey key = keyOf(11);
+  SimVehicleEnd veh(key, stockParams());
+  veh.vehicle->start(30.0);
+  {
+    CompanionEnd forger(veh.vehicle->localPort(), keyOf(12));
+    rateTargetFor(*forger.link, 0.15, Vec3(3.0, 0.0, 0.0), 1.0);
+    CompanionEnd unsigned_(veh.vehicle->localPort(), std::nullopt);
+    rateTargetFor(*unsigned_.link, 0.15, Vec3(3.0, 0.0, 0.0), 1.0);
+  }
+  ASSERT_TRUE(eventually(0.5, [&] {
+    const MavlinkSimVehicleRecord r = veh.vehicle->record();
+    return r.mavlink.rejected_signature > 30 && r.mavlink.rejected_unsigned > 30;
+  }));
+  const MavlinkSimVehicleRecord r = veh.vehicle->record();
+  EXPECT_EQ(r.commands_accepted, 0u);
+  EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kHold);
+  EXPECT_TRUE(veh.vehicle->attitudeTarget().hasNaN());
+  expectHolding(*veh.vehicle);
+}
+
+TEST(MavlinkSimVehicle, StockFirmwareTimesOutToItsFailsafeAndRecovers) {
+  const SigningKey key = keyOf(13);
+  SimVehicleEnd veh(key, stockParams());
+  veh.vehicle->start(30.0);
+  CompanionEnd comp(veh.vehicle->localPort(), key);
+  setThreadRealtimePriority(30);
+  rateTargetFor(*comp.link, 0.2, Vec3::Zero(), hoverFraction());
+  EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
+  const double t_stop = veh.vehicle->bootSeconds();
+  ASSERT_TRUE(eventually(0.5, [&] { return veh.vehicle->mode() == SimVehicleMode::kFailsafeLand; }));
+  const LinkEvent fs = lastEvent(*veh.vehicle, "command timeout");
+  ASSERT_TRUE(std::isfinite(fs.t_mono_s));
+  EXPECT_LE(fs.t_mono_s, t_stop + 0.05 + 0.03);
+  double silence_ms = 0.0;
+  ASSERT_EQ(std::sscanf(fs.text.c_str(), "command timeout (%lf ms", &silence_ms), 1) << fs.text;
+  EXPECT_GE(silence_ms, 50.0);
+  EXPECT_LE(silence_ms, 50.0 + 30.0);
+  const double z0 = veh.vehicle->state().p_W.z();
+  sleepS(0.8);
+  EXPECT_LT(veh.vehicle->state().p_W.z(), z0 - 0.05);  // its own descent
+  rateTargetFor(*comp.link, 0.05, Vec3::Zero(), hoverFraction());
+  EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
+  EXPECT_TRUE(std::isfinite(lastEvent(*veh.vehicle, "commands back").t_mono_s));
+}
+
 TEST(MavlinkSimVehicle, StopsAtItsDuration) {
   SimVehicleEnd veh(std::nullopt);
   veh.vehicle->start(0.3);
@@ -106,6 +259,20 @@ TEST(MavlinkSimVehicle, ParamsNameTheField) {
     FAIL();
   } catch (const ConfigError& e) {
     EXPECT_EQ(e.field(), "command_timeout_s");
+  }
+}
+
+TEST(MavlinkSimVehicle, RateLoopParamsNameTheField) {
+  MavlinkSimVehicleParams p;
+  p.hold_p_W = Vec3::Zero();
+  p.ground_z_m = 0.0;
+  p.validate();
+  p.rate_pitch.imax = 2.0;
+  try {
+    p.validate();
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.field(), "rate_pitch.imax");
   }
 }
 

@@ -13,6 +13,19 @@
 // own position/attitude loop); no valid command for command_timeout_s after the companion took
 // over → failsafe: land (its own level descent, LAND) or cut (motors to minimum); a valid
 // command again hands control back (not after landing).
+//
+// firmware = kStock (issue 9, the fallback for stock ArduPilot in GUIDED_NOGPS): no script, so
+// SET_ACTUATOR_CONTROL_TARGET is ignored (counted) and signed SET_ATTITUDE_TARGET addressed to
+// us with type_mask "attitude ignored, body rates and thrust used" (128) is the command: body
+// rates FRD (→ FLU, DESIGN §2) and thrust 0..1 of 4·rotor_thrust_max_N (CompanionLink's
+// encoding). The flight controller's rate loop then runs on every physics tick (1 kHz): per axis
+// an ArduPilot-style PID with feed-forward on the rate error (AC_PID semantics of the ATC_RAT_*
+// parameters: target, error and derivative low-pass filters in Hz, I limited to IMAX), output
+// normalised as ArduPilot's motor mixer takes it (1 = each rotor ±0.5·rotor_thrust_max_N on the
+// axis), torque → rotor thrusts by M_t⁻¹, clamped to the rotor limits with roll/pitch first,
+// then yaw, then collective. No acknowledgement (stock firmware sends none). The command
+// timeout and its failsafe are the same as with the script. With kLuaScript,
+// SET_ATTITUDE_TARGET is ignored (counted), as the script does not handle it.
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -27,8 +40,21 @@
 namespace dapcf {
 
 enum class VehicleFailsafe { kLand, kCut };
+enum class SimFirmware { kLuaScript, kStock };
 enum class SimVehicleMode { kHold, kCompanion, kFailsafeLand, kFailsafeCut, kLanded };
 const char* toString(SimVehicleMode m);
+
+// One axis of the stock rate loop, in ArduPilot's units (ATC_RAT_RLL_* / _PIT_* / _YAW_*):
+// gains per rad/s of rate error to normalised output, filters in Hz (0 = off).
+struct RatePidParams {
+  double p = 0.0, i = 0.0, d = 0.0;
+  double ff = 0.0;          // feed-forward of the (filtered) target rate
+  double imax = 0.5;        // |I term| limit (normalised output)
+  double fltt_hz = 40.0;    // target filter
+  double flte_hz = 0.0;     // error filter
+  double fltd_hz = 40.0;    // derivative filter
+  void validate(const std::string& prefix) const;
+};
 
 struct MavlinkSimVehicleParams {
   std::string host = "127.0.0.1";  // listen address
@@ -46,6 +72,18 @@ struct MavlinkSimVehicleParams {
   double hold_yaw_rad = 0.0;
   double ground_z_m = kNaN;         // LAND ends below ground_z_m + 0.12 m at < 0.1 m/s
   int max_catchup_steps = 50;       // physics ticks run back to back after a stall
+  SimFirmware firmware = SimFirmware::kLuaScript;
+  // Stock rate loop (firmware = kStock). P sets a 0.05 s rate time constant on every axis
+  // (P·τ_full/J = 20 /s, the CompanionLink's attitude_rate_time_constant_s): roll 0.0675,
+  // pitch 0.0744 (≈ the Holybro QAV250 frame file's 0.074; 250 class), yaw 0.45 (k_t = 0.015 m
+  // gives little yaw authority); I = P on roll/pitch, P/10 on yaw, FF 0 as ArduPilot's
+  // multicopter defaults; D ≈ 0.02 s·P on roll/pitch; 40 Hz target/derivative filters for
+  // 5-inch props. No yaw error filter (ArduPilot's default FLTE 2 Hz would make yaw ≈ 0.1 s
+  // slower than the time constant the companion assumes).
+  RatePidParams rate_roll{0.0675, 0.0675, 0.0014, 0.0, 0.5, 40.0, 0.0, 40.0};
+  RatePidParams rate_pitch{0.0744, 0.0744, 0.0015, 0.0, 0.5, 40.0, 0.0, 40.0};
+  RatePidParams rate_yaw{0.45, 0.045, 0.0, 0.0, 0.5, 40.0, 0.0, 40.0};
+  double max_body_rate_rad_s = 12.0;  // commanded body rates clamped to this
   // SCHED_FIFO priority of both threads where permitted (a flight controller's loop runs
   // above everything on its board); 0 = default scheduler.
   int realtime_priority = 40;
@@ -66,6 +104,10 @@ struct MavlinkSimVehicleRecord {
   double min_clearance_m = kNaN;
   SimVehicleMode mode = SimVehicleMode::kHold;
   std::uint64_t commands_accepted = 0, commands_rejected = 0, odometry_in = 0, scans_sent = 0;
+  // Signed command messages the firmware does not act on: SET_ATTITUDE_TARGET with the Lua
+  // script, SET_ACTUATOR_CONTROL_TARGET on stock firmware.
+  std::uint64_t commands_ignored = 0;
+  SimFirmware firmware = SimFirmware::kLuaScript;
   LinkCounters mavlink;
   bool realtime = false;            // both threads run under SCHED_FIFO
 };
@@ -89,7 +131,9 @@ class MavlinkSimVehicle {
   double bootSeconds() const;  // vehicle clock (0 at start)
   MavlinkSimVehicleRecord record() const;
   SimVehicleMode mode() const;
-  Vec4 commandThrust() const;   // last accepted command [N]
+  Vec4 commandThrust() const;   // last accepted rotor command [N] (Lua script)
+  // Last accepted SET_ATTITUDE_TARGET (stock): [thrust 0..1, body rates FLU rad/s]; NaN before.
+  Vec4 attitudeTarget() const;
   VehicleState state() const;   // physics state after the latest tick
   std::vector<LinkEvent> events() const;  // stamps: vehicle boot seconds
   // Tests: stop all transmissions (telemetry, acknowledgements) while false.
