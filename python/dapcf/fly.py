@@ -30,6 +30,7 @@ SUMMARY_KEYS = ("success", "collided", "reached_goal", "duration_s", "avg_speed_
                 "avg_disturbance", "min_clearance_m", "tracking_rmse_m", "deadline_misses", "realtime_factor")
 CONTROLLERS = {"mdnmpc-indi": ControllerKind.mdnmpc_indi, "mdnmpc": ControllerKind.mdnmpc}
 SOLVERS = ("rti", "ipopt")
+LINK_MODES = ("rotor", "attitude")
 POLICIES = {"adaptive": SpeedPolicy.adaptive, "fixed": SpeedPolicy.fixed}
 PHASES = {int(v): k for k, v in MissionPhase.__members__.items()}
 
@@ -69,6 +70,7 @@ class FlightConfig:
     connect: Optional[str] = None     # MAVLink vehicle (udp:127.0.0.1:PORT) instead of the built-in sim
     key: Optional[str] = None         # MAVLink signing key file
     insecure: bool = False            # no MAVLink signing
+    link_mode: str = "rotor"          # --connect: rotor (Lua script) or attitude (stock firmware)
 
     def flight_params(self) -> FlightParams:
         base = config.build(FlightParams, self.params, path="params")
@@ -147,7 +149,10 @@ def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float 
         params.mission = mission
     vlink = None
     if cfg.connect:  # a MAVLink vehicle (dapcf.link); its own thread feeds the ExternalVehicle
-        from .link import VehicleLink, resolve_key
+        from .link import LinkParams, VehicleLink, resolve_key
+
+        if cfg.link_mode not in LINK_MODES:
+            raise ConfigError(f"link_mode: must be one of {', '.join(LINK_MODES)}, got {cfg.link_mode!r}")
 
         # The link's failsafe bound (DESIGN/issue 9): no telemetry for > telemetry_timeout_s
         # (50 ms) trips the supervisor's stream watchdogs.
@@ -160,7 +165,7 @@ def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float 
         params.mission = mission
         try:
             key = resolve_key(cfg.key, cfg.insecure)
-            vlink = VehicleLink(cfg.connect, key, params.vehicle)
+            vlink = VehicleLink(cfg.connect, key, params.vehicle, params=LinkParams(mode=cfg.link_mode))
             vlink.start()
         except (ValueError, OSError, TimeoutError) as e:
             raise ConfigError(f"connect: {e}") from None
@@ -268,6 +273,9 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
                                                      "implies --realtime")
     ap.add_argument("--key", metavar="FILE", help="MAVLink signing key file for --connect")
     ap.add_argument("--insecure", action="store_true", default=None, help="--connect without MAVLink signing")
+    ap.add_argument("--link-mode", choices=LINK_MODES, help="--connect: rotor (per-rotor commands to "
+                    "firmware/ardupilot/dapcf_rotor.lua, default) or attitude (SET_ATTITUDE_TARGET body rates + "
+                    "thrust for stock ArduPilot)")
     ap.add_argument("--json", action="store_true", help="print one JSON object with the summary")
     args = ap.parse_args(argv)
     cfg = FlightConfig()
@@ -286,7 +294,7 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
     for name, attr in (("vehicle", "vehicle"), ("speed_policy", "speed_policy"), ("v_fixed", "v_fixed_m_s"),
                        ("controller", "controller"), ("solver", "solver"), ("seed", "seed"), ("log", "log"),
                        ("plot", "plot"), ("realtime", "realtime"), ("connect", "connect"), ("key", "key"),
-                       ("insecure", "insecure")):
+                       ("insecure", "insecure"), ("link_mode", "link_mode")):
         v = getattr(args, name)
         if v is not None:
             setattr(cfg, attr, v)

@@ -23,7 +23,12 @@ speaks):
 * **Acknowledgement, FC → companion.** ``NAMED_VALUE_FLOAT`` name ``DPC_SEQ`` with the sequence
   of an accepted command (``gcs:send_named_float`` in Lua): command round trip and loss.
 * **Fallback for stock firmware.** ``SET_ATTITUDE_TARGET`` body rates + normalised thrust in
-  GUIDED_NOGPS (``LinkParams(mode="attitude")``); the FC's rate loop replaces INDI.
+  GUIDED_NOGPS (``LinkParams(mode="attitude")``, ``dapcf.fly --link-mode attitude``): type_mask
+  128 (attitude ignored), body rates FRD, thrust = collective / (4 · rotor_thrust_max_N). The
+  companion turns each rotor command into the rate the FC's rate loop should reach,
+  ω_sp = ω + J⁻¹(τ − ω × Jω)·``attitude_rate_time_constant_s``; the FC's rate loop replaces INDI.
+  No acknowledgement (stock firmware sends none). ``python -m dapcf.vehicle --firmware stock``
+  flies it with an ArduPilot-style rate PID (docs/link.md).
 * **Telemetry, FC → companion.** ``HIGHRES_IMU`` (FRD), ``ESC_TELEMETRY_1_TO_4`` (rpm),
   ``ATTITUDE_QUATERNION`` + ``LOCAL_POSITION_NED`` with one ``time_boot_ms`` (paired into one
   odometry sample), ``HEARTBEAT``, ``TIMESYNC`` replies. External odometry out: ``ODOMETRY``.
@@ -395,6 +400,7 @@ class LinkParams:
     heartbeat_rate_hz: float = 1.0
     allow_unsigned_telemetry: bool = False
     mode: str = "rotor"                 # "rotor" (Lua script) or "attitude" (SET_ATTITUDE_TARGET)
+    attitude_rate_time_constant_s: float = 0.05  # attitude mode: the FC rate loop's time constant
 
     def validate(self) -> None:
         self.to_core(("127.0.0.1", 1)).validate()
@@ -409,7 +415,7 @@ class LinkParams:
         p.bind_port = bind_port
         p.mode = getattr(LinkCommandMode, self.mode)
         for name in ("command_rate_hz", "telemetry_timeout_s", "timesync_rate_hz", "heartbeat_rate_hz",
-                     "allow_unsigned_telemetry"):
+                     "allow_unsigned_telemetry", "attitude_rate_time_constant_s"):
             setattr(p, name, getattr(self, name))
         return p
 
@@ -462,6 +468,11 @@ class VehicleLink:
         """Sends one rotor command at once (bench, tests); returns its sequence number."""
         return self.core.send_command_now(np.asarray(thrust_N, dtype=float))
 
+    def send_rate_target_now(self, w_B, thrust_fraction: float) -> None:
+        """Sends one SET_ATTITUDE_TARGET at once (tests): body rates FLU (FRD on the wire),
+        thrust = collective / (4 · rotor_thrust_max_N)."""
+        self.core.send_rate_target_now(np.asarray(w_B, dtype=float), float(thrust_fraction))
+
     def send_odometry(self, t_host_s: float, p_W, q_WB, v_W, w_B) -> None:
         """External odometry to the FC (ODOMETRY, local NED, body FRD)."""
         self.core.send_odometry(t_host_s, p_W, q_WB, v_W, w_B)
@@ -497,7 +508,8 @@ class VehicleLink:
         rtt = self.take_round_trips_ms()
         tx, ack = s["commands_sent"] - s0["commands_sent"], s["acks"] - s0["acks"]
         rec = {"t_mono_s": now, "telemetry_hz": (s["telemetry_rx"] - s0["telemetry_rx"]) / dt, "command_hz": tx / dt,
-               "ack_hz": ack / dt, "loss": max(0.0, 1.0 - ack / tx) if tx else None,
+               # Stock firmware acknowledges nothing: no loss figure in attitude mode.
+               "ack_hz": ack / dt, "loss": max(0.0, 1.0 - ack / tx) if tx and self.params.mode == "rotor" else None,
                "rtt_median_ms": float(np.median(rtt)) if len(rtt) else None,
                "rtt_p99_ms": float(np.percentile(rtt, 99)) if len(rtt) else None,
                "timesync_rtt_ms": s["timesync_rtt_s"] * 1e3 if s["timesync_rtt_s"] is not None else None,

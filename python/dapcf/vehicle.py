@@ -12,6 +12,12 @@ position (GUIDED hold). Physics: the C++ simulator (aerodynamics, sensors, LiDAR
 stepped at 1 kHz to absolute deadlines on a C++ thread (``dapcf._core.MavlinkSimVehicle``);
 this module only sets it up and reports.
 
+``--firmware stock`` is stock ArduPilot instead (the companion's ``--link-mode attitude``): no
+script, so rotor commands are ignored (counted); signed SET_ATTITUDE_TARGET body rates + thrust
+drive the FC's own rate loop (an ArduPilot-style PID per axis at 1 kHz, then the mixer); the
+same command timeout and failsafe. With the default ``--firmware lua`` SET_ATTITUDE_TARGET is
+ignored (counted).
+
 Prints one JSON object with the vehicle's own record (ground truth) when it exits.
 """
 from __future__ import annotations
@@ -29,6 +35,8 @@ import numpy as np
 from . import link as L
 
 FS_LAND, FS_CUT = "land", "cut"
+FIRMWARES = ("lua", "stock")
+SCENE_START_HEIGHT_M = 1.0
 
 
 def initial_state(world, mission_params=None):
@@ -49,21 +57,33 @@ def initial_state(world, mission_params=None):
 class MavlinkVehicle:
     """Set-up and record around the C++ MavlinkSimVehicle (its physics and receive threads)."""
 
-    def __init__(self, listen: str, key: Optional[bytes], tunnel: str = "straight", tunnel_file=None, seed: int = 0,
+    def __init__(self, listen: str, key: Optional[bytes], tunnel: str = "straight", tunnel_file=None, scene=None, seed: int = 0,
                  vehicle_file=None, timeout_ms: float = 50.0, failsafe: str = FS_LAND, imu_rate_hz: float = 500.0,
-                 ack_every: int = 1, allow_unsigned_ids=()):
-        from ._core import MavlinkSimVehicle, MavlinkSimVehicleParams, SimulatedVehicle, SimulatedVehicleParams, \
-            VehicleFailsafe
+                 ack_every: int = 1, allow_unsigned_ids=(), firmware: str = "lua"):
+        from ._core import MavlinkSimVehicle, MavlinkSimVehicleParams, SimFirmware, SimulatedVehicle, \
+            SimulatedVehicleParams, VehicleFailsafe
         from .tunnels import make_world
         from .vehicles import DEFAULT_VEHICLE, load_vehicle
 
         host, port = L.parse_address(listen)
         if failsafe not in (FS_LAND, FS_CUT):
             raise ValueError(f"failsafe must be {FS_LAND} or {FS_CUT}, got {failsafe!r}")
+        if firmware not in FIRMWARES:
+            raise ValueError(f"firmware must be lua or stock, got {firmware!r}")
+        self.firmware = firmware
         self.key = key
-        self.world = make_world(tunnel_file=tunnel_file) if tunnel_file else make_world(tunnel=tunnel)
+        if scene is not None:  # a scene without a tunnel: start SCENE_START_HEIGHT_M above its floor at x = y = 0
+            from ._core import VehicleState
+            from .tunnels import load_scene
+
+            spec = load_scene(scene)
+            self.world = make_world(scene=scene)
+            floor = float(spec.floor_z_m) if spec.has_floor else 0.0
+            self.initial, self.yaw = VehicleState.hover(np.array([0.0, 0.0, floor + SCENE_START_HEIGHT_M]), 0.0), 0.0
+        else:
+            self.world = make_world(tunnel_file=tunnel_file) if tunnel_file else make_world(tunnel=tunnel)
+            self.initial, self.yaw = initial_state(self.world)
         self.vp = load_vehicle(vehicle_file or DEFAULT_VEHICLE)
-        self.initial, self.yaw = initial_state(self.world)
         self.initial.thrust_N = np.full(4, float(self.vp.hover_thrust_per_rotor_N()))
         self.sim = SimulatedVehicle(self.world, self.vp, SimulatedVehicleParams(), self.initial)
         p = MavlinkSimVehicleParams()
@@ -73,9 +93,10 @@ class MavlinkVehicle:
         p.imu_rate_hz = imu_rate_hz
         p.ack_every = ack_every
         p.allow_unsigned_ids = list(allow_unsigned_ids)
+        p.firmware = getattr(SimFirmware, firmware)
         p.hold_p_W = np.asarray(self.initial.p_W, dtype=float)
         p.hold_yaw_rad = self.yaw
-        p.ground_z_m = float(self.initial.p_W[2]) - 0.3
+        p.ground_z_m = floor if scene is not None else float(self.initial.p_W[2]) - 0.3
         self.core = MavlinkSimVehicle(p, self.vp, key, self.sim, seed)
         self.address = (host, self.core.local_port)
         self._stop = threading.Event()
@@ -88,6 +109,11 @@ class MavlinkVehicle:
     @property
     def cmd_thrust(self) -> np.ndarray:
         return np.asarray(self.core.command_thrust)
+
+    @property
+    def attitude_target(self) -> np.ndarray:
+        """Last accepted SET_ATTITUDE_TARGET (stock): [thrust 0..1, body rates FLU]; NaN before."""
+        return np.asarray(self.core.attitude_target)
 
     @property
     def state(self):
@@ -128,7 +154,8 @@ class MavlinkVehicle:
                 "max_wake_late_s": r["max_wake_late_s"], "collided": r["collided"],
                 "min_clearance_m": r["min_clearance_m"],
                 "final_position_W": [float(x) for x in st.p_W], "mode": r["mode"],
-                "commands_accepted": r["commands_accepted"], "commands_rejected": r["commands_rejected"],
+                "firmware": r["firmware"], "commands_accepted": r["commands_accepted"],
+                "commands_rejected": r["commands_rejected"], "commands_ignored": r["commands_ignored"],
                 "rejected_signature": r["rejected_signature"], "rejected_unsigned": r["rejected_unsigned"],
                 "malformed": r["malformed"], "truncated": r["truncated"], "unknown": r["unknown"],
                 "odometry_in": r["odometry_in"], "scans_sent": r["scans_sent"], "realtime": r["realtime"],
@@ -146,6 +173,8 @@ def main(argv: Optional[list[str]] = None) -> int:
     where = ap.add_mutually_exclusive_group()
     where.add_argument("--tunnel", choices=tunnel_names(), default="straight")
     where.add_argument("--tunnel-file", metavar="FILE")
+    where.add_argument("--scene", metavar="SCENE", help="scene preset or file instead of a tunnel (e.g. open); "
+                       f"the vehicle starts {SCENE_START_HEIGHT_M:g} m above its floor at x = y = 0")
     ap.add_argument("--vehicle", metavar="FILE", help="vehicle YAML file or preset")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--key", metavar="FILE", help="MAVLink signing key file (default $DAPCF_MAVLINK_KEY or "
@@ -153,6 +182,9 @@ def main(argv: Optional[list[str]] = None) -> int:
     ap.add_argument("--insecure", action="store_true", help="no MAVLink signing (accept unsigned commands)")
     ap.add_argument("--timeout-ms", type=float, default=50.0, help="command silence before the failsafe")
     ap.add_argument("--failsafe", choices=(FS_LAND, FS_CUT), default=FS_LAND)
+    ap.add_argument("--firmware", choices=FIRMWARES, default="lua",
+                    help="lua: ArduPilot + dapcf_rotor.lua (rotor commands); stock: stock ArduPilot "
+                         "(SET_ATTITUDE_TARGET body rates + thrust, its own rate loop)")
     ap.add_argument("--imu-rate", type=float, default=500.0, help="HIGHRES_IMU rate [Hz] (≤ 1000)")
     ap.add_argument("--duration", type=float, default=math.inf, help="exit after this many seconds")
     ap.add_argument("--json", action="store_true", help="print the vehicle record as one JSON object at exit")
@@ -163,16 +195,19 @@ def main(argv: Optional[list[str]] = None) -> int:
             raise ValueError("--timeout-ms must be in [1, 10000]")
         if not 1.0 <= args.imu_rate <= 1000.0:
             raise ValueError("--imu-rate must be in [1, 1000]")
-        v = MavlinkVehicle(args.listen, key, tunnel=args.tunnel, tunnel_file=args.tunnel_file, seed=args.seed,
+        v = MavlinkVehicle(args.listen, key, tunnel=args.tunnel, tunnel_file=args.tunnel_file, scene=args.scene,
+                           seed=args.seed,
                            vehicle_file=args.vehicle, timeout_ms=args.timeout_ms, failsafe=args.failsafe,
-                           imu_rate_hz=args.imu_rate)
+                           imu_rate_hz=args.imu_rate, firmware=args.firmware)
     except (ValueError, FileNotFoundError, OSError) as e:  # ConfigError is a ValueError
         print(f"dapcf.vehicle: {e}", file=sys.stderr)
         return 2
     signal.signal(signal.SIGTERM, v.stop)
     signal.signal(signal.SIGINT, v.stop)
     print(f"dapcf.vehicle: listening on {v.address[0]}:{v.address[1]} "
-          f"({'signed' if key else 'UNSIGNED'}), tunnel {args.tunnel_file or args.tunnel}", file=sys.stderr, flush=True)
+          f"({'signed' if key else 'UNSIGNED'}), {args.firmware} firmware, "
+          f"{'scene ' + args.scene if args.scene else 'tunnel ' + (args.tunnel_file or args.tunnel)}",
+          file=sys.stderr, flush=True)
     rec = v.run(args.duration)
     if args.json:
         print(json.dumps(rec))

@@ -225,6 +225,12 @@ def test_cpp_commands_decode_with_pymavlink(key_file):
         assert m is not None and m.type_mask == 128 and m.target_system == L.VEHICLE_SYSID
         assert m.thrust == pytest.approx((4 * hover + 0.4) / (4 * vp.rotor_thrust_max_N), rel=1e-6)
         assert m.body_roll_rate > 0.1 and abs(m.body_pitch_rate) < 1e-6
+        # Body rates travel FRD: FLU pitch +0.5 (nose down) is FRD −0.5, FLU yaw +0.8 (left) FRD −0.8.
+        att.send_rate_target_now([0.3, 0.5, 0.8], 0.4)
+        m = _capture(fake, "SET_ATTITUDE_TARGET")
+        assert m is not None and m.type_mask == 128
+        assert np.allclose([m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate], [0.3, -0.5, -0.8], atol=1e-7)
+        assert m.thrust == pytest.approx(0.4)
 
         # External odometry: ENU/FLU in, NED/FRD (velocity in the body frame) out.
         yaw = 0.3
@@ -400,6 +406,70 @@ def test_vehicle_applies_the_scripts_acceptance_rules(sim_vehicle, key_file):
         assert np.allclose(v.cmd_thrust, 0.1)  # motors off: minimum thrust
     finally:
         ep.close()
+
+
+@pytest.fixture
+def stock_vehicle(key_file):
+    """dapcf.vehicle --firmware stock in a thread of this process."""
+    from dapcf.vehicle import MavlinkVehicle
+
+    port = free_port()
+    v = MavlinkVehicle(f"udp:127.0.0.1:{port}", L.load_key(key_file), tunnel="straight", seed=1, firmware="stock")
+    out = {}
+    th = threading.Thread(target=lambda: out.update(v.run(30.0)), daemon=True)
+    th.start()
+    yield v, port, out
+    v.stop()
+    th.join(5)
+
+
+def test_stock_vehicle_reads_pymavlink_attitude_targets(stock_vehicle, key_file):
+    """Stock firmware: signed SET_ATTITUDE_TARGET built by pymavlink (independent of the C++
+    companion) with body rates FRD is read as FLU; invalid ones are rejected, unsigned and
+    wrongly signed ones dropped, rotor commands ignored (counted)."""
+    v, port, _ = stock_vehicle
+    key = L.load_key(key_file)
+    ep = L.Endpoint(("127.0.0.1", 0), key, 42, 191)
+    nokey = L.Endpoint(("127.0.0.1", 0), None, 42, 191)
+    forger = L.Endpoint(("127.0.0.1", 0), os.urandom(32), 42, 191)
+    to = ("127.0.0.1", port)
+    q = [1.0, 0.0, 0.0, 0.0]
+    try:
+        ep.send(ep.mav.set_attitude_target_encode(0, 1, 1, 128, q, 0.2, 0.3, -0.4, 0.35), to)
+        assert eventually(lambda: v.commands_accepted == 1)
+        assert v.mode == "companion"
+        assert np.allclose(v.attitude_target, [0.35, 0.2, -0.3, 0.4], atol=1e-6)  # FRD → FLU
+        bad = [ep.mav.set_attitude_target_encode(0, 1, 1, 0, q, 1.0, 0.0, 0.0, 0.5),             # attitude used
+               ep.mav.set_attitude_target_encode(0, 1, 1, 128 | 7, q, 1.0, 0.0, 0.0, 0.5),       # rates ignored
+               ep.mav.set_attitude_target_encode(0, 1, 1, 128 | 64, q, 1.0, 0.0, 0.0, 0.5),      # thrust ignored
+               ep.mav.set_attitude_target_encode(0, 2, 1, 128, q, 1.0, 0.0, 0.0, 0.5),           # system
+               ep.mav.set_attitude_target_encode(0, 1, 5, 128, q, 1.0, 0.0, 0.0, 0.5),           # component
+               ep.mav.set_attitude_target_encode(0, 1, 1, 128, q, 1.0, 0.0, 0.0, 1.5),           # thrust > 1
+               ep.mav.set_attitude_target_encode(0, 1, 1, 128, q, float("nan"), 0.0, 0.0, 0.5)]  # NaN
+        for m in bad:
+            ep.send(m, to)
+        assert eventually(lambda: v.counters["commands_rejected"] == len(bad))
+        for e in (nokey, forger):
+            e.send(e.mav.set_attitude_target_encode(0, 1, 1, 128, q, 3.0, 0.0, 0.0, 1.0), to)
+        ep.send(L.encode_rotor_command(ep.mav, 5, [8.0, 0.1, 8.0, 0.1], 8.0, time.monotonic()), to)
+        assert eventually(lambda: v.counters["rejected_unsigned"] >= 1 and v.counters["rejected_signature"] >= 1
+                          and v.counters["commands_ignored"] == 1)
+        assert v.commands_accepted == 1
+        assert np.allclose(v.attitude_target, [0.35, 0.2, -0.3, 0.4], atol=1e-6)
+    finally:
+        for e in (ep, nokey, forger):
+            e.close()
+
+
+def test_cli_firmware_and_link_mode_options():
+    env = dict(os.environ)
+    for cmd in (["dapcf.vehicle", "--firmware", "px4"], ["dapcf.fly", "--connect", "udp:127.0.0.1:1", "--link-mode", "rpm"]):
+        r = subprocess.run([sys.executable, "-m", *cmd], capture_output=True, text=True, env=env, timeout=60)
+        assert r.returncode == 2 and "invalid choice" in r.stderr, r.stderr
+    from dapcf.fly import parse_args
+
+    assert parse_args(["--connect", "udp:127.0.0.1:1"])[1].link_mode == "rotor"
+    assert parse_args(["--connect", "udp:127.0.0.1:1", "--link-mode", "attitude"])[1].link_mode == "attitude"
 
 
 def eventually(cond, timeout_s: float = 1.0) -> bool:
@@ -605,3 +675,52 @@ def test_end_to_end_tunnel_flight_over_mavlink(key_file, tmp_path):
     # The vehicle's own failsafe acted only after the companion had finished (landed, exited).
     timeouts = [t for t, s in record["events"] if "command timeout" in s]
     assert len(timeouts) <= 1, record["events"]
+
+
+@pytest.mark.skipif(os.environ.get("DAPCF_LINK_E2E") != "1" and not _realtime_scheduling_permitted(),
+                    reason="real-time flight whose 50 ms link watchdogs need SCHED_FIFO for the link and loop "
+                           "threads on a loaded machine (not permitted here); force with DAPCF_LINK_E2E=1")
+@pytest.mark.parametrize("firmware,link_mode", [("stock", "attitude"), ("lua", "rotor")])
+def test_hover_over_mavlink_in_open_space(key_file, firmware, link_mode):
+    """REAL TIME (~9 s): the full system holds a 6 s hover in the open scene through the link,
+    the stock firmware's rate loop (SET_ATTITUDE_TARGET) or the Lua script's rotor commands.
+    Error from the vehicle's truth after 2 s under the companion's control. A wrong frame or
+    thrust mapping in the fallback tips or drops the vehicle within the first second."""
+    from dapcf._core import PolynomialTrajectory
+    from dapcf.experiments.trajectories import hold_piece
+    from dapcf.fly import FlightConfig, run_flight
+    from dapcf.vehicle import MavlinkVehicle
+
+    port = free_port()
+    hold_s = 6.0
+    v = MavlinkVehicle(f"udp:127.0.0.1:{port}", L.load_key(key_file), scene="open", seed=3, firmware=firmware)
+    th = threading.Thread(target=lambda: v.run(hold_s + 20.0), daemon=True)
+    th.start()
+    p0 = np.asarray(v.initial.p_W, dtype=float)
+    samples: list = []
+    done = threading.Event()
+
+    def sample():
+        while not done.is_set():
+            samples.append((time.monotonic(), v.mode, np.asarray(v.state.p_W, dtype=float)))
+            time.sleep(0.01)
+
+    sp = threading.Thread(target=sample, daemon=True)
+    sp.start()
+    try:
+        cfg = FlightConfig(tunnel="straight", connect=f"udp:127.0.0.1:{port}", key=str(key_file), link_mode=link_mode,
+                           seed=3, params={"mission": {"initial_free_half_width_m": 0.0}, "sim": {"lidar_enabled": False}})
+        res = run_flight(cfg, world=v.world, trajectory=PolynomialTrajectory([hold_piece(p0, hold_s)], v.yaw, 0.0),
+                         write_log=False)
+    finally:
+        done.set()
+        sp.join(2)
+        v.stop()
+        th.join(5)
+    assert res.summary["reason"] == "trajectory complete", res.summary
+    t_take = next(t for t, m, _ in samples if m == "companion")
+    err = np.array([np.linalg.norm(p - p0) for t, m, p in samples if m == "companion" and t > t_take + 2.0])
+    assert len(err) > 200
+    print(f"{firmware}/{link_mode}: hover error mean {err.mean():.4f} m, max {err.max():.4f} m")
+    assert err.mean() < 0.03 and err.max() < 0.08
+    assert v.counters["commands_ignored"] == 0 and v.commands_accepted > 1000
