@@ -1,6 +1,7 @@
 """The vehicle link (issue 9): frames, signing, attacker and malformed traffic, failsafes, the Lua
-script against a stub of ArduPilot's scripting API, MAVProxy, and (real time, ~18 s) an
-end-to-end tunnel flight over MAVLink. All traffic on 127.0.0.1."""
+script against a stub of ArduPilot's scripting API, the stock-firmware fallback, MAVProxy, and
+(real time, ~18 s each) end-to-end tunnel flights over MAVLink (Lua script and stock firmware)
+and ~9 s hovers in open space. All traffic on 127.0.0.1."""
 from __future__ import annotations
 
 import json
@@ -647,18 +648,20 @@ def _realtime_scheduling_permitted() -> bool:
 @pytest.mark.skipif(os.environ.get("DAPCF_LINK_E2E") != "1" and not _realtime_scheduling_permitted(),
                     reason="real-time flight whose 50 ms link watchdogs need SCHED_FIFO for the link and loop "
                            "threads on a loaded machine (not permitted here); force with DAPCF_LINK_E2E=1")
-def test_end_to_end_tunnel_flight_over_mavlink(key_file, tmp_path):
-    """REAL TIME: dapcf.vehicle (subprocess) + dapcf.fly --connect, signed, straight tunnel."""
+@pytest.mark.parametrize("firmware,link_mode", [("lua", "rotor"), ("stock", "attitude")])
+def test_end_to_end_tunnel_flight_over_mavlink(key_file, tmp_path, firmware, link_mode):
+    """REAL TIME: dapcf.vehicle (subprocess) + dapcf.fly --connect, signed, straight tunnel; with
+    the Lua script's rotor commands, and with stock firmware's rate loop (SET_ATTITUDE_TARGET)."""
     port = free_port()
     env = dict(os.environ)
     veh = subprocess.Popen([sys.executable, "-m", "dapcf.vehicle", "--listen", f"udp:127.0.0.1:{port}", "--key",
-                            str(key_file), "--tunnel", "straight", "--duration", "55", "--json"],
+                            str(key_file), "--tunnel", "straight", "--duration", "55", "--json", "--firmware", firmware],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
     try:
         time.sleep(1.5)
         log = tmp_path / "flight.mcap"
         fly = subprocess.run([sys.executable, "-m", "dapcf.fly", "--tunnel", "straight", "--connect",
-                              f"udp:127.0.0.1:{port}", "--key", str(key_file), "--json",
+                              f"udp:127.0.0.1:{port}", "--key", str(key_file), "--json", "--link-mode", link_mode,
                               "--log", str(log)], capture_output=True, text=True, env=env, timeout=58)
     finally:
         veh.terminate()
@@ -668,7 +671,8 @@ def test_end_to_end_tunnel_flight_over_mavlink(key_file, tmp_path):
     from dapcf.flightlog import read_topics
 
     assert read_topics(log).get("/link/stats", 0) > 5
-    assert record["commands_accepted"] > 1000
+    assert record["commands_accepted"] > 1000 and record["commands_ignored"] == 0
+    assert record["firmware"] == firmware
     assert summary["success"], (summary, record["events"], fly.stderr[-2000:])
     assert not record["collided"]
     assert summary["duration_s"] is not None and 4.0 < summary["duration_s"] < 15.0  # through the tunnel
