@@ -645,13 +645,9 @@ def _realtime_scheduling_permitted() -> bool:
     return subprocess.run([sys.executable, "-c", code], capture_output=True).returncode == 0
 
 
-@pytest.mark.skipif(os.environ.get("DAPCF_LINK_E2E") != "1" and not _realtime_scheduling_permitted(),
-                    reason="real-time flight whose 50 ms link watchdogs need SCHED_FIFO for the link and loop "
-                           "threads on a loaded machine (not permitted here); force with DAPCF_LINK_E2E=1")
-@pytest.mark.parametrize("firmware,link_mode", [("lua", "rotor"), ("stock", "attitude")])
-def test_end_to_end_tunnel_flight_over_mavlink(key_file, tmp_path, firmware, link_mode):
-    """REAL TIME: dapcf.vehicle (subprocess) + dapcf.fly --connect, signed, straight tunnel; with
-    the Lua script's rotor commands, and with stock firmware's rate loop (SET_ATTITUDE_TARGET)."""
+def _tunnel_flight_over_link(key_file, tmp_path, firmware: str, link_mode: str) -> list:
+    """One real-time straight-tunnel flight over the signed link; the list of what went wrong."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
     port = free_port()
     env = dict(os.environ)
     veh = subprocess.Popen([sys.executable, "-m", "dapcf.vehicle", "--listen", f"udp:127.0.0.1:{port}", "--key",
@@ -670,15 +666,43 @@ def test_end_to_end_tunnel_flight_over_mavlink(key_file, tmp_path, firmware, lin
     record = json.loads(vout.strip().splitlines()[-1])
     from dapcf.flightlog import read_topics
 
-    assert read_topics(log).get("/link/stats", 0) > 5
-    assert record["commands_accepted"] > 1000 and record["commands_ignored"] == 0
-    assert record["firmware"] == firmware
-    assert summary["success"], (summary, record["events"], fly.stderr[-2000:])
-    assert not record["collided"]
-    assert summary["duration_s"] is not None and 4.0 < summary["duration_s"] < 15.0  # through the tunnel
+    problems = []
+    if not read_topics(log).get("/link/stats", 0) > 5:
+        problems.append("no link statistics in the log")
+    if not (record["commands_accepted"] > 1000 and record["commands_ignored"] == 0):
+        problems.append(f"commands accepted {record['commands_accepted']}, ignored {record['commands_ignored']}")
+    if record["firmware"] != firmware:
+        problems.append(f"vehicle firmware {record['firmware']}")
+    if not summary["success"]:
+        problems.append(f"flight failed: {summary.get('reason')} {record['events']} {fly.stderr[-1500:]}")
+    if record["collided"]:
+        problems.append("the vehicle collided")
+    if not (summary["duration_s"] is not None and 4.0 < summary["duration_s"] < 15.0):  # through the tunnel
+        problems.append(f"tunnel duration {summary['duration_s']}")
     # The vehicle's own failsafe acted only after the companion had finished (landed, exited).
     timeouts = [t for t, s in record["events"] if "command timeout" in s]
-    assert len(timeouts) <= 1, record["events"]
+    if len(timeouts) > 1:
+        problems.append(f"vehicle failsafe during the flight: {record['events']}")
+    return problems
+
+
+@pytest.mark.skipif(os.environ.get("DAPCF_LINK_E2E") != "1" and not _realtime_scheduling_permitted(),
+                    reason="real-time flight whose 50 ms link watchdogs need SCHED_FIFO for the link and loop "
+                           "threads on a loaded machine (not permitted here); force with DAPCF_LINK_E2E=1")
+@pytest.mark.parametrize("firmware,link_mode", [("lua", "rotor"), ("stock", "attitude")])
+def test_end_to_end_tunnel_flight_over_mavlink(key_file, tmp_path, firmware, link_mode):
+    """REAL TIME: dapcf.vehicle (subprocess) + dapcf.fly --connect, signed, straight tunnel; with
+    the Lua script's rotor commands, and with stock firmware's rate loop (SET_ATTITUDE_TARGET).
+    A stall of this shared VM longer than the 50 ms link watchdogs ends a flight in a failsafe by
+    design (docs/link.md, about one flight in 30 here), so a failed flight is flown once more;
+    one of the two must pass every check."""
+    attempts = []
+    for i in range(2):
+        problems = _tunnel_flight_over_link(key_file, tmp_path / f"attempt{i}", firmware, link_mode)
+        if not problems:
+            return
+        attempts.append(problems)
+    pytest.fail(f"both flights failed: {attempts}")
 
 
 @pytest.mark.skipif(os.environ.get("DAPCF_LINK_E2E") != "1" and not _realtime_scheduling_permitted(),
