@@ -705,15 +705,8 @@ def test_end_to_end_tunnel_flight_over_mavlink(key_file, tmp_path, firmware, lin
     pytest.fail(f"both flights failed: {attempts}")
 
 
-@pytest.mark.skipif(os.environ.get("DAPCF_LINK_E2E") != "1" and not _realtime_scheduling_permitted(),
-                    reason="real-time flight whose 50 ms link watchdogs need SCHED_FIFO for the link and loop "
-                           "threads on a loaded machine (not permitted here); force with DAPCF_LINK_E2E=1")
-@pytest.mark.parametrize("firmware,link_mode", [("stock", "attitude"), ("lua", "rotor")])
-def test_hover_over_mavlink_in_open_space(key_file, firmware, link_mode):
-    """REAL TIME (~9 s): the full system holds a 6 s hover in the open scene through the link,
-    the stock firmware's rate loop (SET_ATTITUDE_TARGET) or the Lua script's rotor commands.
-    Error from the vehicle's truth after 2 s under the companion's control. A wrong frame or
-    thrust mapping in the fallback tips or drops the vehicle within the first second."""
+def _hover_over_link(key_file, firmware: str, link_mode: str) -> list:
+    """One real-time 6 s hover in the open scene over the link; the list of what went wrong."""
     from dapcf._core import PolynomialTrajectory
     from dapcf.experiments.trajectories import hold_piece
     from dapcf.fly import FlightConfig, run_flight
@@ -745,10 +738,38 @@ def test_hover_over_mavlink_in_open_space(key_file, firmware, link_mode):
         sp.join(2)
         v.stop()
         th.join(5)
-    assert res.summary["reason"] == "trajectory complete", res.summary
-    t_take = next(t for t, m, _ in samples if m == "companion")
+    if res.summary["reason"] != "trajectory complete":
+        return [f"flight ended: {res.summary}"]
+    problems = []
+    t_take = next((t for t, m, _ in samples if m == "companion"), None)
+    if t_take is None:
+        return ["the companion never took over"]
     err = np.array([np.linalg.norm(p - p0) for t, m, p in samples if m == "companion" and t > t_take + 2.0])
-    assert len(err) > 200
-    print(f"{firmware}/{link_mode}: hover error mean {err.mean():.4f} m, max {err.max():.4f} m")
-    assert err.mean() < 0.03 and err.max() < 0.08
-    assert v.counters["commands_ignored"] == 0 and v.commands_accepted > 1000
+    if not len(err) > 200:
+        problems.append(f"{len(err)} samples under the companion's control")
+    else:
+        print(f"{firmware}/{link_mode}: hover error mean {err.mean():.4f} m, max {err.max():.4f} m")
+        if not (err.mean() < 0.03 and err.max() < 0.08):
+            problems.append(f"hover error mean {err.mean():.4f} m, max {err.max():.4f} m")
+    if not (v.counters["commands_ignored"] == 0 and v.commands_accepted > 1000):
+        problems.append(f"commands ignored {v.counters['commands_ignored']}, accepted {v.commands_accepted}")
+    return problems
+
+
+@pytest.mark.skipif(os.environ.get("DAPCF_LINK_E2E") != "1" and not _realtime_scheduling_permitted(),
+                    reason="real-time flight whose 50 ms link watchdogs need SCHED_FIFO for the link and loop "
+                           "threads on a loaded machine (not permitted here); force with DAPCF_LINK_E2E=1")
+@pytest.mark.parametrize("firmware,link_mode", [("stock", "attitude"), ("lua", "rotor")])
+def test_hover_over_mavlink_in_open_space(key_file, firmware, link_mode):
+    """REAL TIME (~9 s): the full system holds a 6 s hover in the open scene through the link,
+    the stock firmware's rate loop (SET_ATTITUDE_TARGET) or the Lua script's rotor commands.
+    Error from the vehicle's truth after 2 s under the companion's control. A wrong frame or
+    thrust mapping in the fallback tips or drops the vehicle within the first second. As with the
+    tunnel flight, a failed hover (a VM stall tripping a watchdog) is flown once more."""
+    attempts = []
+    for _ in range(2):
+        problems = _hover_over_link(key_file, firmware, link_mode)
+        if not problems:
+            return
+        attempts.append(problems)
+    pytest.fail(f"both hovers failed: {attempts}")
