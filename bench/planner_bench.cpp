@@ -1,5 +1,5 @@
 // Planner benchmark (issue 6) in the three paper tunnels with the flight's map (0.05 m voxels,
-// 2 m carving range, 0.6 m distance field): map update per LiDAR scan (OctoMap ray casting + incremental dynamicEDT3D), A* front end, MINCO back end with the
+// 2 m carving range, 0.6 m distance field, mapping only the mission's geofence): map update per LiDAR scan (OctoMap ray casting + incremental dynamicEDT3D), A* front end, MINCO back end with the
 // collision term, and a full replan (front end + back end + certificate). Targets: back end
 // <= 2 ms for ~10 pieces, replan <= 20 ms, map update <= 10 ms per scan.
 #include <benchmark/benchmark.h>
@@ -12,6 +12,7 @@
 #include "dapcf/planning/minco.hpp"
 #include "dapcf/planning/occupancy_map.hpp"
 #include "dapcf/runtime/flight_system.hpp"
+#include "dapcf/runtime/geofence.hpp"
 #include "dapcf/sim/lidar.hpp"
 #include "dapcf/sim/world.hpp"
 
@@ -43,7 +44,15 @@ struct Scene {
   std::vector<Vec3> origins;
   std::vector<std::vector<Vec3>> scans;
   OccupancyMapParams map_params;
+  std::unique_ptr<TunnelGeofence> fence;
   std::unique_ptr<OccupancyMap> map;
+  // A map as the flight's: its params, restricted to the mission's geofence.
+  std::unique_ptr<OccupancyMap> newMap() const {
+    auto m = std::make_unique<OccupancyMap>(map_params);
+    const TunnelGeofence* f = fence.get();
+    m->setRegion([f](const Vec3& q) { return f->inside(q); });
+    return m;
+  }
   Vec3 start, goal;
 };
 
@@ -81,7 +90,8 @@ Scene& scene(int kind) {
   sc->map_params = flight.map;
   sc->map_params.bounds_min_W = box.min_m - Vec3::Constant(flight.map_margin_m);
   sc->map_params.bounds_max_W = box.max_m + Vec3::Constant(flight.map_margin_m);
-  sc->map = std::make_unique<OccupancyMap>(sc->map_params);
+  sc->fence = std::make_unique<TunnelGeofence>(sc->world, flight.geofence);
+  sc->map = sc->newMap();
   for (std::size_t i = 0; i < sc->scans.size(); ++i) sc->map->insertScan(sc->origins[i], sc->scans[i]);
   // Start and goal 0.3 m inside the ends: the simulated LiDAR reports no point for beams
   // without a return, so the sky outside the tunnel ends stays unknown (an obstacle).
@@ -92,12 +102,12 @@ Scene& scene(int kind) {
 
 void BM_MapUpdatePerScan(benchmark::State& state) {
   Scene& sc = scene(static_cast<int>(state.range(0)));
-  auto map = std::make_unique<OccupancyMap>(sc.map_params);
+  auto map = sc.newMap();
   std::size_t i = 0;
   for (auto _ : state) {
     if (i == sc.scans.size()) {
       state.PauseTiming();
-      map = std::make_unique<OccupancyMap>(sc.map_params);
+      map = sc.newMap();
       i = 0;
       state.ResumeTiming();
     }

@@ -183,6 +183,18 @@ DAPCF_BINDING(80, runtime) {
       .def_readwrite("zone_height_m", &TunnelGeofenceParams::zone_height_m)
       .def_readwrite("wall_margin_m", &TunnelGeofenceParams::wall_margin_m)
       .def("validate", &TunnelGeofenceParams::validate);
+  py::class_<TunnelGeofence>(m, "TunnelGeofence", "A tunnel mission's flight volume (signed slack, positive inside)")
+      .def(py::init<std::shared_ptr<const World>, const TunnelGeofenceParams&>(), py::arg("world"),
+           py::arg("params") = TunnelGeofenceParams())
+      .def("slack", &TunnelGeofence::slack, py::arg("p_W"))
+      .def("inside", &TunnelGeofence::inside, py::arg("p_W"));
+  m.def(
+      "restrict_map_to_geofence",
+      [](OccupancyMap& map, const TunnelGeofence& fence) {
+        map.setRegion([&fence](const Vec3& q) { return fence.inside(q); });
+      },
+      py::arg("map"), py::arg("fence"), py::keep_alive<1, 2>(),
+      "Scans update only the voxels inside the geofence (as flights do, FlightParams.map_geofence_only)");
   py::class_<FlightParams>(m, "FlightParams", "Everything one flight needs besides the world")
       .def(py::init<>())
       .def_readwrite("controller", &FlightParams::controller)
@@ -204,6 +216,7 @@ DAPCF_BINDING(80, runtime) {
       .def_readwrite("map_bounds_from_world", &FlightParams::map_bounds_from_world)
       .def_readwrite("map_margin_m", &FlightParams::map_margin_m)
       .def_readwrite("geofence_enabled", &FlightParams::geofence_enabled)
+      .def_readwrite("map_geofence_only", &FlightParams::map_geofence_only)
       .def_readwrite("geofence", &FlightParams::geofence)
       .def_readwrite("mission", &FlightParams::mission)
       .def_readwrite("faults", &FlightParams::faults)

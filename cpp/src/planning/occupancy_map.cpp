@@ -41,12 +41,20 @@ struct OccupancyMap::Impl {
   std::vector<octomap::point3d> ray_ends;
   explicit Impl(double res) : tree(res) {}
 
+  // Voxels that scans may update (empty: all in the bounds); see OccupancyMap::setRegion.
+  std::vector<std::uint8_t> region;
+
   // Dense index of an in-bounds key, -1 outside the bounds.
-  std::int64_t index(const octomap::OcTreeKey& k) const {
+  std::int64_t boundsIndex(const octomap::OcTreeKey& k) const {
     const int i = static_cast<int>(k[0]) - key_min[0], j = static_cast<int>(k[1]) - key_min[1],
               l = static_cast<int>(k[2]) - key_min[2];
     if (i < 0 || j < 0 || l < 0 || i >= nx || j >= ny || l >= nz) return -1;
     return i + static_cast<std::int64_t>(nx) * (j + static_cast<std::int64_t>(ny) * l);
+  }
+  // The same for voxels a scan may update: -1 outside the bounds or the region.
+  std::int64_t index(const octomap::OcTreeKey& k) const {
+    const std::int64_t idx = boundsIndex(k);
+    return (idx < 0 || region.empty() || region[static_cast<std::size_t>(idx)]) ? idx : -1;
   }
   // Starts a scan; the stamps are cleared only when the epoch counter wraps.
   void beginScan() {
@@ -149,11 +157,12 @@ Status OccupancyMap::insertScan(const Vec3& origin, const Eigen::Ref<const Eigen
     const octomap::point3d end(static_cast<float>(e.x()), static_cast<float>(e.y()), static_cast<float>(e.z()));
     octomap::OcTreeKey k;
     if (!tree.coordToKeyChecked(end, k)) continue;
-    const std::int64_t idx = m.index(k);
-    if (idx >= 0) {
-      if (m.ray_stamp[idx] == m.epoch) continue;  // a ray to this voxel was cast already
-      m.ray_stamp[idx] = m.epoch;
-      if (hit && m.cell_stamp[idx] != done_stamp) {
+    const std::int64_t bidx = m.boundsIndex(k);
+    if (bidx >= 0) {
+      if (m.ray_stamp[bidx] == m.epoch) continue;  // a ray to this voxel was cast already
+      m.ray_stamp[bidx] = m.epoch;
+      const std::int64_t idx = m.index(k);
+      if (hit && idx >= 0 && m.cell_stamp[idx] != done_stamp) {
         m.cell_stamp[idx] = done_stamp;
         m.occupied_keys.push_back(k);
       }
@@ -175,6 +184,22 @@ Status OccupancyMap::insertScan(const Vec3& origin, const Eigen::Ref<const Eigen
   for (const octomap::OcTreeKey& k : clear_keys) tree.setNodeValue(k, tree.getClampingThresMinLog(), true);
   tree.updateInnerOccupancy();
   return finishUpdate();
+}
+
+void OccupancyMap::setRegion(const std::function<bool(const Vec3&)>& inside) {
+  Impl& m = *impl_;
+  if (!inside) {
+    m.region.clear();
+    return;
+  }
+  m.region.assign(m.cell_stamp.size(), 0);
+  const double r = params_.resolution_m;
+  for (int l = 0; l < m.nz; ++l)
+    for (int j = 0; j < m.ny; ++j)
+      for (int i = 0; i < m.nx; ++i) {
+        const Vec3 c = min_ + r * Vec3(i + 0.5, j + 0.5, l + 0.5);
+        m.region[i + static_cast<std::size_t>(m.nx) * (j + static_cast<std::size_t>(m.ny) * l)] = inside(c) ? 1 : 0;
+      }
 }
 
 void OccupancyMap::setBox(const Vec3& lo, const Vec3& hi, Occupancy state) {

@@ -301,6 +301,10 @@ void FlightSystem::build() {
   if (p_.mission.kind == MissionKind::kTunnel && p_.geofence_enabled) {
     s_->fence = std::make_unique<TunnelGeofence>(world_, p_.geofence);
     s_->fenced_map = std::make_unique<GeofencedMap>(*s_->map, *s_->fence);
+    if (p_.map_geofence_only) {
+      const TunnelGeofence* fence = s_->fence.get();
+      s_->map->setRegion([fence](const Vec3& q) { return fence->inside(q); });
+    }
     for (const Vec3& q : {geometry_.ground_start_W, geometry_.start_W, geometry_.goal_W})
       if (!s_->fence->inside(q))
         throw ConfigError("geofence", "the mission's start or goal lies outside the tunnel geofence");

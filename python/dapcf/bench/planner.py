@@ -5,7 +5,8 @@ Planner benchmark in the three paper tunnels (straight, sloped, curved) at 0.05 
 * map update: the flight's LiDAR (dapcf.Lidar defaults: 180 x 16 beams, 1 cm range noise,
   non-repetitive pattern, no-return beams at max range) scans from the centre line every 0.1 m
   (10 Hz at 1 m/s) and every scan goes into the flight's map (FlightParams().map: 2 m carving
-  range, 0.6 m distance field, bounds = the world's box plus the flight's margin) with ray casting
+  range, 0.6 m distance field, bounds = the world's box plus the flight's margin, only the
+  mission's geofence mapped) with ray casting
   and the incremental dynamicEDT3D update; ``map_update_ms`` is the mean time per scan;
 * front end: A* (median of warm runs: the distance-field cache is reused while the map is
   unchanged; ``front_end_cold_ms`` is one run of a fresh A*) from 0.3 m inside the entry to 0.3 m before the exit on the map built from scans;
@@ -39,6 +40,8 @@ def _build_map(core, world, resolution: float, spacing: float = 0.1):
     mp.bounds_min_W = np.asarray(box.min_m) - flight.map_margin_m
     mp.bounds_max_W = np.asarray(box.max_m) + flight.map_margin_m
     omap = core.OccupancyMap(mp)
+    if flight.map_geofence_only:  # as in flight: scans map only the mission's geofence
+        core.restrict_map_to_geofence(omap, core.TunnelGeofence(world, flight.geofence))
     lidar_params = core.LidarParams()
     lidar = core.Lidar(world, lidar_params)
     scan = core.LidarScan()

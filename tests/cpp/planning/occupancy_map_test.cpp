@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "dapcf/core/error.hpp"
 #include "dapcf/planning/disturbance_aware_planner.hpp"
 #include "planning/tunnel_fixtures.hpp"
@@ -70,6 +72,34 @@ TEST(OccupancyMap, ClearBoxWinsOverReturnsInside) {
   // Outside the box both maps agree.
   for (const Vec3& q : {Vec3(1.0, 0.32, 0.3), Vec3(2.0, 0.0, 0.3), Vec3(1.0, 0.45, 0.3), Vec3(1.5, 0.0, 0.58)})
     EXPECT_EQ(with_box.occupancy(q), without_box.occupancy(q)) << q.transpose();
+}
+
+// A region (a mission's geofence in flight) limits what scans map: outside it voxels stay
+// unknown even where beams pass or end; inside, the map is what it would be without a region.
+TEST(OccupancyMap, ScansMapOnlyTheRegion) {
+  Tunnel t;
+  const OccupancyMapParams p = paramsFor(t);
+  OccupancyMap whole(p), part(p);
+  part.setRegion([](const Vec3& q) { return q.x() < 2.0; });
+  const Vec3 o(1.0, 0.0, 0.3);
+  const std::vector<Vec3> scan = testing::syntheticScan(t, o, 8.0);
+  ASSERT_EQ(whole.insertScan(o, scan), Status::kOk);
+  ASSERT_EQ(part.insertScan(o, scan), Status::kOk);
+  for (const Vec3& q : {Vec3(1.5, 0.0, 0.3), Vec3(1.9, 0.1, 0.2), Vec3(1.0, 0.32, 0.3), Vec3(0.5, 0.0, 0.58)})
+    EXPECT_EQ(part.occupancy(q), whole.occupancy(q)) << q.transpose();
+  EXPECT_EQ(whole.occupancy(Vec3(2.5, 0.0, 0.3)), Occupancy::kFree);
+  EXPECT_EQ(part.occupancy(Vec3(2.5, 0.0, 0.3)), Occupancy::kUnknown);
+  // Walls beyond the region: mapped in the whole map only.
+  auto beyond = [](const std::vector<Vec3>& pts) {
+    return std::count_if(pts.begin(), pts.end(), [](const Vec3& q) { return q.x() > 2.0; });
+  };
+  EXPECT_GT(beyond(whole.occupiedCenters()), 50);
+  EXPECT_EQ(beyond(part.occupiedCenters()), 0);
+  // Away from the region's edge the distance field is the same.
+  EXPECT_NEAR(part.distance(Vec3(1.0, 0.0, 0.3)), whole.distance(Vec3(1.0, 0.0, 0.3)), 1e-9);
+  part.setRegion({});  // the whole map again
+  ASSERT_EQ(part.insertScan(o, scan), Status::kOk);
+  EXPECT_EQ(part.occupancy(Vec3(2.5, 0.0, 0.3)), Occupancy::kFree);
 }
 
 // Returns in one voxel count once per scan (OctoMap's discretised update): a voxel carved free

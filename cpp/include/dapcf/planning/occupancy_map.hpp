@@ -8,6 +8,7 @@
 // occupancy(). The distance field covers the axis-aligned bounds (snapped outward to the voxel
 // grid), distances are clamped at max_distance_m. Vendor types stay in the .cpp (pimpl).
 #include <Eigen/Geometry>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -44,6 +45,12 @@ class OccupancyMap final : public ObstacleMap {
                     const Eigen::AlignedBox3d* clear_box = nullptr);
   Status insertScan(const Vec3& sensor_origin_W, const Eigen::Ref<const Eigen::Matrix3Xd>& points_W,
                     const Eigen::AlignedBox3d* clear_box = nullptr);
+  // Restricts what scans map to a region, e.g. a mission's geofence, outside of which the
+  // planner treats everything as an obstacle anyway: scans update only voxels whose centre
+  // `inside` accepts (rays still pass through the rest), the others stay unknown. Saves the
+  // distance-field work of carving open space around a tunnel. Empty function: the whole map.
+  // Called once (it visits every voxel of the bounds); setBox is not restricted.
+  void setRegion(const std::function<bool(const Vec3&)>& inside);
   // Marks a box (e.g. the known structure at start-up) free or occupied and updates the field.
   void setBox(const Vec3& min_W, const Vec3& max_W, Occupancy state);
 

@@ -93,6 +93,9 @@ struct FlightParams {
   double map_margin_m = 0.5;
   // Tunnel missions: the planner's map carries the mission geofence (geofence.hpp).
   bool geofence_enabled = true;
+  // ... and scans map only the geofenced volume (the planner treats the rest as an obstacle
+  // anyway): carving the open hall around a tunnel costs distance-field time for nothing.
+  bool map_geofence_only = true;
   TunnelGeofenceParams geofence;
   MissionParams mission;
   FaultParams faults;
