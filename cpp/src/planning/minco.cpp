@@ -374,15 +374,24 @@ const MincoOptimizer::VoxelObstacle& MincoOptimizer::fillStencil(std::int64_t i,
   e.key = key;
   e.generation = generation_;
   e.has_obstacle = 0;
+  e.is_plane = 0;
   ObstacleQuery q;
   for (int c = 0; c < 8; ++c) {
     const Vec3 centre = map_min_ + map_res_ * Vec3(static_cast<double>(i + (c & 1)) + 0.5,
                                                    static_cast<double>(j + ((c >> 1) & 1)) + 0.5,
                                                    static_cast<double>(k + (c >> 2)) + 0.5);
     map_->nearest(centre, &q);
-    for (int a = 0; a < 3; ++a) e.s[c][a] = static_cast<float>(q.nearest_W(a));
-    e.offset[c] = q.has_obstacle ? static_cast<float>((centre - q.nearest_W).norm() - q.distance_m) : 0.0f;
-    if (q.has_obstacle) e.has_obstacle |= 1u << c;
+    if (!q.has_obstacle || !std::isfinite(q.distance_m)) continue;
+    e.has_obstacle |= 1u << c;
+    if (q.distance_m > 0.0) {  // free centre: its nearest obstacle point
+      for (int a = 0; a < 3; ++a) e.v[c][a] = static_cast<float>(q.nearest_W(a));
+      e.offset[c] = static_cast<float>((centre - q.nearest_W).norm() - q.distance_m);
+    } else {  // centre inside an obstacle: its hyperplane
+      const Vec3 n = q.normal_W.allFinite() ? q.normal_W : Vec3::Zero();
+      e.is_plane |= 1u << c;
+      for (int a = 0; a < 3; ++a) e.v[c][a] = static_cast<float>(n(a));
+      e.offset[c] = static_cast<float>(q.distance_m - n.dot(centre));
+    }
   }
   return e;
 }
@@ -402,29 +411,30 @@ double MincoOptimizer::obstacleDistance(const Vec3& p, Vec3* normal) {
   const Eigen::Array3d f0 = u.array().floor();
   const VoxelObstacle& e = stencil(static_cast<std::int64_t>(f0(0)), static_cast<std::int64_t>(f0(1)),
                                    static_cast<std::int64_t>(f0(2)));
-  // Smallest |p − s| − offset over the stencil; squared lengths compared while offsets agree.
-  double best_d2 = 0.0, best_off = 0.0;
-  Vec3 best_diff = Vec3::Zero();
-  bool found = false;
+  // The smallest candidate: |p − s| − offset for points, n·p + offset for planes (each is
+  // 1-Lipschitz in p, so their minimum is too).
+  double best = map_max_distance_;
+  Vec3 best_normal = Vec3::Zero();
   for (int c = 0; c < 8; ++c) {
     if (!(e.has_obstacle & (1u << c))) continue;
-    const Vec3 diff(p.x() - e.s[c][0], p.y() - e.s[c][1], p.z() - e.s[c][2]);
-    const double d2 = diff.squaredNorm(), off = e.offset[c];
-    const bool better = !found || (off == best_off ? d2 < best_d2 : std::sqrt(d2) - off < std::sqrt(best_d2) - best_off);
-    if (better) {
-      best_d2 = d2;
-      best_off = off;
-      best_diff = diff;
-      found = true;
+    const Vec3 v(e.v[c][0], e.v[c][1], e.v[c][2]);
+    if (e.is_plane & (1u << c)) {
+      const double d = v.dot(p) + e.offset[c];
+      if (d < best) {
+        best = d;
+        best_normal = v;
+      }
+    } else {
+      const Vec3 diff = p - v;
+      const double len = diff.norm(), d = len - e.offset[c];
+      if (d < best) {
+        best = d;
+        best_normal = len > 1e-12 ? Vec3(diff / len) : Vec3::Zero();
+      }
     }
   }
-  if (!found) {
-    normal->setZero();
-    return map_max_distance_;
-  }
-  const double len = std::sqrt(best_d2);
-  *normal = len > 1e-12 ? Vec3(best_diff / len) : Vec3::Zero();
-  return std::min(len - best_off, map_max_distance_);
+  *normal = best_normal;
+  return best;
 }
 
 double MincoOptimizer::cost(const Eigen::VectorXd& x, Eigen::VectorXd* grad) {

@@ -37,7 +37,7 @@ struct OccupancyMap::Impl {
   octomap::OcTreeKey key_min;
   int nx = 0, ny = 0, nz = 0;
   octomap::KeyRay ray;
-  std::vector<octomap::OcTreeKey> free_keys, occupied_keys;
+  std::vector<octomap::OcTreeKey> free_keys, occupied_keys, clear_keys;
   std::vector<octomap::point3d> ray_ends;
   explicit Impl(double res) : tree(res) {}
 
@@ -65,6 +65,7 @@ struct OccupancyMap::Impl {
     }
     free_keys.clear();
     occupied_keys.clear();
+    clear_keys.clear();
     ray_ends.clear();
   }
 };
@@ -129,7 +130,6 @@ Status OccupancyMap::insertScan(const Vec3& origin, const Eigen::Ref<const Eigen
   const std::uint32_t free_stamp = 2 * m.epoch, done_stamp = 2 * m.epoch + 1;
   // The declared-clear box wins over this scan's returns (the LiDAR cannot see the vehicle's
   // own surroundings; a return there is the vehicle itself or noise).
-  std::vector<octomap::OcTreeKey> clear_keys;
   if (clear_box && !clear_box->isEmpty()) {
     const double r = params_.resolution_m;
     const Vec3 lo = clear_box->min().cwiseMax(min_), hi = clear_box->max().cwiseMin(max_);
@@ -141,7 +141,7 @@ Status OccupancyMap::insertScan(const Vec3& origin, const Eigen::Ref<const Eigen
           const std::int64_t idx = m.index(k);
           if (idx < 0 || m.cell_stamp[idx] == done_stamp) continue;
           m.cell_stamp[idx] = done_stamp;
-          clear_keys.push_back(k);
+          m.clear_keys.push_back(k);
         }
   }
   // Returns within max_range mark their voxel occupied (occupied wins over free, as in
@@ -181,7 +181,7 @@ Status OccupancyMap::insertScan(const Vec3& origin, const Eigen::Ref<const Eigen
   // Lazy updates (inner nodes refreshed once at the end instead of along every key's path).
   for (const octomap::OcTreeKey& k : m.free_keys) tree.updateNode(k, false, true);
   for (const octomap::OcTreeKey& k : m.occupied_keys) tree.updateNode(k, true, true);
-  for (const octomap::OcTreeKey& k : clear_keys) tree.setNodeValue(k, tree.getClampingThresMinLog(), true);
+  for (const octomap::OcTreeKey& k : m.clear_keys) tree.setNodeValue(k, tree.getClampingThresMinLog(), true);
   tree.updateInnerOccupancy();
   return finishUpdate();
 }

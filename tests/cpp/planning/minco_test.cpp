@@ -224,6 +224,27 @@ TEST(MincoOptimizer, VoxelStencilDistanceIsContinuous) {
   EXPECT_LE(max_step[1], 1.0001 * 0.0005);  // the stencil does not
 }
 
+// A sample inside an obstacle (or outside a geofence) is pushed out: the stencil's voxel
+// centres there contribute their hyperplane, whose normal points out of the obstacle.
+TEST(MincoOptimizer, VoxelStencilPushesSamplesOutOfObstacles) {
+  const Vec3 c(0.0137, 0.0211, 0.0093);
+  const SphereMap map(c, 0.3);
+  MincoParams p;
+  ASSERT_TRUE(p.collision_stencil);
+  MincoOptimizer opt(p);
+  BoundaryState head, tail;
+  head.p_W = Vec3(-1, 0, 0);
+  tail.p_W = Vec3(1, 0, 0);
+  opt.setProblem(head, tail, 1, &map, SpeedLimitProfile::constant(1.0));
+  for (const Vec3& q : {Vec3(0.25, 0.05, 0.02), Vec3(-0.1, -0.22, 0.1), Vec3(0.05, 0.0, -0.27)}) {
+    Vec3 n;
+    const double d = opt.obstacleDistance(q, &n);
+    EXPECT_LT(d, 0.0) << q.transpose();
+    EXPECT_NEAR(d, (q - c).norm() - 0.3, 0.01) << q.transpose();
+    EXPECT_GT(n.dot((q - c).normalized()), 0.95) << q.transpose();  // outward
+  }
+}
+
 TEST(MincoOptimizer, RespectsSpeedLimitAndAvoidsObstacle) {
   MincoParams p;
   MincoOptimizer opt(p);

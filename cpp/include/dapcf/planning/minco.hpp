@@ -119,12 +119,15 @@ struct MincoParams {
   double rel_cost_tolerance = 1.0e-3;
   double grad_tolerance = 1.0e-6;      // ‖∂J/∂x‖ relative to max(1, ‖x‖)
   int memory = 8;                      // L-BFGS history
-  // J_c's nearest obstacle for a sample: the nearest among the obstacles that the distance field
-  // holds for the 8 voxels around the sample (true), or the one of the sample's own voxel
-  // (false). A voxel's nearest obstacle switches at voxel faces, so with one voxel d_o(p) jumps
-  // there and line searches stall; the 8-voxel minimum is continuous except where the stencil's
-  // best obstacle changes (≈ half the cost evaluations in the paper tunnels). Lookups are cached
-  // per optimisation (the map is constant during one).
+  // J_c's obstacle distance for a sample: the smallest over the 8 voxels around the sample of
+  // the distance to the nearest obstacle point that the distance field holds for each voxel's
+  // centre (true), or the field's hyperplane at the sample itself (false). The field keeps one
+  // nearest obstacle per voxel, so looked up at the sample it switches at voxel faces and d_o(p)
+  // jumps there, which stalls line searches; the 8-voxel minimum is continuous except where the
+  // stencil's best obstacle changes (≈ half the cost evaluations in the paper tunnels). Voxel
+  // centres inside an obstacle (or outside a geofence) contribute their hyperplane
+  // d(c) + n·(p − c) instead, so a sample there is pushed out along n. Lookups are cached per
+  // optimisation (the map is constant during one).
   bool collision_stencil = true;
   void validate() const;
 };
@@ -177,15 +180,16 @@ class MincoOptimizer {
   Eigen::VectorXd T_, gT_;
   Eigen::MatrixX3d gc_;
   Eigen::VectorXd piece_slope_sum_;
-  // Direct-mapped cache of the stencils (the map's nearest obstacle point for each voxel centre
-  // of a 2×2×2 block, keyed by the block's lower corner), valid for one optimize(). Compact:
-  // floats are ample for points within a map, and 2^13 entries stay in cache.
+  // Direct-mapped cache of the stencils (what the map says at each voxel centre of a 2×2×2
+  // block, keyed by the block's lower corner), valid for one optimize(). Compact: floats are
+  // ample for points within a map, and 2^13 entries stay in cache.
   struct VoxelObstacle {
     std::uint64_t key = ~std::uint64_t{0};
     std::uint32_t generation = 0;
-    std::uint32_t has_obstacle = 0;  // bit c: voxel c has an obstacle within the maximum distance
-    float s[8][3] = {};              // nearest obstacle point seen from voxel c's centre
-    float offset[8] = {};  // |centre − s| − distance(centre): half a voxel for voxel obstacles
+    std::uint16_t has_obstacle = 0;  // bit c: voxel c has an obstacle within the maximum distance
+    std::uint16_t is_plane = 0;      // bit c: voxel c's centre is inside an obstacle: use its plane
+    float v[8][3] = {};   // nearest obstacle point s (point) or outward normal n (plane)
+    float offset[8] = {};  // point: |c − s| − d(c) (half a voxel for voxels); plane: d(c) − n·c
   };
   const VoxelObstacle& stencil(std::int64_t i, std::int64_t j, std::int64_t k) {
     const std::uint64_t key = voxelKey(i, j, k);

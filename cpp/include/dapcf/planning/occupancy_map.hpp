@@ -49,7 +49,8 @@ class OccupancyMap final : public ObstacleMap {
   // planner treats everything as an obstacle anyway: scans update only voxels whose centre
   // `inside` accepts (rays still pass through the rest), the others stay unknown. Saves the
   // distance-field work of carving open space around a tunnel. Empty function: the whole map.
-  // Called once (it visits every voxel of the bounds); setBox is not restricted.
+  // Called once (it visits every voxel of the bounds); reset() forgets it; setBox is not
+  // restricted.
   void setRegion(const std::function<bool(const Vec3&)>& inside);
   // Marks a box (e.g. the known structure at start-up) free or occupied and updates the field.
   void setBox(const Vec3& min_W, const Vec3& max_W, Occupancy state);
