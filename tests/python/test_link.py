@@ -289,19 +289,23 @@ def key_file(tmp_path):
     return p
 
 
-@pytest.fixture
-def sim_vehicle(key_file):
+def _vehicle_in_thread(key_file, **kw):
     """dapcf.vehicle in a thread of this process (the link's threads run beside it)."""
     from dapcf.vehicle import MavlinkVehicle
 
     port = free_port()
-    v = MavlinkVehicle(f"udp:127.0.0.1:{port}", L.load_key(key_file), tunnel="straight", seed=1)
+    v = MavlinkVehicle(f"udp:127.0.0.1:{port}", L.load_key(key_file), tunnel="straight", seed=1, **kw)
     out = {}
     th = threading.Thread(target=lambda: out.update(v.run(30.0)), daemon=True)
     th.start()
     yield v, port, out
     v.stop()
     th.join(5)
+
+
+@pytest.fixture
+def sim_vehicle(key_file):
+    yield from _vehicle_in_thread(key_file)
 
 
 def test_link_delivers_telemetry_and_commands(sim_vehicle, key_file):
@@ -412,16 +416,7 @@ def test_vehicle_applies_the_scripts_acceptance_rules(sim_vehicle, key_file):
 @pytest.fixture
 def stock_vehicle(key_file):
     """dapcf.vehicle --firmware stock in a thread of this process."""
-    from dapcf.vehicle import MavlinkVehicle
-
-    port = free_port()
-    v = MavlinkVehicle(f"udp:127.0.0.1:{port}", L.load_key(key_file), tunnel="straight", seed=1, firmware="stock")
-    out = {}
-    th = threading.Thread(target=lambda: out.update(v.run(30.0)), daemon=True)
-    th.start()
-    yield v, port, out
-    v.stop()
-    th.join(5)
+    yield from _vehicle_in_thread(key_file, firmware="stock")
 
 
 def test_stock_vehicle_reads_pymavlink_attitude_targets(stock_vehicle, key_file):
