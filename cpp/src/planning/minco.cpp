@@ -320,7 +320,7 @@ void MincoOptimizer::setProblem(const BoundaryState& head, const BoundaryState& 
   vmax_ = v_max;
   // The map may have changed since the last problem: start a new cache generation.
   if (++generation_ == 0) {  // wrapped: forget every entry
-    std::fill(voxel_cache_.begin(), voxel_cache_.end(), VoxelObstacle());
+    std::fill(voxel_cache_.begin(), voxel_cache_.end(), VoxelStencil());
     generation_ = 1;
   }
   if (map_) {
@@ -368,9 +368,9 @@ inline double hinge(double x, double mu, double* dh) {
 }
 }  // namespace
 
-const MincoOptimizer::VoxelObstacle& MincoOptimizer::fillStencil(std::int64_t i, std::int64_t j, std::int64_t k,
+const MincoOptimizer::VoxelStencil& MincoOptimizer::fillStencil(std::int64_t i, std::int64_t j, std::int64_t k,
                                                                   std::uint64_t key) {
-  VoxelObstacle& e = voxel_cache_[voxelSlot(key)];
+  VoxelStencil& e = voxel_cache_[voxelSlot(key)];
   e.key = key;
   e.generation = generation_;
   e.has_obstacle = 0;
@@ -409,7 +409,7 @@ double MincoOptimizer::obstacleDistance(const Vec3& p, Vec3* normal) {
     return 0.0;
   }
   const Eigen::Array3d f0 = u.array().floor();
-  const VoxelObstacle& e = stencil(static_cast<std::int64_t>(f0(0)), static_cast<std::int64_t>(f0(1)),
+  const VoxelStencil& e = stencil(static_cast<std::int64_t>(f0(0)), static_cast<std::int64_t>(f0(1)),
                                    static_cast<std::int64_t>(f0(2)));
   // The smallest candidate: |p − s| − offset for points, n·p + offset for planes (each is
   // 1-Lipschitz in p, so their minimum is too).

@@ -183,7 +183,7 @@ class MincoOptimizer {
   // Direct-mapped cache of the stencils (what the map says at each voxel centre of a 2×2×2
   // block, keyed by the block's lower corner), valid for one optimize(). Compact: floats are
   // ample for points within a map, and 2^13 entries stay in cache.
-  struct VoxelObstacle {
+  struct VoxelStencil {
     std::uint64_t key = ~std::uint64_t{0};
     std::uint32_t generation = 0;
     std::uint16_t has_obstacle = 0;  // bit c: voxel c has an obstacle within the maximum distance
@@ -191,9 +191,9 @@ class MincoOptimizer {
     float v[8][3] = {};   // nearest obstacle point s (point) or outward normal n (plane)
     float offset[8] = {};  // point: |c − s| − d(c) (half a voxel for voxels); plane: d(c) − n·c
   };
-  const VoxelObstacle& stencil(std::int64_t i, std::int64_t j, std::int64_t k) {
+  const VoxelStencil& stencil(std::int64_t i, std::int64_t j, std::int64_t k) {
     const std::uint64_t key = voxelKey(i, j, k);
-    const VoxelObstacle& e = voxel_cache_[voxelSlot(key)];
+    const VoxelStencil& e = voxel_cache_[voxelSlot(key)];
     return (e.key == key && e.generation == generation_) ? e : fillStencil(i, j, k, key);
   }
   static std::uint64_t voxelKey(std::int64_t i, std::int64_t j, std::int64_t k) {
@@ -205,8 +205,8 @@ class MincoOptimizer {
   std::size_t voxelSlot(std::uint64_t key) const {
     return static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> 51) & (voxel_cache_.size() - 1);
   }
-  const VoxelObstacle& fillStencil(std::int64_t i, std::int64_t j, std::int64_t k, std::uint64_t key);
-  std::vector<VoxelObstacle> voxel_cache_;
+  const VoxelStencil& fillStencil(std::int64_t i, std::int64_t j, std::int64_t k, std::uint64_t key);
+  std::vector<VoxelStencil> voxel_cache_;
   // The map's constants, read once per problem (virtual calls in the hot loop otherwise).
   double map_res_ = 0.0, map_max_distance_ = 0.0;
   Vec3 map_min_ = Vec3::Zero();
