@@ -303,7 +303,10 @@ bool RtiBackend::solveQp(const StateVector& dx0, int* iters) noexcept {
     }
     mu_aff /= m;
     const double ratio = (mu > 0.0 && std::isfinite(mu_aff)) ? std::clamp(mu_aff / mu, 0.0, 1.0) : 0.0;
-    const double sigma_mu = ratio * ratio * ratio * mu;
+    // Mehrotra's centring σμ = (μ_aff/μ)³ μ, floored at a tenth of the tolerance: complementarity
+    // far below it only conditions the Riccati factors worse (D = z/s grows without bound on
+    // active rotor limits) while stationarity still has to converge.
+    const double sigma_mu = std::max(ratio * ratio * ratio * mu, 0.1 * tol * rd_scale);
 
     // Corrector: complementarity targets τ = σμ − Δs_aff Δz_aff, same factorisation.
     for (int k = 0; k < N_; ++k) {
@@ -358,13 +361,15 @@ bool RtiBackend::solveQp(const StateVector& dx0, int* iters) noexcept {
     double zmax = 0.0;
     for (int k = 0; k < N_; ++k) zmax = std::max(zmax, std::max(zl_[k].maxCoeff(), zu_[k].maxCoeff()));
     rd_scale = std::max(scale, zmax);
-    if (mu_new <= tol * scale && rd <= kStationarityTol * rd_scale) return true;
+    // Complementarity is measured on the same scale: z·s ≤ tol·max z leaves a slack of at most
+    // tol (N) on an active rotor limit, whatever its multiplier.
+    if (mu_new <= tol * rd_scale && rd <= kStationarityTol * rd_scale) return true;
   }
   // Out of iterations: the iterate is strictly feasible (inputs inside the box, dynamics
   // exact), so it is a usable if suboptimal command when nearly converged.
   double mu_end = 0.0;
   for (int k = 0; k < N_; ++k) mu_end += zl_[k].dot(du_[k] - lb_[k]) + zu_[k].dot(ub_[k] - du_[k]);
-  return std::isfinite(mu_end) && mu_end / m <= std::sqrt(tol) * scale && rd <= std::sqrt(kStationarityTol) * rd_scale;
+  return std::isfinite(mu_end) && mu_end / m <= std::sqrt(tol) * rd_scale && rd <= std::sqrt(kStationarityTol) * rd_scale;
 }
 
 }  // namespace dapcf

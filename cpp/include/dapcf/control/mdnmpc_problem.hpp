@@ -47,7 +47,7 @@ struct MpcParams {
   // rti back end
   int rti_iterations_per_sample = 1;  // Gauss–Newton SQP iterations per sample (1 = real-time iteration)
   int qp_max_iterations = 40;         // interior-point iterations of the structured QP
-  double qp_tolerance = 1e-6;         // on the mean complementarity z·s (relative to the gradient scale)
+  double qp_tolerance = 1e-6;         // on the mean complementarity z·s (relative to the gradient and multiplier scale)
 
   // ipopt back end
   int ipopt_max_iter = 100;
