@@ -1,6 +1,6 @@
 #include "dapcf/planning/occupancy_map.hpp"
 
-#include <dynamicEDT3D/dynamicEDTOctomap.h>
+#include <dynamicEDT3D/dynamicEDT3D.h>
 #include <octomap/octomap.h>
 
 #include <algorithm>
@@ -21,13 +21,50 @@ void OccupancyMapParams::validate() const {
   requirePositive("max_distance_m", max_distance_m);
   requireInRange("prob_hit", prob_hit, 0.5 + 1e-6, 1.0);
   requireInRange("prob_miss", prob_miss, 0.0, 0.5 - 1e-6);
+  requireInRange("hysteresis_log_odds", hysteresis_log_odds, 0.0, 1.5);
   const double cells = ((bounds_max_W - bounds_min_W) / resolution_m).prod();
   if (cells > 2.0e8) throw ConfigError("bounds_max_W", "distance field would exceed 2e8 voxels");
 }
 
+namespace {
+
+// dynamicEDT3D's incremental distance transform, fed directly with the voxels whose class
+// changed (DynamicEDTOctomap feeds it from OctoMap's change-detection set instead: a hash-set
+// insert per changed node and a tree search per change, ≈ 10 % of a scan here). Every voxel
+// starts unknown, i.e. an obstacle surrounded by obstacles, which DynamicEDTOctomap's
+// initialisation also writes directly as a processed obstacle cell.
+class DistanceGrid final : public DynamicEDT3D {
+ public:
+  DistanceGrid(int max_dist_cells, int sx, int sy, int sz) : DynamicEDT3D(max_dist_cells * max_dist_cells) {
+    initializeEmpty(sx, sy, sz, false);
+    for (int x = 0; x < sx; ++x)
+      for (int y = 0; y < sy; ++y)
+        for (int z = 0; z < sz; ++z) {
+          dataCell& c = data[x][y][z];
+          c.obstX = x;
+          c.obstY = y;
+          c.obstZ = z;
+          c.sqdist = 0;
+          c.dist = 0.0f;
+          c.queueing = fwProcessed;
+          c.needsRaise = false;
+        }
+  }
+  void setObstacleAt(int x, int y, int z) { setObstacle(x, y, z); }
+  void removeObstacleAt(int x, int y, int z) { removeObstacle(x, y, z); }
+};
+
+// A voxel's class as the distance field and occupancy() see it.
+enum : std::uint8_t { kClassUnknown = 0, kClassFree = 1, kClassOccupied = 2 };
+
+}  // namespace
+
 struct OccupancyMap::Impl {
   octomap::OcTree tree;
-  std::unique_ptr<DynamicEDTOctomap> edt;
+  std::unique_ptr<DistanceGrid> edt;
+  int max_dist_cells = 0;
+  // Class of every voxel in the bounds (kClass*), what the distance field holds.
+  std::vector<std::uint8_t> cls;
   // Per-scan bookkeeping over the voxels inside the bounds (dense, reused, no hashing): the
   // scan epoch in which a voxel was last updated (2e: free, 2e + 1: occupied or declared) and
   // in which a ray to it was last cast. OctoMap's own insertPointCloud collects the same sets
@@ -40,6 +77,33 @@ struct OccupancyMap::Impl {
   std::vector<octomap::OcTreeKey> free_keys, occupied_keys, clear_keys;
   std::vector<octomap::point3d> ray_ends;
   explicit Impl(double res) : tree(res) {}
+
+  int ix(std::int64_t idx) const { return static_cast<int>(idx % nx); }
+  int iy(std::int64_t idx) const { return static_cast<int>((idx / nx) % ny); }
+  int iz(std::int64_t idx) const { return static_cast<int>(idx / (static_cast<std::int64_t>(nx) * ny)); }
+
+  // Reclassifies an updated voxel from its log-odds: the first observation decides by OctoMap's
+  // threshold (p = 0.5); afterwards a class changes only once the log-odds cross the far side
+  // of the ±h band. Tells the distance field about changes (unknown is an obstacle there).
+  void classify(std::int64_t idx, float log_odds, float h) {
+    const std::uint8_t c = cls[static_cast<std::size_t>(idx)];
+    if (c == kClassUnknown)
+      setClass(idx, log_odds >= 0.0f ? kClassOccupied : kClassFree);
+    else if (c == kClassFree)
+      setClass(idx, log_odds >= h ? kClassOccupied : kClassFree);
+    else
+      setClass(idx, log_odds < -h ? kClassFree : kClassOccupied);
+  }
+  void setClass(std::int64_t idx, std::uint8_t next) {
+    std::uint8_t& c = cls[static_cast<std::size_t>(idx)];
+    const bool was_obstacle = c != kClassFree, is_obstacle = next != kClassFree;
+    c = next;
+    if (was_obstacle == is_obstacle) return;
+    if (is_obstacle)
+      edt->setObstacleAt(ix(idx), iy(idx), iz(idx));
+    else
+      edt->removeObstacleAt(ix(idx), iy(idx), iz(idx));
+  }
 
   // Voxels that scans may update (empty: all in the bounds); see OccupancyMap::setRegion.
   std::vector<std::uint8_t> region;
@@ -97,11 +161,10 @@ void OccupancyMap::reset(const OccupancyMapParams& params) {
   const std::size_t cells = static_cast<std::size_t>(impl_->nx) * impl_->ny * impl_->nz;
   impl_->cell_stamp.assign(cells, 0u);
   impl_->ray_stamp.assign(cells, 0u);
-  const double h = 0.5 * r;  // bounding box of voxel centres
-  impl_->edt = std::make_unique<DynamicEDTOctomap>(
-      static_cast<float>(params.max_distance_m), &impl_->tree,
-      octomap::point3d(min_.x() + h, min_.y() + h, min_.z() + h),
-      octomap::point3d(max_.x() - h, max_.y() - h, max_.z() - h), true);
+  impl_->cls.assign(cells, kClassUnknown);
+  // DynamicEDTOctomap's distance cap: distances are exact up to ⌊d_max / r + 1⌋ voxels.
+  impl_->max_dist_cells = static_cast<int>(params.max_distance_m / r + 1.0);
+  impl_->edt = std::make_unique<DistanceGrid>(impl_->max_dist_cells, impl_->nx, impl_->ny, impl_->nz);
   impl_->edt->update();
   ++revision_;
 }
@@ -179,9 +242,11 @@ Status OccupancyMap::insertScan(const Vec3& origin, const Eigen::Ref<const Eigen
     }
   }
   // Lazy updates (inner nodes refreshed once at the end instead of along every key's path).
-  for (const octomap::OcTreeKey& k : m.free_keys) tree.updateNode(k, false, true);
-  for (const octomap::OcTreeKey& k : m.occupied_keys) tree.updateNode(k, true, true);
-  for (const octomap::OcTreeKey& k : m.clear_keys) tree.setNodeValue(k, tree.getClampingThresMinLog(), true);
+  const float h = static_cast<float>(params_.hysteresis_log_odds);
+  for (const octomap::OcTreeKey& k : m.free_keys) m.classify(m.index(k), tree.updateNode(k, false, true)->getLogOdds(), h);
+  for (const octomap::OcTreeKey& k : m.occupied_keys) m.classify(m.index(k), tree.updateNode(k, true, true)->getLogOdds(), h);
+  for (const octomap::OcTreeKey& k : m.clear_keys)
+    m.classify(m.index(k), tree.setNodeValue(k, tree.getClampingThresMinLog(), true)->getLogOdds(), h);
   tree.updateInnerOccupancy();
   return finishUpdate();
 }
@@ -203,44 +268,52 @@ void OccupancyMap::setRegion(const std::function<bool(const Vec3&)>& inside) {
 }
 
 void OccupancyMap::setBox(const Vec3& lo, const Vec3& hi, Occupancy state) {
+  Impl& m = *impl_;
   const double r = params_.resolution_m;
   const bool occ = state == Occupancy::kOccupied;
   for (double x = std::floor(lo.x() / r) * r + 0.5 * r; x < hi.x(); x += r)
     for (double y = std::floor(lo.y() / r) * r + 0.5 * r; y < hi.y(); y += r)
       for (double z = std::floor(lo.z() / r) * r + 0.5 * r; z < hi.z(); z += r) {
-        if (x < lo.x() || y < lo.y() || z < lo.z()) continue;
+        octomap::OcTreeKey k;
+        if (x < lo.x() || y < lo.y() || z < lo.z() || !m.tree.coordToKeyChecked(x, y, z, k)) continue;
+        const std::int64_t idx = m.boundsIndex(k);
+        if (idx < 0) continue;
         if (state == Occupancy::kUnknown) {
-          impl_->tree.deleteNode(octomap::point3d(x, y, z));
+          m.tree.deleteNode(k);
+          m.setClass(idx, kClassUnknown);
         } else {
-          // Saturate the log-odds so a later miss does not flip a declared box.
-          octomap::OcTreeNode* n = impl_->tree.updateNode(octomap::point3d(x, y, z), occ);
-          if (n) n->setLogOdds(occ ? impl_->tree.getClampingThresMaxLog() : impl_->tree.getClampingThresMinLog());
+          // Saturated log-odds: later scans do not flip a declared box easily.
+          m.tree.setNodeValue(k, occ ? m.tree.getClampingThresMaxLog() : m.tree.getClampingThresMinLog(), true);
+          m.setClass(idx, occ ? kClassOccupied : kClassFree);
         }
       }
+  m.tree.updateInnerOccupancy();
   finishUpdate();
 }
 
 std::size_t OccupancyMap::numLeafNodes() const { return impl_->tree.getNumLeafNodes(); }
 
 std::vector<Vec3> OccupancyMap::occupiedCenters() const {
+  const Impl& m = *impl_;
   std::vector<Vec3> out;
-  const octomap::point3d lo(min_.x(), min_.y(), min_.z()), hi(max_.x(), max_.y(), max_.z());
-  const double r = params_.resolution_m;
-  for (auto it = impl_->tree.begin_leafs_bbx(lo, hi), end = impl_->tree.end_leafs_bbx(); it != end; ++it) {
-    if (!impl_->tree.isNodeOccupied(*it)) continue;
-    // Pruned leaves cover several voxels: expand them to voxel centres.
-    const double size = it.getSize();
-    const octomap::point3d c = it.getCoordinate();
-    const int n = std::max(1, static_cast<int>(std::lround(size / r)));
-    for (int i = 0; i < n; ++i)
-      for (int j = 0; j < n; ++j)
-        for (int k = 0; k < n; ++k) {
-          const Vec3 p(c.x() - 0.5 * size + (i + 0.5) * r, c.y() - 0.5 * size + (j + 0.5) * r,
-                       c.z() - 0.5 * size + (k + 0.5) * r);
-          if (inBounds(p)) out.push_back(p);
-        }
-  }
+  for (std::size_t i = 0; i < m.cls.size(); ++i)
+    if (m.cls[i] == kClassOccupied) out.push_back(voxelCenter(static_cast<std::int64_t>(i)));
   return out;
+}
+
+Vec3 OccupancyMap::voxelCenter(std::int64_t idx) const {
+  const Impl& m = *impl_;
+  return min_ + params_.resolution_m * Vec3(m.ix(idx) + 0.5, m.iy(idx) + 0.5, m.iz(idx) + 0.5);
+}
+
+std::int64_t OccupancyMap::voxelIndex(const Vec3& p) const noexcept {
+  if (!inBounds(p)) return -1;
+  const double r = params_.resolution_m;
+  const Impl& m = *impl_;
+  const int i = std::min(m.nx - 1, static_cast<int>((p.x() - min_.x()) / r));
+  const int j = std::min(m.ny - 1, static_cast<int>((p.y() - min_.y()) / r));
+  const int l = std::min(m.nz - 1, static_cast<int>((p.z() - min_.z()) / r));
+  return i + static_cast<std::int64_t>(m.nx) * (j + static_cast<std::int64_t>(m.ny) * l);
 }
 
 bool OccupancyMap::nearest(const Vec3& p, ObstacleQuery* q) const noexcept {
@@ -251,31 +324,26 @@ bool OccupancyMap::nearest(const Vec3& p, ObstacleQuery* q) const noexcept {
     q->has_obstacle = true;
     return false;
   }
-  float d = 0.0f;
-  octomap::point3d c;
-  const octomap::point3d pp(p.x(), p.y(), p.z());
-  impl_->edt->getDistanceAndClosestObstacle(pp, d, c);
+  const Impl& m = *impl_;
+  const std::int64_t idx = voxelIndex(p);
   const double half = 0.5 * params_.resolution_m;
-  if (d == DynamicEDTOctomap::distanceValue_Error) {
-    q->distance_m = 0.0;
-    q->nearest_W = p;
-    q->normal_W.setZero();
-    q->has_obstacle = true;
-    return false;
-  }
-  if (d >= impl_->edt->getMaxDist()) {
+  const int x = m.ix(idx), y = m.iy(idx), z = m.iz(idx);
+  const float d = m.edt->getDistance(x, y, z);
+  const INTPOINT3D o = m.edt->getClosestObstacle(x, y, z);
+  if (d >= static_cast<float>(m.max_dist_cells) || o.x == DynamicEDT3D::invalidObstData) {
     q->distance_m = params_.max_distance_m;
     q->nearest_W = p;
     q->normal_W.setZero();
     q->has_obstacle = false;
     return true;
   }
-  const Vec3 s(c.x(), c.y(), c.z());
+  const std::int64_t oidx = o.x + static_cast<std::int64_t>(m.nx) * (o.y + static_cast<std::int64_t>(m.ny) * o.z);
+  const Vec3 s = voxelCenter(oidx);
   q->nearest_W = s;
   q->has_obstacle = true;
   const Vec3 diff = p - s;
   const double r = diff.norm();
-  if (d <= 0.0f || r < half) {  // inside an obstacle voxel
+  if (d <= 0.0f || r < half) {  // inside an obstacle (or unknown) voxel
     q->distance_m = -half;
     q->normal_W.setZero();
     return true;
@@ -292,10 +360,13 @@ double OccupancyMap::distance(const Vec3& p) const noexcept {
 }
 
 Occupancy OccupancyMap::occupancy(const Vec3& p) const noexcept {
-  if (!inBounds(p)) return Occupancy::kOccupied;
-  const octomap::OcTreeNode* n = impl_->tree.search(p.x(), p.y(), p.z());
-  if (!n) return Occupancy::kUnknown;
-  return impl_->tree.isNodeOccupied(n) ? Occupancy::kOccupied : Occupancy::kFree;
+  const std::int64_t idx = voxelIndex(p);
+  if (idx < 0) return Occupancy::kOccupied;
+  switch (impl_->cls[static_cast<std::size_t>(idx)]) {
+    case kClassFree: return Occupancy::kFree;
+    case kClassOccupied: return Occupancy::kOccupied;
+    default: return Occupancy::kUnknown;
+  }
 }
 
 }  // namespace dapcf

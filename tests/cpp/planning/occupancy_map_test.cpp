@@ -118,6 +118,39 @@ TEST(OccupancyMap, ReturnsInOneVoxelCountOncePerScan) {
   EXPECT_EQ(map.occupancy(target), Occupancy::kOccupied);
 }
 
+// Hysteresis: a voxel seen once occupied (+0.847) stays occupied in the field through three
+// misses (−0.368) with a 0.5 band and turns free at the fourth (−0.773); without the band it
+// turns free at the third. Once free, one return (+0.074) flips it back only without the band.
+// Its first observation classifies it by the plain threshold either way.
+TEST(OccupancyMap, HysteresisKeepsAVoxelsClassUntilTheLogOddsCrossTheBand) {
+  Tunnel t;
+  for (const double h : {0.0, 0.5}) {
+    SCOPED_TRACE(h);
+    OccupancyMapParams p = paramsFor(t);
+    p.hysteresis_log_odds = h;
+    OccupancyMap map(p);
+    const Vec3 o(1.0, 0.0, 0.3), target(1.5251, 0.0251, 0.3251), beyond(2.0, 0.05, 0.35);
+    const auto scan = [&](const Vec3& end) { ASSERT_EQ(map.insertScan(o, std::vector<Vec3>{end}), Status::kOk); };
+    scan(target);
+    EXPECT_EQ(map.occupancy(target), Occupancy::kOccupied);
+    EXPECT_LE(map.distance(target), 0.0);
+    for (int i = 0; i < 2; ++i) scan(beyond);
+    EXPECT_EQ(map.occupancy(target), Occupancy::kOccupied);  // +0.037
+    scan(beyond);
+    EXPECT_EQ(map.occupancy(target), h > 0.0 ? Occupancy::kOccupied : Occupancy::kFree);
+    EXPECT_EQ(map.distance(target) <= 0.0, h > 0.0);
+    scan(beyond);
+    EXPECT_EQ(map.occupancy(target), Occupancy::kFree);
+    EXPECT_GT(map.distance(target), 0.0);
+    scan(target);
+    EXPECT_EQ(map.occupancy(target), h > 0.0 ? Occupancy::kFree : Occupancy::kOccupied);
+    // A voxel first seen by one miss (−0.405) is free with or without the band.
+    OccupancyMap fresh(p);
+    ASSERT_EQ(fresh.insertScan(o, std::vector<Vec3>{beyond}), Status::kOk);
+    EXPECT_EQ(fresh.occupancy(Vec3(1.76, 0.038, 0.338)), Occupancy::kFree);
+  }
+}
+
 TEST(OccupancyMap, DistanceFieldMatchesTheTunnelGeometry) {
   Tunnel t;
   const auto map_ptr = mapFromScans(t);

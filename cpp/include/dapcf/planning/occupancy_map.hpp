@@ -1,12 +1,16 @@
 #pragma once
 // OctoMap occupancy map built from LiDAR scans, with an incrementally updated Euclidean
-// distance field (dynamicEDT3D, DynamicEDTOctomap::update()), implementing ObstacleMap
-// (paper §III-C: "OctoMap + distance field"). insertScan ray-casts free space from the sensor
-// origin to every return (returns beyond max_range_m only clear space up to max_range_m) and
-// marks the end points occupied (probabilistic log-odds update), then updates the distance
-// field from the changed voxels. Unknown space is an obstacle for the distance field and for
-// occupancy(). The distance field covers the axis-aligned bounds (snapped outward to the voxel
-// grid), distances are clamped at max_distance_m. Vendor types stay in the .cpp (pimpl).
+// distance field (dynamicEDT3D), implementing ObstacleMap (paper §III-C: "OctoMap + distance
+// field"). insertScan ray-casts free space from the sensor origin to every return (returns
+// beyond max_range_m only clear space up to max_range_m) and marks the end points occupied
+// (probabilistic log-odds update), then updates the distance field from the voxels whose class
+// (unknown / free / occupied) changed. A voxel's first observation classifies it by OctoMap's
+// threshold (p = 0.5); afterwards its class changes only when the log-odds cross the far side
+// of a ±hysteresis_log_odds band, so wall voxels that range noise and grazing beams push back
+// and forth around p = 0.5 do not flip the field every scan. Unknown space is an obstacle for
+// the distance field and for occupancy(). The distance field covers the axis-aligned bounds
+// (snapped outward to the voxel grid), distances are clamped at max_distance_m. Vendor types
+// stay in the .cpp (pimpl).
 #include <Eigen/Geometry>
 #include <functional>
 #include <memory>
@@ -25,6 +29,9 @@ struct OccupancyMapParams {
   double max_distance_m = 1.0;
   double prob_hit = 0.7;
   double prob_miss = 0.4;
+  // Band (log-odds, 0 … 1.5) a known voxel's log-odds must cross to change class; 0: OctoMap's
+  // plain threshold.
+  double hysteresis_log_odds = 0.0;
   void validate() const;
 };
 
@@ -70,6 +77,9 @@ class OccupancyMap final : public ObstacleMap {
  private:
   struct Impl;
   Status finishUpdate();
+  // Dense index of the voxel holding p (-1 outside the bounds) and a voxel's centre.
+  std::int64_t voxelIndex(const Vec3& p_W) const noexcept;
+  Vec3 voxelCenter(std::int64_t index) const;
   OccupancyMapParams params_;
   Vec3 min_ = Vec3::Zero(), max_ = Vec3::Zero();
   std::unique_ptr<Impl> impl_;

@@ -80,11 +80,15 @@ struct FlightParams {
   // Flights clear free space 2 m along each beam (the planner needs ≈ 2 s of look-ahead at
   // tunnel speeds) and keep distances up to 0.6 m (A*'s preferred clearance; the certificate
   // needs 0.2 m): longer carving and a farther-reaching distance field cost map-update time for
-  // no gain in a 0.6 m tunnel.
+  // no gain in a 0.6 m tunnel. A 0.5 log-odds hysteresis keeps the ≈ 100 wall voxels per scan
+  // that 1 cm range noise and grazing beams move around p = 0.5 from flipping the distance
+  // field (each flip re-runs a distance wave: ≈ 30 % of the mapping time at hover); a voxel
+  // saturated free still turns occupied after three returns, as without it.
   OccupancyMapParams map = [] {
     OccupancyMapParams m;
     m.max_range_m = 2.0;
     m.max_distance_m = 0.6;
+    m.hysteresis_log_odds = 0.5;
     return m;
   }();
   // Map bounds from the world (its bounding box with start and goal, grown by the margin)
