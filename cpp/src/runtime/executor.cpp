@@ -1,5 +1,7 @@
 #include "dapcf/runtime/executor.hpp"
 
+#include <time.h>
+
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -65,8 +67,19 @@ LoopStats Executor::stats(int i) const {
   return loops_[i]->stats;
 }
 
+namespace {
+
+// CPU time of the calling thread: what a lockstep step costs, whatever else shares the cores.
+double threadCpuSeconds() noexcept {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+}  // namespace
+
 void Executor::callStep(Loop* loop, double t) noexcept {
-  const auto start = DeadlineTimer::Clock::now();
+  const double cpu0 = mode_ == ClockMode::kLockstep ? threadCpuSeconds() : 0.0;
   try {
     loop->spec.step(t);
   } catch (...) {
@@ -75,9 +88,9 @@ void Executor::callStep(Loop* loop, double t) noexcept {
     stop_.store(true);
   }
   if (mode_ == ClockMode::kLockstep) {
-    const double wall = std::chrono::duration<double>(DeadlineTimer::Clock::now() - start).count();
+    const double cpu = threadCpuSeconds() - cpu0;
     std::lock_guard<std::mutex> lock(loop->stats_m);
-    loop->stats.record(wall, loop->period_ticks * tick_);
+    loop->stats.record(cpu, loop->period_ticks * tick_);
   }
 }
 

@@ -1,6 +1,7 @@
 #include "dapcf/runtime/executor.hpp"
 
 #include <gtest/gtest.h>
+#include <time.h>
 
 #include <atomic>
 #include <chrono>
@@ -53,6 +54,27 @@ TEST(Executor, LockstepChannelsAreCommittedAtTheTickBarrier) {
     ASSERT_EQ(drained.size(), 100u);
     for (std::size_t i = 0; i < drained.size(); ++i) EXPECT_NEAR(drained[i], 1e-3 * i, 1e-12);
   }
+}
+
+// Lockstep deadline misses count a step's own computation (its thread's CPU time), not the wall
+// time that other threads and processes on the same cores add: a 1 kHz step that sleeps 3 ms
+// misses nothing, one that computes for 3 ms misses every time.
+TEST(Executor, LockstepMissesCountTheStepsCpuTimeNotItsWallTime) {
+  Executor e(ClockMode::kLockstep, 1e-3);
+  e.addLoop({"sleeper", 1000.0, 0.0, [](double) { std::this_thread::sleep_for(std::chrono::milliseconds(3)); }});
+  e.addLoop({"worker", 100.0, 0.0, [](double) {
+               timespec t0{}, t{};
+               clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t0);
+               do clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+               while ((t.tv_sec - t0.tv_sec) * 1e3 + (t.tv_nsec - t0.tv_nsec) * 1e-6 < 12.0);
+             }});
+  e.run(0.02);
+  EXPECT_EQ(e.stats(0).steps, 21u);
+  EXPECT_EQ(e.stats(0).deadline_misses, 0u);
+  EXPECT_LT(e.stats(0).max_latency_s, 1e-3);
+  EXPECT_EQ(e.stats(1).steps, 3u);
+  EXPECT_EQ(e.stats(1).deadline_misses, 3u);
+  EXPECT_GE(e.stats(1).max_latency_s, 12e-3);
 }
 
 TEST(Executor, StopEndsTheRunAfterTheCurrentTick) {

@@ -12,7 +12,7 @@ namespace dapcf {
 struct LoopStats {
   std::uint64_t steps = 0;
   std::uint64_t deadline_misses = 0;
-  double max_latency_s = 0.0;   // release → end of step
+  double max_latency_s = 0.0;   // real time: release → end of step; lockstep: the step's CPU time
   double sum_latency_s = 0.0;
   double meanLatency() const { return steps ? sum_latency_s / static_cast<double>(steps) : 0.0; }
   void record(double latency_s, double period_s) {

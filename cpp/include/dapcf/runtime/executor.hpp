@@ -7,8 +7,10 @@
 //    bit-reproducible, since no loop sees another's output of the same tick.
 //  - real time: each loop sleeps to absolute deadlines t0 + phase + k·period on the steady
 //    clock and runs at once; channels are immediate.
-// A step whose wall time exceeds its period (or, in real time, that ends after its next
-// release) counts as a deadline miss.
+// Deadline misses: in lockstep a step whose CPU time (its thread's) exceeds its period, i.e.
+// whose computation would not fit its period in real time; wall time there would also count
+// the other loops and processes sharing the cores. In real time a step that ends after its
+// next release.
 #include <atomic>
 #include <condition_variable>
 #include <cstdint>
