@@ -376,18 +376,24 @@ struct TunnelGeometry {
 };
 
 // ------------------------------------------------------------------------------------------
-// Triangle mesh with a bounding-volume hierarchy (median split) for ray casts.
+// Triangle mesh with a uniform grid for ray casts. A tunnel's rays start inside the tube and
+// cross empty cells until they meet a wall a few cells on, so a grid walked front to back (Amanatides
+// & Woo, "A fast voxel traversal algorithm for ray tracing", Eurographics 1987) stops at the first
+// wall; bounding-box trees fit a curved tube loosely and test every box the ray's interior path lies in.
 // ------------------------------------------------------------------------------------------
 struct TriangleMesh {
   struct Tri {
     Vec3 a, e1, e2, n;
   };
-  struct Node {
-    Eigen::Vector3d lo, hi;
-    int left = -1, right = -1, first = 0, count = 0;
-  };
   std::vector<Tri> tris;
-  std::vector<Node> nodes;
+  // Cells (x fastest) list the triangles whose bounding box overlaps them (CSR arrays). The few
+  // triangles far larger than the rest (a tunnel's entry and exit faces, 200 m across) are kept
+  // out of the grid, which would otherwise have to span them, and tested for every ray.
+  std::vector<int> large;
+  Vec3 lo = Vec3::Zero(), hi = Vec3::Zero();
+  double cell = 1.0;
+  int nx = 0, ny = 0, nz = 0;
+  std::vector<int> cell_start, cell_tris;
 
   void addQuad(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
     addTri(a, b, c);
@@ -404,97 +410,160 @@ struct TriangleMesh {
     tris.push_back(t);
   }
 
+  void triBounds(const Tri& t, Vec3* tlo, Vec3* thi) const {
+    const Vec3 b = t.a + t.e1, c = t.a + t.e2;
+    *tlo = t.a.cwiseMin(b).cwiseMin(c) - Vec3::Constant(1e-9);
+    *thi = t.a.cwiseMax(b).cwiseMax(c) + Vec3::Constant(1e-9);
+  }
+  Eigen::Vector3i cellOf(const Vec3& p) const {
+    const Vec3 q = (p - lo) / cell;
+    return Eigen::Vector3i(std::clamp(static_cast<int>(std::floor(q.x())), 0, nx - 1),
+                           std::clamp(static_cast<int>(std::floor(q.y())), 0, ny - 1),
+                           std::clamp(static_cast<int>(std::floor(q.z())), 0, nz - 1));
+  }
+
   void build() {
-    nodes.clear();
-    nodes.reserve(2 * tris.size() + 1);
-    if (!tris.empty()) buildNode(0, static_cast<int>(tris.size()));
+    cell_start.clear();
+    cell_tris.clear();
+    large.clear();
+    if (tris.empty()) return;
+    std::vector<double> extent(tris.size());
+    for (std::size_t i = 0; i < tris.size(); ++i) {
+      Vec3 tlo, thi;
+      triBounds(tris[i], &tlo, &thi);
+      extent[i] = (thi - tlo).maxCoeff();
+    }
+    std::vector<double> sorted = extent;
+    std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+    const double large_extent = 20.0 * sorted[sorted.size() / 2];
+    std::vector<bool> in_grid(tris.size());
+    lo = Vec3::Constant(kInf);
+    hi = Vec3::Constant(-kInf);
+    for (std::size_t i = 0; i < tris.size(); ++i) {
+      in_grid[i] = extent[i] <= large_extent;
+      if (!in_grid[i]) {
+        large.push_back(static_cast<int>(i));
+        continue;
+      }
+      Vec3 tlo, thi;
+      triBounds(tris[i], &tlo, &thi);
+      lo = lo.cwiseMin(tlo);
+      hi = hi.cwiseMax(thi);
+    }
+    // About two triangles per cell of the bounding volume, at most 2e6 cells.
+    const Vec3 ext = (hi - lo).cwiseMax(Vec3::Constant(1e-6));
+    const double n_grid = static_cast<double>(tris.size() - large.size());
+    cell = std::max(std::cbrt(ext.prod() / (2.0 * n_grid)), std::cbrt(ext.prod() / 2.0e6));
+    cell = std::min(cell, ext.maxCoeff());
+    nx = std::max(1, static_cast<int>(std::ceil(ext.x() / cell)));
+    ny = std::max(1, static_cast<int>(std::ceil(ext.y() / cell)));
+    nz = std::max(1, static_cast<int>(std::ceil(ext.z() / cell)));
+    const std::size_t cells = static_cast<std::size_t>(nx) * ny * nz;
+    cell_start.assign(cells + 1, 0);
+    for (int pass = 0; pass < 2; ++pass) {
+      std::vector<int> fill;
+      if (pass == 1) {
+        for (std::size_t c = 0; c < cells; ++c) cell_start[c + 1] += cell_start[c];
+        cell_tris.resize(static_cast<std::size_t>(cell_start[cells]));
+        fill.assign(cell_start.begin(), cell_start.end() - 1);
+      }
+      for (std::size_t i = 0; i < tris.size(); ++i) {
+        if (!in_grid[i]) continue;
+        Vec3 tlo, thi;
+        triBounds(tris[i], &tlo, &thi);
+        const Eigen::Vector3i a = cellOf(tlo), b = cellOf(thi);
+        for (int z = a.z(); z <= b.z(); ++z)
+          for (int y = a.y(); y <= b.y(); ++y)
+            for (int x = a.x(); x <= b.x(); ++x) {
+              const std::size_t c = x + static_cast<std::size_t>(nx) * (y + static_cast<std::size_t>(ny) * z);
+              if (pass == 0)
+                ++cell_start[c + 1];
+              else
+                cell_tris[static_cast<std::size_t>(fill[c]++)] = static_cast<int>(i);
+            }
+      }
+    }
   }
 
-  int buildNode(int first, int count) {
-    Node nd;
-    nd.lo = Vec3::Constant(kInf);
-    nd.hi = Vec3::Constant(-kInf);
-    Vec3 clo = Vec3::Constant(kInf), chi = Vec3::Constant(-kInf);
-    for (int i = first; i < first + count; ++i) {
-      const Tri& t = tris[static_cast<std::size_t>(i)];
-      const Vec3 b = t.a + t.e1, c = t.a + t.e2;
-      nd.lo = nd.lo.cwiseMin(t.a).cwiseMin(b).cwiseMin(c);
-      nd.hi = nd.hi.cwiseMax(t.a).cwiseMax(b).cwiseMax(c);
-      const Vec3 cen = (t.a + b + c) / 3.0;
-      clo = clo.cwiseMin(cen);
-      chi = chi.cwiseMax(cen);
-    }
-    const int idx = static_cast<int>(nodes.size());
-    nodes.push_back(nd);
-    if (count <= 4) {
-      nodes[static_cast<std::size_t>(idx)].first = first;
-      nodes[static_cast<std::size_t>(idx)].count = count;
-      return idx;
-    }
-    int axis = 0;
-    (chi - clo).maxCoeff(&axis);
-    const int mid = first + count / 2;
-    std::nth_element(tris.begin() + first, tris.begin() + mid, tris.begin() + first + count,
-                     [axis](const Tri& x, const Tri& y) {
-                       return (3.0 * x.a + x.e1 + x.e2)(axis) < (3.0 * y.a + y.e1 + y.e2)(axis);
-                     });
-    const int l = buildNode(first, mid - first);
-    const int r = buildNode(mid, first + count - mid);
-    nodes[static_cast<std::size_t>(idx)].left = l;
-    nodes[static_cast<std::size_t>(idx)].right = r;
-    return idx;
+  // Möller–Trumbore; the ray parameter of a hit in (1e-12, tmax), or +inf.
+  static double intersect(const Tri& t, const Vec3& o, const Vec3& d, double tmax) noexcept {
+    const Vec3 pv = d.cross(t.e2);
+    const double det = t.e1.dot(pv);
+    if (std::abs(det) < 1e-14) return kInf;
+    const double idet = 1.0 / det;
+    const Vec3 tv = o - t.a;
+    const double u = tv.dot(pv) * idet;
+    if (u < -1e-9 || u > 1.0 + 1e-9) return kInf;  // tolerance: rays through a shared edge
+    const Vec3 qv = tv.cross(t.e1);
+    const double v = d.dot(qv) * idet;
+    if (v < -1e-9 || u + v > 1.0 + 1e-9) return kInf;
+    const double tt = t.e2.dot(qv) * idet;
+    return (tt > 1e-12 && tt < tmax) ? tt : kInf;
   }
 
-  static bool slab(const Node& nd, const Vec3& o, const Vec3& inv, double tmax) {
-    double t0 = 0.0, t1 = tmax;
+  // Closest hit in (0, tmax] for a unit direction d; returns the triangle index or -1.
+  int raycast(const Vec3& o, const Vec3& d, double* tmax) const noexcept {
+    if (tris.empty()) return -1;
+    int hit = -1;
+    for (const int ti : large) {
+      const double tt = intersect(tris[static_cast<std::size_t>(ti)], o, d, *tmax);
+      if (tt < *tmax) {
+        *tmax = tt;
+        hit = ti;
+      }
+    }
+    if (cell_start.empty()) return hit;
+    // Clip the ray to the grid's box.
+    double t0 = 0.0, t1 = *tmax;
     for (int i = 0; i < 3; ++i) {
-      double ta = (nd.lo(i) - o(i)) * inv(i);
-      double tb = (nd.hi(i) - o(i)) * inv(i);
+      if (std::abs(d(i)) < 1e-300) {
+        if (o(i) < lo(i) || o(i) > hi(i)) return hit;
+        continue;
+      }
+      double ta = (lo(i) - o(i)) / d(i), tb = (hi(i) - o(i)) / d(i);
       if (ta > tb) std::swap(ta, tb);
-      if (std::isnan(ta)) ta = -kInf;  // 0 * inf when the ray lies in a slab face
-      if (std::isnan(tb)) tb = kInf;
       t0 = std::max(t0, ta);
       t1 = std::min(t1, tb);
-      if (t0 > t1) return false;
+      if (t0 > t1) return hit;
     }
-    return true;
-  }
-
-  // Closest hit in (0, tmax]; returns the triangle index or -1.
-  int raycast(const Vec3& o, const Vec3& d, double* tmax) const noexcept {
-    if (nodes.empty()) return -1;
-    const Vec3 inv(1.0 / d.x(), 1.0 / d.y(), 1.0 / d.z());
-    int stack[64];
-    int sp = 0;
-    stack[sp++] = 0;
-    int hit = -1;
-    while (sp > 0) {
-      const Node& nd = nodes[static_cast<std::size_t>(stack[--sp])];
-      if (!slab(nd, o, inv, *tmax)) continue;
-      if (nd.left < 0) {
-        for (int i = nd.first; i < nd.first + nd.count; ++i) {
-          const Tri& t = tris[static_cast<std::size_t>(i)];
-          // Möller–Trumbore.
-          const Vec3 pv = d.cross(t.e2);
-          const double det = t.e1.dot(pv);
-          if (std::abs(det) < 1e-14) continue;
-          const double idet = 1.0 / det;
-          const Vec3 tv = o - t.a;
-          const double u = tv.dot(pv) * idet;
-          if (u < -1e-9 || u > 1.0 + 1e-9) continue;  // tolerance: rays through a shared edge
-          const Vec3 qv = tv.cross(t.e1);
-          const double v = d.dot(qv) * idet;
-          if (v < -1e-9 || u + v > 1.0 + 1e-9) continue;
-          const double tt = t.e2.dot(qv) * idet;
-          if (tt > 1e-12 && tt < *tmax) {
-            *tmax = tt;
-            hit = i;
-          }
-        }
-      } else if (sp < 62) {
-        stack[sp++] = nd.left;
-        stack[sp++] = nd.right;
+    Eigen::Vector3i c = cellOf(o + t0 * d);
+    Eigen::Vector3i step;
+    Vec3 t_next, t_delta;
+    for (int i = 0; i < 3; ++i) {
+      if (d(i) > 0.0) {
+        step(i) = 1;
+        t_next(i) = (lo(i) + (c(i) + 1) * cell - o(i)) / d(i);
+        t_delta(i) = cell / d(i);
+      } else if (d(i) < 0.0) {
+        step(i) = -1;
+        t_next(i) = (lo(i) + c(i) * cell - o(i)) / d(i);
+        t_delta(i) = -cell / d(i);
+      } else {
+        step(i) = 0;
+        t_next(i) = kInf;
+        t_delta(i) = kInf;
       }
+    }
+    const int dims[3] = {nx, ny, nz};
+    for (;;) {
+      const std::size_t ci = c.x() + static_cast<std::size_t>(nx) * (c.y() + static_cast<std::size_t>(ny) * c.z());
+      for (int k = cell_start[ci]; k < cell_start[ci + 1]; ++k) {
+        const int ti = cell_tris[static_cast<std::size_t>(k)];
+        const double tt = intersect(tris[static_cast<std::size_t>(ti)], o, d, *tmax);
+        if (tt < *tmax) {
+          *tmax = tt;
+          hit = ti;
+        }
+      }
+      int axis = 0;
+      t_next.minCoeff(&axis);
+      const double t_exit = t_next(axis);
+      // A hit inside this cell (or an earlier one) is the closest: every triangle the ray meets
+      // before t_exit overlaps a cell visited so far.
+      if (*tmax <= t_exit || t_exit > t1) break;
+      c(axis) += step(axis);
+      if (c(axis) < 0 || c(axis) >= dims[axis]) break;
+      t_next(axis) += t_delta(axis);
     }
     return hit;
   }

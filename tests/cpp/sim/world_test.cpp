@@ -187,6 +187,10 @@ TEST(World, RayHitsLieOnTheSurfaceInEveryPreset) {
       ++hits;
       EXPECT_NEAR(w.signedDistance(h.point_W), 0.0, 2e-4) << spec.name;
       EXPECT_GE(h.distance_m, w.signedDistance(o) - 1e-9) << spec.name;  // never inside the free ball
+      // The closest hit: the ray stays inside the free space all the way to it.
+      const Vec3 dn = d.normalized();
+      for (double t = 0.005; t < h.distance_m - 2e-3; t += 0.005)
+        ASSERT_GT(w.signedDistance(o + t * dn), -1e-6) << spec.name << " passes a wall before its hit at " << t;
     }
     EXPECT_GT(hits, 300) << spec.name;
   }
