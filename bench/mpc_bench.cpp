@@ -62,6 +62,7 @@ void BM_RtiPreparation(benchmark::State& state) {
 BENCHMARK(BM_RtiPreparation)->UseManualTime()->Unit(benchmark::kMicrosecond)->Iterations(2000);
 
 void BM_RtiFeedback(benchmark::State& state) {
+  double qp_iterations = 0.0;
   Loop loop;
   RtiBackend rti(MpcParams{}, loop.vehicle);
   MpcSolution sol;
@@ -73,8 +74,10 @@ void BM_RtiFeedback(benchmark::State& state) {
     rti.feedback(x0, &sol);
     const auto t1 = Clock::now();
     state.SetIterationTime(ms(t0, t1));
+    qp_iterations += sol.qp_iterations;
     loop.advance(sol.u[0]);
   }
+  state.counters["qp_iterations"] = benchmark::Counter(qp_iterations, benchmark::Counter::kAvgIterations);
 }
 BENCHMARK(BM_RtiFeedback)->UseManualTime()->Unit(benchmark::kMicrosecond)->Iterations(2000);
 

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "dapcf/core/error.hpp"
 
@@ -65,6 +66,10 @@ struct OccupancyMap::Impl {
   int max_dist_cells = 0;
   // Class of every voxel in the bounds (kClass*), what the distance field holds.
   std::vector<std::uint8_t> cls;
+  // The tree's log-odds of every voxel in the bounds (NaN: no node), so that updates OctoMap
+  // would drop anyway (a voxel already clamped in the update's direction, most of what a scan
+  // carves) skip its two tree descents.
+  std::vector<float> log_odds;
   // Per-scan bookkeeping over the voxels inside the bounds (dense, reused, no hashing): the
   // scan epoch in which a voxel was last updated (2e: free, 2e + 1: occupied or declared) and
   // in which a ray to it was last cast. OctoMap's own insertPointCloud collects the same sets
@@ -162,6 +167,7 @@ void OccupancyMap::reset(const OccupancyMapParams& params) {
   impl_->cell_stamp.assign(cells, 0u);
   impl_->ray_stamp.assign(cells, 0u);
   impl_->cls.assign(cells, kClassUnknown);
+  impl_->log_odds.assign(cells, std::numeric_limits<float>::quiet_NaN());
   // DynamicEDTOctomap's distance cap: distances are exact up to ⌊d_max / r + 1⌋ voxels.
   impl_->max_dist_cells = static_cast<int>(params.max_distance_m / r + 1.0);
   impl_->edt = std::make_unique<DistanceGrid>(impl_->max_dist_cells, impl_->nx, impl_->ny, impl_->nz);
@@ -243,10 +249,23 @@ Status OccupancyMap::insertScan(const Vec3& origin, const Eigen::Ref<const Eigen
   }
   // Lazy updates (inner nodes refreshed once at the end instead of along every key's path).
   const float h = static_cast<float>(params_.hysteresis_log_odds);
-  for (const octomap::OcTreeKey& k : m.free_keys) m.classify(m.index(k), tree.updateNode(k, false, true)->getLogOdds(), h);
-  for (const octomap::OcTreeKey& k : m.occupied_keys) m.classify(m.index(k), tree.updateNode(k, true, true)->getLogOdds(), h);
-  for (const octomap::OcTreeKey& k : m.clear_keys)
-    m.classify(m.index(k), tree.setNodeValue(k, tree.getClampingThresMinLog(), true)->getLogOdds(), h);
+  const float lo_min = tree.getClampingThresMinLog(), lo_max = tree.getClampingThresMaxLog();
+  const auto update = [&](const octomap::OcTreeKey& k, bool occupied) {
+    const std::int64_t idx = m.index(k);
+    float& l = m.log_odds[static_cast<std::size_t>(idx)];
+    if (occupied ? l >= lo_max : l <= lo_min) return;  // false for NaN (no node yet)
+    l = tree.updateNode(k, occupied, true)->getLogOdds();
+    m.classify(idx, l, h);
+  };
+  for (const octomap::OcTreeKey& k : m.free_keys) update(k, false);
+  for (const octomap::OcTreeKey& k : m.occupied_keys) update(k, true);
+  for (const octomap::OcTreeKey& k : m.clear_keys) {
+    const std::int64_t idx = m.index(k);
+    float& l = m.log_odds[static_cast<std::size_t>(idx)];
+    if (l == lo_min) continue;
+    l = tree.setNodeValue(k, lo_min, true)->getLogOdds();
+    m.classify(idx, l, h);
+  }
   tree.updateInnerOccupancy();
   return finishUpdate();
 }
@@ -280,10 +299,13 @@ void OccupancyMap::setBox(const Vec3& lo, const Vec3& hi, Occupancy state) {
         if (idx < 0) continue;
         if (state == Occupancy::kUnknown) {
           m.tree.deleteNode(k);
+          m.log_odds[static_cast<std::size_t>(idx)] = std::numeric_limits<float>::quiet_NaN();
           m.setClass(idx, kClassUnknown);
         } else {
           // Saturated log-odds: later scans do not flip a declared box easily.
-          m.tree.setNodeValue(k, occ ? m.tree.getClampingThresMaxLog() : m.tree.getClampingThresMinLog(), true);
+          m.log_odds[static_cast<std::size_t>(idx)] =
+              m.tree.setNodeValue(k, occ ? m.tree.getClampingThresMaxLog() : m.tree.getClampingThresMinLog(), true)
+                  ->getLogOdds();
           m.setClass(idx, occ ? kClassOccupied : kClassFree);
         }
       }
