@@ -29,7 +29,7 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Any, Mapping, Optional
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -89,17 +89,8 @@ def _ns(t: float) -> int:
     return int(round(t * 1e9))
 
 
-def _num(x: float) -> Optional[float]:
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
-def _vec(a: np.ndarray) -> list:
-    return [_num(v) for v in np.asarray(a, dtype=float).ravel()]
-
-
-def _pose(p: np.ndarray, q_wxyz: np.ndarray) -> Pose:
-    q = q_wxyz if np.all(np.isfinite(q_wxyz)) else np.array([1.0, 0.0, 0.0, 0.0])
+def _pose(p, q_wxyz) -> Pose:
+    q = q_wxyz if all(math.isfinite(float(c)) for c in q_wxyz) else (1.0, 0.0, 0.0, 0.0)
     return Pose(position=Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2])),
                 orientation=Quaternion(w=float(q[0]), x=float(q[1]), y=float(q[2]), z=float(q[3])))
 
@@ -132,35 +123,65 @@ class FlightLog:
 
     # -- what a drain returns ---------------------------------------------------------------
     def write_telemetry(self, tel: Mapping[str, np.ndarray]) -> None:
-        t = tel["t_s"]
-        for i in range(len(t)):
-            ts, ns = _ts(t[i]), _ns(t[i])
-            truth = np.all(np.isfinite(tel["p_true"][i]))
-            if truth:
-                self._pose.log(PoseInFrame(timestamp=ts, frame_id=FRAME, pose=_pose(tel["p_true"][i], tel["q_true"][i])),
+        # Columns are converted once per drain (NaN → None, JSON's null), not per sample: the
+        # log shares the flight's cores, and per-sample numpy indexing cost ≈ 6 % of its speed.
+        t = np.asarray(tel["t_s"], dtype=float)
+        n = len(t)
+        if n == 0:
+            return
+
+        def rows(a) -> list:
+            a = np.asarray(a, dtype=float).reshape(n, -1)
+            o = a.astype(object)
+            o[~np.isfinite(a)] = None
+            return o.tolist()
+
+        def col(a) -> list:
+            return [r[0] for r in rows(a)]
+
+        def finite(a) -> np.ndarray:
+            return np.all(np.isfinite(np.asarray(a, dtype=float).reshape(n, -1)), axis=1)
+
+        truth, est_ok, ref_ok = finite(tel["p_true"]), finite(tel["p_est"]), finite(tel["p_ref"])
+        q_true_ok, q_est_ok = finite(tel["q_true"]), finite(tel["q_est"])
+        v = np.where(truth[:, None], tel["v_true"], tel["v_est"])
+        err = np.where(truth, np.linalg.norm(np.asarray(tel["p_true"]) - np.asarray(tel["p_ref"]), axis=1), np.nan)
+        fields = {
+            "speed_m_s": col(np.linalg.norm(v, axis=1)), "v_max_m_s": col(tel["v_max_m_s"]),
+            "disturbance": col(tel["intensity"]), "disturbance_peak": col(tel["peak_intensity"]),
+            "velocity_W": rows(v), "velocity_ref_W": rows(tel["v_ref"]),
+            "f_hat_W": rows(tel["f_hat_W"]), "tau_hat_B": rows(tel["tau_hat_B"]),
+            "f_true_W": rows(tel["f_true_W"]), "tau_true_B": rows(tel["tau_true_B"]),
+            "thrust_cmd_N": rows(tel["thrust_cmd_N"]), "rpm_cmd": rows(tel["rpm_cmd"]),
+            "w_des_B": rows(tel["w_des_B"]), "collective_N": col(tel["collective_N"]),
+            "mpc_solve_ms": col(tel["mpc_solve_ms"]),
+        }
+        phases = [self._phases.get(int(ph), str(int(ph))) for ph in tel["phase"]]
+        status = [int(x) for x in tel["mpc_status"]]
+        iterations = [int(x) for x in tel["mpc_iterations"]]
+        fallback = [bool(x) for x in tel["controller"]]
+        clearance, tracking = col(tel["clearance_m"]), col(err)
+        p_true, p_est, p_ref = (np.asarray(tel[k], dtype=float).tolist() for k in ("p_true", "p_est", "p_ref"))
+        q_true, q_est = np.asarray(tel["q_true"], dtype=float).tolist(), np.asarray(tel["q_est"], dtype=float).tolist()
+        identity = [1.0, 0.0, 0.0, 0.0]
+        for i in range(n):
+            ts, ns = _ts(float(t[i])), _ns(float(t[i]))
+            if truth[i]:
+                self._pose.log(PoseInFrame(timestamp=ts, frame_id=FRAME,
+                                           pose=_pose(p_true[i], q_true[i] if q_true_ok[i] else identity)),
                                log_time=ns)
-            if np.all(np.isfinite(tel["p_est"][i])):
+            if est_ok[i]:
                 self._pose_est.log(PoseInFrame(timestamp=ts, frame_id=FRAME,
-                                               pose=_pose(tel["p_est"][i], tel["q_est"][i])), log_time=ns)
-            if np.all(np.isfinite(tel["p_ref"][i])):
-                self._ref.log(PoseInFrame(timestamp=ts, frame_id=FRAME,
-                                          pose=_pose(tel["p_ref"][i], np.array([1.0, 0, 0, 0]))), log_time=ns)
-            v = tel["v_true"][i] if truth else tel["v_est"][i]
-            err = np.linalg.norm(tel["p_true"][i] - tel["p_ref"][i]) if truth else float("nan")
-            self._telemetry.log(json.dumps({
-                "phase": self._phases.get(int(tel["phase"][i]), str(int(tel["phase"][i]))),
-                "speed_m_s": _num(np.linalg.norm(v)), "v_max_m_s": _num(tel["v_max_m_s"][i]),
-                "disturbance": _num(tel["intensity"][i]), "disturbance_peak": _num(tel["peak_intensity"][i]),
-                "velocity_W": _vec(v), "velocity_ref_W": _vec(tel["v_ref"][i]),
-                "f_hat_W": _vec(tel["f_hat_W"][i]), "tau_hat_B": _vec(tel["tau_hat_B"][i]),
-                "f_true_W": _vec(tel["f_true_W"][i]), "tau_true_B": _vec(tel["tau_true_B"][i]),
-                "thrust_cmd_N": _vec(tel["thrust_cmd_N"][i]), "rpm_cmd": _vec(tel["rpm_cmd"][i]),
-                "w_des_B": _vec(tel["w_des_B"][i]), "collective_N": _num(tel["collective_N"][i]),
-                "mpc_solve_ms": _num(tel["mpc_solve_ms"][i]), "mpc_status": int(tel["mpc_status"][i]),
-                "mpc_iterations": int(tel["mpc_iterations"][i]),
-                "fallback_controller": bool(tel["controller"][i]),
-                "clearance_m": _num(tel["clearance_m"][i]), "tracking_error_m": _num(err),
-            }).encode(), log_time=ns)
+                                               pose=_pose(p_est[i], q_est[i] if q_est_ok[i] else identity)),
+                                   log_time=ns)
+            if ref_ok[i]:
+                self._ref.log(PoseInFrame(timestamp=ts, frame_id=FRAME, pose=_pose(p_ref[i], identity)), log_time=ns)
+            msg = {"phase": phases[i]}
+            for k, values in fields.items():
+                msg[k] = values[i]
+            msg.update({"mpc_status": status[i], "mpc_iterations": iterations[i], "fallback_controller": fallback[i],
+                        "clearance_m": clearance[i], "tracking_error_m": tracking[i]})
+            self._telemetry.log(json.dumps(msg).encode(), log_time=ns)
 
     def write_events(self, events) -> None:
         for t, source, text in events:
