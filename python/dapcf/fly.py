@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import gc
 import json
 import math
 import sys
@@ -206,6 +207,10 @@ def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float 
             bar.set_postfix_str(PHASES.get(int(tel["phase"][-1]), ""))
             bar.refresh()
 
+    # The drains allocate many short-lived objects on the flight's cores; reference counting
+    # frees them, and the cyclic collector's passes (≈ 1.5 % of a flight) wait until it is over.
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
     fs.start()
     try:
         while not fs.finished:
@@ -216,6 +221,8 @@ def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float 
         raise
     finally:
         s = fs.wait()
+        if gc_was_enabled:
+            gc.enable()
         drain()
         if vlink is not None:
             vlink.stop()
