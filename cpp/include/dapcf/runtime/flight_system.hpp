@@ -70,13 +70,10 @@ struct FlightParams {
   MdnmpcParams mpc;
   GeometricControllerParams fallback;
   SpeedSchedulerParams speed;
-  // λ_t = 500 (the planner's default is 100): with a LiDAR horizon of ≈ 2 m every partial plan
-  // ends at rest at the frontier, and a stronger time weight keeps the reference from creeping.
-  PlannerParams planner = [] {
-    PlannerParams p;
-    p.minco.weight_time = 500.0;
-    return p;
-  }();
+  // The planner's own λ_t = 100. A larger time weight (500, used before) left L-BFGS stalled
+  // at slower partial plans (the final duration then depends on the initial one: 2.2–3.0 s for
+  // the same 1.4 m plan), so fixed speed limits above the adaptive one flew no faster.
+  PlannerParams planner;
   // Flights clear free space 2 m along each beam (the planner needs ≈ 2 s of look-ahead at
   // tunnel speeds) and keep distances up to 0.6 m (A*'s preferred clearance; the certificate
   // needs 0.2 m): longer carving and a farther-reaching distance field cost map-update time for
