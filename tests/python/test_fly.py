@@ -60,12 +60,17 @@ def test_planner_failure_mid_flight_makes_the_vehicle_hover(tmp_path):
 
 
 def test_floor_contact_in_a_landing_is_a_touchdown_only_when_slow(tmp_path):
-    # Same flight as above: its landing in the tunnel meets the floor at ≈ 0.15 m/s.
-    params = {"faults": {"planner_failure_after_s": 2.5}, "mission": {"hold_timeout_s": 2.0}}
-    slow = run_flight(cfg(tunnel="straight", seed=2, params=params), write_log=False).summary
+    # A tunnel whose floor is 0.2 m above the ground: a landing inside it (the planner fails
+    # mid-tunnel) descends towards the ground and meets the tunnel floor on the way.
+    raised = tmp_path / "raised.yaml"
+    raised.write_text("name: raised\nwidth_m: 0.6\nheight_m: 0.6\nentry_m: [0.0, 0.0, 0.2]\n"
+                      "pieces:\n  - {kind: straight, length_m: 3.6}\n")
+    params = {"faults": {"planner_failure_after_s": 3.5}, "mission": {"hold_timeout_s": 2.0}}
+    slow = run_flight(cfg(tunnel_file=str(raised), seed=2, params=params), write_log=False)
     params["mission"]["touchdown_speed_m_s"] = 0.01
-    strict = run_flight(cfg(tunnel="straight", seed=2, params=params), write_log=False).summary
-    assert not slow["collided"] and strict["collided"]
+    strict = run_flight(cfg(tunnel_file=str(raised), seed=2, params=params), write_log=False).summary
+    assert any("touchdown (floor contact)" in e[2] for e in slow.events)
+    assert not slow.summary["collided"] and strict["collided"]
     assert strict["reason"].startswith("collision")
 
 
