@@ -31,7 +31,7 @@ namespace {
 
 // dynamicEDT3D's incremental distance transform, fed directly with the voxels whose class
 // changed (DynamicEDTOctomap feeds it from OctoMap's change-detection set instead: a hash-set
-// insert per changed node and a tree search per change, ≈ 10 % of a scan here). Every voxel
+// insert per changed node and a tree search per change). Every voxel
 // starts unknown, i.e. an obstacle surrounded by obstacles, which DynamicEDTOctomap's
 // initialisation also writes directly as a processed obstacle cell.
 class DistanceGrid final : public DynamicEDT3D {

@@ -79,8 +79,8 @@ struct FlightParams {
   // needs 0.2 m): longer carving and a farther-reaching distance field cost map-update time for
   // no gain in a 0.6 m tunnel. A 0.5 log-odds hysteresis keeps the ≈ 100 wall voxels per scan
   // that 1 cm range noise and grazing beams move around p = 0.5 from flipping the distance
-  // field (each flip re-runs a distance wave: ≈ 30 % of the mapping time at hover); a voxel
-  // saturated free still turns occupied after three returns, as without it.
+  // field, each flip re-running a distance wave (sloped tunnel, seed 0: mapping loop 8.4 →
+  // 5.9 ms per scan); a voxel saturated free still turns occupied after three returns.
   OccupancyMapParams map = [] {
     OccupancyMapParams m;
     m.max_range_m = 2.0;
