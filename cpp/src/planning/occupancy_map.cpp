@@ -110,6 +110,18 @@ struct OccupancyMap::Impl {
       edt->removeObstacleAt(ix(idx), iy(idx), iz(idx));
   }
 
+  // Calls fn(key) for every voxel whose centre lies in [lo, hi) (res: the voxel size).
+  template <typename Fn>
+  void forEachVoxelIn(const Vec3& lo, const Vec3& hi, double res, Fn&& fn) const {
+    for (double x = std::floor(lo.x() / res) * res + 0.5 * res; x < hi.x(); x += res)
+      for (double y = std::floor(lo.y() / res) * res + 0.5 * res; y < hi.y(); y += res)
+        for (double z = std::floor(lo.z() / res) * res + 0.5 * res; z < hi.z(); z += res) {
+          octomap::OcTreeKey k;
+          if (x < lo.x() || y < lo.y() || z < lo.z() || !tree.coordToKeyChecked(x, y, z, k)) continue;
+          fn(k);
+        }
+  }
+
   // Voxels that scans may update (empty: all in the bounds); see OccupancyMap::setRegion.
   std::vector<std::uint8_t> region;
 
@@ -200,18 +212,13 @@ Status OccupancyMap::insertScan(const Vec3& origin, const Eigen::Ref<const Eigen
   // The declared-clear box wins over this scan's returns (the LiDAR cannot see the vehicle's
   // own surroundings; a return there is the vehicle itself or noise).
   if (clear_box && !clear_box->isEmpty()) {
-    const double r = params_.resolution_m;
     const Vec3 lo = clear_box->min().cwiseMax(min_), hi = clear_box->max().cwiseMin(max_);
-    for (double x = std::floor(lo.x() / r) * r + 0.5 * r; x < hi.x(); x += r)
-      for (double y = std::floor(lo.y() / r) * r + 0.5 * r; y < hi.y(); y += r)
-        for (double z = std::floor(lo.z() / r) * r + 0.5 * r; z < hi.z(); z += r) {
-          octomap::OcTreeKey k;
-          if (x < lo.x() || y < lo.y() || z < lo.z() || !tree.coordToKeyChecked(x, y, z, k)) continue;
-          const std::int64_t idx = m.index(k);
-          if (idx < 0 || m.cell_stamp[idx] == done_stamp) continue;
-          m.cell_stamp[idx] = done_stamp;
-          m.clear_keys.push_back(k);
-        }
+    m.forEachVoxelIn(lo, hi, params_.resolution_m, [&](const octomap::OcTreeKey& k) {
+      const std::int64_t idx = m.index(k);
+      if (idx < 0 || m.cell_stamp[idx] == done_stamp) return;
+      m.cell_stamp[idx] = done_stamp;
+      m.clear_keys.push_back(k);
+    });
   }
   // Returns within max_range mark their voxel occupied (occupied wins over free, as in
   // OctoMap's update); one ray per end voxel carves free space (OctoMap's "discretize").
@@ -288,27 +295,22 @@ void OccupancyMap::setRegion(const std::function<bool(const Vec3&)>& inside) {
 
 void OccupancyMap::setBox(const Vec3& lo, const Vec3& hi, Occupancy state) {
   Impl& m = *impl_;
-  const double r = params_.resolution_m;
   const bool occ = state == Occupancy::kOccupied;
-  for (double x = std::floor(lo.x() / r) * r + 0.5 * r; x < hi.x(); x += r)
-    for (double y = std::floor(lo.y() / r) * r + 0.5 * r; y < hi.y(); y += r)
-      for (double z = std::floor(lo.z() / r) * r + 0.5 * r; z < hi.z(); z += r) {
-        octomap::OcTreeKey k;
-        if (x < lo.x() || y < lo.y() || z < lo.z() || !m.tree.coordToKeyChecked(x, y, z, k)) continue;
-        const std::int64_t idx = m.boundsIndex(k);
-        if (idx < 0) continue;
-        if (state == Occupancy::kUnknown) {
-          m.tree.deleteNode(k);
-          m.log_odds[static_cast<std::size_t>(idx)] = std::numeric_limits<float>::quiet_NaN();
-          m.setClass(idx, kClassUnknown);
-        } else {
-          // Saturated log-odds: later scans do not flip a declared box easily.
-          m.log_odds[static_cast<std::size_t>(idx)] =
-              m.tree.setNodeValue(k, occ ? m.tree.getClampingThresMaxLog() : m.tree.getClampingThresMinLog(), true)
-                  ->getLogOdds();
-          m.setClass(idx, occ ? kClassOccupied : kClassFree);
-        }
-      }
+  m.forEachVoxelIn(lo, hi, params_.resolution_m, [&](const octomap::OcTreeKey& k) {
+    const std::int64_t idx = m.boundsIndex(k);
+    if (idx < 0) return;
+    if (state == Occupancy::kUnknown) {
+      m.tree.deleteNode(k);
+      m.log_odds[static_cast<std::size_t>(idx)] = std::numeric_limits<float>::quiet_NaN();
+      m.setClass(idx, kClassUnknown);
+    } else {
+      // Saturated log-odds: later scans do not flip a declared box easily.
+      m.log_odds[static_cast<std::size_t>(idx)] =
+          m.tree.setNodeValue(k, occ ? m.tree.getClampingThresMaxLog() : m.tree.getClampingThresMinLog(), true)
+              ->getLogOdds();
+      m.setClass(idx, occ ? kClassOccupied : kClassFree);
+    }
+  });
   m.tree.updateInnerOccupancy();
   finishUpdate();
 }
