@@ -89,8 +89,8 @@ def _ns(t: float) -> int:
     return int(round(t * 1e9))
 
 
-def _pose(p, q_wxyz) -> Pose:
-    q = q_wxyz if all(math.isfinite(float(c)) for c in q_wxyz) else (1.0, 0.0, 0.0, 0.0)
+def _pose(p, q) -> Pose:
+    """A pose from a position and a finite unit quaternion (w, x, y, z)."""
     return Pose(position=Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2])),
                 orientation=Quaternion(w=float(q[0]), x=float(q[1]), y=float(q[2]), z=float(q[3])))
 
