@@ -111,6 +111,7 @@ DAPCF_BINDING(50, planning) {
       .def_readwrite("prob_hit", &OccupancyMapParams::prob_hit)
       .def_readwrite("prob_miss", &OccupancyMapParams::prob_miss)
       .def_readwrite("hysteresis_log_odds", &OccupancyMapParams::hysteresis_log_odds)
+      .def_readwrite("free_space_commit_scans", &OccupancyMapParams::free_space_commit_scans)
       .def("validate", &OccupancyMapParams::validate);
   py::class_<OccupancyMap, ObstacleMap>(m, "OccupancyMap", "OctoMap + dynamicEDT3D distance field")
       .def(py::init<const OccupancyMapParams&>(), py::arg("params") = OccupancyMapParams())

@@ -23,6 +23,8 @@ void OccupancyMapParams::validate() const {
   requireInRange("prob_hit", prob_hit, 0.5 + 1e-6, 1.0);
   requireInRange("prob_miss", prob_miss, 0.0, 0.5 - 1e-6);
   requireInRange("hysteresis_log_odds", hysteresis_log_odds, 0.0, 1.5);
+  if (free_space_commit_scans < 1 || free_space_commit_scans > 10)
+    throw ConfigError("free_space_commit_scans", "must be in [1, 10]");
   const double cells = ((bounds_max_W - bounds_min_W) / resolution_m).prod();
   if (cells > 2.0e8) throw ConfigError("bounds_max_W", "distance field would exceed 2e8 voxels");
 }
@@ -57,6 +59,9 @@ class DistanceGrid final : public DynamicEDT3D {
 
 // A voxel's class as the distance field and occupancy() see it.
 enum : std::uint8_t { kClassUnknown = 0, kClassFree = 1, kClassOccupied = 2 };
+// A voxel as the distance field holds it: an obstacle (unknown or occupied), free, or free but
+// waiting for the next commit (still an obstacle there).
+enum : std::uint8_t { kEdtObstacle = 0, kEdtFree = 1, kEdtPending = 2 };
 
 }  // namespace
 
@@ -64,8 +69,15 @@ struct OccupancyMap::Impl {
   octomap::OcTree tree;
   std::unique_ptr<DistanceGrid> edt;
   int max_dist_cells = 0;
-  // Class of every voxel in the bounds (kClass*), what the distance field holds.
+  // Class of every voxel in the bounds (kClass*).
   std::vector<std::uint8_t> cls;
+  // What the distance field holds for each voxel (kEdt*): free space enters it only at a
+  // commit (every free_space_commit_scans scans), obstacles at once. Voxels waiting for the
+  // next commit are listed in pending_free (possibly changed back since).
+  std::vector<std::uint8_t> edt_state;
+  std::vector<std::int64_t> pending_free;
+  int scans_since_commit = 0;
+  bool defer_free = false;
   // The tree's log-odds of every voxel in the bounds (NaN: no node), so that updates OctoMap
   // would drop anyway (a voxel already clamped in the update's direction, most of what a scan
   // carves) skip its two tree descents.
@@ -100,14 +112,32 @@ struct OccupancyMap::Impl {
       setClass(idx, log_odds < -h ? kClassFree : kClassOccupied);
   }
   void setClass(std::int64_t idx, std::uint8_t next) {
-    std::uint8_t& c = cls[static_cast<std::size_t>(idx)];
-    const bool was_obstacle = c != kClassFree, is_obstacle = next != kClassFree;
-    c = next;
-    if (was_obstacle == is_obstacle) return;
-    if (is_obstacle)
-      edt->setObstacleAt(ix(idx), iy(idx), iz(idx));
-    else
+    const std::size_t i = static_cast<std::size_t>(idx);
+    cls[i] = next;
+    std::uint8_t& e = edt_state[i];
+    if (next != kClassFree) {
+      if (e == kEdtFree) edt->setObstacleAt(ix(idx), iy(idx), iz(idx));
+      e = kEdtObstacle;  // a pending entry is dropped at the commit
+    } else if (e == kEdtObstacle) {
+      if (defer_free) {
+        e = kEdtPending;
+        pending_free.push_back(idx);
+      } else {
+        e = kEdtFree;
+        edt->removeObstacleAt(ix(idx), iy(idx), iz(idx));
+      }
+    }
+  }
+  // Hands the pending free voxels that are still free to the distance field.
+  void commitFree() {
+    for (const std::int64_t idx : pending_free) {
+      std::uint8_t& e = edt_state[static_cast<std::size_t>(idx)];
+      if (e != kEdtPending) continue;
+      e = kEdtFree;
       edt->removeObstacleAt(ix(idx), iy(idx), iz(idx));
+    }
+    pending_free.clear();
+    scans_since_commit = 0;
   }
 
   // Calls fn(key) for every voxel whose centre lies in [lo, hi) (res: the voxel size).
@@ -179,6 +209,8 @@ void OccupancyMap::reset(const OccupancyMapParams& params) {
   impl_->cell_stamp.assign(cells, 0u);
   impl_->ray_stamp.assign(cells, 0u);
   impl_->cls.assign(cells, kClassUnknown);
+  impl_->edt_state.assign(cells, kEdtObstacle);
+  impl_->defer_free = params.free_space_commit_scans > 1;
   impl_->log_odds.assign(cells, std::numeric_limits<float>::quiet_NaN());
   // DynamicEDTOctomap's distance cap: distances are exact up to ⌊d_max / r + 1⌋ voxels.
   impl_->max_dist_cells = static_cast<int>(params.max_distance_m / r + 1.0);
@@ -187,8 +219,10 @@ void OccupancyMap::reset(const OccupancyMapParams& params) {
   ++revision_;
 }
 
-Status OccupancyMap::finishUpdate() {
-  impl_->edt->update();
+Status OccupancyMap::finishUpdate(bool commit_free) {
+  Impl& m = *impl_;
+  if (commit_free || ++m.scans_since_commit >= params_.free_space_commit_scans) m.commitFree();
+  m.edt->update();
   ++revision_;
   return Status::kOk;
 }
@@ -254,7 +288,9 @@ Status OccupancyMap::insertScan(const Vec3& origin, const Eigen::Ref<const Eigen
       m.free_keys.push_back(k);
     }
   }
-  // Lazy updates (inner nodes refreshed once at the end instead of along every key's path).
+  // Lazy updates: OctoMap leaves only. The inner nodes (maxima of their children, what OctoMap
+  // reads for coarse queries and pruning) are never read here (every query goes to the class
+  // array or the distance field), so they are not refreshed: a whole-tree walk per scan.
   const float h = static_cast<float>(params_.hysteresis_log_odds);
   const float lo_min = tree.getClampingThresMinLog(), lo_max = tree.getClampingThresMaxLog();
   const auto update = [&](const octomap::OcTreeKey& k, bool occupied) {
@@ -273,8 +309,7 @@ Status OccupancyMap::insertScan(const Vec3& origin, const Eigen::Ref<const Eigen
     l = tree.setNodeValue(k, lo_min, true)->getLogOdds();
     m.classify(idx, l, h);
   }
-  tree.updateInnerOccupancy();
-  return finishUpdate();
+  return finishUpdate(false);
 }
 
 void OccupancyMap::setRegion(const std::function<bool(const Vec3&)>& inside) {
@@ -311,8 +346,7 @@ void OccupancyMap::setBox(const Vec3& lo, const Vec3& hi, Occupancy state) {
       m.setClass(idx, occ ? kClassOccupied : kClassFree);
     }
   });
-  m.tree.updateInnerOccupancy();
-  finishUpdate();
+  finishUpdate(true);  // a declaration holds at once
 }
 
 std::size_t OccupancyMap::numLeafNodes() const { return impl_->tree.getNumLeafNodes(); }
@@ -386,8 +420,9 @@ double OccupancyMap::distance(const Vec3& p) const noexcept {
 Occupancy OccupancyMap::occupancy(const Vec3& p) const noexcept {
   const std::int64_t idx = voxelIndex(p);
   if (idx < 0) return Occupancy::kOccupied;
-  switch (impl_->cls[static_cast<std::size_t>(idx)]) {
-    case kClassFree: return Occupancy::kFree;
+  const std::size_t i = static_cast<std::size_t>(idx);
+  switch (impl_->cls[i]) {
+    case kClassFree: return impl_->edt_state[i] == kEdtFree ? Occupancy::kFree : Occupancy::kUnknown;
     case kClassOccupied: return Occupancy::kOccupied;
     default: return Occupancy::kUnknown;
   }

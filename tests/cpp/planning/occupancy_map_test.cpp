@@ -151,6 +151,63 @@ TEST(OccupancyMap, HysteresisKeepsAVoxelsClassUntilTheLogOddsCrossTheBand) {
   }
 }
 
+// Deferred free space (free_space_commit_scans = 2): a scan's new free voxels stay obstacles of
+// the distance field (and unknown to occupancy()) until the second scan, its returns are
+// obstacles at once, a voxel that turns occupied before the commit never enters as free, and
+// setBox commits at once. After an even number of scans the field equals the undeferred one up
+// to dynamicEDT3D's own one-voxel order dependence (its incremental waves can settle on a
+// neighbour of the nearest obstacle voxel).
+TEST(OccupancyMap, DeferredFreeSpaceEntersTheFieldAtTheCommitAndObstaclesAtOnce) {
+  Tunnel t;
+  OccupancyMapParams p = paramsFor(t);
+  p.free_space_commit_scans = 2;
+  OccupancyMap map(p);
+  const Vec3 o(1.0, 0.0, 0.3), target(1.5251, 0.0251, 0.3251), mid(1.2751, 0.0251, 0.3251);
+  const Vec3 other(1.0251, 0.2251, 0.3251);
+  ASSERT_EQ(map.insertScan(o, std::vector<Vec3>{target}), Status::kOk);
+  EXPECT_EQ(map.occupancy(target), Occupancy::kOccupied);
+  EXPECT_LE(map.distance(target), 0.0);
+  EXPECT_EQ(map.occupancy(mid), Occupancy::kUnknown);  // carved, waiting for the commit
+  EXPECT_LE(map.distance(mid), 0.0);
+  // The second scan puts a return where the first one carved: it never enters as free.
+  ASSERT_EQ(map.insertScan(o, std::vector<Vec3>{mid}), Status::kOk);
+  EXPECT_EQ(map.occupancy(mid), Occupancy::kOccupied);
+  EXPECT_LE(map.distance(mid), 0.0);
+  const Vec3 between(1.1251, 0.0251, 0.3251);
+  EXPECT_EQ(map.occupancy(between), Occupancy::kFree);  // committed with the second scan
+  EXPECT_GT(map.distance(between), 0.0);
+  ASSERT_EQ(map.insertScan(o, std::vector<Vec3>{other}), Status::kOk);
+  EXPECT_EQ(map.occupancy(Vec3(1.0251, 0.1251, 0.3251)), Occupancy::kUnknown);
+  map.setBox(Vec3(1.5, -0.1, 0.1), Vec3(1.7, 0.1, 0.3), Occupancy::kFree);
+  EXPECT_EQ(map.occupancy(Vec3(1.0251, 0.1251, 0.3251)), Occupancy::kFree);  // setBox committed it
+  EXPECT_GT(map.distance(Vec3(1.6, 0.0, 0.2)), 0.0);
+
+  // Same scans, with and without deferral: the same field after each even scan.
+  OccupancyMapParams p1 = paramsFor(t);
+  OccupancyMap now(p1), later(p);
+  int n = 0;
+  for (double s = -0.4; s <= t.length() + 0.4; s += 0.3) {
+    const Vec3 c = t.centreAt(s);
+    const auto scan = testing::syntheticScan(t, c, p.max_range_m);
+    ASSERT_EQ(now.insertScan(c, scan), Status::kOk);
+    ASSERT_EQ(later.insertScan(c, scan), Status::kOk);
+    if (++n % 2) continue;
+    for (double x = 0.2; x < t.length(); x += 0.173)
+      for (double y = -0.25; y < 0.26; y += 0.1) {
+        const Vec3 q(x, y, 0.3);
+        ASSERT_EQ(now.occupancy(q), later.occupancy(q)) << x << " " << y;
+        ASSERT_NEAR(now.distance(q), later.distance(q), p.resolution_m + 1e-9) << x << " " << y;
+      }
+  }
+  EXPECT_GE(n, 4);
+}
+
+TEST(OccupancyMap, RejectsABadCommitInterval) {
+  OccupancyMapParams p;
+  p.free_space_commit_scans = 0;
+  EXPECT_THROW(p.validate(), ConfigError);
+}
+
 TEST(OccupancyMap, DistanceFieldMatchesTheTunnelGeometry) {
   Tunnel t;
   const auto map_ptr = mapFromScans(t);

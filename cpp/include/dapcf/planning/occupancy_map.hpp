@@ -32,6 +32,13 @@ struct OccupancyMapParams {
   // Band (log-odds, 0 … 1.5) a known voxel's log-odds must cross to change class; 0: OctoMap's
   // plain threshold.
   double hysteresis_log_odds = 0.0;
+  // The distance field (and occupancy()) take newly free voxels only every this many scans
+  // (1 … 10), new obstacles at every scan. A sparse scan pattern leaves unknown gaps among the
+  // free voxels that the next scans fill; each gap is an obstacle of the field whose removal
+  // re-runs a distance wave over its surroundings, so gathering two scans' free space skips
+  // most of them. Free space appears up to (k − 1) scan periods later: the conservative side.
+  // setBox commits at once.
+  int free_space_commit_scans = 1;
   void validate() const;
 };
 
@@ -76,7 +83,7 @@ class OccupancyMap final : public ObstacleMap {
 
  private:
   struct Impl;
-  Status finishUpdate();
+  Status finishUpdate(bool commit_free);
   // Dense index of the voxel holding p (-1 outside the bounds) and a voxel's centre.
   std::int64_t voxelIndex(const Vec3& p_W) const noexcept;
   Vec3 voxelCenter(std::int64_t index) const;

@@ -81,11 +81,16 @@ struct FlightParams {
   // that 1 cm range noise and grazing beams move around p = 0.5 from flipping the distance
   // field, each flip re-running a distance wave (sloped tunnel, seed 0: mapping loop 8.4 →
   // 5.9 ms per scan); a voxel saturated free still turns occupied after three returns.
+  // New free space enters the distance field every second scan (up to 0.1 s late; obstacles
+  // at every scan): the 2880-beam pattern leaves gaps that the next scan fills, and each gap
+  // committed as an obstacle costs a distance wave when it clears (sloped, seed 0: mapping −16 % of its
+  // instructions under callgrind, −18 % of its CPU time).
   OccupancyMapParams map = [] {
     OccupancyMapParams m;
     m.max_range_m = 2.0;
     m.max_distance_m = 0.6;
     m.hysteresis_log_odds = 0.5;
+    m.free_space_commit_scans = 2;
     return m;
   }();
   // Map bounds from the world (its bounding box with start and goal, grown by the margin)
