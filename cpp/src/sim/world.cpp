@@ -829,6 +829,7 @@ World& World::operator=(const World&) = default;
 void World::finishSetup() {
   fan_axis_.clear();
   for (const FanSpec& f : fans_) fan_axis_.push_back(f.axis.normalized());
+  bounds_ = computeBounds();
 }
 
 double World::planesDistance(const Vec3& p) const noexcept {
@@ -1062,7 +1063,7 @@ TunnelCoords World::project(const Vec3& p) const noexcept {
 Vec3 World::entryPoint() const noexcept { return centerlinePoint(0.0); }
 Vec3 World::exitPoint() const noexcept { return tunnel_ ? centerlinePoint(tunnel_->L) : nanVec3(); }
 
-Aabb World::bounds() const noexcept {
+Aabb World::computeBounds() const noexcept {
   Aabb b;
   Vec3 lo = Vec3::Constant(kInf), hi = Vec3::Constant(-kInf);
   if (tunnel_) {

@@ -197,7 +197,9 @@ class World {
   TunnelCoords project(const Vec3& p_W) const noexcept;
   Vec3 entryPoint() const noexcept;  // middle of the entry cross-section
   Vec3 exitPoint() const noexcept;
-  Aabb bounds() const noexcept;      // of the tunnel tube or the room's boxes and walls' points
+  // Of the tunnel tube or the room's boxes and walls' points (computed once: the world does not
+  // change after construction, and the supervisor asks at 100 Hz).
+  Aabb bounds() const noexcept { return bounds_; }
 
   const std::vector<BoxSpec>& boxes() const { return boxes_; }
   const std::vector<FanSpec>& fans() const { return fans_; }
@@ -209,6 +211,7 @@ class World {
     double d;    // n·p - d = signed distance
   };
   void finishSetup();
+  Aabb computeBounds() const noexcept;
   bool surfacesAt(const Vec3& p, double range, LocalSurfaces* out, detail::Local* loc) const noexcept;
   double planesDistance(const Vec3& p) const noexcept;
   double boxesDistance(const Vec3& p) const noexcept;
@@ -220,6 +223,7 @@ class World {
   std::vector<BoxSpec> boxes_;
   std::vector<FanSpec> fans_;
   std::vector<Vec3> fan_axis_;
+  Aabb bounds_;
 };
 
 }  // namespace dapcf
