@@ -35,7 +35,10 @@ double TunnelGeofence::slack(const Vec3& p) const noexcept {
 }
 
 double GeofencedMap::distance(const Vec3& p) const noexcept {
-  return std::min(map_.distance(p), fence_.slack(p));
+  // Inside a map obstacle the distance is the map's "inside" value whatever the fence says
+  // (the front end asks for thousands of cells per search, many of them unknown).
+  const double d = map_.distance(p);
+  return d <= 0.0 ? d : std::min(d, fence_.slack(p));
 }
 
 bool GeofencedMap::nearest(const Vec3& p, ObstacleQuery* q) const noexcept {
