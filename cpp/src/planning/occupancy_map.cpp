@@ -57,7 +57,7 @@ class DistanceGrid final : public DynamicEDT3D {
   void removeObstacleAt(int x, int y, int z) { removeObstacle(x, y, z); }
 };
 
-// A voxel's class as the distance field and occupancy() see it.
+// A voxel's class, from its log-odds (what occupancy() reports once the field has it).
 enum : std::uint8_t { kClassUnknown = 0, kClassFree = 1, kClassOccupied = 2 };
 // A voxel as the distance field holds it: an obstacle (unknown or occupied), free, or free but
 // waiting for the next commit (still an obstacle there).

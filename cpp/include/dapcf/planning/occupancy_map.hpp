@@ -7,8 +7,9 @@
 // (unknown / free / occupied) changed. A voxel's first observation classifies it by OctoMap's
 // threshold (p = 0.5); afterwards its class changes only when the log-odds cross the far side
 // of a ±hysteresis_log_odds band, so wall voxels that range noise and grazing beams push back
-// and forth around p = 0.5 do not flip the field every scan. Unknown space is an obstacle for
-// the distance field and for occupancy(). The distance field covers the axis-aligned bounds
+// and forth around p = 0.5 do not flip the field every scan; newly free voxels may be gathered
+// over free_space_commit_scans scans before the field (and occupancy()) takes them. Unknown
+// space is an obstacle for the distance field and for occupancy(). The distance field covers the axis-aligned bounds
 // (snapped outward to the voxel grid), distances are clamped at max_distance_m. Vendor types
 // stay in the .cpp (pimpl).
 #include <Eigen/Geometry>

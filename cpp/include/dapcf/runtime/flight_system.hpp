@@ -83,8 +83,9 @@ struct FlightParams {
   // 5.9 ms per scan); a voxel saturated free still turns occupied after three returns.
   // New free space enters the distance field every second scan (up to 0.1 s late; obstacles
   // at every scan): the 2880-beam pattern leaves gaps that the next scan fills, and each gap
-  // committed as an obstacle costs a distance wave when it clears (sloped, seed 0: mapping −16 % of its
-  // instructions under callgrind, −18 % of its CPU time).
+  // committed as an obstacle costs a distance wave when it clears (sloped, seed 0: mapping
+  // −16 % of its instructions under callgrind, −18 % of its CPU time; three scans: another
+  // −12 %, but slower plans).
   OccupancyMapParams map = [] {
     OccupancyMapParams m;
     m.max_range_m = 2.0;
