@@ -681,9 +681,27 @@ def _tunnel_flight_over_link(key_file, tmp_path, firmware: str, link_mode: str) 
     return problems
 
 
-@pytest.mark.skipif(os.environ.get("DAPCF_LINK_E2E") != "1" and not _realtime_scheduling_permitted(),
-                    reason="real-time flight whose 50 ms link watchdogs need SCHED_FIFO for the link and loop "
-                           "threads on a loaded machine (not permitted here); force with DAPCF_LINK_E2E=1")
+# Real-time flights over the link: their 50 ms watchdogs need SCHED_FIFO for the link and loop
+# threads on a loaded machine. A stall of this shared VM longer than that ends a flight in a
+# failsafe by design (docs/link.md), so a flight that fails is flown once more.
+realtime_link_flight = pytest.mark.skipif(
+    os.environ.get("DAPCF_LINK_E2E") != "1" and not _realtime_scheduling_permitted(),
+    reason="real-time flight whose 50 ms link watchdogs need SCHED_FIFO for the link and loop "
+           "threads on a loaded machine (not permitted here); force with DAPCF_LINK_E2E=1")
+
+
+def _passes_once_in_two(fly_once, what: str) -> None:
+    """fly_once(i) returns what went wrong in attempt i; one of two attempts must pass."""
+    attempts = []
+    for i in range(2):
+        problems = fly_once(i)
+        if not problems:
+            return
+        attempts.append(problems)
+    pytest.fail(f"both {what} failed: {attempts}")
+
+
+@realtime_link_flight
 @pytest.mark.parametrize("firmware,link_mode", [("lua", "rotor"), ("stock", "attitude")])
 def test_end_to_end_tunnel_flight_over_mavlink(key_file, tmp_path, firmware, link_mode):
     """REAL TIME: dapcf.vehicle (subprocess) + dapcf.fly --connect, signed, straight tunnel; with
@@ -691,13 +709,8 @@ def test_end_to_end_tunnel_flight_over_mavlink(key_file, tmp_path, firmware, lin
     A stall of this shared VM longer than the 50 ms link watchdogs ends a flight in a failsafe by
     design (docs/link.md, about one flight in 30 here), so a failed flight is flown once more;
     one of the two must pass every check."""
-    attempts = []
-    for i in range(2):
-        problems = _tunnel_flight_over_link(key_file, tmp_path / f"attempt{i}", firmware, link_mode)
-        if not problems:
-            return
-        attempts.append(problems)
-    pytest.fail(f"both flights failed: {attempts}")
+    _passes_once_in_two(lambda i: _tunnel_flight_over_link(key_file, tmp_path / f"attempt{i}", firmware, link_mode),
+                        "flights")
 
 
 def _hover_over_link(key_file, firmware: str, link_mode: str) -> list:
@@ -751,9 +764,7 @@ def _hover_over_link(key_file, firmware: str, link_mode: str) -> list:
     return problems
 
 
-@pytest.mark.skipif(os.environ.get("DAPCF_LINK_E2E") != "1" and not _realtime_scheduling_permitted(),
-                    reason="real-time flight whose 50 ms link watchdogs need SCHED_FIFO for the link and loop "
-                           "threads on a loaded machine (not permitted here); force with DAPCF_LINK_E2E=1")
+@realtime_link_flight
 @pytest.mark.parametrize("firmware,link_mode", [("stock", "attitude"), ("lua", "rotor")])
 def test_hover_over_mavlink_in_open_space(key_file, firmware, link_mode):
     """REAL TIME (~9 s): the full system holds a 6 s hover in the open scene through the link,
@@ -761,10 +772,4 @@ def test_hover_over_mavlink_in_open_space(key_file, firmware, link_mode):
     Error from the vehicle's truth after 2 s under the companion's control. A wrong frame or
     thrust mapping in the fallback tips or drops the vehicle within the first second. As with the
     tunnel flight, a failed hover (a VM stall tripping a watchdog) is flown once more."""
-    attempts = []
-    for _ in range(2):
-        problems = _hover_over_link(key_file, firmware, link_mode)
-        if not problems:
-            return
-        attempts.append(problems)
-    pytest.fail(f"both hovers failed: {attempts}")
+    _passes_once_in_two(lambda _: _hover_over_link(key_file, firmware, link_mode), "hovers")
