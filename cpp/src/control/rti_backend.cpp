@@ -252,6 +252,34 @@ bool RtiBackend::solveQp(const StateVector& dx0, int* iters) noexcept {
   for (int k = 0; k <= N_; ++k) scale = std::max(scale, q_[k].cwiseAbs().maxCoeff());
   if (!std::isfinite(scale)) return false;
 
+  // The QP is convex with only the input box as constraints, so if the unconstrained LQR
+  // minimiser lies inside the box it is the QP's solution (KKT with zero multipliers). One
+  // Riccati pass instead of the interior point's several: away from the rotor limits (most
+  // of a flight) that is the whole QP.
+  for (int k = 0; k < N_; ++k) {
+    D_[k].setZero();
+    rt_[k] = r_[k];
+  }
+  riccatiFactor();
+  bool factored = true, inside = true;
+  for (int k = 0; k < N_; ++k) factored = factored && llt_[k].info() == Eigen::Success;
+  if (factored) {
+    riccatiSolve(dx0);
+    for (int k = 0; k < N_ && inside; ++k)
+      inside = du_new_[k].allFinite() && (du_new_[k].array() >= lb_[k].array()).all() &&
+               (du_new_[k].array() <= ub_[k].array()).all();
+    if (inside) {
+      *iters = 1;
+      for (int k = 0; k < N_; ++k) {
+        du_[k] = du_new_[k];
+        zl_[k].setZero();
+        zu_[k].setZero();
+      }
+      for (int k = 0; k <= N_; ++k) dx_[k] = dx_new_[k];
+      return dx_[N_].allFinite();
+    }
+  }
+
   // Start strictly inside the box, at Δu = 0 where possible, with unit multipliers.
   for (int k = 0; k < N_; ++k) {
     const InputVector width = ub_[k] - lb_[k];
@@ -265,7 +293,7 @@ bool RtiBackend::solveQp(const StateVector& dx0, int* iters) noexcept {
   double rd = kNaN;
   double rd_scale = scale;
   for (int it = 1; it <= max_it; ++it) {
-    *iters = it;
+    *iters = 1 + it;  // after the unconstrained pass
     double mu = 0.0;
     for (int k = 0; k < N_; ++k) {
       const InputVector sl = du_[k] - lb_[k];

@@ -121,6 +121,37 @@ TEST(RtiBackend, ActiveBoundsAreMetExactly) {
     EXPECT_GE(u.minCoeff(), v.rotor_thrust_min_N);
   }
   EXPECT_GT(s.u[0].minCoeff(), v.rotor_thrust_max_N - 1e-3);
+  EXPECT_GT(s.qp_iterations, 2);  // the unconstrained pass overshot the box: the interior point ran
+}
+
+TEST(RtiBackend, AStepInsideTheRotorLimitsTakesOneRiccatiPass) {
+  // A 5 cm step needs thrusts well inside the box: the unconstrained LQR step is the QP's
+  // solution, taken in one pass; no input perturbation improves it (the model is nearly
+  // linear over 5 cm, so one Gauss-Newton iteration is close to the optimum).
+  VehicleParams v;
+  MpcParams p;
+  RtiBackend rti(p, v);
+  const MpcReference ref = hoverReference(p, v, Vec3(0.05, 0, 1));
+  const StateVector x0 = VehicleState::hover(Vec3(0, 0, 1), v.hoverThrustPerRotorN()).toVector();
+  MpcSolution s;
+  s.resize(p.horizon_steps);
+  ASSERT_EQ(rti.solve(0.0, x0, ref, ExternalWrench{}, &s), Status::kOk);
+  EXPECT_EQ(s.qp_iterations, 1);
+  for (const auto& u : s.u) {
+    EXPECT_LT(u.maxCoeff(), v.rotor_thrust_max_N);
+    EXPECT_GT(u.minCoeff(), v.rotor_thrust_min_N);
+  }
+  EXPECT_GT((s.u[0].array() - v.hoverThrustPerRotorN()).abs().maxCoeff(), 1e-3);  // it did move
+  // Same optimum as the rollout cost's: random perturbations never improve it.
+  const double best = rolloutCost(rti.problem(), x0, s.u, ref);
+  std::mt19937 rng(5);
+  std::normal_distribution<double> n(0.0, 0.02);
+  for (int trial = 0; trial < 30; ++trial) {
+    std::vector<InputVector> u = s.u;
+    for (auto& uk : u)
+      for (int i = 0; i < kNu; ++i) uk(i) += n(rng);
+    EXPECT_GE(rolloutCost(rti.problem(), x0, u, ref), best - 1e-6 * best);
+  }
 }
 
 TEST(RtiBackend, SolveAllocatesNothing) {

@@ -16,7 +16,7 @@ struct MpcSolution {
   std::vector<InputVector> u;
   Status status = Status::kNotReady;
   int iterations = 0;        // SQP iterations (rti) or Ipopt iterations (ipopt)
-  int qp_iterations = 0;     // interior-point iterations of the QPs (rti only)
+  int qp_iterations = 0;     // Riccati passes of the QPs: 1 if the unconstrained LQR step fits the box, else 1 + interior-point iterations (rti only)
   double cost = kNaN;        // OCP objective at (x, u)
   double solve_time_ms = kNaN;       // wall time of the whole solve (statistics only)
   double preparation_time_ms = kNaN; // rti: linearisation before x̂ is known
