@@ -30,18 +30,22 @@ Lidar::Lidar(std::shared_ptr<const World> world, const LidarParams& params) : wo
   p_.validate();
   const int nh = p_.horizontal_beams, nv = p_.vertical_beams;
   dirs_B_.resize(3, nh * nv);
-  az_rad_.resize(nh * nv);
-  el_rad_.resize(nh * nv);
+  az_rad_.resize(nh);
+  el_rad_.resize(nv);
+  cos_az_.resize(nh);
+  sin_az_.resize(nh);
+  cos_el_.resize(nv);
+  sin_el_.resize(nv);
   constexpr double kDeg = 3.14159265358979323846 / 180.0;
   az_step_rad_ = 360.0 / nh * kDeg;
   el_step_rad_ = nv == 1 ? 0.0 : (p_.fov_up_deg - p_.fov_down_deg) / (nv - 1) * kDeg;
   for (int v = 0; v < nv; ++v) {
     const double el = nv == 1 ? 0.5 * (p_.fov_up_deg + p_.fov_down_deg)
                               : p_.fov_down_deg + (p_.fov_up_deg - p_.fov_down_deg) * v / (nv - 1);
+    el_rad_(v) = el * kDeg;
     for (int h = 0; h < nh; ++h) {
       const double az = 360.0 * h / nh;
-      az_rad_(v * nh + h) = az * kDeg;
-      el_rad_(v * nh + h) = el * kDeg;
+      az_rad_(h) = az * kDeg;
       dirs_B_.col(v * nh + h) = Vec3(std::cos(el * kDeg) * std::cos(az * kDeg), std::cos(el * kDeg) * std::sin(az * kDeg),
                                      std::sin(el * kDeg));
     }
@@ -87,12 +91,25 @@ Status Lidar::scanNow(double t, const VehicleState& s, LidarScan* scan) noexcept
   ++scan_index_;
   constexpr double kDeg = 3.14159265358979323846 / 180.0;
   const double el_lo = p_.fov_down_deg * kDeg, el_hi = p_.fov_up_deg * kDeg;
+  const bool shifted = d_az != 0.0 || d_el != 0.0;
+  const Eigen::Index nh = az_rad_.size();
+  if (shifted) {
+    for (Eigen::Index h = 0; h < nh; ++h) {
+      cos_az_(h) = std::cos(az_rad_(h) + d_az);
+      sin_az_(h) = std::sin(az_rad_(h) + d_az);
+    }
+    for (Eigen::Index v = 0; v < el_rad_.size(); ++v) {
+      const double el = std::clamp(el_rad_(v) + d_el, el_lo, el_hi);
+      cos_el_(v) = std::cos(el);
+      sin_el_(v) = std::sin(el);
+    }
+  }
   int n = 0;
   for (Eigen::Index i = 0; i < dirs_B_.cols(); ++i) {
     Vec3 d_B = dirs_B_.col(i);
-    if (d_az != 0.0 || d_el != 0.0) {
-      const double el = std::clamp(el_rad_(i) + d_el, el_lo, el_hi), az = az_rad_(i) + d_az;
-      d_B = Vec3(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+    if (shifted) {
+      const Eigen::Index v = i / nh, h = i % nh;  // beams are stored line by line
+      d_B = Vec3(cos_el_(v) * cos_az_(h), cos_el_(v) * sin_az_(h), sin_el_(v));
     }
     const RayHit hit = world_->raycast(origin, R * d_B, p_.max_range_m);
     if (!hit.hit) {

@@ -153,6 +153,7 @@ struct Piece {
   // arc
   Vec2 c = Vec2::Zero();
   double r = 0.0, sigma = 1.0, phi0 = 0.0, alpha = 0.0;
+  Vec2 dir0 = Vec2::UnitX(), dir1 = Vec2::UnitX();  // (cos, sin) of the angle at the arc's start and end
 };
 
 struct Frame {
@@ -257,12 +258,16 @@ struct TunnelGeometry {
         double phi = pc.sigma * (std::atan2(d.y(), d.x()) - pc.phi0);
         phi = 0.5 * pc.alpha + wrapPi(phi - 0.5 * pc.alpha);
         const double phic = std::clamp(phi, 0.0, pc.alpha);
-        const double ang = pc.phi0 + pc.sigma * phic;
-        const double hd = pc.psi0 + pc.sigma * phic;
-        loc.t = Vec3(std::cos(hd), std::sin(hd), 0.0);
-        loc.lat = Vec3(-std::sin(hd), std::cos(hd), 0.0);
+        // Direction from the centre to the foot: p's own direction on the arc, an end's
+        // beyond it (no sin/cos per call: this runs for every collision sample and beam).
+        const double dn = d.norm();
+        // (At the centre itself every foot is as near: take the start's.)
+        const Vec2 e = phic != phi ? (phic == 0.0 ? pc.dir0 : pc.dir1) : dn > 0.0 ? Vec2(d / dn) : pc.dir0;
+        // Heading = angle + σ·π/2: tangent σ·(−sin, cos), lateral (left) −σ·(cos, sin).
+        loc.t = Vec3(-pc.sigma * e.y(), pc.sigma * e.x(), 0.0);
+        loc.lat = Vec3(-pc.sigma * e.x(), -pc.sigma * e.y(), 0.0);
         loc.up = Vec3::UnitZ();
-        foot = Vec3(pc.c.x() + pc.r * std::cos(ang), pc.c.y() + pc.r * std::sin(ang), pc.start.z());
+        foot = Vec3(pc.c.x() + pc.r * e.x(), pc.c.y() + pc.r * e.y(), pc.start.z());
         loc.s = pc.s0 + pc.r * phic;
         // Beyond an open end of an arc the tube continues along the end tangent.
         if ((first && phi < 0.0) || (last && phi > pc.alpha)) {
@@ -596,6 +601,8 @@ std::shared_ptr<detail::TunnelGeometry> buildTunnel(const TunnelSpec& spec) {
       pc.c = Vec2(pos.x() - pc.sigma * pc.r * std::sin(psi), pos.y() + pc.sigma * pc.r * std::cos(psi));
       pc.phi0 = psi - pc.sigma * 0.5 * kPi;
       const double ang = pc.phi0 + pc.sigma * pc.alpha;
+      pc.dir0 = Vec2(std::cos(pc.phi0), std::sin(pc.phi0));
+      pc.dir1 = Vec2(std::cos(ang), std::sin(ang));
       pos = Vec3(pc.c.x() + pc.r * std::cos(ang), pc.c.y() + pc.r * std::sin(ang), pos.z());
       psi += pc.sigma * pc.alpha;
     } else {

@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+#include <random>
 
 #include "dapcf/core/quaternion.hpp"
 
@@ -72,6 +74,35 @@ TEST(Collision, TouchingEachWallTypeIsDetectedOneCentimetreClearIsNot) {
     EXPECT_DOUBLE_EQ(cc.firstContact().t_s, 1.25);
     ++i;
   }
+}
+
+TEST(Collision, SkippingFarPatchesGivesTheNearestSampleExactly) {
+  // Random poses near walls, box edges and the tunnel, any attitude: clearance() equals the
+  // minimum over every body sample although it evaluates only the patches that can hold it.
+  VehicleParams vp;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int near = 0;
+  for (const auto& w : {wallRoomWithBox(), tunnel()}) {
+    CollisionChecker cc(w, vp);
+    for (int trial = 0; trial < 400; ++trial) {
+      const Vec3 p = w->hasTunnel() ? Vec3(1.8 + u(rng), 0.2 * u(rng), 0.3 + 0.25 * u(rng))
+                                    : Vec3(2.0 + 0.4 * u(rng), 2.0 + 0.4 * u(rng), 0.45 + 0.45 * u(rng));
+      const Vec4 q = Vec4(u(rng), u(rng), u(rng), u(rng)).normalized();
+      const Mat3 R = rotationFromWxyz(Vec4(q.normalized()));  // as clearance() does, to the last bit
+      double brute = std::numeric_limits<double>::infinity();
+      for (const Vec3& s : cc.samples()) brute = std::min(brute, w->signedDistance(p + R * s));
+      const double c = cc.clearance(p, q);
+      const double bound = std::hypot(vp.collision_radius_m, 0.5 * vp.collision_height_m);
+      if (w->signedDistance(p) <= bound + 0.01) {  // the narrow phase
+        EXPECT_EQ(c, brute) << "trial " << trial;
+        ++near;
+      } else {
+        EXPECT_LE(c, brute);  // the broad phase's lower bound
+      }
+    }
+  }
+  EXPECT_GT(near, 300);
 }
 
 TEST(Collision, TiltedBodyReachesLowerAndFirstContactIsLatched) {

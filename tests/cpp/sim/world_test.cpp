@@ -150,6 +150,28 @@ TEST(World, CurvedTunnelAnalyticAndMesh) {
   EXPECT_TRUE(w.centerlineTangent(w.tunnelLength()).isApprox(Vec3(std::cos(ex), std::sin(ex), 0), 1e-9));
 }
 
+TEST(World, RightTurnArcProjectsOntoItsFrameAndBeyondItsEnd) {
+  // The mirror of the left turn: centre on the right at (0, −2); left of the centre line is
+  // outward. Checks the arc's frame signs and the extension along the end tangent.
+  TunnelSpec spec = curved();
+  spec.pieces[0].turn = TurnDirection::kRight;
+  const World w(spec);
+  const double a = kPi / 4.0;  // 45° into the arc, seen from the centre
+  const Vec3 p(2.1 * std::cos(a), -2.0 + 2.1 * std::sin(a), 0.25);
+  const TunnelCoords c = w.project(p);
+  EXPECT_NEAR(c.s_m, 2.0 * kPi / 4.0, 1e-12);
+  EXPECT_NEAR(c.lateral_m, 0.1, 1e-12);
+  EXPECT_NEAR(w.signedDistance(p), 0.2, 1e-12);  // outer (left) wall at radius 2.3
+  EXPECT_TRUE(w.centerlineTangent(c.s_m).isApprox(Vec3(std::sin(a), -std::cos(a), 0.0), 1e-12));
+  // Beyond the exit: along the end tangent, offsets in the end frame.
+  const double L = w.tunnelLength();
+  const Vec3 t = w.centerlineTangent(L), lat = Vec3::UnitZ().cross(t);
+  const Vec3 q = w.centerlinePoint(L) + 0.5 * t + 0.1 * lat;
+  const TunnelCoords e = w.project(q);
+  EXPECT_NEAR(e.s_m, L + 0.5, 1e-9);
+  EXPECT_NEAR(e.lateral_m, 0.1, 1e-9);
+}
+
 TEST(World, ContractionFromAProfile) {
   TunnelSpec t;
   t.pieces[0].length_m = 4.0;

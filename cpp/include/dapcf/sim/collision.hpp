@@ -40,12 +40,24 @@ class CollisionChecker {
   const CollisionReport& firstContact() const { return first_; }
   double maxPenetration() const { return max_pen_; }
   bool collided() const { return first_.collided; }
+  // The body surface samples (body frame) whose nearest one clearance() finds.
+  const std::vector<Vec3>& samples() const { return samples_B_; }
 
  private:
   std::shared_ptr<const World> world_;
   CollisionParams p_;
   double r_, hh_, bound_;
+  // Body samples, stored group by group: a group is a patch of the surface (an azimuth sector
+  // of the upper or lower half) inside a ball, whose centre's distance bounds every sample of
+  // it (the signed distance is 1-Lipschitz), so patches that cannot beat the nearest sample
+  // found so far are skipped.
+  struct Group {
+    Vec3 centre_B;
+    double radius_m = 0.0;
+    int begin = 0, end = 0;  // samples_B_[begin, end)
+  };
   std::vector<Vec3> samples_B_;
+  std::vector<Group> groups_;
   CollisionReport first_;
   double max_pen_ = 0.0;
 };

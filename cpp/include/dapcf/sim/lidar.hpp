@@ -60,7 +60,9 @@ class Lidar {
   std::shared_ptr<const World> world_;
   LidarParams p_;
   Eigen::Matrix3Xd dirs_B_;
-  Eigen::VectorXd az_rad_, el_rad_;  // nominal beam angles
+  Eigen::VectorXd az_rad_, el_rad_;  // nominal angles of the columns (azimuth) and lines (elevation)
+  // cos and sin of this scan's shifted angles: one per column and line, not per beam.
+  Eigen::ArrayXd cos_az_, sin_az_, cos_el_, sin_el_;
   double az_step_rad_ = 0.0, el_step_rad_ = 0.0;
   std::uint64_t scan_index_ = 0;
   std::mt19937_64 rng_;
