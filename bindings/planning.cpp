@@ -139,6 +139,7 @@ DAPCF_BINDING(50, planning) {
       .def_readwrite("preferred_clearance_m", &AStarParams::preferred_clearance_m)
       .def_readwrite("clearance_weight", &AStarParams::clearance_weight)
       .def_readwrite("max_expansions", &AStarParams::max_expansions)
+      .def_readwrite("max_detour_m", &AStarParams::max_detour_m)
       .def_readwrite("prune_tolerance_m", &AStarParams::prune_tolerance_m)
       .def_readwrite("max_segment_length_m", &AStarParams::max_segment_length_m)
       .def("validate", &AStarParams::validate);

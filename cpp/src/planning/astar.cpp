@@ -10,6 +10,7 @@ namespace dapcf {
 
 void AStarParams::validate() const {
   requireNonNegative("required_clearance_m", required_clearance_m);
+  if (!(max_detour_m >= 0.0)) throw ConfigError("max_detour_m", "must be >= 0 (inf: no bound)");
   requirePositive("preferred_clearance_m", preferred_clearance_m);
   requireNonNegative("clearance_weight", clearance_weight);
   if (max_expansions < 1) throw ConfigError("max_expansions", "must be >= 1");
@@ -71,6 +72,70 @@ float AStarFrontEnd::clearance(const ObstacleMap& map, std::int32_t idx) {
   return c;
 }
 
+int AStarFrontEnd::expand(const ObstacleMap& map, std::int32_t s_idx, std::int32_t g_idx, const Vec3& goal_W,
+                          double max_detour_m) {
+  const float req = static_cast<float>(params_.required_clearance_m);
+  const double dp = params_.preferred_clearance_m, wc = params_.clearance_weight;
+  heap_.clear();
+  g_[s_idx] = 0.0f;
+  parent_[s_idx] = -1;
+  seen_[s_idx] = generation_;
+  closed_[s_idx] = 0;
+  heap_.push_back({static_cast<float>((centre(s_idx) - goal_W).norm()), s_idx});
+  best_ = s_idx;
+  reached_ = false;
+  double best_h = (centre(s_idx) - goal_W).norm();
+  const double h_limit = best_h + max_detour_m;
+  int expansions = 0;
+  const int stride[3] = {1, n_[0], n_[0] * n_[1]};
+  while (!heap_.empty() && expansions < params_.max_expansions) {
+    std::pop_heap(heap_.begin(), heap_.end());
+    const HeapItem it = heap_.back();
+    heap_.pop_back();
+    const std::int32_t u = it.idx;
+    if (closed_[u]) continue;
+    closed_[u] = 1;
+    ++expansions;
+    const Vec3 pu = centre(u);
+    const double h = (pu - goal_W).norm();
+    if (h < best_h) {
+      best_h = h;
+      best_ = u;
+    }
+    if (u == g_idx) {
+      reached_ = true;
+      break;
+    }
+    const int ui = u % n_[0], uj = (u / n_[0]) % n_[1], uk = u / (n_[0] * n_[1]);
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          if (dx == 0 && dy == 0 && dz == 0) continue;
+          const int vi = ui + dx, vj = uj + dy, vk = uk + dz;
+          if (vi < 0 || vj < 0 || vk < 0 || vi >= n_[0] || vj >= n_[1] || vk >= n_[2]) continue;
+          const std::int32_t v = u + dx * stride[0] + dy * stride[1] + dz * stride[2];
+          const bool fresh = seen_[v] != generation_;
+          if (!fresh && closed_[v]) continue;
+          const double hv = (centre(v) - goal_W).norm();
+          if (hv > h_limit) continue;
+          const float d = clearance(map, v);
+          if (d < req) continue;
+          const double len = res_ * std::sqrt(static_cast<double>(dx * dx + dy * dy + dz * dz));
+          const double cost = len * (1.0 + wc * (1.0 - std::min(static_cast<double>(d), dp) / dp));
+          const float ng = static_cast<float>(g_[u] + cost);
+          if (fresh || ng < g_[v]) {
+            if (fresh) closed_[v] = 0;
+            seen_[v] = generation_;
+            g_[v] = ng;
+            parent_[v] = u;
+            heap_.push_back({ng + static_cast<float>(hv), v});
+            std::push_heap(heap_.begin(), heap_.end());
+          }
+        }
+  }
+  return expansions;
+}
+
 Status AStarFrontEnd::search(const ObstacleMap& map, const Vec3& start_W, const Vec3& goal_W, FrontEndResult* out) {
   out->waypoints.clear();
   out->reached_goal = false;
@@ -98,62 +163,17 @@ Status AStarFrontEnd::search(const ObstacleMap& map, const Vec3& start_W, const 
   // (the back end pushes away from the wall), but not inside an obstacle.
   if (clearance(map, s_idx) < 0.0f) return Status::kInfeasible;
 
-  const float req = static_cast<float>(params_.required_clearance_m);
-  const double dp = params_.preferred_clearance_m, wc = params_.clearance_weight;
-  heap_.clear();
-  g_[s_idx] = 0.0f;
-  parent_[s_idx] = -1;
-  seen_[s_idx] = generation_;
-  closed_[s_idx] = 0;
-  heap_.push_back({static_cast<float>((centre(s_idx) - goal_W).norm()), s_idx});
-  std::int32_t best = s_idx;
-  double best_h = (centre(s_idx) - goal_W).norm();
-  bool reached = false;
-  int expansions = 0;
-  const int stride[3] = {1, n_[0], n_[0] * n_[1]};
-  while (!heap_.empty() && expansions < params_.max_expansions) {
-    std::pop_heap(heap_.begin(), heap_.end());
-    const HeapItem it = heap_.back();
-    heap_.pop_back();
-    const std::int32_t u = it.idx;
-    if (closed_[u]) continue;
-    closed_[u] = 1;
-    ++expansions;
-    const Vec3 pu = centre(u);
-    const double h = (pu - goal_W).norm();
-    if (h < best_h) {
-      best_h = h;
-      best = u;
-    }
-    if (goal_in && u == g_idx) {
-      reached = true;
-      break;
-    }
-    const int ui = u % n_[0], uj = (u / n_[0]) % n_[1], uk = u / (n_[0] * n_[1]);
-    for (int dz = -1; dz <= 1; ++dz)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          if (dx == 0 && dy == 0 && dz == 0) continue;
-          const int vi = ui + dx, vj = uj + dy, vk = uk + dz;
-          if (vi < 0 || vj < 0 || vk < 0 || vi >= n_[0] || vj >= n_[1] || vk >= n_[2]) continue;
-          const std::int32_t v = u + dx * stride[0] + dy * stride[1] + dz * stride[2];
-          const bool fresh = seen_[v] != generation_;
-          if (!fresh && closed_[v]) continue;
-          const float d = clearance(map, v);
-          if (d < req) continue;
-          const double len = res_ * std::sqrt(static_cast<double>(dx * dx + dy * dy + dz * dz));
-          const double cost = len * (1.0 + wc * (1.0 - std::min(static_cast<double>(d), dp) / dp));
-          const float ng = static_cast<float>(g_[u] + cost);
-          if (fresh || ng < g_[v]) {
-            if (fresh) closed_[v] = 0;
-            seen_[v] = generation_;
-            g_[v] = ng;
-            parent_[v] = u;
-            heap_.push_back({ng + static_cast<float>((centre(v) - goal_W).norm()), v});
-            std::push_heap(heap_.begin(), heap_.end());
-          }
-        }
+  int expansions = expand(map, s_idx, goal_in ? g_idx : -1, goal_W, params_.max_detour_m);
+  // Not reached inside the detour bound although the goal cell is traversable (the way there
+  // first leads away from it), or no progress at all: search again without the bound. A goal
+  // in unknown or occupied space cannot be reached; then the bounded answer stands.
+  const bool goal_traversable = goal_in && clearance(map, g_idx) >= static_cast<float>(params_.required_clearance_m);
+  if (!reached_ && (goal_traversable || best_ == s_idx) && std::isfinite(params_.max_detour_m)) {
+    prepareGrid(map);
+    expansions += expand(map, s_idx, goal_in ? g_idx : -1, goal_W, std::numeric_limits<double>::infinity());
   }
+  const bool reached = reached_;
+  const std::int32_t best = best_;
   out->expansions = expansions;
   const std::int32_t end = reached ? g_idx : best;
   if (end == s_idx && !reached) {

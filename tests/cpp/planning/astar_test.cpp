@@ -85,6 +85,48 @@ TEST(AStar, UnreachableGoalGivesClosestReachablePoint) {
   EXPECT_LT((r2.waypoints.back() - r.waypoints.back()).norm(), 1e-12);
 }
 
+TEST(AStar, DetourBoundKeepsTheAnswerAndSkipsTheMappedSpaceBehind) {
+  // Goal in unmapped space ahead, vehicle mid-tunnel: the bounded search ends at the same
+  // closest point without expanding the tunnel behind the vehicle.
+  Tunnel t;
+  VoxelGrid grid = testing::makeGrid(t);
+  grid.setBox(Vec3(2.6, -0.5, -0.2), Vec3(5.0, 0.5, 1.0), Occupancy::kUnknown);
+  grid.updateDistanceField();
+  const Vec3 start(1.4, 0.0, 0.3);
+  AStarParams bounded;
+  bounded.max_detour_m = 0.3;
+  AStarFrontEnd a, b(bounded);
+  FrontEndResult ra, rb;
+  ASSERT_EQ(a.search(grid, start, t.goal(), &ra), Status::kOk);
+  ASSERT_EQ(b.search(grid, start, t.goal(), &rb), Status::kOk);
+  EXPECT_FALSE(rb.reached_goal);
+  EXPECT_LT((rb.waypoints.back() - ra.waypoints.back()).norm(), 1e-12);
+  EXPECT_LT(rb.expansions, ra.expansions / 2);
+}
+
+TEST(AStar, AWayThatFirstLeadsAwayIsStillFound) {
+  // Free room with a wall between start and goal, open only 3 m to the side: the path must
+  // first move ≈ 3 m away from the goal, beyond the bound, so the bounded search does not
+  // reach it and the search is repeated without the bound.
+  VoxelGridParams gp;
+  gp.size_m = Vec3(4, 4.5, 1);
+  VoxelGrid grid(gp);
+  grid.setBox(Vec3(0.1, 0.1, 0.1), Vec3(3.9, 4.4, 0.9), Occupancy::kFree);
+  grid.setBox(Vec3(1.9, 0.0, 0.0), Vec3(2.1, 3.5, 1.0), Occupancy::kOccupied);
+  grid.updateDistanceField();
+  AStarParams p;
+  p.required_clearance_m = 0.2;
+  p.max_detour_m = 0.5;
+  AStarFrontEnd astar(p);
+  FrontEndResult r;
+  const Vec3 start(1.2, 0.7, 0.5), goal(2.8, 0.7, 0.5);
+  ASSERT_EQ(astar.search(grid, start, goal, &r), Status::kOk);
+  EXPECT_TRUE(r.reached_goal);
+  double max_y = 0.0;
+  for (const Vec3& q : r.waypoints) max_y = std::max(max_y, q.y());
+  EXPECT_GT(max_y, 3.5);  // around the end of the wall
+}
+
 TEST(AStar, RejectsBadInput) {
   Tunnel t;
   VoxelGrid grid = testing::makeGrid(t);
@@ -96,6 +138,9 @@ TEST(AStar, RejectsBadInput) {
   AStarParams p;
   p.max_segment_length_m = -1;
   EXPECT_THROW(p.validate(), ConfigError);
+  AStarParams q;
+  q.max_detour_m = -0.1;
+  EXPECT_THROW(q.validate(), ConfigError);
 }
 
 }  // namespace

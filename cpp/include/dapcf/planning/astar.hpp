@@ -12,6 +12,7 @@
 // allocated when the grid size changes and reused across replans through generation stamps;
 // the distance-field cache stays valid while the map revision is unchanged.
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "dapcf/planning/front_end.hpp"
@@ -23,6 +24,14 @@ struct AStarParams {
   double preferred_clearance_m = 0.6;    // d_pref: no clearance cost beyond this distance
   double clearance_weight = 4.0;         // w_c
   int max_expansions = 400000;
+  // Cells farther from the goal than the start is, by more than this, are not entered (inf:
+  // none pruned). While the goal lies beyond the known map A* cannot reach it and expands
+  // every reachable cell before settling on the one nearest the goal, the whole mapped tunnel
+  // behind the vehicle included; the bound keeps the search to detours of at most this length
+  // (the answer is then the nearest cell reachable that way). If the goal cell is traversable
+  // but was not reached inside the bound, or no cell nearer the goal was, the search is
+  // repeated without it.
+  double max_detour_m = std::numeric_limits<double>::infinity();
   double prune_tolerance_m = 0.02;
   double max_segment_length_m = 0.6;
   void validate() const;
@@ -46,6 +55,10 @@ class AStarFrontEnd final : public PathFrontEnd {
     bool operator<(const HeapItem& o) const { return f > o.f; }  // min-heap through std::push_heap
   };
   void prepareGrid(const ObstacleMap& map);
+  // A* from s_idx towards goal_W (g_idx: its cell, −1 outside the grid) entering only cells at
+  // most max_detour_m farther from the goal than the start; sets best_ (the expanded cell
+  // nearest the goal) and reached_. Returns the number of expansions.
+  int expand(const ObstacleMap& map, std::int32_t s_idx, std::int32_t g_idx, const Vec3& goal_W, double max_detour_m);
   float clearance(const ObstacleMap& map, std::int32_t idx);
   Vec3 centre(std::int32_t idx) const;
   void prune(const ObstacleMap& map, const Vec3& start, const Vec3& end, FrontEndResult* out);
@@ -57,6 +70,8 @@ class AStarFrontEnd final : public PathFrontEnd {
   std::uint64_t map_revision_ = ~0ull;
   const void* map_id_ = nullptr;
   std::uint32_t generation_ = 0;
+  std::int32_t best_ = -1;
+  bool reached_ = false;
   std::vector<float> g_;
   std::vector<std::int32_t> parent_;
   std::vector<std::uint32_t> seen_;    // generation in which g_/parent_ were written

@@ -73,7 +73,15 @@ struct FlightParams {
   // The planner's own λ_t = 100. A larger time weight (500, used before) left L-BFGS stalled
   // at slower partial plans (the final duration then depends on the initial one: 2.2–3.0 s for
   // the same 1.4 m plan), so fixed speed limits above the adaptive one flew no faster.
-  PlannerParams planner;
+  // A* detours of at most 1 m: the paper's tunnels bring the vehicle monotonically nearer the
+  // goal along their centre line, and while the goal lies beyond the map an unbounded search
+  // expands the whole mapped tunnel behind the vehicle (2 000 → 5 400 cells over a curved
+  // flight); a search that makes no progress inside the bound is repeated without it.
+  PlannerParams planner = [] {
+    PlannerParams p;
+    p.astar.max_detour_m = 1.0;
+    return p;
+  }();
   // Flights clear free space 2 m along each beam (the planner needs ≈ 2 s of look-ahead at
   // tunnel speeds) and keep distances up to 0.6 m (A*'s preferred clearance; the certificate
   // needs 0.2 m): longer carving and a farther-reaching distance field cost map-update time for
