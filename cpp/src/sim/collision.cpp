@@ -38,8 +38,7 @@ CollisionChecker::CollisionChecker(std::shared_ptr<const World> world, const Veh
       for (int i = 0; i < n / 2; ++i)
         all.emplace_back(f * r_ * std::cos(2 * kTwoPi * i / n), f * r_ * std::sin(2 * kTwoPi * i / n), z);
   }
-  // Groups: 8 azimuth sectors × lower / upper half (the middle rim with the lower half).
-  constexpr int kSectors = 8;
+  // Groups: azimuth sectors × lower / upper half (the middle rim with the lower half).
   std::vector<std::vector<Vec3>> by_group(2 * kSectors);
   for (const Vec3& x : all) {
     const double a = std::atan2(x.y(), x.x());  // (−π, π]; the caps' centres land in a sector too
@@ -79,8 +78,7 @@ double CollisionChecker::clearance(const Vec3& p, const Vec4& q, Vec3* deepest) 
   const Mat3 R = rotationFromWxyz(Vec4(q.normalized()));
   // Lower bounds of the groups, nearest first; a group whose bound is not below the best
   // sample so far cannot hold the minimum (nor can any after it).
-  constexpr int kMaxGroups = 16;
-  std::array<std::pair<double, int>, kMaxGroups> order;
+  std::array<std::pair<double, int>, 2 * kSectors> order;
   const int ng = static_cast<int>(groups_.size());
   for (int g = 0; g < ng; ++g)
     order[static_cast<std::size_t>(g)] = {world_->signedDistance(p + R * groups_[g].centre_B) - groups_[g].radius_m, g};

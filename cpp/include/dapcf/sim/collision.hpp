@@ -51,6 +51,7 @@ class CollisionChecker {
   // of the upper or lower half) inside a ball, whose centre's distance bounds every sample of
   // it (the signed distance is 1-Lipschitz), so patches that cannot beat the nearest sample
   // found so far are skipped.
+  static constexpr int kSectors = 8;  // groups: kSectors azimuth sectors × lower / upper half
   struct Group {
     Vec3 centre_B;
     double radius_m = 0.0;
