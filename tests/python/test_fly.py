@@ -121,3 +121,19 @@ def test_cli_json_summary_has_the_design_keys(tmp_path):
               "avg_disturbance", "min_clearance_m", "tracking_rmse_m", "deadline_misses", "realtime_factor"):
         assert k in s
     assert (tmp_path / "f.png").stat().st_size > 10000
+
+
+def test_bench_loop_reports_each_flight_and_rejects_bad_input(capsys):
+    from dapcf.bench import loop as bench_loop
+
+    assert bench_loop.main(["--tunnels", "straight", "--seeds", "2", "--cpu", "-1", "--no-log", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    (f,) = res["flights"]
+    assert f["tunnel"] == "straight" and f["seed"] == 2 and f["success"]
+    assert f["realtime_factor"] > 0.0 and res["min_realtime_factor"] == f["realtime_factor"]
+    assert res["deadline_misses"] == f["deadline_misses"] == 0
+    assert {"mapping", "mpc", "planner", "vehicle"} <= set(f["loop_cpu_ms"])
+    assert all(v >= 0.0 for v in f["loop_cpu_ms"].values()) and f["loop_cpu_ms"]["mpc"] > 0.0
+    assert bench_loop.main(["--tunnels", "spiral"]) == 2
+    assert "--tunnels" in capsys.readouterr().err
+    assert bench_loop.main(["--seeds", "x"]) == 2
