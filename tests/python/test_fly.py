@@ -60,15 +60,16 @@ def test_planner_failure_mid_flight_makes_the_vehicle_hover(tmp_path):
 
 
 def test_floor_contact_in_a_landing_is_a_touchdown_only_when_slow(tmp_path):
-    # A tunnel whose floor is 0.2 m above the ground: a landing inside it (the planner fails
-    # mid-tunnel) descends towards the ground and meets the tunnel floor on the way.
-    raised = tmp_path / "raised.yaml"
-    raised.write_text("name: raised\nwidth_m: 0.6\nheight_m: 0.6\nentry_m: [0.0, 0.0, 0.2]\n"
-                      "pieces:\n  - {kind: straight, length_m: 3.6}\n")
-    params = {"faults": {"planner_failure_after_s": 3.5}, "mission": {"hold_timeout_s": 2.0}}
-    slow = run_flight(cfg(tunnel_file=str(raised), seed=2, params=params), write_log=False)
+    # A tunnel whose floor climbs 0.2 m after the entry: a landing there (the planner fails on
+    # the upper level) descends towards the entry's floor height and meets the raised floor on
+    # the way, at the landing's speed.
+    climb = tmp_path / "climb.yaml"
+    climb.write_text("name: climb\nwidth_m: 0.6\nheight_m: 0.6\npieces:\n  - {kind: straight, length_m: 0.4}\n"
+                     "  - {kind: sloped, length_m: 0.8, rise_m: 0.2}\n  - {kind: straight, length_m: 2.4}\n")
+    params = {"faults": {"planner_failure_after_s": 4.5}, "mission": {"hold_timeout_s": 2.0}}
+    slow = run_flight(cfg(tunnel_file=str(climb), seed=2, params=params), write_log=False)
     params["mission"]["touchdown_speed_m_s"] = 0.01
-    strict = run_flight(cfg(tunnel_file=str(raised), seed=2, params=params), write_log=False).summary
+    strict = run_flight(cfg(tunnel_file=str(climb), seed=2, params=params), write_log=False).summary
     assert any("touchdown (floor contact)" in e[2] for e in slow.events)
     assert not slow.summary["collided"] and strict["collided"]
     assert strict["reason"].startswith("collision")
