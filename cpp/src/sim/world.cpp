@@ -603,7 +603,7 @@ std::shared_ptr<detail::TunnelGeometry> buildTunnel(const TunnelSpec& spec) {
       const double ang = pc.phi0 + pc.sigma * pc.alpha;
       pc.dir0 = Vec2(std::cos(pc.phi0), std::sin(pc.phi0));
       pc.dir1 = Vec2(std::cos(ang), std::sin(ang));
-      pos = Vec3(pc.c.x() + pc.r * std::cos(ang), pc.c.y() + pc.r * std::sin(ang), pos.z());
+      pos = Vec3(pc.c.x() + pc.r * pc.dir1.x(), pc.c.y() + pc.r * pc.dir1.y(), pos.z());
       psi += pc.sigma * pc.alpha;
     } else {
       double pitch = 0.0;

@@ -76,7 +76,8 @@ struct FlightParams {
   // A* detours of at most 1 m: the paper's tunnels bring the vehicle monotonically nearer the
   // goal along their centre line, and while the goal lies beyond the map an unbounded search
   // expands the whole mapped tunnel behind the vehicle (2 000 → 5 400 cells over a curved
-  // flight); a search that makes no progress inside the bound is repeated without it.
+  // flight); a search that does not reach a traversable goal inside the bound, or makes no
+  // progress, is repeated without it.
   PlannerParams planner = [] {
     PlannerParams p;
     p.astar.max_detour_m = 1.0;
