@@ -46,6 +46,24 @@ TEST(CompanionLink, SignedRoundTripDeliversTelemetryInOurFramesAndCommandsExactl
   // Fractions of T_max travel as float32.
   EXPECT_LT((veh.vehicle->commandThrust() - thrust).cwiseAbs().maxCoeff(), 1e-5);
 
+  // What the flight loops see: ENU position at the vehicle's true one, its attitude, +g along z_B.
+  VehicleFeedback fb;
+  comp.external->step(0.0, &fb);
+  const double e0 = comp.external->stats().epoch_monotonic_s;
+  // Still commanding: the vehicle's own failsafe takes over 50 ms after the last command, and
+  // its hold transient is not what this checks.
+  commandFor(*comp.external, 0.05, thrust);
+  EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
+  comp.external->step(ExternalVehicle::steadySeconds() - e0, &fb);
+  ASSERT_TRUE(fb.sensors.has_odometry);
+  ASSERT_TRUE(fb.sensors.has_imu);
+  const VehicleState truth = veh.vehicle->state();
+  EXPECT_LT((fb.sensors.odometry.p_W - truth.p_W).norm(), 0.1);
+  EXPECT_GT(std::abs(fb.sensors.odometry.q_WB.dot(truth.q_WB)), 0.99);
+  EXPECT_GT(fb.sensors.imu.specific_force_B.z(), 7.0);
+  EXPECT_LT(fb.sensors.imu.specific_force_B.z(), 12.5);
+  EXPECT_FALSE(fb.has_truth);
+
   const CompanionLinkStats s = comp.link->stats();
   EXPECT_GT(s.imu_rx, 200u);
   EXPECT_GT(s.rotor_speed_rx, 200u);
@@ -59,20 +77,6 @@ TEST(CompanionLink, SignedRoundTripDeliversTelemetryInOurFramesAndCommandsExactl
   ASSERT_FALSE(rtt.empty());
   for (double r : rtt) EXPECT_LT(r, 0.05);
 
-  // What the flight loops see: ENU position at the vehicle's true one, its attitude, +g along z_B.
-  VehicleFeedback fb;
-  comp.external->step(0.0, &fb);
-  const double e0 = comp.external->stats().epoch_monotonic_s;
-  sleepS(0.05);
-  comp.external->step(ExternalVehicle::steadySeconds() - e0, &fb);
-  ASSERT_TRUE(fb.sensors.has_odometry);
-  ASSERT_TRUE(fb.sensors.has_imu);
-  const VehicleState truth = veh.vehicle->state();
-  EXPECT_LT((fb.sensors.odometry.p_W - truth.p_W).norm(), 0.1);
-  EXPECT_GT(std::abs(fb.sensors.odometry.q_WB.dot(truth.q_WB)), 0.99);
-  EXPECT_GT(fb.sensors.imu.specific_force_B.z(), 7.0);
-  EXPECT_LT(fb.sensors.imu.specific_force_B.z(), 12.5);
-  EXPECT_FALSE(fb.has_truth);
   EXPECT_TRUE(comp.external->lastScan().count > 0 || fb.has_scan || comp.link->stats().scans_rx > 0);
 }
 
