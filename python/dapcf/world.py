@@ -1,4 +1,4 @@
-"""``python -m dapcf.world {show,probe}``: look at a world and its aerodynamic disturbance.
+"""``python -m dapcf.world {show,probe,generate}``: look at a world and its aerodynamic disturbance.
 
 ``probe`` holds a vehicle at hover thrust, level, at a fixed point (no controller, no dynamics)
 and evaluates the world's aerodynamic effect every 1 ms. The true disturbance is the simulator's
@@ -8,6 +8,9 @@ AERO.md the vertical force is seen through a 50 ms first-order low-pass before a
 ``show`` draws the world from above and from the side with the disturbance field (RMS force
 √(|F̄|² + σ_Fz²): the steady force of a level hovering vehicle plus the spread of the turbulent
 vertical force) on a cross-section and along the centre line, to a PNG.
+
+``generate`` writes a tunnel file drawn from a family's distribution (``dapcf.tunnel_generator``,
+docs/tunnels.md) with its passability label for the vehicle file in the header comment.
 """
 from __future__ import annotations
 
@@ -53,7 +56,7 @@ def _vehicle(name: Optional[str]):
 
 def probe(world: World, at: np.ndarray, seconds: float = 10.0, seed: int = 0, vehicle=None,
           aero: Optional[AeroParams] = None, dt: float = 1e-3) -> dict:
-    """The hover probe of issue 3; returns the JSON mapping."""
+    """The hover probe; returns the JSON mapping."""
     if not (seconds > 0.0 and math.isfinite(seconds)):
         raise ConfigError(f"--seconds: must be > 0, got {seconds}")
     vp = vehicle if vehicle is not None else _vehicle(None)
@@ -240,6 +243,50 @@ def _add_world_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 
+def _parse_seed(text: Optional[str]) -> int:
+    if text is None:
+        raise ConfigError("--seed: required (an integer >= 0)")
+    try:
+        seed = int(text)
+    except ValueError:
+        raise ConfigError(f"--seed: expected an integer >= 0, got '{text}'") from None
+    if not 0 <= seed < 2 ** 63:
+        raise ConfigError(f"--seed: must be in [0, 2^63), got {seed}")
+    return seed
+
+
+def generate_main(args: argparse.Namespace) -> int:
+    """``generate``: draw, write and report one tunnel; bad input is one line on stderr, exit 2."""
+    from . import tunnel_generator as tg
+
+    try:
+        if args.family is None:
+            raise ConfigError(f"--family: required (one of {', '.join(tg.FAMILIES)})")
+        if args.family not in tg.FAMILIES:
+            raise ConfigError(f"--family: unknown family '{args.family}' (families: {', '.join(tg.FAMILIES)})")
+        seed = _parse_seed(args.seed)
+        if not args.out:
+            raise ConfigError("--out: required (the tunnel YAML file to write)")
+        gen = tg.generate(args.family, seed, args.vehicle)
+        try:
+            tg.write(gen, args.out)
+        except OSError as e:
+            raise ConfigError(f"--out: cannot write '{args.out}': {e.strerror or e}") from None
+    except (ConfigError, ValueError) as e:
+        print(f"dapcf.world: {e}", file=sys.stderr)
+        return 2
+    lab = gen.label
+    if args.json:
+        print(json.dumps({"family": gen.family, "seed": gen.seed, "out": str(args.out), "vehicle": gen.vehicle,
+                          "name": gen.data["name"], "length_m": round(gen.length_m, 6)} | lab.to_dict()))
+    else:
+        print(f"wrote {args.out}: {gen.family} seed {gen.seed}, {gen.length_m:.2f} m, "
+              f"{'passable' if lab.passable else 'NOT passable'} for {gen.vehicle} (min free width "
+              f"{lab.min_free_width_m:.3f} m of {lab.needed_width_m:.3f}, height {lab.min_free_height_m:.3f} m of "
+              f"{lab.needed_height_m:.3f}, tightest at s = {lab.s_of_min_m:.2f} m)")
+    return 0
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m dapcf.world", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -252,7 +299,17 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     pp.add_argument("--at", required=True, help="X,Y,Z hover point [m]")
     pp.add_argument("--seconds", type=float, default=10.0, help="probe duration (default 10 s)")
     pp.add_argument("--seed", type=int, default=0)
+    gp = sub.add_parser("generate", help="write a tunnel file drawn from a family, labelled passable or not",
+                        description="Write a tunnel YAML drawn from a family's distribution (docs/tunnels.md), "
+                                    "its header saying whether the vehicle's collision body passes.")
+    gp.add_argument("--family", help="contraction, bend, hump, slope, side-opening, box or mixed")
+    gp.add_argument("--seed", help="integer >= 0; the same family, seed and vehicle give the same file")
+    gp.add_argument("--out", help="tunnel YAML file to write")
+    gp.add_argument("--vehicle", help="vehicle preset or file the label is for (default dapcf-250)")
+    gp.add_argument("--json", action="store_true", help="print one JSON object with the label")
     args = ap.parse_args(argv)
+    if args.cmd == "generate":
+        return generate_main(args)
     try:
         args.default_tunnel = "sloped" if args.cmd == "show" else None
         world = _world_from_args(args)
