@@ -1,6 +1,11 @@
 """MDNMPC bindings: params from mappings with field-named errors, the controller's step and
 safe outputs, the closed-loop runner, and the `bench mpc` CLI contract (--json, bad input)."""
+import importlib.util
 import json
+import os
+import shutil
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -74,3 +79,90 @@ def test_bench_json_contract(capsys):
 def test_bench_rejects_an_unknown_solver(capsys):
     assert bench_mpc.main(["--solvers", "osqp", "--json"]) == 2
     assert "unknown solver" in capsys.readouterr().err
+
+
+_REDIRECT_PROBE = """
+import ctypes, os, sys
+from dapcf.bench import mpc
+with mpc.stdout_to_stderr():
+    print("from python")
+    os.write(1, b"from fd 1\\n")
+    ctypes.CDLL(None).printf(b"from printf\\n")
+print("result")
+"""
+
+
+def _env_importing_this_dapcf():
+    """The environment of a subprocess that imports the same dapcf as this test."""
+    env = dict(os.environ)
+    src = os.path.dirname(os.path.dirname(dapcf.__file__))
+    env["PYTHONPATH"] = os.pathsep.join([src] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+    return env
+
+
+def test_stdout_to_stderr_moves_c_level_writes_too():
+    # Without PYTHONUNBUFFERED, C stdio buffers printf output written to a pipe; it must be
+    # flushed while descriptor 1 still points at stderr, or it lands on stdout at exit.
+    env = _env_importing_this_dapcf()
+    env.pop("PYTHONUNBUFFERED", None)
+    out = subprocess.run([sys.executable, "-c", _REDIRECT_PROBE], capture_output=True, text=True, env=env,
+                         timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout == "result\n"
+    for text in ("from python", "from fd 1", "from printf"):
+        assert text in out.stderr
+
+
+def test_acados_tuned_takes_our_rti_limits():
+    p = _core.MpcParams()
+    p.qp_max_iterations = 25
+    p.qp_tolerance = 1e-5
+    v = bench_mpc.acados_variants(p)
+    assert v["acados"] == {}
+    t = v["acados_tuned"]
+    assert t["nlp_solver_type"] == "SQP_RTI" and t["hpipm_mode"] == "SPEED"
+    assert t["qp_solver_iter_max"] == 25
+    assert t["qp_solver_tol_stat"] == t["qp_solver_tol_comp"] == 1e-5
+    assert t["qp_solver_warm_start"] == 2 and t["warm_start_first_qp"] == 1
+    assert "-O3" in t["ext_fun_compile_flags"] and "-march=native" in t["ext_fun_compile_flags"]
+    p.rti_iterations_per_sample = 2
+    with pytest.raises(ValueError, match="rti_iterations_per_sample"):
+        bench_mpc.acados_variants(p)
+
+
+def _acados_can_build() -> str | None:
+    """Why acados cannot generate and compile a solver here, or None if it can."""
+    for module in ("acados", "casadi"):
+        if importlib.util.find_spec(module) is None:
+            return f"{module} is not installed"
+    for tool in ("make", "cc"):
+        if shutil.which(tool) is None:
+            return f"no '{tool}' on PATH"
+    return None
+
+
+def test_bench_vs_acados_prints_one_json_object_with_both_acados_runs():
+    why = _acados_can_build()
+    if why:
+        pytest.skip(f"acados cannot build here: {why}")
+    env = _env_importing_this_dapcf()
+    out = subprocess.run([sys.executable, "-m", "dapcf.bench", "mpc", "--solvers", "rti", "--vs", "acados",
+                          "--problems", "step", "--json"], capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    d = json.loads(out.stdout)  # fails on anything printed before or after the object
+    assert "acados" in out.stderr  # acados' own messages went to stderr, not away
+    for key in ("acados", "acados_tuned"):
+        r = d[key]
+        assert r["median_ms"] > 0.0 and r["fails"] == 0 and r["samples"] == 400
+        assert set(r["problems"]) == {"step"}
+    for key in ("ratio_rti_over_acados", "ratio_rti_over_acados_tuned", "cost_ratio_rti_over_acados_tuned"):
+        assert d[key] > 0.0
+    # The tuning is really in effect: compiled with the flags, and the hot-started QP needs fewer
+    # iterations than the cold one (without warm_start_first_qp, SQP_RTI would ignore the warm start).
+    assert "-O3 -march=native" in d["acados_tuned"]["cflags"]
+    assert "-march" not in d["acados"]["cflags"]
+    assert d["acados_tuned"]["qp_iter_mean"] < 0.7 * d["acados"]["qp_iter_mean"]
+    # ... and it did not change the problem: the same closed-loop cost.
+    assert d["tuned_cost_ok"] and d["tuned_cost_rel_diff"] < bench_mpc.TUNED_COST_RTOL
+    assert d["acados_tuned"]["closed_loop_cost"] == pytest.approx(d["acados"]["closed_loop_cost"], rel=1e-4)
+    assert d["blasfeo_target"]
