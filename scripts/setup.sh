@@ -9,7 +9,7 @@ cd "$root"
 debs=(build-essential pkg-config libeigen3-dev coinor-libipopt-dev liboctomap-dev
       libdynamicedt3d-dev libompl-dev libgtest-dev libgmock-dev libbenchmark-dev liblbfgspp-dev
       libnlopt-cxx-dev pybind11-dev libopenblas-dev libboost-serialization-dev
-      libboost-filesystem-dev libboost-system-dev libssl-dev lua5.4)
+      libboost-filesystem-dev libboost-system-dev libssl-dev lua5.4 chromium chromium-driver)
 missing=()
 for p in "${debs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -275,6 +275,7 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
     ap.add_argument("--seed", type=int, help="random seed of the simulation")
     ap.add_argument("--log", metavar="FILE.mcap", help="flight log (default runs/flight-*.mcap)")
     ap.add_argument("--plot", metavar="FILE.png", help="write the paper-style figure")
+    ap.add_argument("--report", metavar="FILE.html", help="write the flight's web page from its log (dapcf.report)")
     ap.add_argument("--realtime", action="store_true", default=None, help="wall-clock loops instead of lockstep")
     ap.add_argument("--connect", metavar="URL", help="fly a MAVLink vehicle (udp:127.0.0.1:PORT, see dapcf.link); "
                                                      "implies --realtime")
@@ -332,7 +333,12 @@ def main(argv: Optional[list[str]] = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         args, cfg = parse_args(argv)
+        if args.report:
+            from .report import check_report_path, fly_report
+            check_report_path(args.report)
         result = run_flight(cfg, progress=not args.json)
+        if args.report:  # failed flights too: the page shows why
+            fly_report(cfg, result, args.report)
     except ConfigError as e:
         print(f"dapcf.fly: {e}", file=sys.stderr)
         return 2
