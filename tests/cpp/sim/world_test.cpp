@@ -5,8 +5,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <functional>
 #include <random>
+#include <sstream>
+#include <vector>
 
 #include "dapcf/core/error.hpp"
 
@@ -333,6 +337,182 @@ TEST(World, SlopedPiecesClimbAndMitre) {
   EXPECT_NEAR(w.signedDistance(foot + 0.1 * upv), 0.1, 1e-12);
   const RayHit h = w.raycast(foot + 0.3 * upv, -upv, 5.0);
   EXPECT_NEAR(h.distance_m, 0.3, 1e-9);
+}
+
+
+// ------------------------------------------------------------------------------------------
+// Golden checksums of every World query over six tunnels: they hash the exact bit patterns of
+// the results, so a change meant to keep every flight the same (moving code between files or
+// layers) shows that it did, down to the last rounding. They hold for one toolchain (GCC 12,
+// -march=native with FMA contraction, glibc's libm): another compiler, CPU or libm may change
+// the last bits, and then the values are re-recorded from a commit whose flights are known good
+// (the failure message prints them).
+// ------------------------------------------------------------------------------------------
+struct Fnv {
+  std::uint64_t h = 1469598103934665603ULL;
+  void add(std::uint64_t v) {
+    for (int i = 0; i < 8; ++i) {
+      h ^= (v >> (8 * i)) & 0xffU;
+      h *= 1099511628211ULL;
+    }
+  }
+  void add(double d) {
+    if (std::isnan(d)) d = kNaN;  // one NaN: its payload is not part of the result
+    std::uint64_t v;
+    std::memcpy(&v, &d, sizeof v);
+    add(v);
+  }
+  void add(const Vec3& v) {
+    for (int i = 0; i < 3; ++i) add(v(i));
+  }
+  void add(const Vec2& v) {
+    add(v(0));
+    add(v(1));
+  }
+};
+
+struct WorldChecksums {
+  std::uint64_t distance, surfaces, cross_section, projection, rays, centerline;
+};
+
+WorldChecksums checksums(const World& w, std::uint64_t seed, int n) {
+  Fnv sd, sf, cs, pj, ry, cl;
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const Aabb b = w.bounds();
+  const Vec3 lo = b.min_m - Vec3::Constant(0.5), hi = b.max_m + Vec3::Constant(0.5);
+  const double L = w.tunnelLength();
+  cl.add(b.min_m);
+  cl.add(b.max_m);
+  cl.add(static_cast<std::uint64_t>(w.meshTriangleCount()));
+  cl.add(L);
+  cl.add(w.entryPoint());
+  cl.add(w.exitPoint());
+  for (int i = 0; i < n; ++i) {
+    // Half the points anywhere around the tube (mostly in its solid), half near the centre line
+    // (in the tube, its walls and beyond its open ends).
+    const double s = -0.5 + (L + 1.0) * 0.5 * (1.0 + u(rng));
+    cl.add(w.centerlinePoint(s));
+    cl.add(w.centerlineTangent(s));
+    cl.add(w.crossSectionSize(s));
+    Vec3 p;
+    if (i % 2 == 0) {
+      for (int k = 0; k < 3; ++k) p(k) = lo(k) + (hi(k) - lo(k)) * 0.5 * (1.0 + u(rng));
+    } else {
+      p = w.centerlinePoint(s) + 0.6 * Vec3(u(rng), u(rng), u(rng));
+    }
+    sd.add(w.signedDistance(p));
+    LocalSurfaces ls;
+    w.surfaces(p, 3.0, &ls);
+    sf.add(static_cast<std::uint64_t>(ls.count));
+    for (int k = 0; k < ls.count; ++k) {
+      const SurfacePatch& sp = ls.patch[static_cast<std::size_t>(k)];
+      sf.add(sp.normal);
+      sf.add(sp.distance_m);
+      sf.add(static_cast<std::uint64_t>(sp.kind));
+    }
+    const CrossSectionDistances c = w.crossSection(p, 3.0);
+    for (double d : {c.floor_m, c.ceiling_m, c.left_m, c.right_m}) cs.add(d);
+    cs.add(c.tangent);
+    cs.add(c.lateral);
+    cs.add(c.up);
+    const TunnelCoords tc = w.project(p);
+    for (double d : {tc.s_m, tc.lateral_m, tc.height_m, tc.vertical_offset_m}) pj.add(d);
+    const RayHit h = w.raycast(p, Vec3(u(rng), u(rng), u(rng)), 20.0);
+    ry.add(static_cast<std::uint64_t>(h.hit));
+    ry.add(h.distance_m);
+    ry.add(h.point_W);
+    ry.add(h.normal_W);
+  }
+  return {sd.h, sf.h, cs.h, pj.h, ry.h, cl.h};
+}
+
+// A centre line with every kind of piece and junction: straight into a left arc, a climb, a
+// right arc and a straight exit, a varying cross-section and an opening on each side.
+TunnelSpec compound() {
+  TunnelSpec t;
+  t.name = "compound";
+  t.entry_m = Vec3(0.5, -0.2, 0.1);
+  t.heading_deg = 30.0;
+  TunnelPiece a, b, c, d, e;
+  a.length_m = 1.0;
+  b.kind = PieceKind::kArc;
+  b.radius_m = 1.5;
+  b.angle_deg = 60.0;
+  b.turn = TurnDirection::kLeft;
+  c.kind = PieceKind::kSloped;
+  c.length_m = 1.5;
+  c.rise_m = 0.3;
+  d.kind = PieceKind::kArc;
+  d.radius_m = 1.2;
+  d.angle_deg = 80.0;
+  d.turn = TurnDirection::kRight;
+  e.length_m = 1.0;
+  t.pieces = {a, b, c, d, e};
+  ProfilePoint p0, p1, p2;
+  p0.s_m = 0.0;
+  p1.s_m = 2.5;
+  p1.width_m = 0.8;
+  p1.height_m = 0.9;
+  p2.s_m = 5.0;
+  p2.width_m = 0.5;
+  t.profile = {p0, p1, p2};
+  OpeningSpec left, right;
+  left.side = WallSide::kLeft;
+  left.s_start_m = 0.4;
+  left.s_end_m = 0.9;
+  left.bottom_m = 0.1;
+  left.top_m = 0.4;
+  right.side = WallSide::kRight;
+  right.s_start_m = 3.0;
+  right.s_end_m = 3.6;
+  right.bottom_m = 0.0;
+  right.top_m = 0.5;
+  t.openings = {left, right};
+  return t;
+}
+
+TunnelSpec climbing() {  // straight, sloped, straight: the ceiling mitres
+  TunnelSpec t = straight();
+  t.name = "climbing";
+  t.pieces[0].length_m = 1.0;
+  TunnelPiece up;
+  up.kind = PieceKind::kSloped;
+  up.length_m = 2.0;
+  up.pitch_deg = -10.0;
+  TunnelPiece flat;
+  flat.length_m = 1.0;
+  t.pieces = {t.pieces[0], up, flat};
+  t.ground_outside = false;
+  return t;
+}
+
+TEST(World, EveryQueryIsBitIdenticalToTheRecordedGolden) {
+  TunnelSpec right_turn = curved();
+  right_turn.name = "curved-right";
+  right_turn.pieces[0].turn = TurnDirection::kRight;
+  const std::vector<TunnelSpec> specs{straight(), sloped(), curved(), right_turn, compound(), climbing()};
+  const std::vector<WorldChecksums> golden{
+      {0x7a4473a2b3c8867eULL, 0x75b2605e796e0fcbULL, 0x1b2b5d957708407fULL, 0x1c6e3e3e99d93385ULL, 0xbf60ce8a9c873655ULL, 0x7cd7acba1dad564ULL},  // straight
+      {0x3d94f9ebdad11ae0ULL, 0x781a0edf9e83e863ULL, 0x858155817b468dddULL, 0x3629d032013ac514ULL, 0xfc56687e0f03db6aULL, 0x71b9f4ffa726588cULL},  // sloped
+      {0xdd13ed724954d4d4ULL, 0x89b413d080712ec0ULL, 0x7e42afa02d666f3dULL, 0x1d6b448fb65f30f9ULL, 0xd413e4e1fb85e0eaULL, 0x47e560b7dfd64682ULL},  // curved
+      {0x6bad88ee4ee5983bULL, 0xe20b48fee7281264ULL, 0x135e756f9d9e0830ULL, 0x42c482d739fcbc37ULL, 0xdf5087e05090b505ULL, 0x87c05896737f5bb9ULL},  // curved-right
+      {0x704b425f3b09385dULL, 0xd79bc8777641b2c5ULL, 0x5a873ace329096eeULL, 0x2fb0e11486f14410ULL, 0xcb1749265238abd4ULL, 0xc9e839aa86651abdULL},  // compound
+      {0x833861b75e740231ULL, 0xa372b44767a1811fULL, 0x10d818b596f1247fULL, 0x2ff98bc30f3d958eULL, 0xebd1edc425e1d638ULL, 0x8c5d8b3020ece5aULL},  // climbing
+  };
+  std::ostringstream now;
+  now << std::hex;
+  bool same = true;
+  for (std::size_t i = 0; i < specs.size(); ++i) {
+    const WorldChecksums c = checksums(World(specs[i]), 17 + i, 3000);
+    now << "      {0x" << c.distance << "ULL, 0x" << c.surfaces << "ULL, 0x" << c.cross_section << "ULL, 0x"
+        << c.projection << "ULL, 0x" << c.rays << "ULL, 0x" << c.centerline << "ULL},  // " << specs[i].name
+        << "\n";
+    const WorldChecksums& g = golden[i];
+    same = same && c.distance == g.distance && c.surfaces == g.surfaces && c.cross_section == g.cross_section &&
+           c.projection == g.projection && c.rays == g.rays && c.centerline == g.centerline;
+  }
+  EXPECT_TRUE(same) << "World queries changed; checksums now:\n" << now.str();
 }
 
 }  // namespace
