@@ -48,3 +48,4 @@ if [ ! -f .venv/.build-stamp ] || [ "$(cat .venv/.build-stamp)" != "$src_hash" ]
       -Cbuild-dir=build/py -Ccmake.define.DAPCF_BUILD_TESTS=ON -Ccmake.define.DAPCF_BUILD_BENCH=ON
   echo "$src_hash" > .venv/.build-stamp
 fi
+bash scripts/build-lua32.sh   # Lua 5.3 as ArduPilot builds it (32-bit), for tests/python/test_lua_script.py
