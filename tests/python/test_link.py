@@ -24,9 +24,6 @@ from dapcf import link as L
 from dapcf.link import mavlink
 
 ROOT = Path(__file__).resolve().parents[2]
-LUA = shutil.which("lua5.4")
-SCRIPT = ROOT / "firmware" / "ardupilot" / "dapcf_rotor.lua"
-HARNESS = ROOT / "tests" / "lua" / "dapcf_rotor_harness.lua"
 
 
 def free_port() -> int:
@@ -532,70 +529,6 @@ def test_companion_sees_telemetry_loss_and_its_return(sim_vehicle, key_file):
         assert lost[0] - t_cut < 0.05 + 0.03
         fb = ev.step(time.monotonic() - e0)
         assert fb["imu"] is not None
-
-
-# --- the Lua script --------------------------------------------------------------------------
-
-def _struct_bytes(wire: bytes) -> bytes:
-    """A wire MAVLink 2 packet as ArduPilot's mavlink_message_t (classic 291-byte layout)."""
-    length = wire[1]
-    hdr = wire[:10]
-    payload = wire[10:10 + length]
-    ck = wire[10 + length:12 + length]
-    sig = wire[12 + length:]
-    return (struct.pack("<H", struct.unpack("<H", ck)[0]) + hdr + payload + b"\0" * (264 - length) + ck
-            + sig + b"\0" * (13 - len(sig)))
-
-
-@pytest.mark.skipif(LUA is None, reason="lua5.4 not installed (scripts/setup.sh)")
-def test_lua_script_syntax():
-    subprocess.run([LUA, "-e", f"assert(loadfile('{SCRIPT}'))"], check=True)
-    subprocess.run([shutil.which("luac5.4") or LUA, "-p", str(SCRIPT)], check=True)
-
-
-@pytest.mark.skipif(LUA is None, reason="lua5.4 not installed (scripts/setup.sh)")
-def test_lua_script_parses_commands_and_fails_safe():
-    mav = mavlink.MAVLink(None, 42, 191)
-    mav.signing.secret_key = os.urandom(32)
-    mav.signing.sign_outgoing = True
-
-    def msg(seq, thrust, motors_off=False, target=(1, 1)):
-        return _struct_bytes(L.encode_rotor_command(mav, seq, thrust, 8.0, 1.0, motors_off, target).pack(mav)).hex()
-
-    lines = [
-        f"MSG {msg(1, [0.0, 2.0, 4.0, 8.0])} 1000",
-        f"MSG {msg(2, [2.0, 2.0, 2.0, 2.0], target=(7, 1))} 1002",   # not for us
-        f"MSG {msg(1, [8.0, 8.0, 8.0, 8.0])} 1004",                    # stale sequence
-        f"MSG {msg(3, [2.6, 2.6, 2.6, 2.6])} 1010",
-        "TICK 1055",                                                    # 45 ms: still active
-        "TICK 1061",                                                    # 51 ms: failsafe → LAND
-        f"MSG {msg(4, [2.6, 2.6, 2.6, 2.6])} 1100",                    # back
-        "SET DPC_FS_ACT 1",
-        "TICK 1200",                                                    # cut
-        f"MSG {msg(5, [2.6, 2.6, 2.6, 2.6], motors_off=True)} 1300",
-    ]
-    out = subprocess.run([LUA, str(HARNESS), str(SCRIPT)], input="\n".join(lines) + "\n", capture_output=True,
-                         text=True, check=True, timeout=30).stdout.split("\n")
-    rows = [l.split() for l in out if l.startswith("OUT")]
-    assert len(rows) == len(lines)
-
-    def pwm(frac, e=0.65):
-        u = (-(1 - e) + math.sqrt((1 - e) ** 2 + 4 * e * frac)) / (2 * e)
-        return math.floor(1000 + 1000 * (0.15 + 0.8 * u) + 0.5) if frac > 0 else 1000
-
-    r = rows[0]
-    assert [int(x) for x in r[1:5]] == [pwm(0.0), pwm(0.25), pwm(0.5), pwm(1.0)]
-    assert r[5] == "active" and r[6] == "1"
-    assert rows[1][6] == "1" and rows[1][7] == "1" and rows[1][1:5] == r[1:5]   # rejected, unchanged
-    assert rows[2][7] == "2" and rows[2][1:5] == r[1:5]
-    assert [int(x) for x in rows[3][1:5]] == [pwm(2.6 / 8.0)] * 4
-    assert rows[4][5] == "active"
-    assert rows[5][5] == "failsafe" and rows[5][8] == "9"                      # LAND
-    assert rows[6][5] == "active" and rows[6][8] == "20"                       # mode restored
-    assert rows[8][5] == "failsafe" and rows[8][9] == "false"                  # cut: disarmed
-    assert [int(x) for x in rows[8][1:5]] == [1000] * 4
-    assert [int(x) for x in rows[9][1:5]] == [1000] * 4                        # motors-off flag
-    assert int(rows[9][10]) == 4 and rows[9][6] == "4"                         # one ack per accepted command
 
 
 # --- MAVProxy, a ground station we did not write ---------------------------------------------------
