@@ -1091,13 +1091,22 @@ def batch_figures(name: str, results: Sequence[Mapping], summary: Mapping) -> li
         if s is not None:
             fig = make_subplots(rows=2, cols=1, subplot_titles=(f"{FIGURE_TUNNEL} tunnel: top view",
                                                                 "speed, v_max and disturbance"),
-                                row_heights=[0.45, 0.55], vertical_spacing=0.12)
+                                row_heights=[0.45, 0.55], vertical_spacing=0.16)
+            from .tunnels import make_world
+
+            rings = tunnel_rings_from_world(make_world(tunnel=FIGURE_TUNNEL))
+            if rings is not None:
+                for j, lab in ((0, "tunnel walls"), (1, None)):
+                    wall = rings[:, j]
+                    fig.add_trace(go.Scatter(x=wall[:, 0], y=wall[:, 1], mode="lines", name=lab or "tunnel walls",
+                                             legendgroup="walls", showlegend=lab is not None,
+                                             line={"color": "#555c6b", "width": 2}), row=1, col=1)
             p, pr = _arr(s, "p_true"), _arr(s, "p_ref")
             v = _arr(s, "v_true")
             speed = np.linalg.norm(v, axis=1) if v.size else np.zeros(len(p))
             fig.add_trace(go.Scatter(x=p[:, 0], y=p[:, 1], mode="markers", name="flown path",
                                      marker={"color": speed, "colorscale": "Viridis", "size": 4,
-                                             "colorbar": {"title": {"text": "speed [m/s]"}, "len": 0.45, "y": 0.8}}),
+                                             "colorbar": {"title": {"text": "speed [m/s]"}, "len": 0.4, "y": 0.78}}),
                           row=1, col=1)
             fig.add_trace(go.Scatter(x=pr[:, 0], y=pr[:, 1], mode="lines", name="reference",
                                      line={"color": "#d62728", "dash": "dash", "width": 1}), row=1, col=1)
@@ -1108,10 +1117,10 @@ def batch_figures(name: str, results: Sequence[Mapping], summary: Mapping) -> li
             fig.add_trace(go.Scatter(x=t, y=_arr(s, "peak_intensity"), name="d_p [N]", line={"color": "#d62728"}),
                           row=2, col=1)
             fig.update_xaxes(title_text="x [m]", row=1, col=1)
-            fig.update_yaxes(title_text="y [m]", row=1, col=1)
+            fig.update_yaxes(title_text="y [m]", scaleanchor="x", row=1, col=1)
             fig.update_xaxes(title_text="time [s]", row=2, col=1)
             fig.update_yaxes(title_text="speed [m/s], d_p [N]", row=2, col=1)
-            fig.update_layout(height=650, hovermode="x unified",
+            fig.update_layout(height=700, legend={"orientation": "h", "y": -0.12},
                               title={"text": f"{FIGURE_TUNNEL} tunnel, DAPCF, seed {r0(results, FIGURE_TUNNEL)}"})
             figs.append(fig)
         fig = go.Figure()

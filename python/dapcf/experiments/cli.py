@@ -82,7 +82,15 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     ap.add_argument("--hover-seconds", type=float, default=batches.HOVER_DURATION_S, metavar="S",
                     help=f"length of each hover (default {batches.HOVER_DURATION_S:g} s)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--report", metavar="FILE.html", help="also write the batch's web page: the results tables "
+                    "and interactive figures (dapcf.report)")
     a = ap.parse_args(argv)
+    if a.report:
+        from ..report import ReportError, check_out_path
+        try:
+            check_out_path(a.report, "--report")
+        except ReportError as e:
+            raise UsageError(str(e)) from None
     if a.trials < 1:
         raise UsageError(f"--trials: must be ≥ 1, got {a.trials}")
     if not (0 <= a.seed < 2**63 - 2**20):
@@ -170,6 +178,9 @@ def main(argv: Optional[list[str]] = None) -> int:
             "runner": f"Dask scheduler {a.scheduler}" if a.scheduler else f"{runner.workers} local worker(s)",
             "hover_s": a.hover_seconds, "notes": NOTES}
     write_outputs(names, results, summaries, Path(a.out), meta)
+    if a.report:
+        from ..report import write_batch_report
+        write_batch_report(a.report, names, results, summaries, meta)
     if a.json:
         js = {n: summaries[n]["json"] for n in names}
         print(json.dumps(_jsonable(js if a.experiment == "all" else js[a.experiment])))
