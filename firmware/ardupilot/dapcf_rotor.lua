@@ -15,12 +15,15 @@
 -- What ArduPilot does not do for us, and this script therefore does itself:
 -- * ArduPilot hands scripts frames with a bad checksum, unsigned frames (always on USB, and on
 --   every channel while ArduPilot has no signing key) and never checks who sent them. So a
---   command counts only if its MAVLink 2 CRC (with #139's crc_extra) holds, it is signed, its
---   signature (SHA-256 of key, header, payload, CRC, link id and timestamp; first 6 bytes) holds
---   under the key in dapcf_mavlink.key next to this script, its signing timestamp is newer than
---   the last one of its link (and not older than DPC_SIGN_TS, kept across reboots), it comes from
---   DPC_SYSID/DPC_COMPID, and not over USB (MAVLink channel 0). DPC_BENCH relaxes the last two
---   rules for bench tests only.
+--   command counts only if
+--     - its MAVLink 2 CRC, computed with #139's crc_extra, holds;
+--     - it is signed, and its signature (the first 6 bytes of SHA-256 over key, header, payload,
+--       CRC, link id and timestamp) holds under the key in dapcf_mavlink.key beside this script;
+--     - its signing timestamp is newer than the last one accepted on its link, and for a link not
+--       seen since boot not older than DPC_SIGN_TS (the newest accepted timestamp / 2^24, saved);
+--     - it comes from system DPC_SYSID, component DPC_COMPID, and not over USB (channel 0), and
+--       over channel DPC_CHAN if that is set.
+--   DPC_BENCH lets unsigned frames (1) and the USB channel (2) through, for bench tests only.
 -- * Overrides from set_output_pwm_chan_timeout pass the RC emergency stop and the disarmed
 --   state; so with either active no command is applied and live overrides are replaced by
 --   MOT_PWM_MIN at once.
@@ -41,8 +44,9 @@
 -- of silence the failsafe acts: DPC_FS_ACT 0 = LAND mode (the FC's own controllers take the
 -- motors back; retried while the mode change fails), 1 = cut (MOT_PWM_MIN, then disarm). A valid
 -- command after a LAND failsafe hands control back to the companion (mode restored).
--- Every rejection and failure is counted by reason and reported in a STATUSTEXT at most once a
--- second; failed mode changes, missing motor outputs and a full acknowledgement queue too.
+-- Every rejection and failure (failed mode changes, missing motor outputs and a full
+-- acknowledgement queue too) is counted by reason and reported in a STATUSTEXT: the first at once,
+-- then at most one a second.
 
 assert(math.maxinteger == 0x7fffffff, "dapcf_rotor.lua is written for ArduPilot's Lua (32-bit integers)")
 
@@ -60,7 +64,7 @@ local MODE_LAND = 9
 local MOTOR1_FUNCTION = 33
 local USB_CHAN = 0                    -- MAVLink channel 0 is SERIAL0, the USB port
 local BENCH_UNSIGNED, BENCH_USB = 1, 2
-local CANDIDATE_TRIES = 3             -- bounds the payload checks and CRCs per run
+local CANDIDATE_TRIES = 2             -- bounds the payload checks and CRCs per run
 local PARAM_REFRESH_MS = 500
 local REPORT_MS = 1000
 local LAND_RETRY_MS = 100
@@ -608,8 +612,9 @@ end
 function M.update()
   local now = millis():toint()
   if params_ms == nil or now - params_ms >= PARAM_REFRESH_MS then refresh_params(now) end
-  if P.enable == 0 then
+  if P.enable == 0 then   -- overrides run out by themselves; no failsafe when enabled again
     pending = nil
+    M.state, prev_mode, land_pending = "idle", nil, false
     return M.update, 100
   end
   update_battery(now)

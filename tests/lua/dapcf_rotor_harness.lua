@@ -137,7 +137,8 @@ env.mavlink.send_chan = api(function(...)
 end)
 env.gcs = {
   send_text = api(function(_, sev, text)
-    assert(math.type(sev) == "integer" and sev >= 0 and sev <= 7, "severity")
+    sev = math.tointeger(sev)
+    assert(sev and sev >= 0 and sev <= 7, "bad argument to send_text")
     ev("TEXT", sev, text)
   end),
   send_named_float = api(function(_, name, v) ev("NVF", name, v) end),
@@ -148,7 +149,10 @@ env.SRV_Channels = {
     return nil
   end),
   set_output_pwm_chan_timeout = api(function(_, chan, pwm, timeout_ms)
-    assert(math.type(chan) == "integer" and math.type(pwm) == "integer" and timeout_ms >= 0, "argument types")
+    -- the binding takes integers, or floats with an integral value (luaL_checkinteger)
+    chan, pwm, timeout_ms = math.tointeger(chan), math.tointeger(pwm), math.tointeger(timeout_ms)
+    assert(chan and pwm and timeout_ms and timeout_ms >= 0 and pwm >= 0 and pwm <= 65535,
+           "bad argument to set_output_pwm_chan_timeout")
     W.overrides[chan] = {pwm = pwm, untill = W.now + timeout_ms}
     ev("PWM", chan, pwm, timeout_ms)
   end),
