@@ -21,8 +21,8 @@ family's segment and a level lead-out ``U[0.8, 1.5]`` after it.
   ``U[0.3, 1.0]``, stays there for ``U[0.3, 2.0]`` and widens back to ``w0`` over
   ``U[0.3, 1.0]``; the clearance a side ``c ~ U[0.04, min(0.10, (w0 - nw - 0.06) / 2)]``
   (down to the vehicle's width plus 2 x 4 cm). Height ``h0`` throughout. Always passable.
-- ``bend``: 1-3 horizontal arcs (count uniform), total turn ``A ~ U[30, 180]`` split between
-  them by a flat Dirichlet draw, each turning left or right with probability 1/2, centre-line
+- ``bend``: 1-3 horizontal arcs (count uniform), total turn ``A ~ U[30, 180]``, each arc
+  ``10 + (A - 10 n)`` times a flat Dirichlet share, turning left or right with probability 1/2, centre-line
   radius ``U[1.0, 2.5]`` each, straights ``U[0.3, 1.0]`` between arcs. Free width = section
   width (the body is round seen from above). Always passable.
 - ``hump``: floor and ceiling climb together at ``U[5, 20]``° over ``U[0.6, 2.0]`` (along the
