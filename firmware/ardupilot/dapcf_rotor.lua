@@ -24,9 +24,11 @@
 --     - it comes from system DPC_SYSID, component DPC_COMPID, and not over USB (channel 0), and
 --       over channel DPC_CHAN if that is set.
 --   DPC_BENCH lets unsigned frames (1) and the USB channel (2) through, for bench tests only.
--- * Overrides from set_output_pwm_chan_timeout pass the RC emergency stop and the disarmed
---   state; so with either active no command is applied and live overrides are replaced by
---   MOT_PWM_MIN at once.
+-- * Overrides from set_output_pwm_chan_timeout pass the RC emergency stop, the disarmed state
+--   and every mode change; so with the E-stop on, disarmed, or in a flight mode other than
+--   DPC_MODE (GUIDED_NOGPS by default; -1 = any: the pilot or a Copter failsafe switching modes
+--   takes the motors back) no command is applied; for the E-stop and disarm, live overrides are
+--   replaced by MOT_PWM_MIN at once.
 -- * Thrust -> PWM is Copter's own motor mapping: the thrust is scaled by the battery's lift_max
 --   (resting voltage / MOT_BAT_VOLT_MAX, low-passed at 0.5 Hz) and linearised with MOT_THST_EXPO
 --   (negative too), actuator = MOT_SPIN_MIN + (MOT_SPIN_MAX - MOT_SPIN_MIN) * throttle, so thrust 0
@@ -81,6 +83,7 @@ assert(param:add_param(PARAM_KEY, 6, "COMPID", 191), "DPC_COMPID")
 assert(param:add_param(PARAM_KEY, 7, "CHAN", -1), "DPC_CHAN")
 assert(param:add_param(PARAM_KEY, 8, "BENCH", 0), "DPC_BENCH")
 assert(param:add_param(PARAM_KEY, 9, "SIGN_TS", 0), "DPC_SIGN_TS")
+assert(param:add_param(PARAM_KEY, 10, "MODE", 20), "DPC_MODE")
 
 local byte, sub, unpack, pack, rep = string.byte, string.sub, string.unpack, string.pack, string.rep
 local floor, sqrt, ult = math.floor, math.sqrt, math.ult
@@ -124,6 +127,7 @@ local function refresh_params(now)
   P.sender_comp = floor(param_or("DPC_COMPID", 191))
   P.chan = floor(param_or("DPC_CHAN", -1))
   P.bench = floor(param_or("DPC_BENCH", 0))
+  P.mode = floor(param_or("DPC_MODE", 20))
   P.sysid = floor(param_or("SYSID_THISMAV", 1))
   P.expo = math.max(-1.0, math.min(1.0, param_or("MOT_THST_EXPO", 0.65)))
   P.spin_min = param_or("MOT_SPIN_MIN", 0.15)
@@ -475,19 +479,19 @@ local function apply(cmd, now)
     count("motor" .. missing .. "_missing")
     return
   end
-  local pwms = {}
-  for i = 1, 4 do pwms[i] = cmd.motors_off and P.pwm_min or thrust_to_pwm(cmd.thrust[i]) end
-  write_motors(chans, pwms, P.timeout, now)
-  if M.state == "failsafe" and prev_mode ~= nil then
+  if M.state == "failsafe" and prev_mode ~= nil then   -- our LAND failsafe: the mode goes back first
     land_pending = false
     if vehicle:get_mode() ~= prev_mode and not vehicle:set_mode(prev_mode) then
       count("mode_restore_failed")
-      gcs:send_text(2, "DAPCF: companion back, mode " .. prev_mode .. " not restored")
-    else
-      gcs:send_text(4, "DAPCF: commands back, companion in control")
+      gcs:send_text(2, "DAPCF: mode " .. prev_mode .. " not restored, companion refused")
+      return
     end
     prev_mode = nil
+    gcs:send_text(4, "DAPCF: commands back, companion in control")
   end
+  local pwms = {}
+  for i = 1, 4 do pwms[i] = cmd.motors_off and P.pwm_min or thrust_to_pwm(cmd.thrust[i]) end
+  write_motors(chans, pwms, P.timeout, now)
   M.state = "active"
   last_cmd_ms = now
   last_seq = cmd.seq
@@ -495,13 +499,20 @@ local function apply(cmd, now)
   if P.ack > 0 and accepted % P.ack == 0 then send_ack(cmd.chan, cmd.seq, now) end
 end
 
--- E-stop or disarmed: no command may drive the motors, and our overrides must not outlive it.
+-- E-stop, disarmed, or a flight mode other than DPC_MODE (the pilot or one of Copter's failsafes
+-- took over): no command may drive the motors, and our overrides must not outlive it. Our own LAND
+-- failsafe is the exception, so that the companion can come back.
 local function vehicle_blocks(now)
   local why = nil
   if SRV_Channels:get_emergency_stop() then why = "estop"
-  elseif not arming:is_armed() then why = "disarmed" end
+  elseif not arming:is_armed() then why = "disarmed"
+  elseif P.mode >= 0 and vehicle:get_mode() ~= P.mode and not (M.state == "failsafe" and prev_mode ~= nil) then
+    why = "mode"
+  end
   if why ~= nil and (M.state == "active" or M.state == "failsafe") then
-    if override_live(now) then stop_motors(P.timeout, now) end
+    -- stopped motors for E-stop and disarm; after a mode change the last setpoint runs out within
+    -- DPC_TIMEOUT_MS while Copter's controllers take over (a stop would drop the vehicle)
+    if why ~= "mode" and override_live(now) then stop_motors(P.timeout, now) end
     M.state = "blocked"
     prev_mode, land_pending = nil, false
     gcs:send_text(4, "DAPCF: " .. why .. ", companion commands refused")

@@ -26,6 +26,9 @@
 --   MSG chan hex                queue a received mavlink_message_t
 --   ADVANCE ms                  let ms milliseconds pass, running the script when due
 --   STATE label                 print the outputs
+--   MEM label                   print the Lua heap in use
+--   UNITLOAD path               load the script with DAPCF_TEST set (it returns its internals), then
+--   SHA hex / CRC hex           its SHA-256 (with the block's instruction count) / frame CRC
 -- Printed: "EV <ms hex> <what> ..." for each event (RUN <instructions>, PWM, TEXT, SEND, NVF,
 -- MODE, MODEFAIL, DISARM, SAVE, DROP, ERROR) and "STATE <label> <ms hex> <out1..4> <mode> <armed>".
 
@@ -318,6 +321,9 @@ for line in io.lines() do
       W.now = W.now + 1
       run_due()
     end
+  elseif cmd == "MEM" then        -- Lua heap in use after a full collection [bytes]
+    collectgarbage("collect")
+    print(string.format("MEM %s %d", words[2] or "", math.floor(collectgarbage("count") * 1024)))
   elseif cmd == "STATE" then
     print(string.format("STATE %s %x %s %s %s %s %d %s", words[2], W.now, output(0), output(1), output(2),
                         output(3), W.mode, tostring(W.armed)))

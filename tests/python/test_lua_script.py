@@ -601,6 +601,26 @@ def test_disarm_while_flying_stops_our_overrides():
     assert res.outputs("s") == [1000] * 4
 
 
+def test_a_mode_change_by_the_pilot_or_copter_hands_the_motors_back():
+    """Only in DPC_MODE (GUIDED_NOGPS) do commands drive the motors; after a switch to another mode
+    the last setpoint runs out (no stop) and Copter flies; back in the mode, commands apply again."""
+    c = Companion()
+    m = Motors()
+    fc = flying()
+    fc.send(c.frame(1, (0.5,) * 4)).state("guided")
+    fc.world("mode", 5).send(c.frame(2, (0.6,) * 4)).state("loiter")
+    fc.advance(60).state("loiter_later")
+    fc.world("mode", MODE_GUIDED_NOGPS).send(c.frame(3, (0.6,) * 4)).state("back")
+    res = fc.run()
+    assert res.outputs("guided") == [m.pwm(0.5)] * 4
+    assert res.outputs("loiter") == [m.pwm(0.5)] * 4          # not stopped, not the new command
+    assert res.outputs("loiter_later") == ["fc"] * 4
+    assert res.outputs("back") == [m.pwm(0.6)] * 4
+    assert "mode" in res.rejected_reasons()
+    res = flying(DPC_MODE=-1).world("mode", 5).send(c.frame(1, (0.5,) * 4)).state("any").run()
+    assert res.outputs("any") == [m.pwm(0.5)] * 4
+
+
 def test_missing_motor_channel_is_reported_and_nothing_driven():
     c = Companion()
     fc = FC().world("missing", 3, 1).load().advance(5)
