@@ -329,7 +329,6 @@ def test_commands_reach_the_motors_within_one_run_period():
 def test_companion_clock_past_2_32_us_is_accepted():
     """time_usec above 2^32 us (72 min of companion uptime) must not stop the script."""
     c = Companion()
-    m = Motors()
     fc = flying()
     fc.send(c.frame(1, (0.4,) * 4, time_usec=(1 << 32) - 1000)).state("before")
     fc.send(c.frame(2, (0.5,) * 4, time_usec=(1 << 32) + 12_345)).state("after")
@@ -345,7 +344,6 @@ def test_forged_unsigned_frame_with_bad_checksum_is_rejected_and_the_real_stream
     """The issue's attack: an unsigned frame with a flipped checksum and a sequence number far
     ahead, delivered to the script by ArduPilot; then the real signed stream."""
     real, attacker = Companion(), Companion(key=None)
-    m = Motors()
     forged = bytearray(attacker.frame(1000, (1.0, 0.0, 1.0, 0.0)))
     forged[275] ^= 0xFF          # ck[0] in the struct
     forged[276] ^= 0xFF
@@ -361,7 +359,6 @@ def test_forged_unsigned_frame_with_bad_checksum_is_rejected_and_the_real_stream
 
 def test_unsigned_frame_is_refused_unless_the_bench_parameter_allows_it():
     attacker = Companion(key=None)
-    m = Motors()
     res = flying().send(attacker.frame(1, (0.5,) * 4)).state("unsigned").run()
     assert res.outputs("unsigned") == ["fc"] * 4
     assert "unsigned" in res.rejected_reasons()
@@ -371,7 +368,6 @@ def test_unsigned_frame_is_refused_unless_the_bench_parameter_allows_it():
 
 def test_usb_channel_is_refused_unless_the_bench_parameter_allows_it():
     c = Companion()
-    m = Motors()
     res = flying().send(c.frame(1, (0.5,) * 4), chan=0).state("usb").run()
     assert res.outputs("usb") == ["fc"] * 4
     assert "usb" in res.rejected_reasons()
@@ -380,7 +376,6 @@ def test_usb_channel_is_refused_unless_the_bench_parameter_allows_it():
 
 
 def test_sender_must_match_the_parameters():
-    m = Motors()
     fc = flying()
     fc.send(Companion(sysid=43).frame(1, (0.5,) * 4)).state("other_system")
     fc.send(Companion(compid=190).frame(2, (0.5,) * 4)).state("other_component")
@@ -415,7 +410,6 @@ def test_a_malformed_key_file_is_reported():
 def test_any_changed_byte_is_rejected():
     """Header, payload, checksum, link id, timestamp and signature are all covered."""
     c = Companion()
-    m = Motors()
     good = c.wire(1, (0.5,) * 4)
     rnd = random.Random(3)
     positions = sorted(set([1, 2, 4, 5, 6, 7, 8, 9, 10, 14, 30, 52, 53, len(good) - 13, len(good) - 10,
@@ -454,7 +448,6 @@ def test_checksum_is_checked_with_the_message_crc_extra():
 
 def test_replayed_and_old_signing_timestamps_are_rejected():
     c = Companion()
-    m = Motors()
     first = c.frame(1, (0.3,) * 4)
     fc = flying()
     fc.send(first).state("first")
@@ -473,7 +466,6 @@ def test_replayed_and_old_signing_timestamps_are_rejected():
 def test_signing_timestamp_floor_survives_a_reboot():
     """After a reboot (a new run with DPC_SIGN_TS as saved) a recording of an older flight is
     refused, a fresh stream is accepted."""
-    m = Motors()
     fc = FC().param("DPC_SIGN_TS", (TS0 >> 24) + 2).load().advance(5)
     fc.send(Companion(timestamp=TS0).frame(1, (0.4,) * 4)).state("recording")
     fc.send(Companion(timestamp=TS0 + (3 << 24)).frame(2, (0.4,) * 4)).state("fresh")
@@ -485,7 +477,6 @@ def test_signing_timestamp_floor_survives_a_reboot():
 
 def test_channel_parameter_restricts_the_companion_link():
     c = Companion()
-    m = Motors()
     res = flying(DPC_CHAN=2).send(c.frame(1, (0.5,) * 4), chan=1).state("other").send(
         c.frame(2, (0.5,) * 4), chan=2).state("companion").run()
     assert res.outputs("other") == ["fc"] * 4
