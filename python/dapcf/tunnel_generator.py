@@ -27,7 +27,7 @@ family's segment and a level lead-out ``U[0.8, 1.5]`` after it.
   width (the body is round seen from above). Always passable.
 - ``hump``: floor and ceiling climb together at ``U[5, 20]``° over ``U[0.6, 2.0]`` (along the
   slope), a level top ``U[0, 1.2]`` (left out below 0.1), then descend at ``U[5, 20]``° back to
-  the entry level. Sloped pieces keep the height ``h0`` perpendicular to the floor.
+  the level they started from. Sloped pieces keep the height ``h0`` perpendicular to the floor.
 - ``slope``: 1-3 sloped pieces, each ``U[4, 20]``° up or down (probability 1/2; a piece that
   would take the floor below the entry level, where the ground plane is, climbs instead), length
   ``U[0.6, 2.0]``, with a level straight ``U[0.3, 1.0]`` between two pieces with probability 1/2.
