@@ -1,5 +1,5 @@
-// World geometry: analytic signed distance and surface queries for tunnels and rooms, a
-// triangle mesh of the tunnel walls with a bounding-volume hierarchy for ray casts.
+// World geometry: the tube around a corridor and rooms, with analytic signed distance and surface
+// queries, and a triangle mesh of the tunnel walls in a uniform grid for ray casts.
 #include "dapcf/sim/world.hpp"
 
 #include <algorithm>
@@ -14,12 +14,6 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kDeg = kPi / 180.0;
-
-double wrapPi(double a) {
-  a = std::fmod(a + kPi, 2.0 * kPi);
-  if (a < 0.0) a += 2.0 * kPi;
-  return a - kPi;
-}
 
 // Rethrow a nested struct's ConfigError with the path of the struct in front of its field.
 template <typename F>
@@ -60,40 +54,6 @@ double boxSignedDistance(const BoxSpec& b, const Vec3& p) {
 // ------------------------------------------------------------------------------------------
 // Parameter validation
 // ------------------------------------------------------------------------------------------
-void TunnelPiece::validate() const {
-  switch (kind) {
-    case PieceKind::kStraight:
-      requirePositive("length_m", length_m);
-      break;
-    case PieceKind::kArc:
-      requirePositive("radius_m", radius_m);
-      requireFinite("angle_deg", angle_deg);
-      if (!(angle_deg > 0.0 && angle_deg < 360.0))
-        throw ConfigError("angle_deg", "must be in (0, 360), got " + detail::str(angle_deg));
-      break;
-    case PieceKind::kSloped: {
-      requirePositive("length_m", length_m);
-      requireFinite("rise_m", rise_m);
-      requireInRange("pitch_deg", pitch_deg, -60.0, 60.0);
-      if (rise_m == 0.0 && pitch_deg == 0.0)
-        throw ConfigError("rise_m", "a sloped piece needs rise_m or pitch_deg (both are 0)");
-      if (std::abs(rise_m) >= length_m)
-        throw ConfigError("rise_m", "must be smaller in magnitude than length_m (" + detail::str(length_m) +
-                                        "), got " + detail::str(rise_m));
-      if (rise_m != 0.0 && pitch_deg != 0.0 &&
-          std::abs(rise_m - length_m * std::sin(pitch_deg * kDeg)) > 1e-6)
-        throw ConfigError("pitch_deg", "disagrees with rise_m; give only one of them");
-      break;
-    }
-  }
-}
-
-void ProfilePoint::validate() const {
-  requireFinite("s_m", s_m);
-  requirePositive("width_m", width_m);
-  requirePositive("height_m", height_m);
-}
-
 void BoxSpec::validate() const {
   requireFinite("min_m", min_m);
   requireFinite("max_m", max_m);
@@ -138,247 +98,104 @@ void RoomSpec::validate() const {
     withPrefix("fans[" + std::to_string(i) + "]", [&] { fans[i].validate(); });
 }
 
+
 // ------------------------------------------------------------------------------------------
-// Tunnel geometry
+// The tube around the corridor
 // ------------------------------------------------------------------------------------------
-namespace detail {
+namespace {
 
-struct Piece {
-  PieceKind kind = PieceKind::kStraight;
-  double s0 = 0.0, len = 0.0;
-  Vec3 start = Vec3::Zero();
-  double psi0 = 0.0;
-  // straight / sloped
-  Vec3 t = Vec3::UnitX(), lat = Vec3::UnitY(), up = Vec3::UnitZ();
-  // arc
-  Vec2 c = Vec2::Zero();
-  double r = 0.0, sigma = 1.0, phi0 = 0.0, alpha = 0.0;
-  Vec2 dir0 = Vec2::UnitX(), dir1 = Vec2::UnitX();  // (cos, sin) of the angle at the arc's start and end
-};
-
-struct Frame {
-  Vec3 pos, t, lat, up;
-};
-
-struct Local {
-  double s = 0.0, l = 0.0, u = 0.0;
-  Vec3 t, lat, up;
-  int piece = 0;
-};
-
-struct TunnelGeometry {
-  std::vector<Piece> pieces;
-  double L = 0.0;
-  std::vector<ProfilePoint> profile;  // never empty
-  std::vector<OpeningSpec> openings;
-
-  void profileAt(double s, double* w, double* h, double* dw, double* dh) const noexcept {
-    const std::size_t n = profile.size();
-    if (n == 1 || s <= profile.front().s_m) {
-      *w = profile.front().width_m;
-      *h = profile.front().height_m;
-      *dw = *dh = 0.0;
-      return;
-    }
-    if (s >= profile.back().s_m) {
-      *w = profile.back().width_m;
-      *h = profile.back().height_m;
-      *dw = *dh = 0.0;
-      return;
-    }
-    std::size_t k = 1;
-    while (k < n - 1 && profile[k].s_m < s) ++k;
-    const ProfilePoint& a = profile[k - 1];
-    const ProfilePoint& b = profile[k];
-    const double ds = b.s_m - a.s_m;
-    const double f = (s - a.s_m) / ds;
-    *dw = (b.width_m - a.width_m) / ds;
-    *dh = (b.height_m - a.height_m) / ds;
-    *w = a.width_m + f * (b.width_m - a.width_m);
-    *h = a.height_m + f * (b.height_m - a.height_m);
+// Corners of the cross-section at s for the mesh; at a pitch junction the ceiling corners sit
+// on the mitre of the two pieces' ceilings.
+Vec3 meshPoint(const Corridor& c, int k, double s, double l, double u) noexcept {
+  const CorridorFrame f = c.frame(k, s);
+  Vec3 up = f.up;
+  const std::vector<CorridorPiece>& pieces = c.pieces();
+  const CorridorPiece& pc = pieces[static_cast<std::size_t>(k)];
+  const CorridorPiece* other = nullptr;
+  if (std::abs(s - pc.s0_m) < 1e-12 && k > 0) other = &pieces[static_cast<std::size_t>(k - 1)];
+  if (std::abs(s - (pc.s0_m + pc.length_m)) < 1e-12 && k + 1 < static_cast<int>(pieces.size()))
+    other = &pieces[static_cast<std::size_t>(k + 1)];
+  if (other != nullptr && other->kind != PieceKind::kArc && pc.kind != PieceKind::kArc) {
+    const Vec3 m = (pc.up + other->up).normalized();
+    up = m / m.dot(pc.up);
   }
+  return f.floor_W + l * f.lateral + u * up;
+}
 
-  int pieceAt(double s) const noexcept {
-    int k = 0;
-    while (k + 1 < static_cast<int>(pieces.size()) && s > pieces[static_cast<std::size_t>(k)].s0 + pieces[static_cast<std::size_t>(k)].len) ++k;
-    return k;
+}  // namespace
+
+bool World::inOpening(WallSide side, double s, double u) const noexcept {
+  for (const OpeningSpec& o : openings_)
+    if (o.side == side && s >= o.s_start_m && s <= o.s_end_m && u >= o.bottom_m && u <= o.top_m) return true;
+  return false;
+}
+
+double World::tubeDistance(const Vec3& p) const noexcept {
+  const CorridorLocation loc = corridor_->locate(p);
+  const double L = corridor_->length();
+  const CorridorSection sec = corridor_->section(std::clamp(loc.s_m, 0.0, L));
+  const double w = sec.width_m, h = sec.height_m, dw = sec.width_slope, dh = sec.height_slope;
+  if (loc.s_m < 0.0 || loc.s_m > L) {
+    // In front of an open face: distance to the face plane, or to the rim of the mouth.
+    const double depth = loc.s_m < 0.0 ? -loc.s_m : loc.s_m - L;
+    const bool window = std::abs(loc.lateral_m) < 0.5 * w && loc.up_m > 0.0 && loc.up_m < h;
+    if (!window) return depth;
+    const double rim = std::min({0.5 * w - std::abs(loc.lateral_m), loc.up_m, h - loc.up_m});
+    return std::sqrt(depth * depth + rim * rim);
   }
-
-  // Frame of piece k at arc length s (extrapolated along the end tangents beyond the piece).
-  Frame frame(int k, double s) const noexcept {
-    const Piece& pc = pieces[static_cast<std::size_t>(k)];
-    Frame f;
-    const double a = s - pc.s0;
-    if (pc.kind != PieceKind::kArc) {
-      f.pos = pc.start + a * pc.t;
-      f.t = pc.t;
-      f.lat = pc.lat;
-      f.up = pc.up;
-      return f;
-    }
-    const double phi = std::clamp(a / pc.r, 0.0, pc.alpha);
-    const double ang = pc.phi0 + pc.sigma * phi;
-    const double hd = pc.psi0 + pc.sigma * phi;
-    f.t = Vec3(std::cos(hd), std::sin(hd), 0.0);
-    f.lat = Vec3(-std::sin(hd), std::cos(hd), 0.0);
-    f.up = Vec3::UnitZ();
-    f.pos = Vec3(pc.c.x() + pc.r * std::cos(ang), pc.c.y() + pc.r * std::sin(ang), pc.start.z());
-    const double over = a - pc.r * phi;  // beyond an end: along its tangent
-    f.pos += over * f.t;
-    return f;
+  const double kw = 1.0 / std::sqrt(1.0 + 0.25 * dw * dw);
+  const double kh = 1.0 / std::sqrt(1.0 + dh * dh);
+  const double gl = (0.5 * w - loc.lateral_m) * kw;
+  const double gr = (0.5 * w + loc.lateral_m) * kw;
+  const double gf = loc.up_m;
+  const double gc = (h - loc.up_m) * kh;
+  double sd = std::min({gl, gr, gf, gc});
+  if (sd < 0.0) {
+    // Inside the solid around the tube: the way out is back into the tube or out of a face.
+    const double el = std::max({0.0, -gl, -gr});
+    const double eu = std::max({0.0, -gf, -gc});
+    sd = -std::min({std::sqrt(el * el + eu * eu), loc.s_m, L - loc.s_m});
   }
-
-  Frame frameAt(double s) const noexcept { return frame(pieceAt(s), s); }
-
-  // Nearest centre-line point of p: arc length, lateral and vertical offsets in that frame.
-  // The first and last pieces extend beyond the open ends along their tangents.
-  Local locate(const Vec3& p) const noexcept {
-    Local best;
-    double best_d2 = kInf;
-    const int n = static_cast<int>(pieces.size());
-    for (int k = 0; k < n; ++k) {
-      const Piece& pc = pieces[static_cast<std::size_t>(k)];
-      const bool first = k == 0, last = k == n - 1;
-      Local loc;
-      loc.piece = k;
-      Vec3 foot;
-      if (pc.kind != PieceKind::kArc) {
-        const Vec3 q = p - pc.start;
-        double a = q.dot(pc.t);
-        double ac = std::clamp(a, 0.0, pc.len);
-        if (first && a < 0.0) ac = a;
-        if (last && a > pc.len) ac = a;
-        foot = pc.start + ac * pc.t;
-        loc.s = pc.s0 + ac;
-        loc.t = pc.t;
-        loc.lat = pc.lat;
-        loc.up = pc.up;
-      } else {
-        const Vec2 d(p.x() - pc.c.x(), p.y() - pc.c.y());
-        double phi = pc.sigma * (std::atan2(d.y(), d.x()) - pc.phi0);
-        phi = 0.5 * pc.alpha + wrapPi(phi - 0.5 * pc.alpha);
-        const double phic = std::clamp(phi, 0.0, pc.alpha);
-        // Direction from the centre to the foot: p's own direction on the arc, an end's
-        // beyond it (no sin/cos per call: this runs for every collision sample and beam).
-        const double dn = d.norm();
-        // (At the centre itself every foot is as near: take the start's.)
-        const Vec2 e = phic != phi ? (phic == 0.0 ? pc.dir0 : pc.dir1) : dn > 0.0 ? Vec2(d / dn) : pc.dir0;
-        // Heading = angle + σ·π/2: tangent σ·(−sin, cos), lateral (left) −σ·(cos, sin).
-        loc.t = Vec3(-pc.sigma * e.y(), pc.sigma * e.x(), 0.0);
-        loc.lat = Vec3(-pc.sigma * e.x(), -pc.sigma * e.y(), 0.0);
-        loc.up = Vec3::UnitZ();
-        foot = Vec3(pc.c.x() + pc.r * e.x(), pc.c.y() + pc.r * e.y(), pc.start.z());
-        loc.s = pc.s0 + pc.r * phic;
-        // Beyond an open end of an arc the tube continues along the end tangent.
-        if ((first && phi < 0.0) || (last && phi > pc.alpha)) {
-          const double a = (p - foot).dot(loc.t);
-          if ((first && phi < 0.0 && a < 0.0) || (last && phi > pc.alpha && a > 0.0)) {
-            foot += a * loc.t;
-            loc.s += a;
-          }
-        }
-      }
-      const Vec3 q = p - foot;
-      const double d2 = q.squaredNorm();
-      if (d2 < best_d2) {
-        best_d2 = d2;
-        loc.l = q.dot(loc.lat);
-        loc.u = q.dot(loc.up);
-        best = loc;
-      }
-    }
-    return best;
+  for (const OpeningSpec& o : openings_) {
+    // The hole and the free space beyond it, as a prism reaching back to the opposite wall.
+    const double across = o.side == WallSide::kLeft ? gr : gl;
+    const double prism =
+        std::min({loc.s_m - o.s_start_m, o.s_end_m - loc.s_m, loc.up_m - o.bottom_m, o.top_m - loc.up_m, across});
+    sd = std::max(sd, prism);
   }
+  return sd;
+}
 
-  bool inOpening(WallSide side, double s, double u) const noexcept {
-    for (const OpeningSpec& o : openings)
-      if (o.side == side && s >= o.s_start_m && s <= o.s_end_m && u >= o.bottom_m && u <= o.top_m) return true;
+// Appends the tube's surfaces around p; returns whether p lies within [0, L] along the tube.
+bool World::tubeSurfaces(const Vec3& p, LocalSurfaces* out, CorridorLocation* where) const noexcept {
+  const CorridorLocation loc = corridor_->locate(p);
+  *where = loc;
+  const double L = corridor_->length();
+  const CorridorSection sec = corridor_->section(std::clamp(loc.s_m, 0.0, L));
+  const double w = sec.width_m, h = sec.height_m, dw = sec.width_slope, dh = sec.height_slope;
+  if (loc.s_m < 0.0 || loc.s_m > L) {
+    const bool window = std::abs(loc.lateral_m) < 0.5 * w && loc.up_m > 0.0 && loc.up_m < h;
+    if (!window) push(out, loc.s_m < 0.0 ? Vec3(-loc.tangent) : loc.tangent, loc.s_m < 0.0 ? -loc.s_m : loc.s_m - L);
     return false;
   }
-
-  double signedDistance(const Vec3& p) const noexcept {
-    const Local loc = locate(p);
-    const double sc = std::clamp(loc.s, 0.0, L);
-    double w, h, dw, dh;
-    profileAt(sc, &w, &h, &dw, &dh);
-    if (loc.s < 0.0 || loc.s > L) {
-      // In front of an open face: distance to the face plane, or to the rim of the mouth.
-      const double depth = loc.s < 0.0 ? -loc.s : loc.s - L;
-      const bool window = std::abs(loc.l) < 0.5 * w && loc.u > 0.0 && loc.u < h;
-      if (!window) return depth;
-      const double rim = std::min({0.5 * w - std::abs(loc.l), loc.u, h - loc.u});
-      return std::sqrt(depth * depth + rim * rim);
-    }
-    const double kw = 1.0 / std::sqrt(1.0 + 0.25 * dw * dw);
-    const double kh = 1.0 / std::sqrt(1.0 + dh * dh);
-    const double gl = (0.5 * w - loc.l) * kw;
-    const double gr = (0.5 * w + loc.l) * kw;
-    const double gf = loc.u;
-    const double gc = (h - loc.u) * kh;
-    double sd = std::min({gl, gr, gf, gc});
-    if (sd < 0.0) {
-      // Inside the solid around the tube: the way out is back into the tube or out of a face.
-      const double el = std::max({0.0, -gl, -gr});
-      const double eu = std::max({0.0, -gf, -gc});
-      sd = -std::min({std::sqrt(el * el + eu * eu), loc.s, L - loc.s});
-    }
-    for (const OpeningSpec& o : openings) {
-      // The hole and the free space beyond it, as a prism reaching back to the opposite wall.
-      const double across = o.side == WallSide::kLeft ? gr : gl;
-      const double prism = std::min({loc.s - o.s_start_m, o.s_end_m - loc.s, loc.u - o.bottom_m, o.top_m - loc.u, across});
-      sd = std::max(sd, prism);
-    }
-    return sd;
+  push(out, loc.up, loc.up_m);
+  {
+    const Vec3 g = dh * loc.tangent - loc.up;
+    const double gn = g.norm();
+    push(out, g / gn, (h - loc.up_m) / gn);
   }
-
-  // Appends the tube's surfaces around p; returns whether p lies within [0, L] along the tube.
-  bool surfaces(const Vec3& p, LocalSurfaces* out, Local* where) const noexcept {
-    const Local loc = locate(p);
-    *where = loc;
-    const double sc = std::clamp(loc.s, 0.0, L);
-    double w, h, dw, dh;
-    profileAt(sc, &w, &h, &dw, &dh);
-    if (loc.s < 0.0 || loc.s > L) {
-      const bool window = std::abs(loc.l) < 0.5 * w && loc.u > 0.0 && loc.u < h;
-      if (!window) push(out, loc.s < 0.0 ? Vec3(-loc.t) : loc.t, loc.s < 0.0 ? -loc.s : loc.s - L);
-      return false;
-    }
-    push(out, loc.up, loc.u);
-    {
-      const Vec3 g = dh * loc.t - loc.up;
-      const double gn = g.norm();
-      push(out, g / gn, (h - loc.u) / gn);
-    }
-    if (!inOpening(WallSide::kLeft, loc.s, loc.u)) {
-      const Vec3 g = 0.5 * dw * loc.t - loc.lat;
-      const double gn = g.norm();
-      push(out, g / gn, (0.5 * w - loc.l) / gn);
-    }
-    if (!inOpening(WallSide::kRight, loc.s, loc.u)) {
-      const Vec3 g = 0.5 * dw * loc.t + loc.lat;
-      const double gn = g.norm();
-      push(out, g / gn, (0.5 * w + loc.l) / gn);
-    }
-    return true;
+  if (!inOpening(WallSide::kLeft, loc.s_m, loc.up_m)) {
+    const Vec3 g = 0.5 * dw * loc.tangent - loc.lateral;
+    const double gn = g.norm();
+    push(out, g / gn, (0.5 * w - loc.lateral_m) / gn);
   }
-
-  // Corners of the cross-section at s for the mesh; at a pitch junction the ceiling corners
-  // sit on the mitre of the two pieces' ceilings.
-  Vec3 point(int k, double s, double l, double u) const noexcept {
-    const Frame f = frame(k, s);
-    Vec3 up = f.up;
-    const Piece& pc = pieces[static_cast<std::size_t>(k)];
-    const Piece* other = nullptr;
-    if (std::abs(s - pc.s0) < 1e-12 && k > 0) other = &pieces[static_cast<std::size_t>(k - 1)];
-    if (std::abs(s - (pc.s0 + pc.len)) < 1e-12 && k + 1 < static_cast<int>(pieces.size()))
-      other = &pieces[static_cast<std::size_t>(k + 1)];
-    if (other != nullptr && other->kind != PieceKind::kArc && pc.kind != PieceKind::kArc) {
-      const Vec3 m = (pc.up + other->up).normalized();
-      up = m / m.dot(pc.up);
-    }
-    return f.pos + l * f.lat + u * up;
+  if (!inOpening(WallSide::kRight, loc.s_m, loc.up_m)) {
+    const Vec3 g = 0.5 * dw * loc.tangent + loc.lateral;
+    const double gn = g.norm();
+    push(out, g / gn, (0.5 * w + loc.lateral_m) / gn);
   }
-};
+  return true;
+}
 
 // ------------------------------------------------------------------------------------------
 // Triangle mesh with a uniform grid for ray casts. A tunnel's rays start inside the tube and
@@ -386,6 +203,8 @@ struct TunnelGeometry {
 // & Woo, "A fast voxel traversal algorithm for ray tracing", Eurographics 1987) stops at the first
 // wall; bounding-box trees fit a curved tube loosely and test every box the ray's interior path lies in.
 // ------------------------------------------------------------------------------------------
+namespace detail {
+
 struct TriangleMesh {
   struct Tri {
     Vec3 a, e1, e2, n;
@@ -404,7 +223,9 @@ struct TriangleMesh {
     addTri(a, b, c);
     addTri(a, c, d);
   }
-  void addTri(const Vec3& a, const Vec3& b, const Vec3& c) {
+  // Out of line: inlined, the rounding of the normal (how the cross product is contracted into
+  // FMAs) would change with the code around each caller, and every ray's normal with it.
+  [[gnu::noinline]] void addTri(const Vec3& a, const Vec3& b, const Vec3& c) {
     Tri t;
     t.a = a;
     t.e1 = b - a;
@@ -577,157 +398,76 @@ struct TriangleMesh {
 }  // namespace detail
 
 // ------------------------------------------------------------------------------------------
-// Tunnel construction and validation
+// Tunnel validation
 // ------------------------------------------------------------------------------------------
+CorridorSpec TunnelSpec::corridor() const {
+  CorridorSpec c;
+  c.entry_m = entry_m;
+  c.heading_deg = heading_deg;
+  c.width_m = width_m;
+  c.height_m = height_m;
+  c.pieces = pieces;
+  c.profile = profile;
+  return c;
+}
+
 namespace {
 
-std::shared_ptr<detail::TunnelGeometry> buildTunnel(const TunnelSpec& spec) {
-  auto g = std::make_shared<detail::TunnelGeometry>();
-  Vec3 pos = spec.entry_m;
-  double psi = spec.heading_deg * kDeg;
-  double s = 0.0;
-  for (const TunnelPiece& tp : spec.pieces) {
-    detail::Piece pc;
-    pc.kind = tp.kind;
-    pc.s0 = s;
-    pc.start = pos;
-    pc.psi0 = psi;
-    if (tp.kind == PieceKind::kArc) {
-      pc.r = tp.radius_m;
-      pc.alpha = tp.angle_deg * kDeg;
-      pc.sigma = tp.turn == TurnDirection::kLeft ? 1.0 : -1.0;
-      pc.len = pc.r * pc.alpha;
-      // Centre on the inside of the turn; the start point sits at angle phi0 around it.
-      pc.c = Vec2(pos.x() - pc.sigma * pc.r * std::sin(psi), pos.y() + pc.sigma * pc.r * std::cos(psi));
-      pc.phi0 = psi - pc.sigma * 0.5 * kPi;
-      const double ang = pc.phi0 + pc.sigma * pc.alpha;
-      pc.dir0 = Vec2(std::cos(pc.phi0), std::sin(pc.phi0));
-      pc.dir1 = Vec2(std::cos(ang), std::sin(ang));
-      pos = Vec3(pc.c.x() + pc.r * pc.dir1.x(), pc.c.y() + pc.r * pc.dir1.y(), pos.z());
-      psi += pc.sigma * pc.alpha;
-    } else {
-      double pitch = 0.0;
-      if (tp.kind == PieceKind::kSloped)
-        pitch = tp.rise_m != 0.0 ? std::asin(tp.rise_m / tp.length_m) : tp.pitch_deg * kDeg;
-      pc.len = tp.length_m;
-      pc.t = Vec3(std::cos(psi) * std::cos(pitch), std::sin(psi) * std::cos(pitch), std::sin(pitch));
-      pc.lat = Vec3(-std::sin(psi), std::cos(psi), 0.0);
-      pc.up = pc.t.cross(pc.lat);
-      pos = pos + pc.len * pc.t;
+// The tunnel's corridor, built once the whole spec has passed: the corridor's own checks in its
+// constructor, then the world's (boxes, fans, openings, the ground, the open ends).
+std::shared_ptr<const Corridor> checkedCorridor(const TunnelSpec& spec) {
+  auto c = std::make_shared<const Corridor>(spec.corridor());
+  for (std::size_t i = 0; i < spec.boxes.size(); ++i)
+    withPrefix("boxes[" + std::to_string(i) + "]", [&] { spec.boxes[i].validate(); });
+  for (std::size_t i = 0; i < spec.fans.size(); ++i)
+    withPrefix("fans[" + std::to_string(i) + "]", [&] { spec.fans[i].validate(); });
+  const double L = c->length();
+  for (std::size_t i = 0; i < spec.openings.size(); ++i) {
+    withPrefix("openings[" + std::to_string(i) + "]", [&] { spec.openings[i].validate(); });
+    if (spec.openings[i].s_start_m < 0.0 || spec.openings[i].s_end_m > L)
+      throw ConfigError("openings[" + std::to_string(i) + "].s_end_m",
+                        "opening must lie within the tunnel length [0, " + detail::str(L) + "]");
+  }
+  // Sampled at the spacing of the corridor's own checks.
+  const double ds = std::max(0.02, L / 800.0);
+  const int n = std::max(2, static_cast<int>(std::ceil(L / ds)) + 1);
+  std::vector<CorridorFrame> fr(static_cast<std::size_t>(n));
+  std::vector<double> ss(fr.size()), ww(fr.size());
+  for (std::size_t i = 0; i < fr.size(); ++i) {
+    ss[i] = L * static_cast<double>(i) / (n - 1);
+    fr[i] = c->frameAt(ss[i]);
+    ww[i] = c->section(ss[i]).width_m;
+    if (spec.ground_outside && fr[i].floor_W.z() < spec.entry_m.z() - 1e-9)
+      throw ConfigError("pieces", "the tunnel floor goes below the ground (z = " + detail::str(spec.entry_m.z()) +
+                                      ") at s = " + detail::str(ss[i]) + "; set ground_outside: false");
+  }
+  // The open regions beyond the entry and exit faces must not reach back into the tube.
+  const CorridorFrame e0 = c->frameAt(0.0), e1 = c->frameAt(L);
+  for (std::size_t i = 0; i < fr.size(); ++i) {
+    const CorridorFrame& f = fr[i];
+    for (double side : {-1.0, 1.0}) {
+      const Vec3 q = f.floor_W + side * 0.5 * ww[i] * f.lateral;
+      if ((q - e0.floor_W).dot(e0.tangent) < -1e-6)
+        throw ConfigError("pieces", "the tunnel curls back behind its entry face (s = " + detail::str(ss[i]) + " m)");
+      if ((q - e1.floor_W).dot(e1.tangent) > 1e-6)
+        throw ConfigError("pieces", "the tunnel reaches beyond its exit face (s = " + detail::str(ss[i]) + " m)");
     }
-    s += pc.len;
-    g->pieces.push_back(pc);
   }
-  g->L = s;
-  if (spec.profile.empty()) {
-    ProfilePoint pp;
-    pp.s_m = 0.0;
-    pp.width_m = spec.width_m;
-    pp.height_m = spec.height_m;
-    g->profile.push_back(pp);
-  } else {
-    g->profile = spec.profile;
-  }
-  g->openings = spec.openings;
-  return g;
+  return c;
 }
 
 }  // namespace
 
-void TunnelSpec::validate() const {
-  requireFinite("entry_m", entry_m);
-  requireFinite("heading_deg", heading_deg);
-  if (profile.empty()) {
-    requirePositive("width_m", width_m);
-    requirePositive("height_m", height_m);
-  }
-  if (pieces.empty()) throw ConfigError("pieces", "a tunnel needs at least one piece");
-  for (std::size_t i = 0; i < pieces.size(); ++i)
-    withPrefix("pieces[" + std::to_string(i) + "]", [&] { pieces[i].validate(); });
-  for (std::size_t i = 0; i < profile.size(); ++i) {
-    withPrefix("profile[" + std::to_string(i) + "]", [&] { profile[i].validate(); });
-    if (i > 0 && !(profile[i].s_m > profile[i - 1].s_m))
-      throw ConfigError("profile[" + std::to_string(i) + "].s_m", "profile points must be in increasing s");
-  }
-  for (std::size_t i = 0; i < boxes.size(); ++i)
-    withPrefix("boxes[" + std::to_string(i) + "]", [&] { boxes[i].validate(); });
-  for (std::size_t i = 0; i < fans.size(); ++i)
-    withPrefix("fans[" + std::to_string(i) + "]", [&] { fans[i].validate(); });
-
-  const auto g = buildTunnel(*this);
-  double w_max = 0.0, h_max = 0.0;
-  for (const ProfilePoint& pp : g->profile) {
-    w_max = std::max(w_max, pp.width_m);
-    h_max = std::max(h_max, pp.height_m);
-  }
-  for (std::size_t i = 0; i < openings.size(); ++i) {
-    withPrefix("openings[" + std::to_string(i) + "]", [&] { openings[i].validate(); });
-    if (openings[i].s_start_m < 0.0 || openings[i].s_end_m > g->L)
-      throw ConfigError("openings[" + std::to_string(i) + "].s_end_m",
-                        "opening must lie within the tunnel length [0, " + detail::str(g->L) + "]");
-  }
-  for (std::size_t i = 0; i < pieces.size(); ++i)
-    if (pieces[i].kind == PieceKind::kArc && !(pieces[i].radius_m > 0.5 * w_max))
-      throw ConfigError("pieces[" + std::to_string(i) + "].radius_m",
-                        "must exceed half the tunnel width (" + detail::str(0.5 * w_max) +
-                            " m), or the inner wall folds onto itself");
-
-  // Sample the centre line; the tube comes back onto itself where a far-away part of the line
-  // crosses the cross-section plane at another point within the cross-section.
-  const double ds = std::max(0.02, g->L / 800.0);
-  const int n = std::max(2, static_cast<int>(std::ceil(g->L / ds)) + 1);
-  std::vector<detail::Frame> fr(static_cast<std::size_t>(n));
-  std::vector<double> ss(static_cast<std::size_t>(n)), ww(static_cast<std::size_t>(n)), hh(static_cast<std::size_t>(n));
-  for (int i = 0; i < n; ++i) {
-    const double si = g->L * i / (n - 1);
-    ss[static_cast<std::size_t>(i)] = si;
-    fr[static_cast<std::size_t>(i)] = g->frameAt(si);
-    double dw, dh;
-    g->profileAt(si, &ww[static_cast<std::size_t>(i)], &hh[static_cast<std::size_t>(i)], &dw, &dh);
-    if (ground_outside && fr[static_cast<std::size_t>(i)].pos.z() < entry_m.z() - 1e-9)
-      throw ConfigError("pieces", "the tunnel floor goes below the ground (z = " + detail::str(entry_m.z()) +
-                                      ") at s = " + detail::str(si) + "; set ground_outside: false");
-  }
-  const double gap = 2.0 * std::max(w_max, h_max);
-  for (int i = 0; i < n; ++i) {
-    const detail::Frame& a = fr[static_cast<std::size_t>(i)];
-    for (int j = 0; j < n; ++j) {
-      if (std::abs(ss[static_cast<std::size_t>(i)] - ss[static_cast<std::size_t>(j)]) < gap) continue;
-      // A far-away centre-line sample inside the slab of cross-section i (one sample spacing
-      // thick) and within the two cross-sections' extent: the tube runs into itself there.
-      const Vec3 x = fr[static_cast<std::size_t>(j)].pos - a.pos;
-      if (std::abs(x.dot(a.t)) > 0.5 * ds + 1e-9) continue;
-      const double wl = 0.5 * (ww[static_cast<std::size_t>(i)] + ww[static_cast<std::size_t>(j)]);
-      if (std::abs(x.dot(a.lat)) < wl && x.dot(a.up) < hh[static_cast<std::size_t>(i)] &&
-          x.dot(a.up) > -hh[static_cast<std::size_t>(j)])
-        throw ConfigError("pieces", "the centre line comes back into its own tube (s = " +
-                                        detail::str(ss[static_cast<std::size_t>(i)]) + " m and s = " +
-                                        detail::str(ss[static_cast<std::size_t>(j)]) + " m): self-intersecting tunnel");
-    }
-  }
-  // The open regions beyond the entry and exit faces must not reach back into the tube.
-  const detail::Frame e0 = g->frameAt(0.0), e1 = g->frameAt(g->L);
-  for (int i = 0; i < n; ++i) {
-    const detail::Frame& f = fr[static_cast<std::size_t>(i)];
-    for (double side : {-1.0, 1.0}) {
-      const Vec3 c = f.pos + side * 0.5 * ww[static_cast<std::size_t>(i)] * f.lat;
-      if ((c - e0.pos).dot(e0.t) < -1e-6)
-        throw ConfigError("pieces", "the tunnel curls back behind its entry face (s = " +
-                                        detail::str(ss[static_cast<std::size_t>(i)]) + " m)");
-      if ((c - e1.pos).dot(e1.t) > 1e-6)
-        throw ConfigError("pieces", "the tunnel reaches beyond its exit face (s = " +
-                                        detail::str(ss[static_cast<std::size_t>(i)]) + " m)");
-    }
-  }
-}
+void TunnelSpec::validate() const { checkedCorridor(*this); }
 
 // ------------------------------------------------------------------------------------------
 // World
 // ------------------------------------------------------------------------------------------
 World::World(const TunnelSpec& spec) : name_(spec.name) {
-  spec.validate();
-  auto g = buildTunnel(spec);
-  tunnel_ = g;
+  corridor_ = checkedCorridor(spec);
+  openings_ = spec.openings;
+  const Corridor& g = *corridor_;
+  const double L = g.length();
   if (spec.ground_outside) planes_.push_back(Plane{Vec3::UnitZ(), spec.entry_m.z()});
   boxes_ = spec.boxes;
   fans_ = spec.fans;
@@ -735,17 +475,17 @@ World::World(const TunnelSpec& spec) : name_(spec.name) {
   // Mesh: quads between cross-sections at every piece boundary, profile point, opening edge
   // and every degree of arc.
   auto mesh = std::make_shared<detail::TriangleMesh>();
-  std::vector<double> cuts{0.0, g->L};
-  for (const detail::Piece& pc : g->pieces) {
-    cuts.push_back(pc.s0);
+  std::vector<double> cuts{0.0, L};
+  for (const CorridorPiece& pc : g.pieces()) {
+    cuts.push_back(pc.s0_m);
     if (pc.kind == PieceKind::kArc) {
-      const int m = std::max(1, static_cast<int>(std::ceil(pc.alpha / kDeg)));
-      for (int i = 1; i < m; ++i) cuts.push_back(pc.s0 + pc.len * i / m);
+      const int m = std::max(1, static_cast<int>(std::ceil(pc.angle_rad / kDeg)));
+      for (int i = 1; i < m; ++i) cuts.push_back(pc.s0_m + pc.length_m * i / m);
     }
   }
-  for (const ProfilePoint& pp : g->profile)
-    if (pp.s_m > 0.0 && pp.s_m < g->L) cuts.push_back(pp.s_m);
-  for (const OpeningSpec& o : g->openings) {
+  for (const ProfilePoint& pp : g.profile())
+    if (pp.s_m > 0.0 && pp.s_m < L) cuts.push_back(pp.s_m);
+  for (const OpeningSpec& o : openings_) {
     cuts.push_back(o.s_start_m);
     cuts.push_back(o.s_end_m);
   }
@@ -755,18 +495,17 @@ World::World(const TunnelSpec& spec) : name_(spec.name) {
   for (std::size_t i = 0; i + 1 < cuts.size(); ++i) {
     const double sa = cuts[i], sb = cuts[i + 1];
     const double sm = 0.5 * (sa + sb);
-    const int k = g->pieceAt(sm);
-    double wa, ha, wb, hb, dw, dh;
-    g->profileAt(sa, &wa, &ha, &dw, &dh);
-    g->profileAt(sb, &wb, &hb, &dw, &dh);
-    auto P = [&](double s, double l, double u) { return g->point(k, s, l, u); };
+    const int k = g.pieceAt(sm);
+    const CorridorSection ca = g.section(sa), cb = g.section(sb);
+    const double wa = ca.width_m, ha = ca.height_m, wb = cb.width_m, hb = cb.height_m;
+    auto P = [&](double s, double l, double u) { return meshPoint(g, k, s, l, u); };
     // floor (normal up), ceiling, left wall, right wall
     mesh->addQuad(P(sa, 0.5 * wa, 0), P(sa, -0.5 * wa, 0), P(sb, -0.5 * wb, 0), P(sb, 0.5 * wb, 0));
     mesh->addQuad(P(sa, 0.5 * wa, ha), P(sb, 0.5 * wb, hb), P(sb, -0.5 * wb, hb), P(sa, -0.5 * wa, ha));
     for (WallSide side : {WallSide::kLeft, WallSide::kRight}) {
       const double sg = side == WallSide::kLeft ? 0.5 : -0.5;
       std::vector<std::pair<double, double>> bands{{0.0, kInf}};
-      for (const OpeningSpec& o : g->openings) {
+      for (const OpeningSpec& o : openings_) {
         if (o.side != side || sm < o.s_start_m || sm > o.s_end_m) continue;
         std::vector<std::pair<double, double>> next;
         for (auto [lo, hi] : bands) {
@@ -788,16 +527,16 @@ World::World(const TunnelSpec& spec) : name_(spec.name) {
   // curved tunnel's entry face does not wall off the air beyond its exit.
   const double E = 200.0;
   for (int end = 0; end < 2; ++end) {
-    const double s = end == 0 ? 0.0 : g->L;
-    const int k = end == 0 ? 0 : static_cast<int>(g->pieces.size()) - 1;
-    double w, h, dw, dh;
-    g->profileAt(s, &w, &h, &dw, &dh);
-    const detail::Frame other = g->frameAt(end == 0 ? g->L : 0.0);
-    const Vec3 n_other = end == 0 ? other.t : Vec3(-other.t);  // outward normal of the other face
-    auto P = [&](double l, double u) { return g->point(k, s, l, u); };
+    const double s = end == 0 ? 0.0 : L;
+    const int k = end == 0 ? 0 : static_cast<int>(g.pieces().size()) - 1;
+    const CorridorSection sec = g.section(s);
+    const double w = sec.width_m, h = sec.height_m;
+    const CorridorFrame other = g.frameAt(end == 0 ? L : 0.0);
+    const Vec3 n_other = end == 0 ? other.tangent : Vec3(-other.tangent);  // outward normal of the other face
+    auto P = [&](double l, double u) { return meshPoint(g, k, s, l, u); };
     auto reach = [&](const Vec3& from, const Vec3& dir) {
       const double den = (dir).dot(n_other);
-      const double c0 = (from - other.pos).dot(n_other);
+      const double c0 = (from - other.floor_W).dot(n_other);
       if (den > 1e-12) return std::clamp(-c0 / den, 0.0, E);
       return E;
     };
@@ -854,7 +593,7 @@ double World::boxesDistance(const Vec3& p) const noexcept {
 double World::signedDistance(const Vec3& p) const noexcept {
   if (!p.allFinite()) return kNaN;
   double d = std::min(planesDistance(p), boxesDistance(p));
-  if (tunnel_) d = std::min(d, tunnel_->signedDistance(p));
+  if (corridor_) d = std::min(d, tubeDistance(p));
   return d;
 }
 
@@ -942,18 +681,18 @@ RayHit World::raycast(const Vec3& o, const Vec3& dir, double max_range) const no
 }
 
 void World::surfaces(const Vec3& p, double range, LocalSurfaces* out) const noexcept {
-  detail::Local loc;
+  CorridorLocation loc;
   surfacesAt(p, range, out, &loc);
 }
 
-bool World::surfacesAt(const Vec3& p, double range, LocalSurfaces* out, detail::Local* loc) const noexcept {
+bool World::surfacesAt(const Vec3& p, double range, LocalSurfaces* out, CorridorLocation* loc) const noexcept {
   out->count = 0;
   if (!p.allFinite()) return false;
   bool in_tube = false;
-  if (tunnel_) in_tube = tunnel_->surfaces(p, out, loc);
+  if (corridor_) in_tube = tubeSurfaces(p, out, loc);
   // The ground plane outside a tunnel is replaced by the tunnel's own floor inside it.
   for (std::size_t i = 0; i < planes_.size(); ++i) {
-    if (tunnel_ && in_tube && i == 0) continue;
+    if (corridor_ && in_tube && i == 0) continue;
     push(out, planes_[i].n, planes_[i].n.dot(p) - planes_[i].d);
   }
   for (const BoxSpec& b : boxes_) {
@@ -980,10 +719,10 @@ CrossSectionDistances World::crossSection(const Vec3& p, double range) const noe
   cs.floor_m = cs.ceiling_m = cs.left_m = cs.right_m = kInf;
   if (!p.allFinite()) return cs;
   LocalSurfaces ls;
-  detail::Local loc;
+  CorridorLocation loc;
   if (surfacesAt(p, range, &ls, &loc)) {
-    cs.tangent = loc.t;
-    cs.lateral = loc.lat;
+    cs.tangent = loc.tangent;
+    cs.lateral = loc.lateral;
     cs.up = loc.up;
   } else {
     // Rooms: the lateral axis faces the nearest wall, so that wall is the "right" one.
@@ -1032,57 +771,31 @@ Vec3 World::fanVelocity(const Vec3& p) const noexcept {
   return v;
 }
 
-double World::tunnelLength() const noexcept { return tunnel_ ? tunnel_->L : 0.0; }
-
-Vec3 World::centerlinePoint(double s) const noexcept {
-  if (!tunnel_ || !std::isfinite(s)) return nanVec3();
-  double w, h, dw, dh;
-  tunnel_->profileAt(std::clamp(s, 0.0, tunnel_->L), &w, &h, &dw, &dh);
-  const detail::Frame f = tunnel_->frameAt(s);
-  return f.pos + 0.5 * h * f.up;
-}
-
+double World::tunnelLength() const noexcept { return corridor_ ? corridor_->length() : 0.0; }
+Vec3 World::centerlinePoint(double s) const noexcept { return corridor_ ? corridor_->centerlinePoint(s) : nanVec3(); }
 Vec3 World::centerlineTangent(double s) const noexcept {
-  if (!tunnel_ || !std::isfinite(s)) return nanVec3();
-  return tunnel_->frameAt(s).t;
+  return corridor_ ? corridor_->centerlineTangent(s) : nanVec3();
 }
-
 Vec2 World::crossSectionSize(double s) const noexcept {
-  if (!tunnel_ || !std::isfinite(s)) return Vec2(kNaN, kNaN);
-  double w, h, dw, dh;
-  tunnel_->profileAt(s, &w, &h, &dw, &dh);
-  return Vec2(w, h);
+  return corridor_ ? corridor_->crossSectionSize(s) : Vec2(kNaN, kNaN);
 }
-
-TunnelCoords World::project(const Vec3& p) const noexcept {
-  TunnelCoords c;
-  if (!tunnel_ || !p.allFinite()) return c;
-  const detail::Local loc = tunnel_->locate(p);
-  double w, h, dw, dh;
-  tunnel_->profileAt(std::clamp(loc.s, 0.0, tunnel_->L), &w, &h, &dw, &dh);
-  c.s_m = loc.s;
-  c.lateral_m = loc.l;
-  c.height_m = loc.u;
-  c.vertical_offset_m = loc.u - 0.5 * h;
-  return c;
-}
-
-Vec3 World::entryPoint() const noexcept { return centerlinePoint(0.0); }
-Vec3 World::exitPoint() const noexcept { return tunnel_ ? centerlinePoint(tunnel_->L) : nanVec3(); }
+TunnelCoords World::project(const Vec3& p) const noexcept { return corridor_ ? corridor_->project(p) : TunnelCoords{}; }
+Vec3 World::entryPoint() const noexcept { return corridor_ ? corridor_->entryPoint() : nanVec3(); }
+Vec3 World::exitPoint() const noexcept { return corridor_ ? corridor_->exitPoint() : nanVec3(); }
 
 Aabb World::computeBounds() const noexcept {
   Aabb b;
   Vec3 lo = Vec3::Constant(kInf), hi = Vec3::Constant(-kInf);
-  if (tunnel_) {
+  if (corridor_) {
     const int n = 200;
     for (int i = 0; i <= n; ++i) {
-      const double s = tunnel_->L * i / n;
-      const int k = tunnel_->pieceAt(s);
-      double w, h, dw, dh;
-      tunnel_->profileAt(s, &w, &h, &dw, &dh);
+      const double s = corridor_->length() * i / n;
+      const int k = corridor_->pieceAt(s);
+      const CorridorSection sec = corridor_->section(s);
+      const double w = sec.width_m, h = sec.height_m;
       for (double l : {-0.5 * w, 0.5 * w})
         for (double u : {0.0, h}) {
-          const Vec3 q = tunnel_->point(k, s, l, u);
+          const Vec3 q = meshPoint(*corridor_, k, s, l, u);
           lo = lo.cwiseMin(q);
           hi = hi.cwiseMax(q);
         }
@@ -1096,7 +809,7 @@ Aabb World::computeBounds() const noexcept {
     lo = lo.cwiseMin(f.position_m);
     hi = hi.cwiseMax(f.position_m);
   }
-  if (!tunnel_) {
+  if (!corridor_) {
     for (const Plane& pl : planes_) {
       if (std::abs(pl.n.z()) > 0.7) {
         const double z = pl.d / pl.n.z();

@@ -1,17 +1,16 @@
 #pragma once
-// The narrow-space world (issue 3, DESIGN §7, §8): tunnels and rooms with boxes, fans and side
+// The narrow-space world (DESIGN §7, §8): tunnels and rooms with boxes, fans and side
 // openings, queried by the aerodynamics (per-rotor surface distances), the LiDAR (ray casts),
 // collision checking and the runtime (centre line, cross-section, projection).
 //
 // Frames and units: world frame W (z up), metres. Signed distance is positive in free space.
 //
-// A tunnel is an open tube swept along a centre line that runs along the middle of its FLOOR:
-// pieces are straight (horizontal), arc (horizontal, turning left or right) or sloped (straight
-// with a pitch). The cross-section is a rectangle, width w(s) centred on the line and height h(s)
-// above the floor, with w and h piecewise linear in the arc length s (contractions, expansions).
-// The floor, ceiling and both side walls bound the tube; outside them everything is solid (the
-// real tunnel is a closed box of walls). Entry (s = 0) and exit (s = L) are open: beyond the entry
-// face and the exit face lies open air (add a ground plane with `ground_outside`).
+// A tunnel is an open tube swept along a corridor (model/corridor.hpp: a centre line along the
+// middle of its FLOOR made of straight, arc and sloped pieces, and a rectangular cross-section of
+// width w(s) and height h(s) that may vary along it). The floor, ceiling and both side walls
+// bound the tube; outside them everything is solid (the real tunnel is a closed box of walls).
+// Entry (s = 0) and exit (s = L) are open: beyond the entry face and the exit face lies open air
+// (add a ground plane with `ground_outside`). Side openings cut holes through a wall.
 // The sloped paper tunnel (DESIGN §8: 3.6 m long, 0.6 m wide, 0.6→1.2 m high) is a flat floor
 // with a ceiling that rises from 0.6 m to 1.2 m at mid-length and falls back to 0.6 m at the exit
 // (configs/tunnels/sloped.yaml; docs/aerodynamics.md).
@@ -22,33 +21,11 @@
 #include <vector>
 
 #include "dapcf/core/types.hpp"
+#include "dapcf/model/corridor.hpp"
 
 namespace dapcf {
 
-enum class PieceKind { kStraight = 0, kArc = 1, kSloped = 2 };
-enum class TurnDirection { kLeft = 0, kRight = 1 };
 enum class WallSide { kLeft = 0, kRight = 1 };
-
-// One piece of a tunnel centre line; consecutive pieces join tangentially in heading.
-struct TunnelPiece {
-  PieceKind kind = PieceKind::kStraight;
-  double length_m = 3.6;     // straight, sloped: length along the centre line (along the slope)
-  double radius_m = 2.0;     // arc: radius of the centre line
-  double angle_deg = 90.0;   // arc: swept angle, (0, 360)
-  TurnDirection turn = TurnDirection::kLeft;  // arc: turning direction seen from above
-  double rise_m = 0.0;       // sloped: height gained over the piece (or give pitch_deg)
-  double pitch_deg = 0.0;    // sloped: climb angle, (-60, 60) degrees
-  void validate() const;     // field names relative to the piece
-};
-
-// A point of the cross-section profile: width and height at arc length s, linear in between,
-// constant beyond the first and last points.
-struct ProfilePoint {
-  double s_m = 0.0;
-  double width_m = 0.6;
-  double height_m = 0.6;
-  void validate() const;
-};
 
 // An axis-aligned solid box in the world frame (obstacles, the circle-test boxes).
 struct BoxSpec {
@@ -96,9 +73,11 @@ struct TunnelSpec {
   std::vector<FanSpec> fans;
   std::vector<OpeningSpec> openings;
   bool ground_outside = true;           // ground plane z = floor of the entry outside the tube
-  // Throws ConfigError naming the field: non-positive sizes, unsorted profile, an arc tighter
-  // than half the width (its inner wall would fold), a centre line that comes back within a
-  // cross-section of itself, open ends that look into the tube.
+  // The centre line and cross-section of the tube (the fields above of the same names).
+  CorridorSpec corridor() const;
+  // Throws ConfigError naming the field: the corridor's checks (CorridorSpec::validate), bad
+  // boxes, fans or openings (within [0, L]), open ends that look into the tube, a floor below
+  // the ground plane.
   void validate() const;
 };
 
@@ -143,22 +122,12 @@ struct RayHit {
   Vec3 normal_W = nanVec3();   // surface normal facing the ray origin
 };
 
-// Position relative to the tunnel centre line.
-struct TunnelCoords {
-  double s_m = kNaN;             // arc length of the nearest centre-line point (< 0 before the entry)
-  double lateral_m = kNaN;       // to the left of the centre line
-  double height_m = kNaN;        // above the tunnel floor
-  double vertical_offset_m = kNaN;  // above the middle of the cross-section
-};
-
 struct Aabb {
   Vec3 min_m = nanVec3();
   Vec3 max_m = nanVec3();
 };
 
 namespace detail {
-struct Local;
-struct TunnelGeometry;
 struct TriangleMesh;
 }  // namespace detail
 
@@ -171,7 +140,10 @@ class World {
   World& operator=(const World&);
 
   const std::string& name() const { return name_; }
-  bool hasTunnel() const { return tunnel_ != nullptr; }
+  bool hasTunnel() const { return corridor_ != nullptr; }
+  // The tunnel's corridor (null for rooms); shared for holders that may outlive the world.
+  const Corridor* corridor() const noexcept { return corridor_.get(); }
+  std::shared_ptr<const Corridor> sharedCorridor() const noexcept { return corridor_; }
 
   // Signed distance to the nearest surface, positive in free space. Exact for planes, boxes and
   // straight tunnels; within millimetres near arc-to-straight and pitch junctions.
@@ -189,7 +161,7 @@ class World {
   // Air velocity of the fans at p (round turbulent jet, see world.cpp).
   Vec3 fanVelocity(const Vec3& p_W) const noexcept;
 
-  // Tunnel helpers (tunnel worlds; NaN or zero for rooms).
+  // The corridor's queries (model/corridor.hpp) for tunnel worlds; NaN or zero for rooms.
   double tunnelLength() const noexcept;
   Vec3 centerlinePoint(double s_m) const noexcept;   // middle of the cross-section at s
   Vec3 centerlineTangent(double s_m) const noexcept;
@@ -212,12 +184,16 @@ class World {
   };
   void finishSetup();
   Aabb computeBounds() const noexcept;
-  bool surfacesAt(const Vec3& p, double range, LocalSurfaces* out, detail::Local* loc) const noexcept;
+  bool surfacesAt(const Vec3& p, double range, LocalSurfaces* out, CorridorLocation* loc) const noexcept;
+  double tubeDistance(const Vec3& p) const noexcept;
+  bool tubeSurfaces(const Vec3& p, LocalSurfaces* out, CorridorLocation* where) const noexcept;
+  bool inOpening(WallSide side, double s, double u) const noexcept;
   double planesDistance(const Vec3& p) const noexcept;
   double boxesDistance(const Vec3& p) const noexcept;
 
   std::string name_;
-  std::shared_ptr<const detail::TunnelGeometry> tunnel_;
+  std::shared_ptr<const Corridor> corridor_;           // tunnel worlds only
+  std::vector<OpeningSpec> openings_;
   std::shared_ptr<const detail::TriangleMesh> mesh_;  // tunnel walls, for ray casts
   std::vector<Plane> planes_;
   std::vector<BoxSpec> boxes_;
