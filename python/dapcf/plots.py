@@ -58,7 +58,8 @@ def _status(summary: Optional[Mapping]) -> str:
     if summary["success"]:
         return "success"
     reason = str(summary.get("reason") or "unknown reason")
-    return f"FAILED: {reason}"
+    word = "REFUSED" if summary.get("refused") or reason.startswith("refused") else "FAILED"
+    return f"{word}: {reason}"
 
 
 def flight_figure(world, tel: Mapping[str, np.ndarray], path: os.PathLike | str, title: str = "",
@@ -70,7 +71,7 @@ def flight_figure(world, tel: Mapping[str, np.ndarray], path: os.PathLike | str,
     speed = np.linalg.norm(v, axis=1)
     hit = collision_of(tel, summary)
     status = _status(summary)
-    failed = status.startswith("FAILED")
+    failed = status.startswith(("FAILED", "REFUSED"))
     fig = plt.figure(figsize=(11, 8.5), constrained_layout=True)
     gs = fig.add_gridspec(3, 1, height_ratios=[1.1, 0.9, 1.2])
     ax_top, ax_side, ax_t = fig.add_subplot(gs[0]), fig.add_subplot(gs[1]), fig.add_subplot(gs[2])

@@ -35,7 +35,8 @@ DEFAULT_PATH_POINTS = 4000    # samples of the 3-D flown path
 TUNNEL_STEP_M = 0.05          # centre-line sampling of the tunnel mesh (world geometry)
 ROUTINE_PLANNER = re.compile(r"^(planned|replanned|retimed) \(ok")
 COLLISION_AT = re.compile(r"collision at \(\s*([-+0-9.eE]+),\s*([-+0-9.eE]+),\s*([-+0-9.eE]+)\)")
-REFUSAL = re.compile(r"refus|no passage", re.IGNORECASE)
+REFUSAL = re.compile(r"^no passage\b")          # the supervisor's decision to refuse a passage
+REFUSED = re.compile(r"refus", re.IGNORECASE)   # its later events and the final reason
 # What the issue asks the log to say of how a flight was made (shown as missing when absent).
 PROVENANCE_KEYS = ("seed", "params", "vehicle", "controller", "tunnel", "commit", "build", "cpu")
 
@@ -439,28 +440,27 @@ def flight_outcome(d: FlightData) -> dict:
         aborted = final.text.startswith("abort: ")
         reason = final.text.split(": ", 1)[1]
         success = not aborted and reason in ("mission complete", "trajectory complete")
-    collisions = []
-    for e in d.events:
-        m = COLLISION_AT.search(e.text)
-        if m:
-            collisions.append({"t_s": e.t_s, "point": [float(x) for x in m.groups()], "text": e.text})
-        elif e.text.endswith("-> aborted: collision") and not any(abs(c["t_s"] - e.t_s) < 1e-6 for c in collisions):
-            collisions.append({"t_s": e.t_s, "point": None, "text": e.text})
-    # One collision per instant: the abort message carries the contact point.
-    merged: list = []
-    for c in collisions:
-        same = [m for m in merged if abs(m["t_s"] - c["t_s"]) < 1e-6]
-        if same:
-            if same[0]["point"] is None and c["point"] is not None:
-                same[0].update(c)
-        else:
-            merged.append(dict(c))
+    # The abort message carries the simulator's contact point; the phase change only says
+    # "collision" (used when no abort message made it into the log).
+    merged = [{"t_s": e.t_s, "point": [float(x) for x in m.groups()], "text": e.text}
+              for e in d.events for m in [COLLISION_AT.search(e.text)] if m]
+    if not merged:
+        merged = [{"t_s": e.t_s, "point": None, "text": e.text} for e in d.events
+                  if e.text.endswith("-> aborted: collision")]
     for c in merged:
         if c["point"] is None:
             c["point"] = _position_at(d, c["t_s"])
-    refusals = [{"t_s": e.t_s, "text": e.text, "point": _position_at(d, e.t_s)}
-                for e in d.events if REFUSAL.search(e.text)]
-    return {"success": success, "aborted": aborted, "reason": reason, "collisions": merged, "refusals": refusals}
+    decided = [e for e in d.events if REFUSAL.search(e.text)]
+    if not decided:  # a refusal whose decision event is not in the log: its first mention
+        decided = [e for e in d.events if REFUSED.search(e.text)][:1]
+    refusals = [{"t_s": e.t_s, "text": e.text, "point": _position_at(d, e.t_s)} for e in decided]
+    refused = final is not None and reason.startswith("refused")
+    return {"success": success, "aborted": aborted, "refused": refused, "reason": reason, "collisions": merged,
+            "refusals": refusals}
+
+
+def outcome_word(outcome: Mapping) -> str:
+    return "success" if outcome["success"] else "REFUSED" if outcome.get("refused") else "FAILED"
 
 
 def _position_at(d: FlightData, t: float) -> Optional[list]:
@@ -489,7 +489,7 @@ def log_summary(d: FlightData, outcome: Mapping) -> dict:
         return _fin(fn(a)) if len(a) else None
 
     return {
-        "outcome": "success" if outcome["success"] else "FAILED",
+        "outcome": outcome_word(outcome),
         "reason": outcome["reason"],
         "flight_time_s": _fin(d.t_s[-1]) if len(d.t_s) else None,
         "tunnel_duration_s": _fin(t_out - t_in),
@@ -503,7 +503,7 @@ def log_summary(d: FlightData, outcome: Mapping) -> dict:
         "max_odometry_error_m": agg(np.max, odo),
         "collisions": len(outcome["collisions"]),
         "refusals": len(outcome["refusals"]),
-        "replans": sum(1 for e in d.events if e.source == "planner" and e.text.startswith("replanned")),
+        "plans": sum(1 for e in d.events if e.source == "planner" and ROUTINE_PLANNER.match(e.text)),
         "supervisor_events": sum(1 for e in d.events if e.source != "planner"),
         "fallback_controller_samples": int(np.nansum(tel.get("fallback_controller", [0]))),
         "max_mpc_solve_ms": agg(np.max, tel.get("mpc_solve_ms", [])),
@@ -518,8 +518,9 @@ def world_name(d: FlightData) -> Optional[str]:
     return None
 
 
-def provenance(d: FlightData, given: Optional[Mapping] = None) -> tuple[dict, list]:
-    """(what the log and the caller say of how the flight was made, what nobody said)."""
+def provenance(d: FlightData, given: Optional[Mapping] = None) -> tuple[dict, list, list]:
+    """(what the log and the caller say of how the flight was made, what the log itself does not
+    say, what nobody said)."""
     have: dict = {}
     for name, rec in d.metadata.items():
         for k, v in rec.items():
@@ -529,11 +530,13 @@ def provenance(d: FlightData, given: Optional[Mapping] = None) -> tuple[dict, li
     name = world_name(d)
     if name:
         have["world (mission start event)"] = name
+    in_log = " ".join(list(have) + list(d.metadata)).lower()
+    not_in_log = [k for k in PROVENANCE_KEYS if k not in in_log]
     for k, v in (given or {}).items():
         have.setdefault(k, v)
-    flat = " ".join(have).lower()
-    missing = [k for k in PROVENANCE_KEYS if k not in flat]
-    return have, missing
+    said = " ".join(have).lower()
+    unknown = [k for k in PROVENANCE_KEYS if k not in said]
+    return have, not_in_log, unknown
 
 
 # --- geometry --------------------------------------------------------------------------------------
@@ -840,7 +843,7 @@ def page(title: str, body: str, failed: bool = False) -> str:
 
 def flight_title(d: FlightData, outcome: Mapping, label: Optional[str] = None) -> str:
     name = label or world_name(d) or d.path.stem
-    return f"Flight {name}: " + ("success" if outcome["success"] else f"FAILED: {outcome['reason']}")
+    return f"Flight {name}: " + ("success" if outcome["success"] else f"{outcome_word(outcome)}: {outcome['reason']}")
 
 
 def flight_html(d: FlightData, world=None, given: Optional[Mapping] = None, summary: Optional[Mapping] = None,
@@ -851,17 +854,20 @@ def flight_html(d: FlightData, world=None, given: Optional[Mapping] = None, summ
     times = time_figure(d, outcome)
     title = flight_title(d, outcome, label)
     scene.update_layout(title={"text": html.escape(title)})
-    prov, missing = provenance(d, given)
+    prov, missing, unknown = provenance(d, given)
     summ = log_summary(d, outcome)
     parts = []
     if not outcome["success"]:
-        parts.append(f"<p class='missing'><b>The flight failed:</b> {html.escape(outcome['reason'])}"
+        what = "refused the passage" if outcome.get("refused") else "failed"
+        parts.append(f"<p class='missing'><b>The flight {what}:</b> {html.escape(outcome['reason'])}"
                      + (f"; {len(outcome['collisions'])} collision(s), marked × in the 3-D view and as dashed lines "
                         "in the time plots" if outcome["collisions"] else "") + ".</p>")
     parts.append("<div class='grid'><div><h2>Summary (from the log)</h2>" + kv_table(summ) + "</div>")
     if summary:
         parts.append("<div><h2>Summary (as dapcf.fly reported it)</h2>" + kv_table(summary) + "</div>")
-    miss = ("<p class='missing'>Not in the log: " + ", ".join(missing) + ".</p>") if missing else ""
+    miss = ("<p class='missing'>Not in the log: " + ", ".join(missing) + "."
+            + (" The rows marked (dapcf.fly) come from the command that flew it, not from the log." if given else "")
+            + (" Unknown: " + ", ".join(unknown) + "." if given and unknown else "") + "</p>") if missing else ""
     parts.append("<div><h2>Provenance</h2>" + kv_table(prov) + miss + "</div>")
     logfacts = {"file": str(d.path), "size": f"{d.size_bytes / 1e6:.2f} MB", "tunnel surface": notes["tunnel_surface"],
                 "map points shown": f"{notes['map_points']['shown']} of {notes['map_points']['total']} "
@@ -880,7 +886,8 @@ def flight_html(d: FlightData, world=None, given: Optional[Mapping] = None, summ
                    if not (e.source == "planner" and ROUTINE_PLANNER.match(e.text)))
     parts.append(f"<h2>Events</h2><p>{len(d.events)} events ({routine} routine re-plans not listed).</p>"
                  f"<table id='events'><tr><th>t [s]</th><th>source</th><th>level</th><th>message</th></tr>{rows}</table>")
-    info = {"success": outcome["success"], "reason": outcome["reason"], "collisions": len(outcome["collisions"]),
+    info = {"success": outcome["success"], "refused": outcome["refused"], "reason": outcome["reason"],
+            "collisions": len(outcome["collisions"]),
             "refusals": len(outcome["refusals"]), "title": title,
             "scene_traces": [tr.name for tr in scene.data], "time_traces": [tr.name for tr in times.data],
             "tunnel_surface": notes["tunnel_surface"], "map_points": notes["map_points"],

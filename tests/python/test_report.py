@@ -340,6 +340,35 @@ def test_log_decoding_matches_the_flight(out_dir):
     assert [e.text for e in d.events] == [e[2] for e in r.events]
 
 
+def test_outcome_from_the_supervisor_events():
+    """Success, failure, collision and refusal as the log's events tell them (no browser)."""
+    from dapcf.report import Event, FlightData, flight_outcome, flight_title
+
+    def data(*texts):
+        d = FlightData(path=Path("f.mcap"), size_bytes=0)
+        d.t_s = np.array([0.0, 1.0, 2.0])
+        d.p_true = d.p_est = np.array([[0.0, 0, 0.3], [1.0, 0, 0.3], [2.0, 0, 0.3]])
+        d.events = [Event(0.0, "supervisor", "INFO", "mission start: tunnel narrow")] + [
+            Event(t, src, "INFO", x) for t, (src, x) in zip((1.0, 1.5, 2.0, 2.0), texts)]
+        return d
+
+    ok = flight_outcome(data(("supervisor", "land -> landed: touchdown"), ("supervisor", "done: mission complete")))
+    assert ok["success"] and not ok["collisions"] and not ok["refusals"]
+    hit = flight_outcome(data(("supervisor", "traverse -> aborted: collision"),
+                              ("supervisor", "abort: collision at (1.5, 0.25, 0.3), penetration 0.002 m")))
+    assert not hit["success"] and hit["aborted"] and len(hit["collisions"]) == 1
+    assert hit["collisions"][0]["point"] == [1.5, 0.25, 0.3]
+    ref = data(("supervisor", "no passage: free width 0.150 m, needs 0.310 m"),
+               ("supervisor", "traverse -> hold: no passage: backing off"),
+               ("supervisor", "done: refused: no passage: free width 0.150 m, needs 0.310 m"))
+    out = flight_outcome(ref)
+    assert out["refused"] and not out["success"] and len(out["refusals"]) == 1
+    assert out["refusals"][0]["point"] == [1.0, 0.0, 0.3]  # where the vehicle was when it refused
+    assert flight_title(ref, out).startswith("Flight narrow: REFUSED: refused: no passage")
+    cut = flight_outcome(data(("supervisor", "takeoff -> approach: take-off complete")))
+    assert not cut["success"] and "without the flight's outcome" in cut["reason"]
+
+
 def test_batch_page_in_the_browser(browser, out_dir):
     from dapcf.experiments import batches
     from dapcf.experiments.tasks import run_task
