@@ -515,5 +515,36 @@ TEST(World, EveryQueryIsBitIdenticalToTheRecordedGolden) {
   EXPECT_TRUE(same) << "World queries changed; checksums now:\n" << now.str();
 }
 
+
+TEST(World, TunnelsBuildOnTheirCorridor) {
+  TunnelSpec spec = compound();
+  const World w(spec);
+  ASSERT_NE(w.corridor(), nullptr);
+  EXPECT_EQ(w.sharedCorridor().get(), w.corridor());
+  const Corridor c(spec.corridor());
+  EXPECT_EQ(c.pieces().size(), spec.pieces.size());
+  EXPECT_EQ(w.tunnelLength(), c.length());
+  std::mt19937_64 rng(2);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int i = 0; i < 100; ++i) {
+    const double s = c.length() * 0.5 * (1.0 + u(rng));
+    EXPECT_EQ(w.centerlinePoint(s), c.centerlinePoint(s));
+    EXPECT_EQ(w.centerlineTangent(s), c.centerlineTangent(s));
+    EXPECT_EQ(w.crossSectionSize(s), c.crossSectionSize(s));
+    const Vec3 p = c.centerlinePoint(s) + 0.3 * Vec3(u(rng), u(rng), u(rng));
+    EXPECT_EQ(w.project(p).lateral_m, c.project(p).lateral_m);
+  }
+  EXPECT_EQ(World(wallRoom()).corridor(), nullptr);
+  EXPECT_FALSE(World(wallRoom()).exitPoint().allFinite());
+  // The world's own checks stay with the tunnel: the corridor knows no openings or ground.
+  spec.openings[0].s_end_m = 100.0;
+  EXPECT_EQ(fieldOf([&] { spec.validate(); }), "openings[0].s_end_m");
+  EXPECT_EQ(fieldOf([&] { spec.corridor().validate(); }), "<no error>");
+  TunnelSpec down = climbing();
+  down.ground_outside = true;
+  EXPECT_EQ(fieldOf([&] { down.validate(); }), "pieces");
+  EXPECT_EQ(fieldOf([&] { down.corridor().validate(); }), "<no error>");
+}
+
 }  // namespace
 }  // namespace dapcf
