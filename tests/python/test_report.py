@@ -19,8 +19,7 @@ import pytest
 CHROMIUM = next((p for p in ("/usr/lib/chromium/chromium", shutil.which("chromium") or "") if p and os.access(p, os.X_OK)),
                 None)
 CHROMEDRIVER = shutil.which("chromedriver")
-pytestmark = pytest.mark.skipif(CHROMIUM is None or CHROMEDRIVER is None,
-                                reason="Debian's chromium and chromium-driver are not installed (scripts/setup.sh)")
+NO_BROWSER = "Debian's chromium and chromium-driver are not installed (scripts/setup.sh)"
 
 # A tunnel whose floor climbs 0.2 m after the entry; the planner fails on the upper level, the
 # vehicle holds, then lands towards the entry's floor height and meets the raised floor at its
@@ -69,6 +68,8 @@ def out_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def browser():
+    if CHROMIUM is None or CHROMEDRIVER is None:  # only the browser tests skip
+        pytest.skip(NO_BROWSER)
     from selenium import webdriver
     from selenium.webdriver.chrome.options import Options
     from selenium.webdriver.chrome.service import Service
@@ -308,7 +309,11 @@ def test_report_cli_bad_input(good_flight, out_dir, capsys):
     assert r.returncode == 2 and r.stderr.strip() == f"dapcf.report: {text}: not an MCAP file"
     assert _run("dapcf.report", "--help").returncode == 0
     r = _run("dapcf.fly", "--tunnel", "straight", "--report", str(out_dir / "nodir" / "x.html"))
-    assert r.returncode == 2 and "--report: no such directory" in r.stderr
+    assert r.returncode == 2 and "--report: no such directory" in r.stderr  # checked before the flight
+    from dapcf.experiments.cli import main as experiments
+
+    assert experiments(["tunnels", "--report", str(out_dir / "nodir" / "x.html")]) == 2
+    assert "--report: no such directory" in capsys.readouterr().err
 
 
 def test_truncated_log_still_gives_a_page(good_flight, out_dir):
