@@ -773,7 +773,8 @@ def time_figure(d: FlightData, outcome: Mapping):
         "shapes": shapes,
         "xaxis": {"title": {"text": "time [s]"}, "anchor": yax[rows[-1]], "showspikes": True, "spikemode": "across",
                   "spikethickness": 1, "spikedash": "solid", "spikecolor": "#888",
-                  "range": [float(t[0]), float(t[-1])] if len(t) else None},
+                  # a little past the end, so that a collision at the last sample shows
+                  "range": [float(t[0]), float(t[-1]) + 0.01 * float(t[-1] - t[0])] if len(t) else None},
     }
     for name, label, _w in TIME_ROWS:
         key = "yaxis" if yax[name] == "y" else "yaxis" + yax[name][1:]
