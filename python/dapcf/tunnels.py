@@ -17,6 +17,8 @@ from . import config
 from ._core import (
     BoxSpec,
     ConfigError,
+    Corridor,
+    CorridorSpec,
     FanSpec,
     OpeningSpec,
     ProfilePoint,
@@ -90,6 +92,21 @@ def load_tunnel(name_or_file: PathLike) -> TunnelSpec:
     """A validated ``TunnelSpec`` from a preset name (``straight``, ``sloped``, ``curved``) or a file."""
     path = _resolve(name_or_file, TUNNEL_DIR, "tunnel")
     return tunnel_from_mapping(config.load_yaml(path), "tunnel")
+
+
+def load_corridor(name_or_file: PathLike) -> Corridor:
+    """The ``Corridor`` (centre line, projection, cross-section) of a tunnel preset or file.
+
+    The file is a tunnel file: its simulated-world fields (``boxes``, ``fans``, ``openings``,
+    ``ground_outside``, ``name``) are allowed and left out, the corridor's fields are checked as
+    for a tunnel, and any other key is an error (``tunnel.bogus: unknown field``).
+    """
+    path = _resolve(name_or_file, TUNNEL_DIR, "tunnel")
+    data = config.load_yaml(path)
+    world_only = set(config._fields(TunnelSpec)) - set(config._fields(CorridorSpec))
+    corridor = {k: v for k, v in data.items() if k not in world_only}
+    spec = _build(CorridorSpec, {"pieces": TunnelPiece, "profile": ProfilePoint}, corridor, "tunnel")
+    return Corridor(spec)
 
 
 def load_scene(name_or_file: PathLike) -> RoomSpec:

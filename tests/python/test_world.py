@@ -159,3 +159,80 @@ def test_lidar_and_collision_bindings():
     touch = _core.VehicleState.hover(np.array([1.8, 0.3 - vp.collision_radius_m + 0.005, 0.3]), 2.5)
     rep = cc.step(1.0, touch)
     assert rep.collided and rep.penetration_m == pytest.approx(0.005, abs=5e-4)
+
+
+@pytest.mark.parametrize("name", ["straight", "sloped", "curved"])
+def test_load_corridor_matches_the_world_of_the_same_file(name):
+    c = tunnels.load_corridor(name)
+    assert isinstance(c, _core.Corridor)
+    w = tunnels.make_world(tunnel=name)
+    assert c.length == w.tunnel_length
+    for s in np.linspace(-0.5, c.length + 0.5, 23):
+        assert np.array_equal(c.centerline_point(s), w.centerline_point(s))
+        assert np.array_equal(c.centerline_tangent(s), w.centerline_tangent(s))
+        assert np.array_equal(c.cross_section_size(s), w.cross_section_size(s))
+    p = np.asarray(w.centerline_point(1.2)) + np.array([0.05, -0.1, 0.07])
+    a, b = c.project(p), w.project(p)
+    assert (a.s_m, a.lateral_m, a.height_m, a.vertical_offset_m) == (b.s_m, b.lateral_m, b.height_m,
+                                                                     b.vertical_offset_m)
+    assert np.array_equal(c.entry_point, w.entry_point) and np.array_equal(c.exit_point, w.exit_point)
+
+
+def test_load_corridor_leaves_out_the_simulated_world(tmp_path):
+    # Boxes, fans and openings belong to the simulated world: allowed, not part of the corridor,
+    # not even checked against it (this opening runs past the tunnel's end).
+    f = tmp_path / "site.yaml"
+    f.write_text(
+        "name: site\n"
+        "heading_deg: 90.0\n"
+        "pieces:\n  - {kind: straight, length_m: 2.0}\n  - {kind: arc, radius_m: 1.5, angle_deg: 90, turn: right}\n"
+        "profile:\n  - {s_m: 0.0, width_m: 0.8, height_m: 1.0}\n  - {s_m: 2.0, width_m: 0.5, height_m: 0.8}\n"
+        "boxes:\n  - {min_m: [3.0, -0.4, 0.0], max_m: [3.2, -0.2, 0.3]}\n"
+        "fans:\n  - {position_m: [0.0, 1.0, 0.5], axis: [1.0, 0.0, 0.0]}\n"
+        "openings:\n  - {side: left, s_start_m: 3.0, s_end_m: 9.0}\n"
+        "ground_outside: false\n"
+    )
+    c = tunnels.load_corridor(f)
+    assert c.length == pytest.approx(2.0 + 1.5 * math.pi / 2)
+    assert np.allclose(c.centerline_point(1.0), [0.0, 1.0, 0.45], atol=1e-12)  # heading +y, h(1) = 0.9
+    assert np.allclose(c.exit_point, [1.5, 3.5, 0.4], atol=1e-12)  # turned right, now heading +x
+    assert np.allclose(c.centerline_tangent(c.length), [1.0, 0.0, 0.0], atol=1e-12)
+    assert np.allclose(c.cross_section_size(1.0), [0.65, 0.9])
+    t = c.project(np.array([1.5 + 1.0, 3.5 + 0.1, 0.3]))  # beyond the exit, 0.1 m to the left
+    assert t.s_m == pytest.approx(c.length + 1.0) and t.lateral_m == pytest.approx(0.1)
+    assert t.height_m == pytest.approx(0.3)
+    with pytest.raises(ConfigError, match=r"^tunnel\.openings\[0\]\.s_end_m"):
+        tunnels.load_tunnel(f)  # the world does check it
+
+
+@pytest.mark.parametrize(
+    "text, field",
+    [
+        ("bogus: 1\n", "tunnel.bogus"),
+        ("pieces:\n  - {kind: arc, radius_m: 0.2, angle_deg: 90}\n", "tunnel.pieces[0].radius_m"),
+        ("pieces:\n  - {kind: straight, length_m: 3, colour: red}\n", "tunnel.pieces[0].colour"),
+        ("profile:\n  - {s_m: 1.0}\n  - {s_m: 0.5}\n", "tunnel.profile[1].s_m"),
+        ("height_m: 0\n", "tunnel.height_m"),
+    ],
+)
+def test_load_corridor_names_the_bad_field(tmp_path, text, field):
+    f = tmp_path / "bad.yaml"
+    f.write_text(text)
+    with pytest.raises(ConfigError) as e:
+        tunnels.load_corridor(f)
+    assert str(e.value).startswith(field + ":"), str(e.value)
+
+
+def test_world_and_tunnel_spec_give_their_corridor():
+    spec = tunnels.load_tunnel("curved")
+    w = _core.World(spec)
+    c = w.corridor()
+    del w  # the corridor is shared, not borrowed from the world
+    d = _core.Corridor(spec)
+    assert c.length == d.length == _core.Corridor(spec.corridor()).length
+    assert np.array_equal(c.centerline_point(1.0), d.centerline_point(1.0))
+    assert tunnels.make_world(scene="wall-room").corridor() is None
+    cs = _core.CorridorSpec()
+    cs.width_m = -1.0
+    with pytest.raises(ConfigError, match="^width_m"):
+        _core.Corridor(cs)
