@@ -1,5 +1,6 @@
 // dapcf._core: the inner INDI rate loop (control layer).
 #include "dapcf/control/indi_rate_loop.hpp"
+#include "params_binding.hpp"
 #include "registry.hpp"
 
 namespace py = pybind11;
@@ -9,14 +10,7 @@ DAPCF_BINDING(40, control_indi) {
   py::enum_<RateLoopMode>(m, "RateLoopMode")
       .value("indi", RateLoopMode::kIndi)
       .value("pass_through", RateLoopMode::kPassThrough);
-  py::class_<IndiParams>(m, "IndiParams", "Inner INDI rate loop (paper §III-B)")
-      .def(py::init<>())
-      .def_readwrite("mode", &IndiParams::mode)
-      .def_readwrite("rate_gain_1_s", &IndiParams::rate_gain_1_s)
-      .def_readwrite("use_acceleration_feedforward", &IndiParams::use_acceleration_feedforward)
-      .def_readwrite("yaw_rate_max_rad_s", &IndiParams::yaw_rate_max_rad_s)
-      .def_readwrite("angular_accel_max_rad_s2", &IndiParams::angular_accel_max_rad_s2)
-      .def("validate", &IndiParams::validate);
+  bindParams<IndiParams>(m, "IndiParams", "Inner INDI rate loop (paper §III-B)");
   py::class_<IndiRateLoop>(m, "IndiRateLoop")
       .def(py::init<const VehicleParams&, const IndiParams&>(), py::arg("vehicle"), py::arg("params"))
       .def("reset", &IndiRateLoop::reset)

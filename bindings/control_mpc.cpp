@@ -5,6 +5,7 @@
 #include "../bench/mpc_scenarios.hpp"
 #include "dapcf/control/mdnmpc.hpp"
 #include "dapcf/control/mpc_solver.hpp"
+#include "params_binding.hpp"
 #include "registry.hpp"
 
 namespace py = pybind11;
@@ -60,36 +61,9 @@ py::dict closedLoop(const std::string& scenario, const MdnmpcParams& params, con
 }  // namespace
 
 DAPCF_BINDING(45, control_mpc) {
-  py::class_<MpcParams>(m, "MpcParams", "MDNMPC optimal control problem (paper §III-B, Table II)")
-      .def(py::init<>())
-      .def_readwrite("horizon_steps", &MpcParams::horizon_steps)
-      .def_readwrite("dt_s", &MpcParams::dt_s)
-      .def_readwrite("rk4_substeps", &MpcParams::rk4_substeps)
-      .def_readwrite("q_position", &MpcParams::q_position)
-      .def_readwrite("q_attitude", &MpcParams::q_attitude)
-      .def_readwrite("q_velocity", &MpcParams::q_velocity)
-      .def_readwrite("q_rate", &MpcParams::q_rate)
-      .def_readwrite("q_thrust", &MpcParams::q_thrust)
-      .def_readwrite("q_input", &MpcParams::q_input)
-      .def_readwrite("yaw_rate_penalty", &MpcParams::yaw_rate_penalty)
-      .def_readwrite("rti_iterations_per_sample", &MpcParams::rti_iterations_per_sample)
-      .def_readwrite("qp_max_iterations", &MpcParams::qp_max_iterations)
-      .def_readwrite("qp_tolerance", &MpcParams::qp_tolerance)
-      .def_readwrite("ipopt_max_iter", &MpcParams::ipopt_max_iter)
-      .def_readwrite("ipopt_exact_hessian", &MpcParams::ipopt_exact_hessian)
-      .def_readwrite("ipopt_max_wall_time_s", &MpcParams::ipopt_max_wall_time_s)
-      .def_readwrite("ipopt_tolerance", &MpcParams::ipopt_tolerance)
-      .def_readwrite("fallback_max_steps", &MpcParams::fallback_max_steps)
-      .def("validate", &MpcParams::validate);
+  bindParams<MpcParams>(m, "MpcParams", "MDNMPC optimal control problem (paper §III-B, Table II)");
 
-  py::class_<MdnmpcParams>(m, "MdnmpcParams", "MDNMPC controller component")
-      .def(py::init<>())
-      .def_readwrite("mpc", &MdnmpcParams::mpc)
-      .def_readwrite("solver", &MdnmpcParams::solver)
-      .def_readwrite("use_disturbance_estimate", &MdnmpcParams::use_disturbance_estimate)
-      .def_readwrite("use_torque_estimate", &MdnmpcParams::use_torque_estimate)
-      .def_readwrite("rate_lookahead_s", &MdnmpcParams::rate_lookahead_s)
-      .def("validate", &MdnmpcParams::validate);
+  bindParams<MdnmpcParams>(m, "MdnmpcParams", "MDNMPC controller component");
 
   py::class_<MdnmpcOutput>(m, "MdnmpcOutput")
       .def(py::init<>())

@@ -5,17 +5,14 @@
 #include "dapcf/estimation/dual_loop_observer.hpp"
 #include "dapcf/estimation/force_observer.hpp"
 #include "dapcf/estimation/torque_observer.hpp"
+#include "params_binding.hpp"
 #include "registry.hpp"
 
 namespace py = pybind11;
 using namespace dapcf;
 
 DAPCF_BINDING(30, estimation) {
-  py::class_<ButterworthParams>(m, "ButterworthParams", "Second-order Butterworth low-pass (bilinear, pre-warped)")
-      .def(py::init<>())
-      .def_readwrite("cutoff_hz", &ButterworthParams::cutoff_hz)
-      .def_readwrite("sample_rate_hz", &ButterworthParams::sample_rate_hz)
-      .def("validate", &ButterworthParams::validate);
+  bindParams<ButterworthParams>(m, "ButterworthParams", "Second-order Butterworth low-pass (bilinear, pre-warped)");
   m.def("butterworth_settling_time_5pct", &butterworthSettlingTime5pct, py::arg("cutoff_hz"),
         "Time after which a step response stays within 5 %: 0.466 / cutoff_hz");
 
@@ -26,35 +23,10 @@ DAPCF_BINDING(30, estimation) {
       .def("step", [](ButterworthLowPass<3>& f, const Vec3& x) { return Vec3(f.step(x)); }, py::arg("x"))
       .def_property_readonly("value", [](const ButterworthLowPass<3>& f) { return Vec3(f.value()); });
 
-  py::class_<ForceObserverParams>(m, "ForceObserverParams", "Outer INDI force observer, paper eq. (outer)")
-      .def(py::init<>())
-      .def_readwrite("cutoff_hz", &ForceObserverParams::cutoff_hz)
-      .def_readwrite("max_force_N", &ForceObserverParams::max_force_N)
-      .def("validate", &ForceObserverParams::validate);
-  py::class_<TorqueObserverParams>(m, "TorqueObserverParams", "Inner INDI torque observer, paper eq. (inner)")
-      .def(py::init<>())
-      .def_readwrite("cutoff_hz", &TorqueObserverParams::cutoff_hz)
-      .def_readwrite("max_torque_Nm", &TorqueObserverParams::max_torque_Nm)
-      .def("validate", &TorqueObserverParams::validate);
-  py::class_<DisturbanceIntensityParams>(m, "DisturbanceIntensityParams",
-                                         "d = w_f |f| + w_tau |tau| and its sliding-window peak")
-      .def(py::init<>())
-      .def_readwrite("force_weight", &DisturbanceIntensityParams::force_weight)
-      .def_readwrite("torque_weight_1_m", &DisturbanceIntensityParams::torque_weight_1_m)
-      .def_readwrite("window_s", &DisturbanceIntensityParams::window_s)
-      .def_readwrite("max_sample_rate_hz", &DisturbanceIntensityParams::max_sample_rate_hz)
-      .def("validate", &DisturbanceIntensityParams::validate);
-  py::class_<ObserverParams>(m, "ObserverParams", "Dual-loop INDI observers, paper §III-B")
-      .def(py::init<>())
-      .def_readwrite("step_rate_hz", &ObserverParams::step_rate_hz)
-      .def_readwrite("force", &ObserverParams::force)
-      .def_readwrite("torque", &ObserverParams::torque)
-      .def_readwrite("intensity", &ObserverParams::intensity)
-      .def_readwrite("average_imu", &ObserverParams::average_imu)
-      .def_readwrite("propagate_attitude", &ObserverParams::propagate_attitude)
-      .def_readwrite("calibration_duration_s", &ObserverParams::calibration_duration_s)
-      .def_readwrite("sensor_timeout_s", &ObserverParams::sensor_timeout_s)
-      .def("validate", &ObserverParams::validate);
+  bindParams<ForceObserverParams>(m, "ForceObserverParams", "Outer INDI force observer, paper eq. (outer)");
+  bindParams<TorqueObserverParams>(m, "TorqueObserverParams", "Inner INDI torque observer, paper eq. (inner)");
+  bindParams<DisturbanceIntensityParams>(m, "DisturbanceIntensityParams", "d = w_f |f| + w_tau |tau| and its sliding-window peak");
+  bindParams<ObserverParams>(m, "ObserverParams", "Dual-loop INDI observers, paper §III-B");
 
   py::class_<ObserverOutput>(m, "ObserverOutput")
       .def(py::init<>())

@@ -1,4 +1,4 @@
-// dapcf._core: the vehicle link (issue 9). ExternalVehicle is the runtime side of a MAVLink
+// dapcf._core: the vehicle link. ExternalVehicle is the runtime side of a MAVLink
 // vehicle; CompanionLink feeds it from its own C++ threads (python/dapcf/link.py sets it up);
 // MavlinkSimVehicle serves a SimulatedVehicle as a MAVLink vehicle (python/dapcf/vehicle.py).
 #include <pybind11/functional.h>
@@ -9,11 +9,12 @@
 #include <vector>
 
 #include "dapcf/core/error.hpp"
-#include "dapcf/runtime/companion_link.hpp"
-#include "dapcf/runtime/external_vehicle.hpp"
-#include "dapcf/runtime/link_protocol.hpp"
-#include "dapcf/runtime/mavlink_sim_vehicle.hpp"
+#include "dapcf/link/companion_link.hpp"
+#include "dapcf/link/external_vehicle.hpp"
+#include "dapcf/link/link_protocol.hpp"
+#include "dapcf/link/mavlink_sim_vehicle.hpp"
 #include "dapcf/runtime/simulated_vehicle.hpp"
+#include "params_binding.hpp"
 #include "registry.hpp"
 
 namespace py = pybind11;
@@ -109,14 +110,7 @@ py::dict countersDict(const LinkCounters& c) {
 }  // namespace
 
 DAPCF_BINDING(85, link) {
-  py::class_<ExternalVehicleParams>(m, "ExternalVehicleParams")
-      .def(py::init<>())
-      .def_readwrite("imu_queue_capacity", &ExternalVehicleParams::imu_queue_capacity)
-      .def_readwrite("rotor_speed_queue_capacity", &ExternalVehicleParams::rotor_speed_queue_capacity)
-      .def_readwrite("odometry_queue_capacity", &ExternalVehicleParams::odometry_queue_capacity)
-      .def_readwrite("max_scan_points", &ExternalVehicleParams::max_scan_points)
-      .def_readwrite("max_future_stamp_s", &ExternalVehicleParams::max_future_stamp_s)
-      .def("validate", &ExternalVehicleParams::validate);
+  bindParams<ExternalVehicleParams>(m, "ExternalVehicleParams");
   py::class_<ExternalVehicleStats>(m, "ExternalVehicleStats")
       .def_readonly("imu_pushed", &ExternalVehicleStats::imu_pushed)
       .def_readonly("rotor_speed_pushed", &ExternalVehicleStats::rotor_speed_pushed)
@@ -302,22 +296,7 @@ DAPCF_BINDING(85, link) {
   py::enum_<LinkCommandMode>(m, "LinkCommandMode")
       .value("rotor", LinkCommandMode::kRotor)
       .value("attitude", LinkCommandMode::kAttitude);
-  py::class_<CompanionLinkParams>(m, "CompanionLinkParams")
-      .def(py::init<>())
-      .def_readwrite("vehicle_host", &CompanionLinkParams::vehicle_host)
-      .def_readwrite("vehicle_port", &CompanionLinkParams::vehicle_port)
-      .def_readwrite("bind_host", &CompanionLinkParams::bind_host)
-      .def_readwrite("bind_port", &CompanionLinkParams::bind_port)
-      .def_readwrite("mode", &CompanionLinkParams::mode)
-      .def_readwrite("command_rate_hz", &CompanionLinkParams::command_rate_hz)
-      .def_readwrite("telemetry_timeout_s", &CompanionLinkParams::telemetry_timeout_s)
-      .def_readwrite("timesync_rate_hz", &CompanionLinkParams::timesync_rate_hz)
-      .def_readwrite("heartbeat_rate_hz", &CompanionLinkParams::heartbeat_rate_hz)
-      .def_readwrite("allow_unsigned_telemetry", &CompanionLinkParams::allow_unsigned_telemetry)
-      .def_readwrite("attitude_rate_time_constant_s", &CompanionLinkParams::attitude_rate_time_constant_s)
-      .def_readwrite("round_trip_capacity", &CompanionLinkParams::round_trip_capacity)
-      .def_readwrite("realtime_priority", &CompanionLinkParams::realtime_priority)
-      .def("validate", &CompanionLinkParams::validate);
+  bindParams<CompanionLinkParams>(m, "CompanionLinkParams");
 
   py::class_<CompanionLink>(m, "CompanionLink",
                             "Companion side of the MAVLink link: its own receive/transmit threads feed an ExternalVehicle")
@@ -372,41 +351,8 @@ DAPCF_BINDING(85, link) {
   // ---- vehicle side --------------------------------------------------------------------------
   py::enum_<VehicleFailsafe>(m, "VehicleFailsafe").value("land", VehicleFailsafe::kLand).value("cut", VehicleFailsafe::kCut);
   py::enum_<SimFirmware>(m, "SimFirmware").value("lua", SimFirmware::kLuaScript).value("stock", SimFirmware::kStock);
-  py::class_<RatePidParams>(m, "RatePidParams", "One axis of the stock rate loop (ArduPilot ATC_RAT_* units)")
-      .def(py::init<>())
-      .def_readwrite("p", &RatePidParams::p)
-      .def_readwrite("i", &RatePidParams::i)
-      .def_readwrite("d", &RatePidParams::d)
-      .def_readwrite("ff", &RatePidParams::ff)
-      .def_readwrite("imax", &RatePidParams::imax)
-      .def_readwrite("fltt_hz", &RatePidParams::fltt_hz)
-      .def_readwrite("flte_hz", &RatePidParams::flte_hz)
-      .def_readwrite("fltd_hz", &RatePidParams::fltd_hz)
-      .def("validate", &RatePidParams::validate, py::arg("prefix"));
-  py::class_<MavlinkSimVehicleParams>(m, "MavlinkSimVehicleParams")
-      .def(py::init<>())
-      .def_readwrite("host", &MavlinkSimVehicleParams::host)
-      .def_readwrite("port", &MavlinkSimVehicleParams::port)
-      .def_readwrite("command_timeout_s", &MavlinkSimVehicleParams::command_timeout_s)
-      .def_readwrite("failsafe", &MavlinkSimVehicleParams::failsafe)
-      .def_readwrite("imu_rate_hz", &MavlinkSimVehicleParams::imu_rate_hz)
-      .def_readwrite("attitude_rate_hz", &MavlinkSimVehicleParams::attitude_rate_hz)
-      .def_readwrite("heartbeat_rate_hz", &MavlinkSimVehicleParams::heartbeat_rate_hz)
-      .def_readwrite("ack_every", &MavlinkSimVehicleParams::ack_every)
-      .def_readwrite("max_peers", &MavlinkSimVehicleParams::max_peers)
-      .def_readwrite("peer_timeout_s", &MavlinkSimVehicleParams::peer_timeout_s)
-      .def_readwrite("allow_unsigned_ids", &MavlinkSimVehicleParams::allow_unsigned_ids)
-      .def_readwrite("hold_p_W", &MavlinkSimVehicleParams::hold_p_W)
-      .def_readwrite("hold_yaw_rad", &MavlinkSimVehicleParams::hold_yaw_rad)
-      .def_readwrite("ground_z_m", &MavlinkSimVehicleParams::ground_z_m)
-      .def_readwrite("max_catchup_steps", &MavlinkSimVehicleParams::max_catchup_steps)
-      .def_readwrite("realtime_priority", &MavlinkSimVehicleParams::realtime_priority)
-      .def_readwrite("firmware", &MavlinkSimVehicleParams::firmware)
-      .def_readwrite("rate_roll", &MavlinkSimVehicleParams::rate_roll)
-      .def_readwrite("rate_pitch", &MavlinkSimVehicleParams::rate_pitch)
-      .def_readwrite("rate_yaw", &MavlinkSimVehicleParams::rate_yaw)
-      .def_readwrite("max_body_rate_rad_s", &MavlinkSimVehicleParams::max_body_rate_rad_s)
-      .def("validate", &MavlinkSimVehicleParams::validate);
+  bindParams<RatePidParams>(m, "RatePidParams", "One axis of the stock rate loop (ArduPilot ATC_RAT_* units)");
+  bindParams<MavlinkSimVehicleParams>(m, "MavlinkSimVehicleParams");
 
   py::class_<MavlinkSimVehicle>(m, "MavlinkSimVehicle",
                                 "A SimulatedVehicle served as a MAVLink vehicle (physics and receive threads in C++)")

@@ -4,6 +4,7 @@
 #include "dapcf/model/dynamics.hpp"
 #include "dapcf/model/flatness.hpp"
 #include "dapcf/model/trajectory.hpp"
+#include "params_binding.hpp"
 #include "registry.hpp"
 
 namespace py = pybind11;
@@ -14,25 +15,7 @@ DAPCF_BINDING(10, model) {
       .value("thrust_lag", MotorModel::kThrustLag)
       .value("speed_lag", MotorModel::kSpeedLag);
 
-  py::class_<VehicleParams>(m, "VehicleParams", "Vehicle of paper Table I plus DESIGN §2 defaults")
-      .def(py::init<>())
-      .def_readwrite("mass_kg", &VehicleParams::mass_kg)
-      .def_readwrite("inertia_kg_m2", &VehicleParams::inertia_kg_m2)
-      .def_readwrite("yaw_torque_coeff_m", &VehicleParams::yaw_torque_coeff_m)
-      .def_readwrite("motor_time_constant_s", &VehicleParams::motor_time_constant_s)
-      .def_readwrite("arm_length_m", &VehicleParams::arm_length_m)
-      .def_readwrite("thrust_coeff_N_per_rpm2", &VehicleParams::thrust_coeff_N_per_rpm2)
-      .def_readwrite("rotor_drag_kg_s", &VehicleParams::rotor_drag_kg_s)
-      .def_readwrite("rotor_thrust_min_N", &VehicleParams::rotor_thrust_min_N)
-      .def_readwrite("rotor_thrust_max_N", &VehicleParams::rotor_thrust_max_N)
-      .def_readwrite("yaw_rate_max_rad_s", &VehicleParams::yaw_rate_max_rad_s)
-      .def_readwrite("propeller_radius_m", &VehicleParams::propeller_radius_m)
-      .def_readwrite("rotor_plane_offset_m", &VehicleParams::rotor_plane_offset_m)
-      .def_readwrite("collision_radius_m", &VehicleParams::collision_radius_m)
-      .def_readwrite("collision_height_m", &VehicleParams::collision_height_m)
-      .def_readwrite("gravity_m_s2", &VehicleParams::gravity_m_s2)
-      .def_readwrite("motor_model", &VehicleParams::motor_model)
-      .def("validate", &VehicleParams::validate)
+  bindParams<VehicleParams>(m, "VehicleParams", "Vehicle of paper Table I plus DESIGN §2 defaults")
       .def("hover_thrust_per_rotor_N", &VehicleParams::hoverThrustPerRotorN);
 
   py::class_<Allocation>(m, "Allocation", "Paper M_t: [T; tau] = M_t t, rotors FR, RL, FL, RR")
@@ -146,6 +129,12 @@ DAPCF_BINDING(10, model) {
       .def_property_readonly("end_time", &PolynomialTrajectory::endTime)
       .def_property_readonly("yaw", &PolynomialTrajectory::yaw)
       .def("sample", &PolynomialTrajectory::sample);
+  m.def("quintic_piece", &quinticPiece, py::arg("p0"), py::arg("v0"), py::arg("a0"), py::arg("p1"), py::arg("v1"),
+        py::arg("a1"), py::arg("duration_s"),
+        "The quintic Hermite piece matching position, velocity and acceleration at both ends");
+  m.def("rest_to_rest", &restToRest, py::arg("a"), py::arg("b"), py::arg("duration_s"), py::arg("t0_s") = 0.0,
+        py::arg("yaw_rad") = 0.0, "Rest-to-rest quintic from a to b");
+  m.def("hold_at", &holdAt, py::arg("p"), py::arg("t0_s"), py::arg("duration_s"), py::arg("yaw_rad") = 0.0);
 
   py::class_<ImuSample>(m, "ImuSample")
       .def(py::init<>())

@@ -1,21 +1,13 @@
 // dapcf._core: the standard observer profile of `python -m dapcf.bench observer` (runtime).
-#include "dapcf/runtime/observer_profile.hpp"
+#include "observer_profile_rig.hpp"
+#include "params_binding.hpp"
 #include "registry.hpp"
 
 namespace py = pybind11;
 using namespace dapcf;
 
 DAPCF_BINDING(70, observer_profile) {
-  py::class_<ObserverProfileParams>(m, "ObserverProfileParams")
-      .def(py::init<>())
-      .def_readwrite("seed", &ObserverProfileParams::seed)
-      .def_readwrite("use_indi", &ObserverProfileParams::use_indi)
-      .def_readwrite("include_tunnel", &ObserverProfileParams::include_tunnel)
-      .def_readwrite("tunnel_duration_s", &ObserverProfileParams::tunnel_duration_s)
-      .def_readwrite("timing_repeats", &ObserverProfileParams::timing_repeats)
-      .def_readwrite("observer", &ObserverProfileParams::observer)
-      .def_readwrite("indi", &ObserverProfileParams::indi)
-      .def("validate", &ObserverProfileParams::validate);
+  bindParams<ObserverProfileParams>(m, "ObserverProfileParams");
   py::class_<ObserverProfileResult>(m, "ObserverProfileResult")
       .def(py::init<>())
       .def_readonly("step_ns", &ObserverProfileResult::step_ns)

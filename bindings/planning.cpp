@@ -11,6 +11,7 @@
 #include "dapcf/planning/speed_scheduler.hpp"
 #include "dapcf/planning/trajectory_certifier.hpp"
 #include "dapcf/planning/voxel_grid.hpp"
+#include "params_binding.hpp"
 #include "registry.hpp"
 
 namespace py = pybind11;
@@ -62,14 +63,7 @@ DAPCF_BINDING(50, planning) {
       .def_property_readonly("max_distance", &ObstacleMap::maxDistance)
       .def_property_readonly("revision", &ObstacleMap::revision);
 
-  py::class_<VoxelGridParams>(m, "VoxelGridParams")
-      .def(py::init<>())
-      .def_readwrite("resolution_m", &VoxelGridParams::resolution_m)
-      .def_readwrite("origin_W", &VoxelGridParams::origin_W)
-      .def_readwrite("size_m", &VoxelGridParams::size_m)
-      .def_readwrite("max_distance_m", &VoxelGridParams::max_distance_m)
-      .def_readwrite("unknown_is_occupied", &VoxelGridParams::unknown_is_occupied)
-      .def("validate", &VoxelGridParams::validate);
+  bindParams<VoxelGridParams>(m, "VoxelGridParams");
   py::class_<VoxelGrid, ObstacleMap>(m, "VoxelGrid", "Dense voxel grid with an exact EDT")
       .def(py::init<const VoxelGridParams&>(), py::arg("params") = VoxelGridParams())
       .def("reset", &VoxelGrid::reset, py::arg("params"))
@@ -101,18 +95,7 @@ DAPCF_BINDING(50, planning) {
       .def_property_readonly("shape", [](const VoxelGrid& g) { return py::make_tuple(g.nx(), g.ny(), g.nz()); })
       .def("cell_centre", &VoxelGrid::cellCentre, py::arg("i"), py::arg("j"), py::arg("k"));
 
-  py::class_<OccupancyMapParams>(m, "OccupancyMapParams")
-      .def(py::init<>())
-      .def_readwrite("resolution_m", &OccupancyMapParams::resolution_m)
-      .def_readwrite("bounds_min_W", &OccupancyMapParams::bounds_min_W)
-      .def_readwrite("bounds_max_W", &OccupancyMapParams::bounds_max_W)
-      .def_readwrite("max_range_m", &OccupancyMapParams::max_range_m)
-      .def_readwrite("max_distance_m", &OccupancyMapParams::max_distance_m)
-      .def_readwrite("prob_hit", &OccupancyMapParams::prob_hit)
-      .def_readwrite("prob_miss", &OccupancyMapParams::prob_miss)
-      .def_readwrite("hysteresis_log_odds", &OccupancyMapParams::hysteresis_log_odds)
-      .def_readwrite("free_space_commit_scans", &OccupancyMapParams::free_space_commit_scans)
-      .def("validate", &OccupancyMapParams::validate);
+  bindParams<OccupancyMapParams>(m, "OccupancyMapParams");
   py::class_<OccupancyMap, ObstacleMap>(m, "OccupancyMap", "OctoMap + dynamicEDT3D distance field")
       .def(py::init<const OccupancyMapParams&>(), py::arg("params") = OccupancyMapParams())
       .def("reset", &OccupancyMap::reset, py::arg("params"))
@@ -133,16 +116,7 @@ DAPCF_BINDING(50, planning) {
       .def_readonly("reached_goal", &FrontEndResult::reached_goal)
       .def_readonly("path_length_m", &FrontEndResult::path_length_m)
       .def_readonly("expansions", &FrontEndResult::expansions);
-  py::class_<AStarParams>(m, "AStarParams")
-      .def(py::init<>())
-      .def_readwrite("required_clearance_m", &AStarParams::required_clearance_m)
-      .def_readwrite("preferred_clearance_m", &AStarParams::preferred_clearance_m)
-      .def_readwrite("clearance_weight", &AStarParams::clearance_weight)
-      .def_readwrite("max_expansions", &AStarParams::max_expansions)
-      .def_readwrite("max_detour_m", &AStarParams::max_detour_m)
-      .def_readwrite("prune_tolerance_m", &AStarParams::prune_tolerance_m)
-      .def_readwrite("max_segment_length_m", &AStarParams::max_segment_length_m)
-      .def("validate", &AStarParams::validate);
+  bindParams<AStarParams>(m, "AStarParams");
   py::class_<AStarFrontEnd>(m, "AStarFrontEnd", "Dynamic A* on the map's voxel grid")
       .def(py::init<const AStarParams&>(), py::arg("params") = AStarParams())
       .def("reset", &AStarFrontEnd::reset, py::arg("params"))
@@ -162,15 +136,7 @@ DAPCF_BINDING(50, planning) {
   py::enum_<OmplPlannerKind>(m, "OmplPlannerKind")
       .value("informed_rrt_star", OmplPlannerKind::kInformedRrtStar)
       .value("bit_star", OmplPlannerKind::kBitStar);
-  py::class_<OmplFrontEndParams>(m, "OmplFrontEndParams")
-      .def(py::init<>())
-      .def_readwrite("planner", &OmplFrontEndParams::planner)
-      .def_readwrite("time_limit_s", &OmplFrontEndParams::time_limit_s)
-      .def_readwrite("required_clearance_m", &OmplFrontEndParams::required_clearance_m)
-      .def_readwrite("range_m", &OmplFrontEndParams::range_m)
-      .def_readwrite("max_segment_length_m", &OmplFrontEndParams::max_segment_length_m)
-      .def_readwrite("simplify", &OmplFrontEndParams::simplify)
-      .def("validate", &OmplFrontEndParams::validate);
+  bindParams<OmplFrontEndParams>(m, "OmplFrontEndParams");
   py::class_<OmplFrontEnd>(m, "OmplFrontEnd", "OMPL Informed RRT* / BIT* front end")
       .def(py::init<const OmplFrontEndParams&>(), py::arg("params") = OmplFrontEndParams())
       .def("search",
@@ -206,23 +172,7 @@ DAPCF_BINDING(50, planning) {
       .def_readwrite("t_s", &SpeedLimitProfile::t_s)
       .def_readwrite("v_m_s", &SpeedLimitProfile::v_m_s)
       .def("at", [](const SpeedLimitProfile& p, double t) { return p.at(t); }, py::arg("t_s"));
-  py::class_<MincoParams>(m, "MincoParams")
-      .def(py::init<>())
-      .def_readwrite("weight_time", &MincoParams::weight_time)
-      .def_readwrite("weight_smoothness", &MincoParams::weight_smoothness)
-      .def_readwrite("weight_dynamics", &MincoParams::weight_dynamics)
-      .def_readwrite("weight_collision", &MincoParams::weight_collision)
-      .def_readwrite("a_max_m_s2", &MincoParams::a_max_m_s2)
-      .def_readwrite("j_max_m_s3", &MincoParams::j_max_m_s3)
-      .def_readwrite("safety_margin_m", &MincoParams::safety_margin_m)
-      .def_readwrite("samples_per_piece", &MincoParams::samples_per_piece)
-      .def_readwrite("penalty_smoothing", &MincoParams::penalty_smoothing)
-      .def_readwrite("limit_scale", &MincoParams::limit_scale)
-      .def_readwrite("max_iterations", &MincoParams::max_iterations)
-      .def_readwrite("rel_cost_tolerance", &MincoParams::rel_cost_tolerance)
-      .def_readwrite("grad_tolerance", &MincoParams::grad_tolerance)
-      .def_readwrite("memory", &MincoParams::memory)
-      .def("validate", &MincoParams::validate);
+  bindParams<MincoParams>(m, "MincoParams");
   py::class_<MincoInfo>(m, "MincoInfo")
       .def(py::init<>())
       .def_readonly("iterations", &MincoInfo::iterations)
@@ -255,13 +205,7 @@ DAPCF_BINDING(50, planning) {
            py::arg("v_max"), py::arg("t0_s") = 0.0, py::arg("yaw_rad") = 0.0,
            "via_points_W (M-1, 3), durations_s (M) -> (Status, PolynomialTrajectory, MincoInfo)");
 
-  py::class_<CertifierParams>(m, "CertifierParams")
-      .def(py::init<>())
-      .def_readwrite("collision_radius_m", &CertifierParams::collision_radius_m)
-      .def_readwrite("clearance_margin_m", &CertifierParams::clearance_margin_m)
-      .def_readwrite("limit_tolerance", &CertifierParams::limit_tolerance)
-      .def_readwrite("sample_dt_s", &CertifierParams::sample_dt_s)
-      .def("validate", &CertifierParams::validate);
+  bindParams<CertifierParams>(m, "CertifierParams");
   py::class_<KinematicLimits>(m, "KinematicLimits")
       .def(py::init<>())
       .def_readwrite("v_max", &KinematicLimits::v_max)
@@ -301,13 +245,7 @@ DAPCF_BINDING(50, planning) {
            py::arg("kinematics") = true, "-> (Status, CertificateReport)")
       .def_property_readonly("required_clearance", &TrajectoryCertifier::requiredClearance);
 
-  py::class_<SpeedSchedulerParams>(m, "SpeedSchedulerParams")
-      .def(py::init<>())
-      .def_readwrite("v_nom_m_s", &SpeedSchedulerParams::v_nom_m_s)
-      .def_readwrite("v_min_m_s", &SpeedSchedulerParams::v_min_m_s)
-      .def_readwrite("alpha_v", &SpeedSchedulerParams::alpha_v)
-      .def_readwrite("change_threshold_m_s", &SpeedSchedulerParams::change_threshold_m_s)
-      .def("validate", &SpeedSchedulerParams::validate);
+  bindParams<SpeedSchedulerParams>(m, "SpeedSchedulerParams");
   py::class_<SpeedLimit>(m, "SpeedLimit")
       .def(py::init<>())
       .def_readonly("t_s", &SpeedLimit::t_s)
@@ -334,19 +272,7 @@ DAPCF_BINDING(50, planning) {
       .value("replanned", PlannerEvent::kReplanned)
       .value("kept_last", PlannerEvent::kKeptLast)
       .value("stop_and_hover", PlannerEvent::kStopAndHover);
-  py::class_<PlannerParams>(m, "PlannerParams")
-      .def(py::init<>())
-      .def_readwrite("front_end", &PlannerParams::front_end)
-      .def_readwrite("astar", &PlannerParams::astar)
-      .def_readwrite("ompl", &PlannerParams::ompl)
-      .def_readwrite("minco", &PlannerParams::minco)
-      .def_readwrite("certifier", &PlannerParams::certifier)
-      .def_readwrite("retime_threshold_m_s", &PlannerParams::retime_threshold_m_s)
-      .def_readwrite("initial_speed_fraction", &PlannerParams::initial_speed_fraction)
-      .def_readwrite("min_piece_duration_s", &PlannerParams::min_piece_duration_s)
-      .def_readwrite("max_attempts", &PlannerParams::max_attempts)
-      .def_readwrite("goal_tolerance_m", &PlannerParams::goal_tolerance_m)
-      .def("validate", &PlannerParams::validate);
+  bindParams<PlannerParams>(m, "PlannerParams");
   py::class_<PlannerOutput>(m, "PlannerOutput")
       .def(py::init<>())
       .def_readonly("event", &PlannerOutput::event)

@@ -1,7 +1,11 @@
 // dapcf._core: runtime layer (flight parameters, the flying system, its recorder).
 #include <pybind11/numpy.h>
 
+#include <cmath>
+
+#include "dapcf/core/error.hpp"
 #include "dapcf/runtime/flight_system.hpp"
+#include "params_binding.hpp"
 #include "registry.hpp"
 
 namespace py = pybind11;
@@ -59,6 +63,72 @@ py::dict telemetryArrays(const std::vector<TelemetryRecord>& r) {
   d["mpc_status"] = scalar(r, &TelemetryRecord::mpc_status);
   d["mpc_iterations"] = scalar(r, &TelemetryRecord::mpc_iterations);
   d["controller"] = scalar(r, &TelemetryRecord::controller);
+  d["rate_loop_status"] = scalar(r, &TelemetryRecord::rate_loop_status);
+  d["vehicle_status"] = scalar(r, &TelemetryRecord::vehicle_status);
+  d["map_distance_m"] = scalar(r, &TelemetryRecord::map_distance_m);
+  return d;
+}
+
+// Telemetry arrays (as telemetryArrays returns them; missing keys stay NaN) back to records,
+// for summarize() on flights flown outside the flight system (baselines).
+std::vector<TelemetryRecord> recordsFrom(const py::dict& d) {
+  const auto t = d["t_s"].cast<py::array_t<double, py::array::forcecast>>();
+  const std::size_t n = static_cast<std::size_t>(t.size());
+  std::vector<TelemetryRecord> recs(n);
+  auto vec3 = [&](const char* key, Vec3 TelemetryRecord::*field) {
+    if (!d.contains(key)) return;
+    const auto a = d[key].cast<py::array_t<double, py::array::forcecast>>();
+    if (a.ndim() != 2 || static_cast<std::size_t>(a.shape(0)) != n || a.shape(1) != 3)
+      throw ConfigError(key, "must be an (N, 3) array with one row per t_s");
+    auto v = a.unchecked<2>();
+    for (std::size_t i = 0; i < n; ++i) recs[i].*field = Vec3(v(i, 0), v(i, 1), v(i, 2));
+  };
+  auto scalar = [&](const char* key, double TelemetryRecord::*field) {
+    if (!d.contains(key)) return;
+    const auto a = d[key].cast<py::array_t<double, py::array::forcecast>>();
+    if (static_cast<std::size_t>(a.size()) != n) throw ConfigError(key, "must have one value per t_s");
+    auto v = a.unchecked<1>();
+    for (std::size_t i = 0; i < n; ++i) recs[i].*field = v(i);
+  };
+  scalar("t_s", &TelemetryRecord::t_s);
+  scalar("tunnel_s_m", &TelemetryRecord::tunnel_s_m);
+  scalar("intensity", &TelemetryRecord::intensity);
+  scalar("clearance_m", &TelemetryRecord::clearance_m);
+  scalar("map_distance_m", &TelemetryRecord::map_distance_m);
+  vec3("p_true", &TelemetryRecord::p_true);
+  vec3("v_true", &TelemetryRecord::v_true);
+  vec3("p_ref", &TelemetryRecord::p_ref);
+  vec3("v_ref", &TelemetryRecord::v_ref);
+  const int flying = static_cast<int>(MissionPhase::kTraverse);
+  if (d.contains("phase")) {
+    const auto a = d["phase"].cast<py::array_t<int, py::array::forcecast>>();
+    if (static_cast<std::size_t>(a.size()) != n) throw ConfigError("phase", "must have one value per t_s");
+    auto v = a.unchecked<1>();
+    for (std::size_t i = 0; i < n; ++i) recs[i].phase = v(i);
+  } else {
+    for (auto& r : recs) r.phase = flying;
+  }
+  return recs;
+}
+
+py::dict metricsDict(const FlightMetrics& m) {
+  py::dict d;
+  auto opt = [](double x) -> py::object { return std::isfinite(x) ? py::object(py::float_(x)) : py::object(py::none()); };
+  d["traversed"] = m.traversed;
+  d["t_entry_s"] = opt(m.t_entry_s);
+  d["t_exit_s"] = opt(m.t_exit_s);
+  d["duration_s"] = opt(m.duration_s);
+  d["avg_speed_m_s"] = opt(m.avg_speed_m_s);
+  d["max_speed_m_s"] = opt(m.max_speed_m_s);
+  d["avg_disturbance"] = opt(m.avg_disturbance);
+  d["min_clearance_m"] = opt(m.min_clearance_m);
+  d["min_map_distance_m"] = opt(m.min_map_distance_m);
+  d["tracking_rmse_m"] = opt(m.tracking_rmse_m);
+  d["mean_tracking_error_m"] = opt(m.mean_tracking_error_m);
+  d["std_tracking_error_m"] = opt(m.std_tracking_error_m);
+  d["max_tracking_error_m"] = opt(m.max_tracking_error_m);
+  d["max_velocity_error_m_s"] = opt(m.max_velocity_error_m_s);
+  d["tracked_samples"] = m.tracked_samples;
   return d;
 }
 
@@ -120,71 +190,23 @@ DAPCF_BINDING(80, runtime) {
       .value("aborted", MissionPhase::kAborted)
       .value("trajectory", MissionPhase::kTrajectory);
 
-  py::class_<GeometricControllerParams>(m, "GeometricControllerParams")
-      .def(py::init<>())
-      .def_readwrite("position_gain_1_s2", &GeometricControllerParams::position_gain_1_s2)
-      .def_readwrite("velocity_gain_1_s", &GeometricControllerParams::velocity_gain_1_s)
-      .def_readwrite("attitude_gain_1_s", &GeometricControllerParams::attitude_gain_1_s)
-      .def_readwrite("max_tilt_rad", &GeometricControllerParams::max_tilt_rad)
-      .def_readwrite("pass_through_rate_gain_1_s", &GeometricControllerParams::pass_through_rate_gain_1_s)
-      .def("validate", &GeometricControllerParams::validate);
-  py::class_<LoopRates>(m, "LoopRates")
-      .def(py::init<>())
-      .def_readwrite("vehicle_hz", &LoopRates::vehicle_hz)
-      .def_readwrite("inner_hz", &LoopRates::inner_hz)
-      .def_readwrite("mpc_hz", &LoopRates::mpc_hz)
-      .def_readwrite("risk_hz", &LoopRates::risk_hz)
-      .def_readwrite("supervisor_hz", &LoopRates::supervisor_hz)
-      .def_readwrite("planner_hz", &LoopRates::planner_hz)
-      .def_readwrite("mapping_hz", &LoopRates::mapping_hz)
-      .def("validate", &LoopRates::validate);
-  py::class_<FaultParams>(m, "FaultParams")
-      .def(py::init<>())
-      .def_readwrite("planner_failure_after_s", &FaultParams::planner_failure_after_s)
-      .def_readwrite("odometry_nan_after_s", &FaultParams::odometry_nan_after_s)
-      .def("validate", &FaultParams::validate);
-  py::class_<MissionParams>(m, "MissionParams")
-      .def(py::init<>())
-      .def_readwrite("kind", &MissionParams::kind)
-      .def_readwrite("start_before_entry_m", &MissionParams::start_before_entry_m)
-      .def_readwrite("goal_beyond_exit_m", &MissionParams::goal_beyond_exit_m)
-      .def_readwrite("takeoff_height_m", &MissionParams::takeoff_height_m)
-      .def_readwrite("takeoff_speed_m_s", &MissionParams::takeoff_speed_m_s)
-      .def_readwrite("initial_free_half_width_m", &MissionParams::initial_free_half_width_m)
-      .def_readwrite("hover_time_s", &MissionParams::hover_time_s)
-      .def_readwrite("land_speed_m_s", &MissionParams::land_speed_m_s)
-      .def_readwrite("touchdown_speed_m_s", &MissionParams::touchdown_speed_m_s)
-      .def_readwrite("goal_tolerance_m", &MissionParams::goal_tolerance_m)
-      .def_readwrite("settle_tolerance_m", &MissionParams::settle_tolerance_m)
-      .def_readwrite("hold_timeout_s", &MissionParams::hold_timeout_s)
-      .def_readwrite("max_duration_s", &MissionParams::max_duration_s)
-      .def_readwrite("geofence_margin_m", &MissionParams::geofence_margin_m)
-      .def_readwrite("collision_stop_margin_m", &MissionParams::collision_stop_margin_m)
-      .def_readwrite("odometry_timeout_s", &MissionParams::odometry_timeout_s)
-      .def_readwrite("imu_timeout_s", &MissionParams::imu_timeout_s)
-      .def_readwrite("rotor_speed_timeout_s", &MissionParams::rotor_speed_timeout_s)
-      .def_readwrite("emergency_descent_thrust_ratio", &MissionParams::emergency_descent_thrust_ratio)
-      .def_readwrite("mpc_fail_limit", &MissionParams::mpc_fail_limit)
-      .def("validate", &MissionParams::validate);
-  py::class_<SimulatedVehicleParams>(m, "SimulatedVehicleParams")
-      .def(py::init<>())
-      .def_readwrite("simulator", &SimulatedVehicleParams::simulator)
-      .def_readwrite("aero", &SimulatedVehicleParams::aero)
-      .def_readwrite("aero_enabled", &SimulatedVehicleParams::aero_enabled)
-      .def_readwrite("lidar", &SimulatedVehicleParams::lidar)
-      .def_readwrite("lidar_enabled", &SimulatedVehicleParams::lidar_enabled)
-      .def_readwrite("collision", &SimulatedVehicleParams::collision)
-      .def("validate", &SimulatedVehicleParams::validate);
-  py::class_<TunnelGeofenceParams>(m, "TunnelGeofenceParams")
-      .def(py::init<>())
-      .def_readwrite("approach_length_m", &TunnelGeofenceParams::approach_length_m)
-      .def_readwrite("exit_length_m", &TunnelGeofenceParams::exit_length_m)
-      .def_readwrite("zone_half_width_m", &TunnelGeofenceParams::zone_half_width_m)
-      .def_readwrite("zone_height_m", &TunnelGeofenceParams::zone_height_m)
-      .def_readwrite("wall_margin_m", &TunnelGeofenceParams::wall_margin_m)
-      .def("validate", &TunnelGeofenceParams::validate);
+  bindParams<GeometricControllerParams>(m, "GeometricControllerParams");
+  bindParams<EmergencyDescentParams>(m, "EmergencyDescentParams");
+  bindParams<LoopRates>(m, "LoopRates");
+  bindParams<FaultParams>(m, "FaultParams");
+  py::enum_<NoPassageAction>(m, "NoPassageAction")
+      .value("land", NoPassageAction::kLand)
+      .value("return", NoPassageAction::kReturn);
+  bindParams<MissionParams>(m, "MissionParams");
+  bindParams<SimulatedVehicleParams>(m, "SimulatedVehicleParams");
+  bindParams<TunnelGeofenceParams>(m, "TunnelGeofenceParams");
   py::class_<TunnelGeofence>(m, "TunnelGeofence", "A tunnel mission's flight volume (signed slack, positive inside)")
-      .def(py::init<std::shared_ptr<const World>, const TunnelGeofenceParams&>(), py::arg("world"),
+      .def(py::init([](const World& w, const TunnelGeofenceParams& p) {
+             if (!w.hasTunnel()) throw ConfigError("geofence", "needs a tunnel world");
+             return new TunnelGeofence(w.sharedCorridor(), p);
+           }),
+           py::arg("world"), py::arg("params") = TunnelGeofenceParams())
+      .def(py::init<std::shared_ptr<const Corridor>, const TunnelGeofenceParams&>(), py::arg("corridor"),
            py::arg("params") = TunnelGeofenceParams())
       .def("slack", &TunnelGeofence::slack, py::arg("p_W"))
       .def("inside", &TunnelGeofence::inside, py::arg("p_W"));
@@ -195,32 +217,22 @@ DAPCF_BINDING(80, runtime) {
       },
       py::arg("map"), py::arg("fence"), py::keep_alive<1, 2>(),
       "Scans update only the voxels inside the geofence (as flights do, FlightParams.map_geofence_only)");
-  py::class_<FlightParams>(m, "FlightParams", "Everything one flight needs besides the world")
-      .def(py::init<>())
-      .def_readwrite("controller", &FlightParams::controller)
-      .def_readwrite("speed_policy", &FlightParams::speed_policy)
-      .def_readwrite("fixed_speed_m_s", &FlightParams::fixed_speed_m_s)
-      .def_readwrite("clock", &FlightParams::clock)
-      .def_readwrite("seed", &FlightParams::seed)
-      .def_readwrite("realtime_priority", &FlightParams::realtime_priority)
-      .def_readwrite("rates", &FlightParams::rates)
-      .def_readwrite("vehicle", &FlightParams::vehicle)
-      .def_readwrite("sim", &FlightParams::sim)
-      .def_readwrite("observer", &FlightParams::observer)
-      .def_readwrite("indi", &FlightParams::indi)
-      .def_readwrite("mpc", &FlightParams::mpc)
-      .def_readwrite("fallback", &FlightParams::fallback)
-      .def_readwrite("speed", &FlightParams::speed)
-      .def_readwrite("planner", &FlightParams::planner)
-      .def_readwrite("map", &FlightParams::map)
-      .def_readwrite("map_bounds_from_world", &FlightParams::map_bounds_from_world)
-      .def_readwrite("map_margin_m", &FlightParams::map_margin_m)
-      .def_readwrite("geofence_enabled", &FlightParams::geofence_enabled)
-      .def_readwrite("map_geofence_only", &FlightParams::map_geofence_only)
-      .def_readwrite("geofence", &FlightParams::geofence)
-      .def_readwrite("mission", &FlightParams::mission)
-      .def_readwrite("faults", &FlightParams::faults)
-      .def("validate", &FlightParams::validate);
+  bindParams<FlightParams>(m, "FlightParams", "Everything one flight needs besides the world");
+
+  m.def(
+      "summarize_flight",
+      [](const py::dict& telemetry, bool tunnel, double tunnel_length_m, double t0_s, double t1_s) {
+        MetricsWindow w;
+        w.tunnel = tunnel;
+        w.tunnel_length_m = tunnel_length_m;
+        w.t0_s = t0_s;
+        w.t1_s = t1_s;
+        return metricsDict(summarize(recordsFrom(telemetry), w));
+      },
+      py::arg("telemetry"), py::arg("tunnel"), py::arg("tunnel_length_m") = kNaN, py::arg("t0_s") = kNaN,
+      py::arg("t1_s") = kNaN,
+      "The flight's figures from telemetry arrays (flight_metrics.hpp): the one implementation the flight "
+      "summary, the experiments and the baselines share");
 
   py::class_<LoopSummary>(m, "LoopSummary")
       .def_readonly("name", &LoopSummary::name)
@@ -233,12 +245,14 @@ DAPCF_BINDING(80, runtime) {
       .def_readonly("collided", &FlightSummary::collided)
       .def_readonly("reached_goal", &FlightSummary::reached_goal)
       .def_readonly("aborted", &FlightSummary::aborted)
+      .def_readonly("refused", &FlightSummary::refused)
       .def_readonly("reason", &FlightSummary::reason)
       .def_readonly("duration_s", &FlightSummary::duration_s)
       .def_readonly("avg_speed_m_s", &FlightSummary::avg_speed_m_s)
       .def_readonly("max_speed_m_s", &FlightSummary::max_speed_m_s)
       .def_readonly("avg_disturbance", &FlightSummary::avg_disturbance)
       .def_readonly("min_clearance_m", &FlightSummary::min_clearance_m)
+      .def_readonly("min_map_distance_m", &FlightSummary::min_map_distance_m)
       .def_readonly("tracking_rmse_m", &FlightSummary::tracking_rmse_m)
       .def_readonly("max_tracking_error_m", &FlightSummary::max_tracking_error_m)
       .def_readonly("max_velocity_error_m_s", &FlightSummary::max_velocity_error_m_s)
@@ -251,7 +265,19 @@ DAPCF_BINDING(80, runtime) {
 
   py::class_<VehicleInterface, std::shared_ptr<VehicleInterface>>(m, "VehicleInterface",
                                                                   "A vehicle the runtime flies (simulator or MAVLink)");
+  py::class_<FlightSite>(m, "FlightSite", "Where a flight happens: name, corridor, map bounds")
+      .def(py::init<>())
+      .def_readwrite("name", &FlightSite::name)
+      .def_readwrite("corridor", &FlightSite::corridor)
+      .def_readwrite("bounds_min_W", &FlightSite::bounds_min_W)
+      .def_readwrite("bounds_max_W", &FlightSite::bounds_max_W)
+      .def_static("from_corridor", &FlightSite::fromCorridor, py::arg("corridor"), py::arg("name"),
+                  "A site from its corridor (a tunnel file read by dapcf.tunnels.load_corridor)");
   py::class_<FlightSystem>(m, "FlightSystem", "One mission: every component in fixed-rate loops")
+      .def(py::init([](const FlightSite& s, const FlightParams& p, std::shared_ptr<VehicleInterface> v) {
+             return new FlightSystem(s, p, std::move(v));
+           }),
+           py::arg("site"), py::arg("params"), py::arg("vehicle"))
       .def(py::init([](std::shared_ptr<World> w, const FlightParams& p) { return new FlightSystem(w, p); }),
            py::arg("world"), py::arg("params"))
       .def(py::init([](std::shared_ptr<World> w, const FlightParams& p, std::shared_ptr<VehicleInterface> v) {

@@ -2,6 +2,7 @@
 #include <pybind11/numpy.h>
 
 #include "dapcf/sim/simulator.hpp"
+#include "params_binding.hpp"
 #include "registry.hpp"
 
 namespace py = pybind11;
@@ -63,43 +64,11 @@ py::dict runOpenLoop(Simulator& sim, const Eigen::Ref<const Eigen::Matrix<double
 }  // namespace
 
 DAPCF_BINDING(20, sim) {
-  py::class_<ImuParams>(m, "ImuParams")
-      .def(py::init<>())
-      .def_readwrite("rate_hz", &ImuParams::rate_hz)
-      .def_readwrite("accel_noise_m_s2", &ImuParams::accel_noise_m_s2)
-      .def_readwrite("gyro_noise_rad_s", &ImuParams::gyro_noise_rad_s)
-      .def_readwrite("accel_bias_m_s2", &ImuParams::accel_bias_m_s2)
-      .def_readwrite("gyro_bias_rad_s", &ImuParams::gyro_bias_rad_s)
-      .def("validate", &ImuParams::validate);
-  py::class_<RotorSpeedParams>(m, "RotorSpeedParams")
-      .def(py::init<>())
-      .def_readwrite("rate_hz", &RotorSpeedParams::rate_hz)
-      .def_readwrite("noise_rpm", &RotorSpeedParams::noise_rpm)
-      .def_readwrite("quantisation_rpm", &RotorSpeedParams::quantisation_rpm)
-      .def_readwrite("latency_s", &RotorSpeedParams::latency_s)
-      .def("validate", &RotorSpeedParams::validate);
-  py::class_<OdometryParams>(m, "OdometryParams")
-      .def(py::init<>())
-      .def_readwrite("rate_hz", &OdometryParams::rate_hz)
-      .def_readwrite("latency_s", &OdometryParams::latency_s)
-      .def_readwrite("position_noise_m", &OdometryParams::position_noise_m)
-      .def_readwrite("velocity_noise_m_s", &OdometryParams::velocity_noise_m_s)
-      .def_readwrite("attitude_noise_rad", &OdometryParams::attitude_noise_rad)
-      .def_readwrite("rate_noise_rad_s", &OdometryParams::rate_noise_rad_s)
-      .def("validate", &OdometryParams::validate);
-  py::class_<SensorParams>(m, "SensorParams")
-      .def(py::init<>())
-      .def_readwrite("imu", &SensorParams::imu)
-      .def_readwrite("rotor_speed", &SensorParams::rotor_speed)
-      .def_readwrite("odometry", &SensorParams::odometry)
-      .def("validate", &SensorParams::validate);
-  py::class_<SimulatorParams>(m, "SimulatorParams")
-      .def(py::init<>())
-      .def_readwrite("physics_rate_hz", &SimulatorParams::physics_rate_hz)
-      .def_readwrite("sensors_enabled", &SimulatorParams::sensors_enabled)
-      .def_readwrite("sensors", &SimulatorParams::sensors)
-      .def_readwrite("parasitic_drag_kg_m", &SimulatorParams::parasitic_drag_kg_m)
-      .def("validate", &SimulatorParams::validate);
+  bindParams<ImuParams>(m, "ImuParams");
+  bindParams<RotorSpeedParams>(m, "RotorSpeedParams");
+  bindParams<OdometryParams>(m, "OdometryParams");
+  bindParams<SensorParams>(m, "SensorParams");
+  bindParams<SimulatorParams>(m, "SimulatorParams");
 
   py::class_<EffectOutput>(m, "EffectOutput")
       .def(py::init<>())

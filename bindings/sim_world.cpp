@@ -8,6 +8,7 @@
 #include "dapcf/sim/collision.hpp"
 #include "dapcf/sim/lidar.hpp"
 #include "dapcf/sim/world.hpp"
+#include "params_binding.hpp"
 #include "registry.hpp"
 
 namespace py = pybind11;
@@ -93,82 +94,16 @@ DAPCF_BINDING(25, sim_world) {
       .value("ceiling", SurfaceKind::kCeiling)
       .value("wall", SurfaceKind::kWall);
 
-  py::class_<TunnelPiece>(m, "TunnelPiece")
-      .def(py::init<>())
-      .def_readwrite("kind", &TunnelPiece::kind)
-      .def_readwrite("length_m", &TunnelPiece::length_m)
-      .def_readwrite("radius_m", &TunnelPiece::radius_m)
-      .def_readwrite("angle_deg", &TunnelPiece::angle_deg)
-      .def_readwrite("turn", &TunnelPiece::turn)
-      .def_readwrite("rise_m", &TunnelPiece::rise_m)
-      .def_readwrite("pitch_deg", &TunnelPiece::pitch_deg)
-      .def("validate", &TunnelPiece::validate);
-  py::class_<ProfilePoint>(m, "ProfilePoint")
-      .def(py::init<>())
-      .def_readwrite("s_m", &ProfilePoint::s_m)
-      .def_readwrite("width_m", &ProfilePoint::width_m)
-      .def_readwrite("height_m", &ProfilePoint::height_m)
-      .def("validate", &ProfilePoint::validate);
-  py::class_<BoxSpec>(m, "BoxSpec")
-      .def(py::init<>())
-      .def_readwrite("min_m", &BoxSpec::min_m)
-      .def_readwrite("max_m", &BoxSpec::max_m)
-      .def("validate", &BoxSpec::validate);
-  py::class_<FanSpec>(m, "FanSpec")
-      .def(py::init<>())
-      .def_readwrite("position_m", &FanSpec::position_m)
-      .def_readwrite("axis", &FanSpec::axis)
-      .def_readwrite("speed_m_s", &FanSpec::speed_m_s)
-      .def_readwrite("diameter_m", &FanSpec::diameter_m)
-      .def("validate", &FanSpec::validate);
-  py::class_<OpeningSpec>(m, "OpeningSpec")
-      .def(py::init<>())
-      .def_readwrite("side", &OpeningSpec::side)
-      .def_readwrite("s_start_m", &OpeningSpec::s_start_m)
-      .def_readwrite("s_end_m", &OpeningSpec::s_end_m)
-      .def_readwrite("bottom_m", &OpeningSpec::bottom_m)
-      .def_readwrite("top_m", &OpeningSpec::top_m)
-      .def("validate", &OpeningSpec::validate);
-  py::class_<WallSpec>(m, "WallSpec")
-      .def(py::init<>())
-      .def_readwrite("point_m", &WallSpec::point_m)
-      .def_readwrite("normal", &WallSpec::normal)
-      .def("validate", &WallSpec::validate);
-  py::class_<TunnelSpec>(m, "TunnelSpec")
-      .def(py::init<>())
-      .def_readwrite("name", &TunnelSpec::name)
-      .def_readwrite("entry_m", &TunnelSpec::entry_m)
-      .def_readwrite("heading_deg", &TunnelSpec::heading_deg)
-      .def_readwrite("width_m", &TunnelSpec::width_m)
-      .def_readwrite("height_m", &TunnelSpec::height_m)
-      .def_readwrite("pieces", &TunnelSpec::pieces)
-      .def_readwrite("profile", &TunnelSpec::profile)
-      .def_readwrite("boxes", &TunnelSpec::boxes)
-      .def_readwrite("fans", &TunnelSpec::fans)
-      .def_readwrite("openings", &TunnelSpec::openings)
-      .def_readwrite("ground_outside", &TunnelSpec::ground_outside)
-      .def("corridor", &TunnelSpec::corridor, "the CorridorSpec of the tube (centre line and cross-section)")
-      .def("validate", &TunnelSpec::validate);
-  py::class_<CorridorSpec>(m, "CorridorSpec")
-      .def(py::init<>())
-      .def_readwrite("entry_m", &CorridorSpec::entry_m)
-      .def_readwrite("heading_deg", &CorridorSpec::heading_deg)
-      .def_readwrite("width_m", &CorridorSpec::width_m)
-      .def_readwrite("height_m", &CorridorSpec::height_m)
-      .def_readwrite("pieces", &CorridorSpec::pieces)
-      .def_readwrite("profile", &CorridorSpec::profile)
-      .def("validate", &CorridorSpec::validate);
-  py::class_<RoomSpec>(m, "RoomSpec")
-      .def(py::init<>())
-      .def_readwrite("name", &RoomSpec::name)
-      .def_readwrite("has_floor", &RoomSpec::has_floor)
-      .def_readwrite("floor_z_m", &RoomSpec::floor_z_m)
-      .def_readwrite("has_ceiling", &RoomSpec::has_ceiling)
-      .def_readwrite("ceiling_z_m", &RoomSpec::ceiling_z_m)
-      .def_readwrite("walls", &RoomSpec::walls)
-      .def_readwrite("boxes", &RoomSpec::boxes)
-      .def_readwrite("fans", &RoomSpec::fans)
-      .def("validate", &RoomSpec::validate);
+  bindParams<TunnelPiece>(m, "TunnelPiece");
+  bindParams<ProfilePoint>(m, "ProfilePoint");
+  bindParams<BoxSpec>(m, "BoxSpec");
+  bindParams<FanSpec>(m, "FanSpec");
+  bindParams<OpeningSpec>(m, "OpeningSpec");
+  bindParams<WallSpec>(m, "WallSpec");
+  bindParams<TunnelSpec>(m, "TunnelSpec")
+      .def("corridor", &TunnelSpec::corridor, "the CorridorSpec of the tube (centre line and cross-section)");
+  bindParams<CorridorSpec>(m, "CorridorSpec");
+  bindParams<RoomSpec>(m, "RoomSpec");
 
   py::class_<SurfacePatch>(m, "SurfacePatch")
       .def_readonly("normal", &SurfacePatch::normal)
@@ -269,46 +204,8 @@ DAPCF_BINDING(25, sim_world) {
           },
           py::arg("s_m"));
 
-  py::class_<WindParams>(m, "WindParams")
-      .def(py::init<>())
-      .def_readwrite("constant_m_s", &WindParams::constant_m_s)
-      .def_readwrite("gust_std_m_s", &WindParams::gust_std_m_s)
-      .def_readwrite("gust_time_constant_s", &WindParams::gust_time_constant_s)
-      .def_readwrite("fan_turbulence", &WindParams::fan_turbulence)
-      .def_readwrite("fans_enabled", &WindParams::fans_enabled)
-      .def("validate", &WindParams::validate);
-  py::class_<AeroParams>(m, "AeroParams")
-      .def(py::init<>())
-      .def_readwrite("ground_gain", &AeroParams::ground_gain)
-      .def_readwrite("body_coeff", &AeroParams::body_coeff)
-      .def_readwrite("induced_velocity_m_s", &AeroParams::induced_velocity_m_s)
-      .def_readwrite("ceiling_k1", &AeroParams::ceiling_k1)
-      .def_readwrite("ceiling_k2_m", &AeroParams::ceiling_k2_m)
-      .def_readwrite("wall_suction", &AeroParams::wall_suction)
-      .def_readwrite("wall_range_radii", &AeroParams::wall_range_radii)
-      .def_readwrite("wall_thrust_loss", &AeroParams::wall_thrust_loss)
-      .def_readwrite("wall_loss_decay", &AeroParams::wall_loss_decay)
-      .def_readwrite("factor_max", &AeroParams::factor_max)
-      .def_readwrite("min_distance_radii", &AeroParams::min_distance_radii)
-      .def_readwrite("turbulence_enabled", &AeroParams::turbulence_enabled)
-      .def_readwrite("turbulence_sigma0", &AeroParams::turbulence_sigma0)
-      .def_readwrite("confinement_ref", &AeroParams::confinement_ref)
-      .def_readwrite("confinement_exp", &AeroParams::confinement_exp)
-      .def_readwrite("confinement_range_m", &AeroParams::confinement_range_m)
-      .def_readwrite("surface_boost", &AeroParams::surface_boost)
-      .def_readwrite("surface_decay_m", &AeroParams::surface_decay_m)
-      .def_readwrite("rotor_correlation", &AeroParams::rotor_correlation)
-      .def_readwrite("buffet_lateral", &AeroParams::buffet_lateral)
-      .def_readwrite("buffet_longitudinal", &AeroParams::buffet_longitudinal)
-      .def_readwrite("speed_ref_m_s", &AeroParams::speed_ref_m_s)
-      .def_readwrite("speed_exp", &AeroParams::speed_exp)
-      .def_readwrite("correlation_length_m", &AeroParams::correlation_length_m)
-      .def_readwrite("recirculation_speed_m_s", &AeroParams::recirculation_speed_m_s)
-      .def_readwrite("frontal_area_m2", &AeroParams::frontal_area_m2)
-      .def_readwrite("blockage_max", &AeroParams::blockage_max)
-      .def_readwrite("surface_range_m", &AeroParams::surface_range_m)
-      .def_readwrite("wind", &AeroParams::wind)
-      .def("validate", &AeroParams::validate);
+  bindParams<WindParams>(m, "WindParams");
+  bindParams<AeroParams>(m, "AeroParams");
   py::class_<AeroDetails>(m, "AeroDetails")
       .def_readonly("eta_ground", &AeroDetails::eta_ground)
       .def_readonly("eta_ceiling", &AeroDetails::eta_ceiling)
@@ -350,20 +247,7 @@ DAPCF_BINDING(25, sim_world) {
       .def("steady_field", &steadyField, py::arg("points"), py::arg("thrust_per_rotor_N"),
            py::arg("v_W") = Vec3(Vec3::Zero()), "steady force/torque and σ_Fz for a level vehicle at each point");
 
-  py::class_<LidarParams>(m, "LidarParams")
-      .def(py::init<>())
-      .def_readwrite("horizontal_beams", &LidarParams::horizontal_beams)
-      .def_readwrite("vertical_beams", &LidarParams::vertical_beams)
-      .def_readwrite("fov_up_deg", &LidarParams::fov_up_deg)
-      .def_readwrite("fov_down_deg", &LidarParams::fov_down_deg)
-      .def_readwrite("rate_hz", &LidarParams::rate_hz)
-      .def_readwrite("min_range_m", &LidarParams::min_range_m)
-      .def_readwrite("max_range_m", &LidarParams::max_range_m)
-      .def_readwrite("range_noise_m", &LidarParams::range_noise_m)
-      .def_readwrite("mount_position_B", &LidarParams::mount_position_B)
-      .def_readwrite("non_repetitive", &LidarParams::non_repetitive)
-      .def_readwrite("report_no_return", &LidarParams::report_no_return)
-      .def("validate", &LidarParams::validate);
+  bindParams<LidarParams>(m, "LidarParams");
   py::class_<LidarScan>(m, "LidarScan")
       .def(py::init<>())
       .def_readonly("t_s", &LidarScan::t_s)
@@ -381,11 +265,7 @@ DAPCF_BINDING(25, sim_world) {
       .def("scan_now", &Lidar::scanNow, py::arg("t_s"), py::arg("state"), py::arg("scan"),
            py::call_guard<py::gil_scoped_release>());
 
-  py::class_<CollisionParams>(m, "CollisionParams")
-      .def(py::init<>())
-      .def_readwrite("azimuth_samples", &CollisionParams::azimuth_samples)
-      .def_readwrite("margin_m", &CollisionParams::margin_m)
-      .def("validate", &CollisionParams::validate);
+  bindParams<CollisionParams>(m, "CollisionParams");
   py::class_<CollisionReport>(m, "CollisionReport")
       .def(py::init<>())
       .def_readonly("collided", &CollisionReport::collided)

@@ -123,6 +123,8 @@ def summary_dict(s) -> dict:
         if isinstance(v, float) and not math.isfinite(v):
             out[k] = None
     out["reason"] = s.reason
+    out["refused"] = s.refused
+    out["min_map_distance_m"] = s.min_map_distance_m if math.isfinite(s.min_map_distance_m) else None
     out["flight_time_s"] = s.flight_time_s
     out["replans"] = s.replans
     out["max_tracking_error_m"] = s.max_tracking_error_m if math.isfinite(s.max_tracking_error_m) else None
@@ -155,7 +157,7 @@ def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float 
         if cfg.link_mode not in LINK_MODES:
             raise ConfigError(f"link_mode: must be one of {', '.join(LINK_MODES)}, got {cfg.link_mode!r}")
 
-        # The link's failsafe bound (DESIGN/issue 9): no telemetry for > telemetry_timeout_s
+        # The link's failsafe bound (DESIGN): no telemetry for > telemetry_timeout_s
         # (50 ms) trips the supervisor's stream watchdogs.
         # Odometry samples also age by the sensor's own latency and period.
         mission = params.mission
@@ -170,7 +172,15 @@ def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float 
             vlink.start()
         except (ValueError, OSError, TimeoutError) as e:
             raise ConfigError(f"connect: {e}") from None
-        fs = FlightSystem(world, params, vlink.vehicle)
+        # A real site is its corridor (the tunnel file), not a simulated world.
+        from ._core import FlightSite
+        from .tunnels import load_corridor
+
+        if trajectory is None:
+            site = FlightSite.from_corridor(load_corridor(cfg.tunnel_file or cfg.tunnel or "sloped"), cfg.world_name)
+            fs = FlightSystem(site, params, vlink.vehicle)
+        else:  # a trajectory in a scene: the scene's bounds
+            fs = FlightSystem(world, params, vlink.vehicle)
     else:
         fs = FlightSystem(world, params)
     if trajectory is not None:
@@ -243,6 +253,32 @@ def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float 
     return FlightResult(summary=summary, telemetry=tel, events=fs.event_history(), log_path=log_path, plot_path=plot_path)
 
 
+# FlightParams fields that the mission file's top-level options set (FlightConfig.flight_params).
+_TOP_LEVEL_PARAMS = ("controller", "speed_policy", "fixed_speed_m_s", "seed", "clock", "vehicle")
+
+
+def effective_mission_yaml(cfg: FlightConfig) -> str:
+    """The flight of ``cfg`` as a mission file: the top-level options and every FlightParams
+    field with its effective value (defaults and overrides merged), so that
+    ``fly --mission`` on it flies the same flight."""
+    import yaml
+
+    params = config.to_dict(cfg.flight_params())
+    for k in _TOP_LEVEL_PARAMS:
+        params.pop(k, None)
+    top: dict[str, Any] = {}
+    if cfg.tunnel_file:
+        top["tunnel_file"] = str(cfg.tunnel_file)
+    else:
+        top["tunnel"] = cfg.tunnel or "sloped"
+    top.update(vehicle=str(cfg.vehicle), controller=cfg.controller, solver=cfg.solver, speed_policy=cfg.speed_policy,
+               v_fixed_m_s=float(cfg.v_fixed_m_s), seed=int(cfg.seed), realtime=bool(cfg.realtime), params=params)
+    head = ("# Effective mission (python -m dapcf.fly --print-config): every parameter with the value the flight\n"
+            "# uses. params holds FlightParams; its controller, speed policy, speed, seed, clock and vehicle\n"
+            "# come from the top-level options above it.\n")
+    return head + yaml.safe_dump(top, sort_keys=False, default_flow_style=None, width=100)
+
+
 def default_log_path(cfg: FlightConfig) -> Path:
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     return Path("runs") / f"flight-{cfg.world_name}-seed{cfg.seed}-{stamp}.mcap"
@@ -285,6 +321,8 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
                     "firmware/ardupilot/dapcf_rotor.lua, default) or attitude (SET_ATTITUDE_TARGET body rates + "
                     "thrust for stock ArduPilot)")
     ap.add_argument("--json", action="store_true", help="print one JSON object with the summary")
+    ap.add_argument("--print-config", action="store_true",
+                    help="print the effective mission (every parameter, merged) as a mission YAML file and exit")
     args = ap.parse_args(argv)
     cfg = FlightConfig()
     if args.mission:
@@ -333,6 +371,9 @@ def main(argv: Optional[list[str]] = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         args, cfg = parse_args(argv)
+        if args.print_config:
+            print(effective_mission_yaml(cfg), end="")
+            return 0
         if args.report:
             from .report import check_report_path, fly_report
             check_report_path(args.report)
@@ -344,7 +385,8 @@ def main(argv: Optional[list[str]] = None) -> int:
         return 2
     s = result.summary
     if args.json:
-        print(json.dumps({k: s[k] for k in SUMMARY_KEYS} | {"reason": s["reason"],
+        print(json.dumps({k: s[k] for k in SUMMARY_KEYS} | {"reason": s["reason"], "refused": s["refused"],
+                                                             "min_map_distance_m": s["min_map_distance_m"],
                                                              "log": str(result.log_path) if result.log_path else None}))
     else:
         print_summary(s, result)

@@ -1,4 +1,4 @@
-"""The vehicle link (issue 9): MAVLink 2 between the companion computer and the flight controller.
+"""The vehicle link: MAVLink 2 between the companion computer and the flight controller.
 
 The data path is C++ (``dapcf._core.CompanionLink`` on the companion, ``MavlinkSimVehicle`` in
 ``python -m dapcf.vehicle``; the MAVLink C library is generated at build time from pymavlink's

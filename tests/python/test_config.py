@@ -109,3 +109,82 @@ def test_random_yaml_documents_only_raise_config_error(tmp_path_factory, doc):
         load_vehicle(f)
     except dapcf.ConfigError:
         pass
+
+
+# ---- one description per params struct ------------------------------------------------------
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
+DESCRIBED_ROOTS = (_core.FlightParams, _core.TunnelSpec, _core.RoomSpec, _core.CompanionLinkParams,
+                   _core.MavlinkSimVehicleParams, _core.ExternalVehicleParams)
+
+
+def _described_structs():
+    seen, todo = [], list(DESCRIBED_ROOTS) + [_core.BoxSpec, _core.FanSpec, _core.OpeningSpec, _core.WallSpec,
+                                              _core.ProfilePoint, _core.TunnelPiece, _core.CorridorSpec]
+    while todo:
+        cls = todo.pop()
+        if cls in seen:
+            continue
+        seen.append(cls)
+        d = cls()
+        for name, _ in cls.__dapcf_fields__:
+            v = getattr(d, name)
+            if config._is_params_struct(v):
+                todo.append(type(v))
+            elif isinstance(v, list) and v and config._is_params_struct(v[0]):
+                todo.append(type(v[0]))
+    return seen
+
+
+def _declared_members(struct: str) -> list[str]:
+    """Data members of `struct Name {` as its C++ header declares them (read independently of the
+    description: a member the description forgot shows up here)."""
+    import re
+    for h in list((ROOT / "cpp" / "include").rglob("*.hpp")) + list((ROOT / "bench").glob("*.hpp")):
+        text = h.read_text()
+        m = re.search(rf"^struct {struct} \{{\n", text, re.M)
+        if not m:
+            continue
+        body = text[m.end():text.index("\n};", m.end())]
+        names, depth = [], 0
+        for line in body.split("\n"):
+            top = depth == 0
+            depth += line.count("{") - line.count("}")
+            code = line.split("//")[0].rstrip()
+            if not top or not code.startswith("  ") or code.startswith("   "):
+                continue
+            if re.match(r"\s*(template|static|void|bool operator|//)", code) or "(" in code.split("=")[0]:
+                continue
+            mm = re.match(r"^  [\w:<>, ]+?[\w>]\s+(\w+)\s*(=|\{|;)", code)
+            if mm:
+                names.append(mm.group(1))
+        return names
+    raise AssertionError(f"no header declares struct {struct}")
+
+
+@pytest.mark.parametrize("cls", _described_structs(), ids=lambda c: c.__name__)
+def test_the_description_lists_every_declared_member(cls):
+    described = [n for n, _ in cls.__dapcf_fields__]
+    assert described == _declared_members(cls.__name__)
+    assert all(doc for _, doc in cls.__dapcf_fields__), "every field says what it is"
+
+
+@pytest.mark.parametrize("cls", _described_structs(), ids=lambda c: c.__name__)
+def test_every_described_field_is_reachable_from_yaml(cls):
+    default = cls()
+    for name, _ in cls.__dapcf_fields__:
+        v = getattr(default, name)
+        value = config.to_dict(v) if config._is_params_struct(v) else config.to_dict(default)[name]
+        if isinstance(v, list) and v and config._is_params_struct(v[0]):
+            value = [config.to_dict(i) for i in v]
+        try:
+            built = config.build(cls, yaml.safe_load(yaml.safe_dump({name: value})), path="x")
+        except dapcf.ConfigError as e:  # a struct whose defaults need a value (e.g. a hold point)
+            assert "unknown field" not in str(e), str(e)
+            continue
+        assert config.to_dict(built)[name] == config.to_dict(default)[name], name
+
+
+def test_parameter_reference_is_current():
+    assert (ROOT / "docs" / "parameters.md").read_text() == config.parameter_reference(), \
+        "regenerate: python -m dapcf.config docs --out docs/parameters.md"

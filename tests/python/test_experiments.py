@@ -28,11 +28,14 @@ def _sample(traj, dt=0.005):
     return ts, np.array([x.p for x in f]), np.array([x.v for x in f]), np.array([x.a for x in f])
 
 
-def test_hermite_quintic_matches_end_conditions():
+def test_quintic_piece_matches_end_conditions():
+    from dapcf._core import quintic_piece
     rng = np.random.default_rng(1)
     p0, v0, a0, p1, v1, a1 = rng.normal(size=(6, 3))
     T_ = 0.7
-    c = T.hermite_quintic(p0, v0, a0, p1, v1, a1, T_)
+    piece = quintic_piece(p0, v0, a0, p1, v1, a1, T_)
+    assert piece.duration_s == T_
+    c = np.asarray(piece.coeffs)
     powers = T_ ** np.arange(6)
     d1 = np.array([0, 1, 2 * T_, 3 * T_**2, 4 * T_**3, 5 * T_**4])
     d2 = np.array([0, 0, 2, 6 * T_, 12 * T_**2, 20 * T_**3])

@@ -1,4 +1,4 @@
-"""The flying system end to end (issue 7): the paper tunnels fly in lockstep, runs are
+"""The flying system end to end: the paper tunnels fly in lockstep, runs are
 reproducible, injected faults end in a hover or a watchdog trip rather than a crash, bad
 missions give one-line errors, and the log holds every topic."""
 import json
@@ -138,3 +138,24 @@ def test_bench_loop_reports_each_flight_and_rejects_bad_input(capsys):
     assert bench_loop.main(["--tunnels", "spiral"]) == 2
     assert "--tunnels" in capsys.readouterr().err
     assert bench_loop.main(["--seeds", "x"]) == 2
+
+
+def test_print_config_flies_the_same_flight(tmp_path):
+    mission = tmp_path / "m.yaml"
+    mission.write_text("tunnel: straight\nseed: 4\nparams:\n  speed: {alpha_v: 0.2}\n  mission: {max_duration_s: 8.0}\n")
+    printed = subprocess.run([sys.executable, "-m", "dapcf.fly", "--mission", str(mission), "--print-config"],
+                             capture_output=True, text=True, check=True).stdout
+    effective = tmp_path / "effective.yaml"
+    effective.write_text(printed)
+    assert "alpha_v: 0.2" in printed and "no_passage_timeout_s" in printed  # merged, every field
+    again = subprocess.run([sys.executable, "-m", "dapcf.fly", "--mission", str(effective), "--print-config"],
+                           capture_output=True, text=True, check=True).stdout
+    assert again == printed  # a fixed point
+    runs = []
+    for m in (mission, effective):
+        out = subprocess.run([sys.executable, "-m", "dapcf.fly", "--mission", str(m), "--json",
+                              "--log", str(tmp_path / "f.mcap")], capture_output=True, text=True)
+        s = json.loads(out.stdout)
+        s.pop("realtime_factor"), s.pop("log")
+        runs.append(s)
+    assert runs[0] == runs[1]

@@ -1,4 +1,4 @@
-"""The vehicle link (issue 9): frames, signing, attacker and malformed traffic, failsafes, the Lua
+"""The vehicle link: frames, signing, attacker and malformed traffic, failsafes, the Lua
 script against a stub of ArduPilot's scripting API, the stock-firmware fallback, MAVProxy, and
 (real time, ~18 s each) end-to-end tunnel flights over MAVLink (Lua script and stock firmware)
 and ~9 s hovers in open space. All traffic on 127.0.0.1."""

@@ -1,4 +1,4 @@
-"""Python side of issue 4: observer/INDI bindings, config building and the observer bench."""
+"""Python side of the observers: observer/INDI bindings, config building and the observer bench."""
 from __future__ import annotations
 
 import json

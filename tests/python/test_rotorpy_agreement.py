@@ -1,4 +1,4 @@
-"""DAPCF's rigid body against RotorPy, an independent simulator (issue 2): same vehicle, same
+"""DAPCF's rigid body against RotorPy, an independent simulator: same vehicle, same
 open-loop doublets beyond 30° tilt, terms the two do not share switched off in both."""
 import pytest
 

@@ -242,45 +242,35 @@ void RtiBackend::riccatiSolve(const StateVector& dx0) noexcept {
   }
 }
 
-bool RtiBackend::solveQp(const StateVector& dx0, int* iters) noexcept {
-  const InputVector& R = problem_.inputHessianDiagonal();
-  const double tol = problem_.params().qp_tolerance;
-  const int max_it = problem_.params().qp_max_iterations;
-  const double m = 2.0 * N_ * kNu;
-  double scale = 1.0;
-  for (int k = 0; k < N_; ++k) scale = std::max(scale, r_[k].cwiseAbs().maxCoeff());
-  for (int k = 0; k <= N_; ++k) scale = std::max(scale, q_[k].cwiseAbs().maxCoeff());
-  if (!std::isfinite(scale)) return false;
-
-  // The QP is convex with only the input box as constraints, so if the unconstrained LQR
-  // minimiser lies inside the box it is the QP's solution (KKT with zero multipliers). One
-  // Riccati pass instead of the interior point's several: away from the rotor limits (most
-  // of a flight) that is the whole QP.
+// The QP is convex with only the input box as constraints, so if the unconstrained LQR
+// minimiser lies inside the box it is the QP's solution (KKT with zero multipliers). One
+// Riccati pass instead of the interior point's several: away from the rotor limits (most of a
+// flight) that is the whole QP. Returns whether it was.
+bool RtiBackend::unconstrainedStep(const StateVector& dx0) noexcept {
   for (int k = 0; k < N_; ++k) {
     D_[k].setZero();
     rt_[k] = r_[k];
   }
   riccatiFactor();
-  bool factored = true, inside = true;
-  for (int k = 0; k < N_; ++k) factored = factored && llt_[k].info() == Eigen::Success;
-  if (factored) {
-    riccatiSolve(dx0);
-    for (int k = 0; k < N_ && inside; ++k)
-      inside = du_new_[k].allFinite() && (du_new_[k].array() >= lb_[k].array()).all() &&
-               (du_new_[k].array() <= ub_[k].array()).all();
-    if (inside) {
-      *iters = 1;
-      for (int k = 0; k < N_; ++k) {
-        du_[k] = du_new_[k];
-        zl_[k].setZero();
-        zu_[k].setZero();
-      }
-      for (int k = 0; k <= N_; ++k) dx_[k] = dx_new_[k];
-      return dx_[N_].allFinite();
-    }
+  for (int k = 0; k < N_; ++k)
+    if (llt_[k].info() != Eigen::Success) return false;
+  riccatiSolve(dx0);
+  bool inside = true;
+  for (int k = 0; k < N_ && inside; ++k)
+    inside = du_new_[k].allFinite() && (du_new_[k].array() >= lb_[k].array()).all() &&
+             (du_new_[k].array() <= ub_[k].array()).all();
+  if (!inside) return false;
+  for (int k = 0; k < N_; ++k) {
+    du_[k] = du_new_[k];
+    zl_[k].setZero();
+    zu_[k].setZero();
   }
+  for (int k = 0; k <= N_; ++k) dx_[k] = dx_new_[k];
+  return true;
+}
 
-  // Start strictly inside the box, at Δu = 0 where possible, with unit multipliers.
+// Start strictly inside the box, at Δu = 0 where possible, with unit multipliers.
+void RtiBackend::startInterior(const StateVector& dx0) noexcept {
   for (int k = 0; k < N_; ++k) {
     const InputVector width = ub_[k] - lb_[k];
     du_[k] = InputVector::Zero().cwiseMax(lb_[k] + 0.01 * width).cwiseMin(ub_[k] - 0.01 * width);
@@ -289,7 +279,96 @@ bool RtiBackend::solveQp(const StateVector& dx0, int* iters) noexcept {
   }
   dx_[0] = dx0;
   for (int k = 0; k < N_; ++k) dx_[k + 1] = A_[k] * dx_[k] + B_[k] * du_[k] + c_[k];
+}
 
+// Predictor (affine scaling, τ = 0): r̃ = r − D Δu; returns μ after the affine step.
+double RtiBackend::affinePredictor(const StateVector& dx0) noexcept {
+  for (int k = 0; k < N_; ++k) rt_[k] = r_[k] - D_[k].cwiseProduct(du_[k]);
+  riccatiSolve(dx0);
+  double a_aff = 1.0;
+  for (int k = 0; k < N_; ++k) {
+    const InputVector sl = du_[k] - lb_[k];
+    const InputVector su = ub_[k] - du_[k];
+    aff_u_[k] = du_new_[k] - du_[k];
+    aff_zl_[k] = -zl_[k] - zl_[k].cwiseProduct(aff_u_[k]).cwiseQuotient(sl);
+    aff_zu_[k] = -zu_[k] + zu_[k].cwiseProduct(aff_u_[k]).cwiseQuotient(su);
+    for (int i = 0; i < kNu; ++i) {
+      if (aff_u_[k](i) < 0.0) a_aff = std::min(a_aff, -sl(i) / aff_u_[k](i));
+      if (aff_u_[k](i) > 0.0) a_aff = std::min(a_aff, su(i) / aff_u_[k](i));
+      if (aff_zl_[k](i) < 0.0) a_aff = std::min(a_aff, -zl_[k](i) / aff_zl_[k](i));
+      if (aff_zu_[k](i) < 0.0) a_aff = std::min(a_aff, -zu_[k](i) / aff_zu_[k](i));
+    }
+  }
+  double mu_aff = 0.0;
+  for (int k = 0; k < N_; ++k) {
+    const InputVector sl = du_[k] - lb_[k] + a_aff * aff_u_[k];
+    const InputVector su = ub_[k] - du_[k] - a_aff * aff_u_[k];
+    mu_aff += (zl_[k] + a_aff * aff_zl_[k]).dot(sl) + (zu_[k] + a_aff * aff_zu_[k]).dot(su);
+  }
+  return mu_aff / (2.0 * N_ * kNu);
+}
+
+// Corrector: complementarity targets τ = σμ − Δs_aff Δz_aff, same factorisation; returns the
+// fraction-to-boundary step length.
+double RtiBackend::centredCorrector(const StateVector& dx0, double sigma_mu) noexcept {
+  for (int k = 0; k < N_; ++k) {
+    const InputVector sl = du_[k] - lb_[k];
+    const InputVector su = ub_[k] - du_[k];
+    const InputVector tau_l = InputVector::Constant(sigma_mu) - aff_u_[k].cwiseProduct(aff_zl_[k]);
+    const InputVector tau_u = InputVector::Constant(sigma_mu) + aff_u_[k].cwiseProduct(aff_zu_[k]);
+    rt_[k] = r_[k] - D_[k].cwiseProduct(du_[k]) - tau_l.cwiseQuotient(sl) + tau_u.cwiseQuotient(su);
+    step_zl_[k] = tau_l;  // kept for the multiplier step below
+    step_zu_[k] = tau_u;
+  }
+  riccatiSolve(dx0);
+  double alpha = 1.0;
+  for (int k = 0; k < N_; ++k) {
+    const InputVector sl = du_[k] - lb_[k];
+    const InputVector su = ub_[k] - du_[k];
+    step_u_[k] = du_new_[k] - du_[k];
+    step_zl_[k] = (step_zl_[k] - zl_[k].cwiseProduct(sl) - zl_[k].cwiseProduct(step_u_[k])).cwiseQuotient(sl);
+    step_zu_[k] = (step_zu_[k] - zu_[k].cwiseProduct(su) + zu_[k].cwiseProduct(step_u_[k])).cwiseQuotient(su);
+    for (int i = 0; i < kNu; ++i) {
+      if (step_u_[k](i) < 0.0) alpha = std::min(alpha, -kFractionToBoundary * sl(i) / step_u_[k](i));
+      if (step_u_[k](i) > 0.0) alpha = std::min(alpha, kFractionToBoundary * su(i) / step_u_[k](i));
+      if (step_zl_[k](i) < 0.0) alpha = std::min(alpha, -kFractionToBoundary * zl_[k](i) / step_zl_[k](i));
+      if (step_zu_[k](i) < 0.0) alpha = std::min(alpha, -kFractionToBoundary * zu_[k](i) / step_zu_[k](i));
+    }
+  }
+  return alpha;
+}
+
+// Complementarity μ and the stationarity residual through the adjoint
+// λ_N = Q_N Δx_N + q_N, λ_k = Q_k Δx_k + q_k + A_kᵀ λ_{k+1}; and the largest multiplier.
+void RtiBackend::qpResiduals(double* mu, double* rd, double* zmax) noexcept {
+  const InputVector& R = problem_.inputHessianDiagonal();
+  double m_sum = 0.0;
+  for (int k = 0; k < N_; ++k) m_sum += zl_[k].dot(du_[k] - lb_[k]) + zu_[k].dot(ub_[k] - du_[k]);
+  *mu = m_sum / (2.0 * N_ * kNu);
+  lambda_[N_] = Q_[N_] * dx_[N_] + q_[N_];
+  *rd = 0.0;
+  for (int k = N_ - 1; k >= 0; --k) {
+    const InputVector res = R.cwiseProduct(du_[k]) + r_[k] + B_[k].transpose() * lambda_[k + 1] - zl_[k] + zu_[k];
+    *rd = std::max(*rd, res.cwiseAbs().maxCoeff());
+    lambda_[k] = Q_[k] * dx_[k] + q_[k] + A_[k].transpose() * lambda_[k + 1];
+  }
+  *zmax = 0.0;
+  for (int k = 0; k < N_; ++k) *zmax = std::max(*zmax, std::max(zl_[k].maxCoeff(), zu_[k].maxCoeff()));
+}
+
+bool RtiBackend::solveQp(const StateVector& dx0, int* iters) noexcept {
+  const double tol = problem_.params().qp_tolerance;
+  const int max_it = problem_.params().qp_max_iterations;
+  const double m = 2.0 * N_ * kNu;
+  double scale = 1.0;
+  for (int k = 0; k < N_; ++k) scale = std::max(scale, r_[k].cwiseAbs().maxCoeff());
+  for (int k = 0; k <= N_; ++k) scale = std::max(scale, q_[k].cwiseAbs().maxCoeff());
+  if (!std::isfinite(scale)) return false;
+  if (unconstrainedStep(dx0)) {
+    *iters = 1;
+    return dx_[N_].allFinite();
+  }
+  startInterior(dx0);
   double rd = kNaN;
   double rd_scale = scale;
   for (int it = 1; it <= max_it; ++it) {
@@ -305,62 +384,13 @@ bool RtiBackend::solveQp(const StateVector& dx0, int* iters) noexcept {
     riccatiFactor();
     for (int k = 0; k < N_; ++k)
       if (llt_[k].info() != Eigen::Success) return false;
-
-    // Predictor (affine scaling, τ = 0): r̃ = r − D Δu.
-    for (int k = 0; k < N_; ++k) rt_[k] = r_[k] - D_[k].cwiseProduct(du_[k]);
-    riccatiSolve(dx0);
-    double a_aff = 1.0;
-    for (int k = 0; k < N_; ++k) {
-      const InputVector sl = du_[k] - lb_[k];
-      const InputVector su = ub_[k] - du_[k];
-      aff_u_[k] = du_new_[k] - du_[k];
-      aff_zl_[k] = -zl_[k] - zl_[k].cwiseProduct(aff_u_[k]).cwiseQuotient(sl);
-      aff_zu_[k] = -zu_[k] + zu_[k].cwiseProduct(aff_u_[k]).cwiseQuotient(su);
-      for (int i = 0; i < kNu; ++i) {
-        if (aff_u_[k](i) < 0.0) a_aff = std::min(a_aff, -sl(i) / aff_u_[k](i));
-        if (aff_u_[k](i) > 0.0) a_aff = std::min(a_aff, su(i) / aff_u_[k](i));
-        if (aff_zl_[k](i) < 0.0) a_aff = std::min(a_aff, -zl_[k](i) / aff_zl_[k](i));
-        if (aff_zu_[k](i) < 0.0) a_aff = std::min(a_aff, -zu_[k](i) / aff_zu_[k](i));
-      }
-    }
-    double mu_aff = 0.0;
-    for (int k = 0; k < N_; ++k) {
-      const InputVector sl = du_[k] - lb_[k] + a_aff * aff_u_[k];
-      const InputVector su = ub_[k] - du_[k] - a_aff * aff_u_[k];
-      mu_aff += (zl_[k] + a_aff * aff_zl_[k]).dot(sl) + (zu_[k] + a_aff * aff_zu_[k]).dot(su);
-    }
-    mu_aff /= m;
+    const double mu_aff = affinePredictor(dx0);
     const double ratio = (mu > 0.0 && std::isfinite(mu_aff)) ? std::clamp(mu_aff / mu, 0.0, 1.0) : 0.0;
     // Mehrotra's centring σμ = (μ_aff/μ)³ μ, floored at a tenth of the tolerance: complementarity
     // far below it only conditions the Riccati factors worse (D = z/s grows without bound on
     // active rotor limits) while stationarity still has to converge.
     const double sigma_mu = std::max(ratio * ratio * ratio * mu, 0.1 * tol * rd_scale);
-
-    // Corrector: complementarity targets τ = σμ − Δs_aff Δz_aff, same factorisation.
-    for (int k = 0; k < N_; ++k) {
-      const InputVector sl = du_[k] - lb_[k];
-      const InputVector su = ub_[k] - du_[k];
-      const InputVector tau_l = InputVector::Constant(sigma_mu) - aff_u_[k].cwiseProduct(aff_zl_[k]);
-      const InputVector tau_u = InputVector::Constant(sigma_mu) + aff_u_[k].cwiseProduct(aff_zu_[k]);
-      rt_[k] = r_[k] - D_[k].cwiseProduct(du_[k]) - tau_l.cwiseQuotient(sl) + tau_u.cwiseQuotient(su);
-      step_zl_[k] = tau_l;  // kept for the multiplier step below
-      step_zu_[k] = tau_u;
-    }
-    riccatiSolve(dx0);
-    double alpha = 1.0;
-    for (int k = 0; k < N_; ++k) {
-      const InputVector sl = du_[k] - lb_[k];
-      const InputVector su = ub_[k] - du_[k];
-      step_u_[k] = du_new_[k] - du_[k];
-      step_zl_[k] = (step_zl_[k] - zl_[k].cwiseProduct(sl) - zl_[k].cwiseProduct(step_u_[k])).cwiseQuotient(sl);
-      step_zu_[k] = (step_zu_[k] - zu_[k].cwiseProduct(su) + zu_[k].cwiseProduct(step_u_[k])).cwiseQuotient(su);
-      for (int i = 0; i < kNu; ++i) {
-        if (step_u_[k](i) < 0.0) alpha = std::min(alpha, -kFractionToBoundary * sl(i) / step_u_[k](i));
-        if (step_u_[k](i) > 0.0) alpha = std::min(alpha, kFractionToBoundary * su(i) / step_u_[k](i));
-        if (step_zl_[k](i) < 0.0) alpha = std::min(alpha, -kFractionToBoundary * zl_[k](i) / step_zl_[k](i));
-        if (step_zu_[k](i) < 0.0) alpha = std::min(alpha, -kFractionToBoundary * zu_[k](i) / step_zu_[k](i));
-      }
-    }
+    const double alpha = centredCorrector(dx0, sigma_mu);
     if (!std::isfinite(alpha)) return false;
     // Δx is affine in Δu with Δx_0 fixed, so the convex combination stays dynamically feasible.
     for (int k = 0; k < N_; ++k) {
@@ -369,28 +399,14 @@ bool RtiBackend::solveQp(const StateVector& dx0, int* iters) noexcept {
       zu_[k] += alpha * step_zu_[k];
     }
     for (int k = 0; k <= N_; ++k) dx_[k] += alpha * (dx_new_[k] - dx_[k]);
-
-    // Convergence: complementarity and the stationarity residual through the adjoint
-    // λ_N = Q_N Δx_N + q_N, λ_k = Q_k Δx_k + q_k + A_kᵀ λ_{k+1}.
-    double mu_new = 0.0;
-    for (int k = 0; k < N_; ++k)
-      mu_new += zl_[k].dot(du_[k] - lb_[k]) + zu_[k].dot(ub_[k] - du_[k]);
-    mu_new /= m;
-    lambda_[N_] = Q_[N_] * dx_[N_] + q_[N_];
-    rd = 0.0;
-    for (int k = N_ - 1; k >= 0; --k) {
-      const InputVector res = R.cwiseProduct(du_[k]) + r_[k] + B_[k].transpose() * lambda_[k + 1] - zl_[k] + zu_[k];
-      rd = std::max(rd, res.cwiseAbs().maxCoeff());
-      lambda_[k] = Q_[k] * dx_[k] + q_[k] + A_[k].transpose() * lambda_[k + 1];
-    }
+    double mu_new = 0.0, zmax = 0.0;
+    qpResiduals(&mu_new, &rd, &zmax);
     if (!std::isfinite(mu_new) || !std::isfinite(rd)) return false;
     // Stationarity is measured against the size of its terms (multipliers grow like 1/s on
-    // active bounds, and rounding in the Riccati solve scales with them).
-    double zmax = 0.0;
-    for (int k = 0; k < N_; ++k) zmax = std::max(zmax, std::max(zl_[k].maxCoeff(), zu_[k].maxCoeff()));
+    // active bounds, and rounding in the Riccati solve scales with them); complementarity on
+    // the same scale: z·s ≤ tol·max z leaves a slack of at most tol (N) on an active rotor
+    // limit, whatever its multiplier.
     rd_scale = std::max(scale, zmax);
-    // Complementarity is measured on the same scale: z·s ≤ tol·max z leaves a slack of at most
-    // tol (N) on an active rotor limit, whatever its multiplier.
     if (mu_new <= tol * rd_scale && rd <= kStationarityTol * rd_scale) return true;
   }
   // Out of iterations: the iterate is strictly feasible (inputs inside the box, dynamics

@@ -1,4 +1,4 @@
-#include "dapcf/runtime/companion_link.hpp"
+#include "dapcf/link/companion_link.hpp"
 
 #include <poll.h>
 #include <sys/socket.h>
@@ -152,124 +152,131 @@ struct CompanionLink::Impl {
 
   void handle(const mavlink_message_t& m, std::int64_t now) {
     switch (m.msgid) {
-      case MAVLINK_MSG_ID_HIGHRES_IMU: {
-        mavlink_highres_imu_t x;
-        mavlink_msg_highres_imu_decode(&m, &x);
-        telemetry(now);
-        ImuSample s;
-        s.t_s = timeToHost(static_cast<std::int64_t>(x.time_usec) * 1000, now);
-        s.specific_force_B = fluToFrd(Vec3(x.xacc, x.yacc, x.zacc));
-        s.gyro_B = fluToFrd(Vec3(x.xgyro, x.ygyro, x.zgyro));
-        ev->pushImu(s);
-        ++imu_rx;
-        break;
-      }
-      case MAVLINK_MSG_ID_SCALED_IMU: {
-        mavlink_scaled_imu_t x;
-        mavlink_msg_scaled_imu_decode(&m, &x);
-        telemetry(now);
-        ImuSample s;
-        s.t_s = timeToHost(static_cast<std::int64_t>(x.time_boot_ms) * 1000000, now);
-        s.specific_force_B = fluToFrd(Vec3(x.xacc, x.yacc, x.zacc) * 9.80665e-3);  // mg
-        s.gyro_B = fluToFrd(Vec3(x.xgyro, x.ygyro, x.zgyro) * 1e-3);            // mrad/s
-        ev->pushImu(s);
-        ++imu_rx;
-        break;
-      }
-      case MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4: {
-        mavlink_esc_telemetry_1_to_4_t x;
-        mavlink_msg_esc_telemetry_1_to_4_decode(&m, &x);
-        telemetry(now);
-        RotorSpeedSample s;
-        s.t_s = static_cast<double>(now) * 1e-9;  // the message carries no stamp
-        s.rpm = Vec4(x.rpm[0], x.rpm[1], x.rpm[2], x.rpm[3]);
-        ev->pushRotorSpeed(s);
-        ++rotor_speed_rx;
-        break;
-      }
-      case MAVLINK_MSG_ID_ATTITUDE_QUATERNION: {
-        mavlink_attitude_quaternion_t x;
-        mavlink_msg_attitude_quaternion_decode(&m, &x);
-        telemetry(now);
-        PendingAtt a;
-        a.t_ms = x.time_boot_ms;
-        a.valid = true;
-        a.q = quatFluEnuToFrdNed(Vec4(x.q1, x.q2, x.q3, x.q4));  // its own inverse
-        a.w = fluToFrd(Vec3(x.rollspeed, x.pitchspeed, x.yawspeed));
-        {
-          std::lock_guard<std::mutex> lock(w_m);
-          last_w_B = a.w;
-        }
-        for (auto& pp : pend_pos)
-          if (pp.valid && pp.t_ms == a.t_ms) {
-            pp.valid = false;
-            pushOdometry(a, pp, now);
-            return;
-          }
-        pend_att[next_att++ % pend_att.size()] = a;
-        break;
-      }
-      case MAVLINK_MSG_ID_LOCAL_POSITION_NED: {
-        mavlink_local_position_ned_t x;
-        mavlink_msg_local_position_ned_decode(&m, &x);
-        telemetry(now);
-        PendingPos q;
-        q.t_ms = x.time_boot_ms;
-        q.valid = true;
-        q.p = enuToNed(Vec3(x.x, x.y, x.z));
-        q.v = enuToNed(Vec3(x.vx, x.vy, x.vz));
-        for (auto& pa : pend_att)
-          if (pa.valid && pa.t_ms == q.t_ms) {
-            pa.valid = false;
-            pushOdometry(pa, q, now);
-            return;
-          }
-        pend_pos[next_pos++ % pend_pos.size()] = q;
-        break;
-      }
-      case MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: {
-        mavlink_named_value_float_t x;
-        mavlink_msg_named_value_float_decode(&m, &x);
-        if (!nameIs(x.name, link::kAckName) || !(x.value >= 0.0f) || x.value >= static_cast<float>(link::kSeqMod))
-          break;
-        const auto seq = static_cast<std::uint32_t>(x.value);
-        std::int64_t sent_ns = kNever;
-        {
-          std::lock_guard<std::mutex> lock(sent_m);
-          Sent& s = sent[seq % sent.size()];
-          if (s.seq == seq) {
-            sent_ns = s.t_ns;
-            s.seq = std::numeric_limits<std::uint32_t>::max();
-          }
-        }
-        if (sent_ns == kNever) break;
-        ++acks;
-        std::lock_guard<std::mutex> lock(rtt_m);
-        if (rtts.size() < rtts.capacity()) rtts.push_back(static_cast<double>(now - sent_ns) * 1e-9);
-        break;
-      }
-      case MAVLINK_MSG_ID_TIMESYNC: {
-        mavlink_timesync_t x;
-        mavlink_msg_timesync_decode(&m, &x);
-        if (x.tc1 != 0) {
-          std::lock_guard<std::mutex> lock(ts_m);
-          ts.add(x.tc1, x.ts1, now);
-        }
-        break;
-      }
-      case MAVLINK_MSG_ID_HEARTBEAT: {
-        telemetry(now);
-        ++heartbeats_rx;
-        {
-          std::lock_guard<std::mutex> lock(hb_m);
-          hb_seen = true;
-        }
-        hb_cv.notify_all();
-        break;
-      }
-      default:
-        break;
+      case MAVLINK_MSG_ID_HIGHRES_IMU: return onHighresImu(m, now);
+      case MAVLINK_MSG_ID_SCALED_IMU: return onScaledImu(m, now);
+      case MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4: return onEscTelemetry(m, now);
+      case MAVLINK_MSG_ID_ATTITUDE_QUATERNION: return onAttitude(m, now);
+      case MAVLINK_MSG_ID_LOCAL_POSITION_NED: return onPosition(m, now);
+      case MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: return onAck(m, now);
+      case MAVLINK_MSG_ID_TIMESYNC: return onTimesync(m, now);
+      case MAVLINK_MSG_ID_HEARTBEAT: return onHeartbeat(now);
+      default: return;
     }
+  }
+
+  void onHighresImu(const mavlink_message_t& m, std::int64_t now) {
+    mavlink_highres_imu_t x;
+    mavlink_msg_highres_imu_decode(&m, &x);
+    telemetry(now);
+    ImuSample s;
+    s.t_s = timeToHost(static_cast<std::int64_t>(x.time_usec) * 1000, now);
+    s.specific_force_B = fluToFrd(Vec3(x.xacc, x.yacc, x.zacc));
+    s.gyro_B = fluToFrd(Vec3(x.xgyro, x.ygyro, x.zgyro));
+    ev->pushImu(s);
+    ++imu_rx;
+  }
+
+  void onScaledImu(const mavlink_message_t& m, std::int64_t now) {
+    mavlink_scaled_imu_t x;
+    mavlink_msg_scaled_imu_decode(&m, &x);
+    telemetry(now);
+    ImuSample s;
+    s.t_s = timeToHost(static_cast<std::int64_t>(x.time_boot_ms) * 1000000, now);
+    s.specific_force_B = fluToFrd(Vec3(x.xacc, x.yacc, x.zacc) * 9.80665e-3);  // mg
+    s.gyro_B = fluToFrd(Vec3(x.xgyro, x.ygyro, x.zgyro) * 1e-3);            // mrad/s
+    ev->pushImu(s);
+    ++imu_rx;
+  }
+
+  void onEscTelemetry(const mavlink_message_t& m, std::int64_t now) {
+    mavlink_esc_telemetry_1_to_4_t x;
+    mavlink_msg_esc_telemetry_1_to_4_decode(&m, &x);
+    telemetry(now);
+    RotorSpeedSample s;
+    s.t_s = static_cast<double>(now) * 1e-9;  // the message carries no stamp
+    s.rpm = Vec4(x.rpm[0], x.rpm[1], x.rpm[2], x.rpm[3]);
+    ev->pushRotorSpeed(s);
+    ++rotor_speed_rx;
+  }
+
+  // Attitude and position arrive as two messages with the same time_boot_ms: the second of a
+  // pair completes an odometry sample.
+  void onAttitude(const mavlink_message_t& m, std::int64_t now) {
+    mavlink_attitude_quaternion_t x;
+    mavlink_msg_attitude_quaternion_decode(&m, &x);
+    telemetry(now);
+    PendingAtt a;
+    a.t_ms = x.time_boot_ms;
+    a.valid = true;
+    a.q = quatFluEnuToFrdNed(Vec4(x.q1, x.q2, x.q3, x.q4));  // its own inverse
+    a.w = fluToFrd(Vec3(x.rollspeed, x.pitchspeed, x.yawspeed));
+    {
+      std::lock_guard<std::mutex> lock(w_m);
+      last_w_B = a.w;
+    }
+    for (auto& pp : pend_pos)
+      if (pp.valid && pp.t_ms == a.t_ms) {
+        pp.valid = false;
+        pushOdometry(a, pp, now);
+        return;
+      }
+    pend_att[next_att++ % pend_att.size()] = a;
+  }
+
+  void onPosition(const mavlink_message_t& m, std::int64_t now) {
+    mavlink_local_position_ned_t x;
+    mavlink_msg_local_position_ned_decode(&m, &x);
+    telemetry(now);
+    PendingPos q;
+    q.t_ms = x.time_boot_ms;
+    q.valid = true;
+    q.p = enuToNed(Vec3(x.x, x.y, x.z));
+    q.v = enuToNed(Vec3(x.vx, x.vy, x.vz));
+    for (auto& pa : pend_att)
+      if (pa.valid && pa.t_ms == q.t_ms) {
+        pa.valid = false;
+        pushOdometry(pa, q, now);
+        return;
+      }
+    pend_pos[next_pos++ % pend_pos.size()] = q;
+  }
+
+  void onAck(const mavlink_message_t& m, std::int64_t now) {
+    mavlink_named_value_float_t x;
+    mavlink_msg_named_value_float_decode(&m, &x);
+    if (!nameIs(x.name, link::kAckName) || !(x.value >= 0.0f) || x.value >= static_cast<float>(link::kSeqMod)) return;
+    const auto seq = static_cast<std::uint32_t>(x.value);
+    std::int64_t sent_ns = kNever;
+    {
+      std::lock_guard<std::mutex> lock(sent_m);
+      Sent& s = sent[seq % sent.size()];
+      if (s.seq == seq) {
+        sent_ns = s.t_ns;
+        s.seq = std::numeric_limits<std::uint32_t>::max();
+      }
+    }
+    if (sent_ns == kNever) return;
+    ++acks;
+    std::lock_guard<std::mutex> lock(rtt_m);
+    if (rtts.size() < rtts.capacity()) rtts.push_back(static_cast<double>(now - sent_ns) * 1e-9);
+  }
+
+  void onTimesync(const mavlink_message_t& m, std::int64_t now) {
+    mavlink_timesync_t x;
+    mavlink_msg_timesync_decode(&m, &x);
+    if (x.tc1 == 0) return;
+    std::lock_guard<std::mutex> lock(ts_m);
+    ts.add(x.tc1, x.ts1, now);
+  }
+
+  void onHeartbeat(std::int64_t now) {
+    telemetry(now);
+    ++heartbeats_rx;
+    {
+      std::lock_guard<std::mutex> lock(hb_m);
+      hb_seen = true;
+    }
+    hb_cv.notify_all();
   }
 
   void pushOdometry(const PendingAtt& a, const PendingPos& q, std::int64_t now) {

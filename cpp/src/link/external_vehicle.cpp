@@ -1,4 +1,4 @@
-#include "dapcf/runtime/external_vehicle.hpp"
+#include "dapcf/link/external_vehicle.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -13,6 +13,7 @@ void ExternalVehicleParams::validate() const {
   requireInRange("rotor_speed_queue_capacity", rotor_speed_queue_capacity, 1, 1 << 16);
   requireInRange("odometry_queue_capacity", odometry_queue_capacity, 1, 1 << 16);
   requireInRange("max_scan_points", max_scan_points, 1, 1 << 20);
+  requireFinite("lidar_mount_position_B", lidar_mount_position_B);
   requireInRange("max_future_stamp_s", max_future_stamp_s, 0.0, 10.0);
 }
 
@@ -118,6 +119,7 @@ bool ExternalVehicle::pushScan(double t_s, const Eigen::Ref<const Eigen::Matrix3
   pending_.ranges_m.head(n) = points_B.leftCols(n).colwise().norm().transpose();
   pending_.count = n;
   pending_.t_s = t_s;
+  pending_.origin_B = p_.lidar_mount_position_B;
   pending_fresh_ = true;
   ++scan_n_;
   return n == points_B.cols();

@@ -1,4 +1,4 @@
-#include "dapcf/runtime/link_protocol.hpp"
+#include "dapcf/link/link_protocol.hpp"
 
 #include <openssl/crypto.h>
 #include <openssl/evp.h>

@@ -13,7 +13,7 @@
 
 #include <ardupilotmega/mavlink.h>
 
-#include "dapcf/runtime/link_protocol.hpp"
+#include "dapcf/link/link_protocol.hpp"
 
 namespace dapcf::wire {
 

@@ -1,4 +1,4 @@
-#include "dapcf/runtime/mavlink_sim_vehicle.hpp"
+#include "dapcf/link/mavlink_sim_vehicle.hpp"
 
 #include <poll.h>
 #include <sys/socket.h>
@@ -349,7 +349,7 @@ struct MavlinkSimVehicle::Impl {
         }
         mavlink_set_actuator_control_target_t x;
         mavlink_msg_set_actuator_control_target_decode(&m, &x);
-        command(x, from, now);
+        command(x, m.sysid, m.compid, from, now);
         break;
       }
       case MAVLINK_MSG_ID_SET_ATTITUDE_TARGET: {
@@ -394,12 +394,15 @@ struct MavlinkSimVehicle::Impl {
     }
   }
 
-  // The script's acceptance rules (dapcf_rotor.lua M.valid): our group, addressed to us, finite,
-  // fractions in [0, 1], an integral sequence number newer than the last (mod 2^24).
-  void command(const mavlink_set_actuator_control_target_t& x, const wire::Address& from, std::int64_t now) {
-    bool ok = x.group_mlx == link::kCommandGroup && x.target_system == link::kVehicleSysid &&
+  // The script's acceptance rules (dapcf_rotor.lua): from the companion (DPC_SYSID/COMPID),
+  // our group, addressed to us, all eight controls finite, fractions in [0, 1], an integral
+  // sequence number newer than the last (mod 2^24).
+  void command(const mavlink_set_actuator_control_target_t& x, std::uint8_t sysid, std::uint8_t compid,
+               const wire::Address& from, std::int64_t now) {
+    bool ok = sysid == link::kCompanionSysid && compid == link::kCompanionCompid &&
+              x.group_mlx == link::kCommandGroup && x.target_system == link::kVehicleSysid &&
               (x.target_component == link::kVehicleCompid || x.target_component == 0);
-    for (int i = 0; i < 6 && ok; ++i) ok = std::isfinite(x.controls[i]);
+    for (int i = 0; i < 8 && ok; ++i) ok = std::isfinite(x.controls[i]);
     for (int i = 0; i < 4 && ok; ++i) ok = x.controls[i] >= 0.0f && x.controls[i] <= 1.0f;
     const float sf = x.controls[4];
     ok = ok && sf >= 0.0f && sf < static_cast<float>(link::kSeqMod) && sf == std::floor(sf);

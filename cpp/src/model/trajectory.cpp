@@ -1,6 +1,7 @@
 #include "dapcf/model/trajectory.hpp"
 
 #include <algorithm>
+#include <cmath>
 
 #include "dapcf/core/error.hpp"
 
@@ -63,6 +64,41 @@ FlatOutput PolynomialTrajectory::sample(double t) const noexcept {
     f.s = out[4];
   }
   return f;
+}
+
+TrajectoryPiece quinticPiece(const Vec3& p0, const Vec3& v0, const Vec3& a0, const Vec3& p1, const Vec3& v1,
+                             const Vec3& a1, double duration_s) {
+  requirePositive("duration_s", duration_s);
+  const double T = duration_s;
+  const Vec3 c2 = 0.5 * a0;
+  const Vec3 d = p1 - (p0 + v0 * T + c2 * T * T);
+  const Vec3 e = v1 - (v0 + 2.0 * c2 * T);
+  const Vec3 f = a1 - 2.0 * c2;
+  TrajectoryPiece piece;
+  piece.duration_s = T;
+  piece.coeffs.col(0) = p0;
+  piece.coeffs.col(1) = v0;
+  piece.coeffs.col(2) = c2;
+  piece.coeffs.col(3) = (10.0 * d - 4.0 * e * T + 0.5 * f * T * T) / std::pow(T, 3);
+  piece.coeffs.col(4) = (-15.0 * d + 7.0 * e * T - f * T * T) / std::pow(T, 4);
+  piece.coeffs.col(5) = (6.0 * d - 3.0 * e * T + 0.5 * f * T * T) / std::pow(T, 5);
+  return piece;
+}
+
+PolynomialTrajectory restToRest(const Vec3& a, const Vec3& b, double duration_s, double t0_s, double yaw_rad) {
+  const Vec3 z = Vec3::Zero();
+  return PolynomialTrajectory({quinticPiece(a, z, z, b, z, z, duration_s)}, t0_s, yaw_rad);
+}
+
+double restToRestDuration(double distance_m, double speed_m_s, double min_duration_s) {
+  return std::max(min_duration_s, 1.875 * distance_m / speed_m_s);
+}
+
+PolynomialTrajectory holdAt(const Vec3& p, double t0_s, double duration_s, double yaw_rad) {
+  TrajectoryPiece piece;
+  piece.duration_s = duration_s;
+  piece.coeffs.col(0) = p;
+  return PolynomialTrajectory({piece}, t0_s, yaw_rad);
 }
 
 }  // namespace dapcf

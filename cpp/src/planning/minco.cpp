@@ -437,6 +437,74 @@ double MincoOptimizer::obstacleDistance(const Vec3& p, Vec3* normal) {
   return best;
 }
 
+// Adds piece g's sampled penalties (dynamics and collision, trapezoidal in time) to J_d, J_c
+// and their gradients to gc_, gT_ and piece_slope_sum_; t_start is the piece's start time.
+void MincoOptimizer::addPiecePenalties(int g, double t_start, double* Jd, double* Jc) {
+  const Eigen::MatrixX3d& c = minco_.coeffs();
+  const int K = params_.samples_per_piece;
+  const double s = params_.limit_scale, mu = params_.penalty_smoothing;
+  const double a2 = std::pow(s * params_.a_max_m_s2, 2), j2 = std::pow(s * params_.j_max_m_s3, 2);
+  const double lam_d = params_.weight_dynamics, lam_c = params_.weight_collision, Co = params_.safety_margin_m;
+  double b0[6], b1[6], b2[6], b3[6], b4[6];
+  const double T = T_(g), dt = T / K;
+  const auto cg = c.middleRows<6>(6 * g);
+  for (int k = 0; k <= K; ++k) {
+    const double alpha = static_cast<double>(k) / K;
+    const double tau = alpha * T;
+    const double omega = (k == 0 || k == K) ? 0.5 : 1.0;
+    // Powers once, derivative bases from them (the hot loop of every cost evaluation).
+    const double t1 = tau, t2 = t1 * t1, t3 = t2 * t1, t4 = t3 * t1, t5 = t4 * t1;
+    b0[0] = 1.0, b0[1] = t1, b0[2] = t2, b0[3] = t3, b0[4] = t4, b0[5] = t5;
+    b1[0] = 0.0, b1[1] = 1.0, b1[2] = 2.0 * t1, b1[3] = 3.0 * t2, b1[4] = 4.0 * t3, b1[5] = 5.0 * t4;
+    b2[0] = 0.0, b2[1] = 0.0, b2[2] = 2.0, b2[3] = 6.0 * t1, b2[4] = 12.0 * t2, b2[5] = 20.0 * t3;
+    b3[0] = 0.0, b3[1] = 0.0, b3[2] = 0.0, b3[3] = 6.0, b3[4] = 24.0 * t1, b3[5] = 60.0 * t2;
+    b4[0] = 0.0, b4[1] = 0.0, b4[2] = 0.0, b4[3] = 0.0, b4[4] = 24.0, b4[5] = 120.0 * t1;
+    const Vec3 c0 = cg.row(0).transpose(), c1 = cg.row(1).transpose(), c2 = cg.row(2).transpose(),
+               c3 = cg.row(3).transpose(), c4 = cg.row(4).transpose(), c5 = cg.row(5).transpose();
+    const Vec3 p = c0 + t1 * c1 + t2 * c2 + t3 * c3 + t4 * c4 + t5 * c5;
+    const Vec3 v = c1 + b1[2] * c2 + b1[3] * c3 + b1[4] * c4 + b1[5] * c5;
+    const Vec3 a = 2.0 * c2 + b2[3] * c3 + b2[4] * c4 + b2[5] * c5;
+    const Vec3 jr = 6.0 * c3 + b3[4] * c4 + b3[5] * c5;
+    const Vec3 sn = 24.0 * c4 + b4[5] * c5;
+    double slope = 0.0;
+    const double vm = s * vmax_.at(t_start + tau, &slope);
+    double dh;
+    double phi_d = 0.0, phi_c = 0.0;
+    Vec3 gp = Vec3::Zero(), gv = Vec3::Zero(), ga = Vec3::Zero(), gj = Vec3::Zero();
+    double gvm = 0.0;  // ∂φ/∂v_max(t)
+    if (lam_d > 0.0) {
+      phi_d += hinge(v.squaredNorm() - vm * vm, mu, &dh);
+      gv += lam_d * dh * 2.0 * v;
+      gvm += lam_d * dh * (-2.0 * vm * s);
+      phi_d += hinge(a.squaredNorm() - a2, mu, &dh);
+      ga += lam_d * dh * 2.0 * a;
+      phi_d += hinge(jr.squaredNorm() - j2, mu, &dh);
+      gj += lam_d * dh * 2.0 * jr;
+    }
+    if (map_ && lam_c > 0.0) {
+      Vec3 normal;
+      const double viol = Co - obstacleDistance(p, &normal);
+      if (viol > 0.0) {
+        phi_c = viol * viol;
+        gp += -lam_c * 2.0 * viol * normal;
+      }
+    }
+    const double phi = lam_d * phi_d + lam_c * phi_c;
+    *Jd += omega * dt * phi_d;
+    *Jc += omega * dt * phi_c;
+    const double w = omega * dt;
+    if (phi != 0.0 || gp.squaredNorm() + gv.squaredNorm() + ga.squaredNorm() + gj.squaredNorm() > 0.0)
+      for (int j = 0; j < 6; ++j)
+        gc_.row(6 * g + j) += w * (b0[j] * gp + b1[j] * gv + b2[j] * ga + b3[j] * gj).transpose();
+    gT_(g) += omega * phi / K + w * alpha * (gp.dot(v) + gv.dot(a) + ga.dot(jr) + gj.dot(sn));
+    if (slope != 0.0 && gvm != 0.0) {
+      const double qv = w * gvm * slope;
+      gT_(g) += qv * alpha;
+      piece_slope_sum_(g) += qv;
+    }
+  }
+}
+
 double MincoOptimizer::cost(const Eigen::VectorXd& x, Eigen::VectorXd* grad) {
   ++last_.evaluations;
   const int nw = 3 * (m_ - 1);
@@ -446,7 +514,6 @@ double MincoOptimizer::cost(const Eigen::VectorXd& x, Eigen::VectorXd* grad) {
     if (grad) grad->setZero(x.size());
     return 1e100;
   }
-  const Eigen::MatrixX3d& c = minco_.coeffs();
   gc_.setZero();
   gT_.setZero();
   piece_slope_sum_.setZero();
@@ -462,72 +529,11 @@ double MincoOptimizer::cost(const Eigen::VectorXd& x, Eigen::VectorXd* grad) {
   }
   gT_.array() += params_.weight_time;
 
-  const int K = params_.samples_per_piece;
-  const double s = params_.limit_scale, mu = params_.penalty_smoothing;
-  const double a2 = std::pow(s * params_.a_max_m_s2, 2), j2 = std::pow(s * params_.j_max_m_s3, 2);
-  const double lam_d = params_.weight_dynamics, lam_c = params_.weight_collision, Co = params_.safety_margin_m;
   double Jd = 0.0, Jc = 0.0;
   double t_start = 0.0;
-  double b0[6], b1[6], b2[6], b3[6], b4[6];
   for (int g = 0; g < m_; ++g) {
-    const double T = T_(g), dt = T / K;
-    const auto cg = c.middleRows<6>(6 * g);
-    for (int k = 0; k <= K; ++k) {
-      const double alpha = static_cast<double>(k) / K;
-      const double tau = alpha * T;
-      const double omega = (k == 0 || k == K) ? 0.5 : 1.0;
-      // Powers once, derivative bases from them (the hot loop of every cost evaluation).
-      const double t1 = tau, t2 = t1 * t1, t3 = t2 * t1, t4 = t3 * t1, t5 = t4 * t1;
-      b0[0] = 1.0, b0[1] = t1, b0[2] = t2, b0[3] = t3, b0[4] = t4, b0[5] = t5;
-      b1[0] = 0.0, b1[1] = 1.0, b1[2] = 2.0 * t1, b1[3] = 3.0 * t2, b1[4] = 4.0 * t3, b1[5] = 5.0 * t4;
-      b2[0] = 0.0, b2[1] = 0.0, b2[2] = 2.0, b2[3] = 6.0 * t1, b2[4] = 12.0 * t2, b2[5] = 20.0 * t3;
-      b3[0] = 0.0, b3[1] = 0.0, b3[2] = 0.0, b3[3] = 6.0, b3[4] = 24.0 * t1, b3[5] = 60.0 * t2;
-      b4[0] = 0.0, b4[1] = 0.0, b4[2] = 0.0, b4[3] = 0.0, b4[4] = 24.0, b4[5] = 120.0 * t1;
-      const Vec3 c0 = cg.row(0).transpose(), c1 = cg.row(1).transpose(), c2 = cg.row(2).transpose(),
-                 c3 = cg.row(3).transpose(), c4 = cg.row(4).transpose(), c5 = cg.row(5).transpose();
-      const Vec3 p = c0 + t1 * c1 + t2 * c2 + t3 * c3 + t4 * c4 + t5 * c5;
-      const Vec3 v = c1 + b1[2] * c2 + b1[3] * c3 + b1[4] * c4 + b1[5] * c5;
-      const Vec3 a = 2.0 * c2 + b2[3] * c3 + b2[4] * c4 + b2[5] * c5;
-      const Vec3 jr = 6.0 * c3 + b3[4] * c4 + b3[5] * c5;
-      const Vec3 sn = 24.0 * c4 + b4[5] * c5;
-      double slope = 0.0;
-      const double vm = s * vmax_.at(t_start + tau, &slope);
-      double dh;
-      double phi_d = 0.0, phi_c = 0.0;
-      Vec3 gp = Vec3::Zero(), gv = Vec3::Zero(), ga = Vec3::Zero(), gj = Vec3::Zero();
-      double gvm = 0.0;  // ∂φ/∂v_max(t)
-      if (lam_d > 0.0) {
-        phi_d += hinge(v.squaredNorm() - vm * vm, mu, &dh);
-        gv += lam_d * dh * 2.0 * v;
-        gvm += lam_d * dh * (-2.0 * vm * s);
-        phi_d += hinge(a.squaredNorm() - a2, mu, &dh);
-        ga += lam_d * dh * 2.0 * a;
-        phi_d += hinge(jr.squaredNorm() - j2, mu, &dh);
-        gj += lam_d * dh * 2.0 * jr;
-      }
-      if (map_ && lam_c > 0.0) {
-        Vec3 normal;
-        const double viol = Co - obstacleDistance(p, &normal);
-        if (viol > 0.0) {
-          phi_c = viol * viol;
-          gp += -lam_c * 2.0 * viol * normal;
-        }
-      }
-      const double phi = lam_d * phi_d + lam_c * phi_c;
-      Jd += omega * dt * phi_d;
-      Jc += omega * dt * phi_c;
-      const double w = omega * dt;
-      if (phi != 0.0 || gp.squaredNorm() + gv.squaredNorm() + ga.squaredNorm() + gj.squaredNorm() > 0.0)
-        for (int j = 0; j < 6; ++j)
-          gc_.row(6 * g + j) += w * (b0[j] * gp + b1[j] * gv + b2[j] * ga + b3[j] * gj).transpose();
-      gT_(g) += omega * phi / K + w * alpha * (gp.dot(v) + gv.dot(a) + ga.dot(jr) + gj.dot(sn));
-      if (slope != 0.0 && gvm != 0.0) {
-        const double qv = w * gvm * slope;
-        gT_(g) += qv * alpha;
-        piece_slope_sum_(g) += qv;
-      }
-    }
-    t_start += T;
+    addPiecePenalties(g, t_start, &Jd, &Jc);
+    t_start += T_(g);
   }
   // Samples of later pieces move in time with every earlier duration (per-time v_max only).
   double suffix = 0.0;
@@ -536,7 +542,7 @@ double MincoOptimizer::cost(const Eigen::VectorXd& x, Eigen::VectorXd* grad) {
     suffix += piece_slope_sum_(g);
   }
 
-  const double J = params_.weight_time * Jt + params_.weight_smoothness * Js + lam_d * Jd + lam_c * Jc;
+  const double J = params_.weight_time * Jt + params_.weight_smoothness * Js + params_.weight_dynamics * Jd + params_.weight_collision * Jc;
   last_.cost = J;
   last_.cost_time = Jt;
   last_.cost_smoothness = Js;

@@ -15,22 +15,22 @@ void TunnelGeofenceParams::validate() const {
   requireNonNegative("wall_margin_m", wall_margin_m);
 }
 
-TunnelGeofence::TunnelGeofence(std::shared_ptr<const World> world, const TunnelGeofenceParams& params)
-    : world_(std::move(world)), p_(params) {
-  if (!world_ || !world_->hasTunnel()) throw ConfigError("geofence", "needs a tunnel world");
+TunnelGeofence::TunnelGeofence(std::shared_ptr<const Corridor> corridor, const TunnelGeofenceParams& params)
+    : corridor_(std::move(corridor)), p_(params) {
+  if (!corridor_) throw ConfigError("geofence", "needs a corridor");
   p_.validate();
-  length_ = world_->tunnelLength();
+  length_ = corridor_->length();
 }
 
 double TunnelGeofence::slack(const Vec3& p) const noexcept {
-  const TunnelCoords c = world_->project(p);
+  const TunnelCoords c = corridor_->project(p);
   if (!std::isfinite(c.s_m)) return -1.0;
   const double lat = std::abs(c.lateral_m);
   if (c.s_m < 0.0)
     return std::min({c.s_m + p_.approach_length_m, p_.zone_half_width_m - lat, p_.zone_height_m - c.height_m});
   if (c.s_m > length_)
     return std::min({length_ + p_.exit_length_m - c.s_m, p_.zone_half_width_m - lat, p_.zone_height_m - c.height_m});
-  const Vec2 size = world_->crossSectionSize(c.s_m);
+  const Vec2 size = corridor_->crossSectionSize(c.s_m);
   return std::min(0.5 * size.x() + p_.wall_margin_m - lat, size.y() + p_.wall_margin_m - c.height_m);
 }
 

@@ -23,6 +23,14 @@ const char* toString(MissionPhase p) {
   return "unknown";
 }
 
+const char* toString(NoPassageAction a) {
+  switch (a) {
+    case NoPassageAction::kLand: return "land";
+    case NoPassageAction::kReturn: return "return";
+  }
+  return "unknown";
+}
+
 void MissionParams::validate() const {
   requireNonNegative("start_before_entry_m", start_before_entry_m);
   requireNonNegative("goal_beyond_exit_m", goal_beyond_exit_m);
@@ -37,50 +45,39 @@ void MissionParams::validate() const {
   requirePositive("hold_timeout_s", hold_timeout_s);
   requireInRange("max_duration_s", max_duration_s, 1.0, 3600.0);
   requireNonNegative("geofence_margin_m", geofence_margin_m);
-  requireNonNegative("collision_stop_margin_m", collision_stop_margin_m);
+  requireInRange("collision_stop_margin_m", collision_stop_margin_m, -0.1, 0.2);
   requirePositive("odometry_timeout_s", odometry_timeout_s);
   requirePositive("imu_timeout_s", imu_timeout_s);
   requirePositive("rotor_speed_timeout_s", rotor_speed_timeout_s);
-  requireInRange("emergency_descent_thrust_ratio", emergency_descent_thrust_ratio, 0.5, 1.0);
+  requirePositive("indi_fallback_timeout_s", indi_fallback_timeout_s);
   if (mpc_fail_limit < 1) throw ConfigError("mpc_fail_limit", "must be >= 1");
+  requirePositive("brake_decel_m_s2", brake_decel_m_s2);
+  requirePositive("no_passage_timeout_s", no_passage_timeout_s);
+  requireNonNegative("no_passage_backoff_m", no_passage_backoff_m);
+  requireNonNegative("hold_clearance_m", hold_clearance_m);
+  requirePositive("back_off_speed_m_s", back_off_speed_m_s);
+  requireNonNegative("refusal_hold_s", refusal_hold_s);
+  if (no_passage_action != NoPassageAction::kLand && no_passage_action != NoPassageAction::kReturn)
+    throw ConfigError("no_passage_action", "must be land or return");
+  requirePositive("crumb_spacing_m", crumb_spacing_m);
+  requireInRange("land_target_above_floor_m", land_target_above_floor_m, 0.0, 0.5);
+  requirePositive("emergency_duration_s", emergency_duration_s);
 }
 
-PolynomialTrajectory restToRest(const Vec3& a, const Vec3& b, double duration_s, double t0_s, double yaw_rad) {
-  requirePositive("duration_s", duration_s);
-  // p(τ) = a + (b − a)(10 s³ − 15 s⁴ + 6 s⁵), s = τ/T: zero velocity and acceleration at both ends.
-  TrajectoryPiece piece;
-  piece.duration_s = duration_s;
-  const Vec3 d = b - a;
-  const double T = duration_s;
-  piece.coeffs.col(0) = a;
-  piece.coeffs.col(3) = 10.0 * d / std::pow(T, 3);
-  piece.coeffs.col(4) = -15.0 * d / std::pow(T, 4);
-  piece.coeffs.col(5) = 6.0 * d / std::pow(T, 5);
-  return PolynomialTrajectory({piece}, t0_s, yaw_rad);
-}
-
-PolynomialTrajectory holdAt(const Vec3& p, double t0_s, double duration_s, double yaw_rad) {
-  TrajectoryPiece piece;
-  piece.duration_s = duration_s;
-  piece.coeffs.col(0) = p;
-  return PolynomialTrajectory({piece}, t0_s, yaw_rad);
-}
-
-MissionGeometry tunnelMissionGeometry(const World& world, const MissionParams& p) {
-  if (!world.hasTunnel()) throw ConfigError("mission.kind", "tunnel missions need a tunnel world");
+MissionGeometry tunnelMissionGeometry(const Corridor& corridor, const MissionParams& p) {
   MissionGeometry g;
-  const Vec3 entry = world.entryPoint();
-  const Vec3 t_in = world.centerlineTangent(0.0).normalized();
-  const double L = world.tunnelLength();
-  const Vec3 exit = world.exitPoint();
-  const Vec3 t_out = world.centerlineTangent(L).normalized();
+  const Vec3 entry = corridor.entryPoint();
+  const Vec3 t_in = corridor.centerlineTangent(0.0).normalized();
+  const double L = corridor.length();
+  const Vec3 exit = corridor.exitPoint();
+  const Vec3 t_out = corridor.centerlineTangent(L).normalized();
   // Horizontal axis directions, so approach and departure stay level outside the tube.
   Vec3 h_in(t_in.x(), t_in.y(), 0.0), h_out(t_out.x(), t_out.y(), 0.0);
   h_in.normalize();
   h_out.normalize();
   g.tunnel_length_m = L;
   g.yaw_rad = std::atan2(h_in.y(), h_in.x());
-  g.ground_z_m = entry.z() - 0.5 * world.crossSectionSize(0.0).y();
+  g.ground_z_m = entry.z() - 0.5 * corridor.crossSectionSize(0.0).y();
   g.start_W = entry - p.start_before_entry_m * h_in;
   g.ground_start_W = g.start_W;
   g.ground_start_W.z() = g.ground_z_m + p.takeoff_height_m;

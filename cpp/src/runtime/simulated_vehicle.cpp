@@ -1,5 +1,7 @@
 #include "dapcf/runtime/simulated_vehicle.hpp"
 
+#include <algorithm>
+
 #include "dapcf/core/error.hpp"
 
 namespace dapcf {
@@ -12,12 +14,14 @@ void SimulatedVehicleParams::validate() const {
 }
 
 SimulatedVehicle::SimulatedVehicle(std::shared_ptr<const World> world, const VehicleParams& vehicle,
-                                   const SimulatedVehicleParams& params, const VehicleState& initial)
+                                   const SimulatedVehicleParams& params, const VehicleState& initial,
+                                   LidarStepping lidar_stepping)
     : world_(std::move(world)),
       p_(params),
       sim_(vehicle, params.simulator),
       collision_(world_, vehicle, params.collision),
-      initial_(initial) {
+      initial_(initial),
+      lidar_stepping_(lidar_stepping) {
   if (!world_) throw ConfigError("world", "must not be null");
   p_.validate();
   if (p_.aero_enabled) {
@@ -47,6 +51,8 @@ Status SimulatedVehicle::step(double t_s, VehicleFeedback* out) noexcept {
   while (sim_.time() + 0.5 * sim_.dt() < t_s) {
     const Status st = sim_.step(&s);
     if (st != Status::kOk) status = st;
+    // A step that fails does not advance time: report it instead of trying forever.
+    if (st == Status::kInvalidInput || st == Status::kSolverFailed) return st;
     // Keep the newest sample of each stream (one physics step per IO period by default).
     if (s.has_imu) out->sensors.has_imu = true, out->sensors.imu = s.imu;
     if (s.has_rotor_speed) out->sensors.has_rotor_speed = true, out->sensors.rotor_speed = s.rotor_speed;
@@ -59,8 +65,22 @@ Status SimulatedVehicle::step(double t_s, VehicleFeedback* out) noexcept {
   out->clearance_m = collision_.clearance(out->truth.p_W, out->truth.q_WB);
   out->collided = collision_.collided();
   out->has_scan = false;
-  if (lidar_ && lidar_->step(sim_.time(), out->truth, &scan_) == Status::kOk) out->has_scan = true;
+  if (lidar_ && lidar_stepping_ == LidarStepping::kInStep && lidar_->step(sim_.time(), out->truth, &scan_) == Status::kOk)
+    out->has_scan = true;
   return status;
+}
+
+int SimulatedVehicle::maxScanPoints() const {
+  return p_.lidar_enabled ? std::max(p_.lidar.horizontal_beams * p_.lidar.vertical_beams, 1) : 1;
+}
+
+double SimulatedVehicle::scanLoopRateHz() const {
+  return lidar_ && lidar_stepping_ == LidarStepping::kOwnLoop ? p_.lidar.rate_hz : 0.0;
+}
+
+Status SimulatedVehicle::scanAt(double t_s, const VehicleState& truth, LidarScan* out) noexcept {
+  if (!lidar_ || lidar_stepping_ != LidarStepping::kOwnLoop) return Status::kNotReady;
+  return lidar_->scanNow(t_s, truth, out);
 }
 
 }  // namespace dapcf

@@ -135,15 +135,64 @@ EffectOutput AerodynamicEffect::evaluateSteady(const VehicleState& s, AeroDetail
   return out;
 }
 
+// One rotor's surroundings: the distances along ∓n to the nearest up- and down-facing
+// surfaces, the ground and ceiling thrust factors they give, the product of the side walls'
+// thrust losses, their suction force and the surface proximity that boosts the turbulence.
+AerodynamicEffect::RotorNearWall AerodynamicEffect::rotorNearWall(const Vec3& p_i, const Vec3& n, double thrust_N,
+                                                                  double ff, LocalSurfaces* ls) const noexcept {
+  const double dmin = p_.min_distance_radii * R_;
+  const double R2 = R_ * R_;
+  const double d2 = d_ * d_, b2 = b_ * b_;
+  world_->surfaces(p_i, p_.surface_range_m, ls);
+  double z = kInf, h = kInf, eta_w = 1.0, near = 0.0;
+  Vec3 fw_i = Vec3::Zero();
+  for (int k = 0; k < ls->count; ++k) {
+    const SurfacePatch& sp = ls->patch[static_cast<std::size_t>(k)];
+    const double dist = std::max(sp.distance_m, 0.0);
+    if (dist < 10.0 * p_.surface_decay_m) near += std::exp(-dist / p_.surface_decay_m);
+    const double c = sp.normal.dot(n);
+    if (c > 0.5) {
+      z = std::min(z, dist / c);  // along −n to an up-facing surface
+    } else if (c < -0.5) {
+      h = std::min(h, dist / -c);  // along +n to a down-facing surface
+    } else {
+      const double x = std::max(dist, dmin) / R_;
+      eta_w *= 1.0 - p_.wall_thrust_loss * std::exp(-(x - 1.0) / p_.wall_loss_decay);
+      const double pull = std::clamp((p_.wall_range_radii - x) / (p_.wall_range_radii - 1.0), 0.0, 1.0);
+      if (pull > 0.0) fw_i -= p_.wall_suction * pull * thrust_N * sp.normal;
+    }
+  }
+  double eta_g = 1.0, eta_c = 1.0;
+  if (std::isfinite(z)) {
+    const double zz = std::max(z, dmin);
+    const double z2 = 4.0 * zz * zz;
+    const double self = R_ / (4.0 * zz);
+    const double sg = self * self * ff + R2 * zz / std::pow(d2 + z2, 1.5) +
+                      0.5 * R2 * zz / std::pow(2.0 * d2 + z2, 1.5) +
+                      2.0 * p_.body_coeff * R2 * zz / std::pow(b2 + z2, 1.5);
+    eta_g = inverseFactor(p_.ground_gain * sg, p_.factor_max);
+  }
+  if (std::isfinite(h)) {
+    const double hh = std::max(h, dmin) + p_.ceiling_k2_m;
+    eta_c = inverseFactor((R2 / (hh * hh)) / p_.ceiling_k1, p_.factor_max);
+  }
+  RotorNearWall out;
+  out.floor_m = z;
+  out.ceiling_m = h;
+  out.eta_ground = eta_g;
+  out.eta_ceiling = eta_c;
+  out.eta_wall = eta_w;
+  out.near = near;
+  out.suction_W = fw_i;
+  return out;
+}
+
 EffectOutput AerodynamicEffect::compute(const VehicleState& s, const Noise& nz, AeroDetails* det) const noexcept {
   EffectOutput out;
   const Mat3 R = rotationFromWxyz(Vec4(s.q_WB.normalized()));
   const Vec3 n = R.col(2);
   const Vec4 T = s.thrust_N.cwiseMax(0.0);
   const double speed = s.v_W.norm();
-  const double dmin = p_.min_distance_radii * R_;
-  const double R2 = R_ * R_;
-  const double d2 = d_ * d_, b2 = b_ * b_;
   const double vi_ratio = speed / p_.induced_velocity_m_s;
   const double ff = 1.0 / (1.0 + vi_ratio * vi_ratio);  // Cheeseman–Bennett forward-flight factor
 
@@ -165,39 +214,10 @@ EffectOutput AerodynamicEffect::compute(const VehicleState& s, const Noise& nz, 
   for (int i = 0; i < 4; ++i) {
     const Vec3 r_i = alloc_.rotorPositionB(i);
     const Vec3 p_i = s.p_W + R * r_i;
-    world_->surfaces(p_i, p_.surface_range_m, &ls);
-    double z = kInf, h = kInf, eta_w = 1.0, near = 0.0;
-    Vec3 fw_i = Vec3::Zero();
-    for (int k = 0; k < ls.count; ++k) {
-      const SurfacePatch& sp = ls.patch[static_cast<std::size_t>(k)];
-      const double dist = std::max(sp.distance_m, 0.0);
-      if (dist < 10.0 * p_.surface_decay_m) near += std::exp(-dist / p_.surface_decay_m);
-      const double c = sp.normal.dot(n);
-      if (c > 0.5) {
-        z = std::min(z, dist / c);  // along −n to an up-facing surface
-      } else if (c < -0.5) {
-        h = std::min(h, dist / -c);  // along +n to a down-facing surface
-      } else {
-        const double x = std::max(dist, dmin) / R_;
-        eta_w *= 1.0 - p_.wall_thrust_loss * std::exp(-(x - 1.0) / p_.wall_loss_decay);
-        const double pull = std::clamp((p_.wall_range_radii - x) / (p_.wall_range_radii - 1.0), 0.0, 1.0);
-        if (pull > 0.0) fw_i -= p_.wall_suction * pull * T(i) * sp.normal;
-      }
-    }
-    double eta_g = 1.0, eta_c = 1.0;
-    if (std::isfinite(z)) {
-      const double zz = std::max(z, dmin);
-      const double z2 = 4.0 * zz * zz;
-      const double self = R_ / (4.0 * zz);
-      const double sg = self * self * ff + R2 * zz / std::pow(d2 + z2, 1.5) +
-                        0.5 * R2 * zz / std::pow(2.0 * d2 + z2, 1.5) +
-                        2.0 * p_.body_coeff * R2 * zz / std::pow(b2 + z2, 1.5);
-      eta_g = inverseFactor(p_.ground_gain * sg, p_.factor_max);
-    }
-    if (std::isfinite(h)) {
-      const double hh = std::max(h, dmin) + p_.ceiling_k2_m;
-      eta_c = inverseFactor((R2 / (hh * hh)) / p_.ceiling_k1, p_.factor_max);
-    }
+    const RotorNearWall rw = rotorNearWall(p_i, n, T(i), ff, &ls);
+    const double z = rw.floor_m, h = rw.ceiling_m, eta_g = rw.eta_ground, eta_c = rw.eta_ceiling, near = rw.near;
+    double eta_w = rw.eta_wall;
+    const Vec3 fw_i = rw.suction_W;
     eta_w = std::min(eta_w, p_.factor_max);
     const double sigma_i = sigma_base * (1.0 + p_.surface_boost * near);
     const double eps = sigma_i * (sqrt_rho * nz.u0 + sqrt_1rho * nz.u(i));

@@ -128,6 +128,7 @@ Status Lidar::scanNow(double t, const VehicleState& s, LidarScan* scan) noexcept
     ++n;
   }
   scan->count = n;
+  scan->origin_B = p_.mount_position_B;
   scan->t_s = t;
   return Status::kOk;
 }

@@ -1,11 +1,11 @@
 """python -m dapcf.bench loop [--json] [--tunnels T,...] [--seeds S,...] [--cpu N] [--no-log]
 
-The full flying system in lockstep (issue 7): each flight of the default mission (adaptive
+The full flying system in lockstep: each flight of the default mission (adaptive
 speed, MDNMPC + INDI, RTI back end at 100 Hz, every loop at its rate) in each tunnel and seed,
 with its MCAP log written to a scratch file as `python -m dapcf.fly --log` does, every thread
 pinned to one core (--cpu; Linux). Reports per flight the real-time factor (simulated over wall
 time of the same flight, a ratio measured in one run), deadline misses, and each loop's CPU time
-(the sum of its steps' thread CPU times); then the minimum and median factor. Target (issue 7):
+(the sum of its steps' thread CPU times); then the minimum and median factor. Target:
 >= 10x real time on one core with 0 deadline misses.
 """
 from __future__ import annotations

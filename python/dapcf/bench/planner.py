@@ -14,7 +14,7 @@ Planner benchmark in the three paper tunnels (straight, sloped, curved) at 0.05 
   ``iterations``), and the same with the path cut into ~10 pieces (``back_end_10_ms``);
 * replan: the full planner (front end + back end + dense certificate) as in a replan.
 
-Times are medians over --repeats runs, measured side by side in this process. Targets (issue 6):
+Times are medians over --repeats runs, measured side by side in this process. Targets:
 back end <= 2 ms for ~10 pieces with the collision term, replan <= 20 ms, map update <= 10 ms.
 """
 from __future__ import annotations

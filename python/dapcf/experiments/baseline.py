@@ -47,7 +47,8 @@ def _yaw_of(q_wxyz: np.ndarray) -> float:
 def run_se3(spec: Mapping[str, Any]) -> dict:
     from rotorpy.controllers.quadrotor_control import SE3Control
 
-    from .._core import (AerodynamicEffect, CollisionChecker, FlightSystem, Simulator, VehicleState)
+    from .._core import (AerodynamicEffect, CollisionChecker, FlightSystem, Simulator, VehicleState,
+                         summarize_flight)
     from ..bench.sim import RPM_PER_RAD_S, rotorpy_params
     from ..fly import FlightConfig
 
@@ -80,9 +81,8 @@ def run_se3(spec: Mapping[str, Any]) -> dict:
     steps = max(1, int(round(CONTROL_PERIOD_S / sim.dt)))
     L = world.tunnel_length
     t_end = float(ref["t_s"][-1]) + HOLD_AFTER_S
-    t_in = t_out = None
-    speeds, dist = [], []
-    errs = []
+    rows: dict[str, list] = {k: [] for k in ("t_s", "p_true", "v_true", "p_ref", "v_ref", "tunnel_s_m")}
+    force = []
     diverged = False
     start = time.perf_counter()
     t = 0.0
@@ -108,32 +108,31 @@ def run_se3(spec: Mapping[str, Any]) -> dict:
         t = sim.time
         s = sim.state
         p = np.asarray(s.p_W)
-        errs.append(float(np.linalg.norm(p - pr)))
-        if world.has_tunnel:
-            sm = world.project(p).s_m
-            if t_in is None and sm >= 0.0:
-                t_in = t
-            if t_in is not None and t_out is None and sm >= L:
-                t_out = t
-            if t_in is not None and t_out is None and math.isfinite(sm) and 0.0 <= sm <= L:
-                speeds.append(float(np.linalg.norm(np.asarray(s.v_W))))
-                dist.append(float(np.linalg.norm(np.asarray(sim.true_disturbance.force_W))))
+        pr, vr, _ = _reference_at(ref, t)  # the reference at the state's own time
+        for key, val in (("t_s", t), ("p_true", p), ("v_true", np.asarray(s.v_W)), ("p_ref", pr), ("v_ref", vr),
+                         ("tunnel_s_m", world.project(p).s_m if world.has_tunnel else math.nan)):
+            rows[key].append(val)
+        force.append(float(np.linalg.norm(np.asarray(sim.true_disturbance.force_W))))
     wall = time.perf_counter() - start
+    tel = {k: np.asarray(v, dtype=float) for k, v in rows.items()}
+    m = summarize_flight(tel, tunnel=bool(world.has_tunnel), tunnel_length_m=float(L)) if len(tel["t_s"]) else {}
+    traversed = bool(m.get("traversed"))
+    in_tunnel = ((tel["t_s"] >= m["t_entry_s"]) & (tel["t_s"] < (m["t_exit_s"] if traversed else math.inf))
+                 if m.get("t_entry_s") is not None else np.zeros(len(force), dtype=bool))
     p_final = np.asarray(sim.state.p_W)
     collided = bool(collision.collided)
     reached = bool(np.all(np.isfinite(p_final)) and np.linalg.norm(p_final - goal) < params.mission.goal_tolerance_m)
-    traversed = t_out is not None
     success = (not collided) and (not diverged) and reached and traversed
     reason = ("collision" if collided else "diverged" if diverged else
               "did not traverse the tunnel" if not traversed else "missed the goal" if not reached else "reached the goal")
     return {"metrics": {
         "success": success, "collided": collided, "reached_goal": reached,
-        "duration_s": (t_out - t_in) if traversed else None,
-        "avg_speed_m_s": float(np.mean(speeds)) if speeds else None,
-        "max_speed_m_s": float(np.max(speeds)) if speeds else None,
-        "mean_true_force_N": float(np.mean(dist)) if dist else None,
-        "tracking_rmse_m": float(np.sqrt(np.mean(np.square(errs)))) if errs else None,
-        "max_tracking_error_m": float(np.max(errs)) if errs else None,
+        "duration_s": m.get("duration_s"),
+        "avg_speed_m_s": m.get("avg_speed_m_s"),
+        "max_speed_m_s": m.get("max_speed_m_s"),
+        "mean_true_force_N": float(np.mean(np.asarray(force)[in_tunnel])) if in_tunnel.any() else None,
+        "tracking_rmse_m": m.get("tracking_rmse_m"),
+        "max_tracking_error_m": m.get("max_tracking_error_m"),
         "flight_time_s": t, "reason": reason, "wall_s": wall,
         "min_clearance_m": None,
     }}

@@ -1,7 +1,7 @@
-"""The paper's experiments (§IV) as task batches and their aggregation (issue 8).
+"""The paper's experiments (§IV) as task batches and their aggregation.
 
 Each experiment turns (trials, seed) into task dicts (trial i flies with seed S + i) and its
-results into the JSON object of issue 8, per-flight CSV rows and the aggregate tables of the
+results into the experiments' JSON object, per-flight CSV rows and the aggregate tables of the
 report. ``ablation``'s SE3 baseline is a second stage: it flies the reference of the adaptive
 DAPCF flight of the same tunnel and seed.
 """

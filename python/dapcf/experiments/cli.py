@@ -7,7 +7,7 @@ Trial i of every configuration flies with seed S + i; flights are lockstep and b
 so the numbers are the same on any number of workers or on a Dask cluster.
 
 Writes, under --out: <experiment>.csv (one row per flight), results.md (our numbers beside the
-paper's) and figures/<experiment>.png. --json prints one object (issue 8 keys) on stdout.
+paper's) and figures/<experiment>.png. --json prints one object (the batch keys) on stdout.
 Exit status: 0 done, 2 bad input.
 """
 from __future__ import annotations

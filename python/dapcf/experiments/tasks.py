@@ -64,28 +64,30 @@ def tracking_trajectory(spec: Mapping[str, Any]):
 
 
 def tracking_metrics(tel: Mapping[str, np.ndarray], t0: float, t1: float) -> dict:
-    """Errors of the true state against the reference over [t0, t1] (ground truth)."""
+    """Errors of the true state against the reference over [t0, t1] (ground truth; the shared
+    flight metrics, ``dapcf._core.summarize_flight``), and the observers' mean estimates there."""
+    from .._core import summarize_flight
+
     t = tel["t_s"]
     sel = (t >= t0) & (t <= t1) & np.isfinite(tel["p_true"][:, 0]) & np.isfinite(tel["p_ref"][:, 0])
     if not sel.any():
         return {k: None for k in ("rmse_m", "mean_error_m", "std_error_m", "max_error_m", "max_vel_error_m_s",
                                   "mean_f_hat_z_N", "mean_f_hat_N", "mean_tau_hat_Nm", "mean_f_true_z_N", "samples")}
-    e = np.linalg.norm(tel["p_true"][sel] - tel["p_ref"][sel], axis=1)
-    ev = np.linalg.norm(tel["v_true"][sel] - tel["v_ref"][sel], axis=1)
+    m = summarize_flight(dict(tel), tunnel=False, t0_s=t0, t1_s=t1)
     f_hat, tau_hat, f_true = tel["f_hat_W"][sel], tel["tau_hat_B"][sel], tel["f_true_W"][sel]
     ok_f = np.isfinite(f_hat[:, 0])
     ok_t = np.isfinite(tau_hat[:, 0])
     return {
-        "rmse_m": float(np.sqrt(np.mean(e**2))),
-        "mean_error_m": float(e.mean()),
-        "std_error_m": float(e.std()),
-        "max_error_m": float(e.max()),
-        "max_vel_error_m_s": float(np.nanmax(ev)),
+        "rmse_m": m["tracking_rmse_m"],
+        "mean_error_m": m["mean_tracking_error_m"],
+        "std_error_m": m["std_tracking_error_m"],
+        "max_error_m": m["max_tracking_error_m"],
+        "max_vel_error_m_s": m["max_velocity_error_m_s"],
         "mean_f_hat_z_N": float(f_hat[ok_f, 2].mean()) if ok_f.any() else None,
         "mean_f_hat_N": float(np.linalg.norm(f_hat[ok_f], axis=1).mean()) if ok_f.any() else None,
         "mean_tau_hat_Nm": float(np.linalg.norm(tau_hat[ok_t], axis=1).mean()) if ok_t.any() else None,
         "mean_f_true_z_N": float(np.nanmean(f_true[:, 2])),
-        "samples": int(sel.sum()),
+        "samples": int(m["tracked_samples"]),
     }
 
 

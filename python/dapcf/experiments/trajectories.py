@@ -21,23 +21,9 @@ from typing import Callable, Tuple
 
 import numpy as np
 
-from .._core import PolynomialTrajectory, TrajectoryPiece
+from .._core import PolynomialTrajectory, TrajectoryPiece, quintic_piece
 
 Curve = Callable[[np.ndarray], Tuple[np.ndarray, np.ndarray, np.ndarray]]  # θ → p, dp/dθ, d²p/dθ² (N, 3)
-
-
-def hermite_quintic(p0, v0, a0, p1, v1, a1, T: float) -> np.ndarray:
-    """Coefficients (3, 6) of p(τ) = Σ c_j τ^j on [0, T] matching p, v, a at both ends."""
-    p0, v0, a0, p1, v1, a1 = (np.asarray(x, dtype=float) for x in (p0, v0, a0, p1, v1, a1))
-    c0, c1, c2 = p0, v0, 0.5 * a0
-    # Remaining c3..c5 solve the end conditions (standard closed form).
-    d = p1 - (c0 + c1 * T + c2 * T**2)
-    e = v1 - (c1 + 2 * c2 * T)
-    f = a1 - 2 * c2
-    c3 = (10 * d - 4 * e * T + 0.5 * f * T**2) / T**3
-    c4 = (-15 * d + 7 * e * T - f * T**2) / T**4
-    c5 = (6 * d - 3 * e * T + 0.5 * f * T**2) / T**5
-    return np.stack([c0, c1, c2, c3, c4, c5], axis=1)
 
 
 def pieces_from_samples(t: np.ndarray, p: np.ndarray, v: np.ndarray, a: np.ndarray) -> list:
@@ -45,13 +31,13 @@ def pieces_from_samples(t: np.ndarray, p: np.ndarray, v: np.ndarray, a: np.ndarr
     out = []
     for k in range(len(t) - 1):
         T = float(t[k + 1] - t[k])
-        out.append(TrajectoryPiece(T, hermite_quintic(p[k], v[k], a[k], p[k + 1], v[k + 1], a[k + 1], T)))
+        out.append(quintic_piece(p[k], v[k], a[k], p[k + 1], v[k + 1], a[k + 1], T))
     return out
 
 
 def rest_to_rest_piece(a: np.ndarray, b: np.ndarray, T: float) -> TrajectoryPiece:
     z = np.zeros(3)
-    return TrajectoryPiece(T, hermite_quintic(a, z, z, b, z, z, T))
+    return quintic_piece(a, z, z, b, z, z, T)
 
 
 def hold_piece(p: np.ndarray, T: float) -> TrajectoryPiece:

@@ -1,5 +1,5 @@
 // Closed-loop, simulator-driven tests of the dual-loop observers and the inner INDI loop
-// (issue 4). The vehicle is held by the ObserverRig's harness controller (true state) or,
+//. The vehicle is held by the ObserverRig's harness controller (true state) or,
 // where stated, by the INDI rate loop on the observer's filtered signals.
 //
 // Settling times the filter cut-offs predict (butterworth.hpp): a step of the true wrench
@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "dapcf/core/quaternion.hpp"
-#include "dapcf/runtime/observer_profile.hpp"
+#include "observer_profile_rig.hpp"
 #include "dapcf/sim/aerodynamics.hpp"
 #include "dapcf/sim/world.hpp"
 

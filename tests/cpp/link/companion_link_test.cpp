@@ -1,12 +1,12 @@
 // CompanionLink against the simulated MAVLink vehicle on loopback: signed round trip with frame
 // conversion, wrong and missing keys, malformed/truncated/replayed packets, link-loss events.
-#include "dapcf/runtime/companion_link.hpp"
+#include "dapcf/link/companion_link.hpp"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 
-#include "runtime/link_test_util.hpp"
+#include "link/link_test_util.hpp"
 
 namespace dapcf {
 namespace {

@@ -1,4 +1,4 @@
-#include "dapcf/runtime/external_vehicle.hpp"
+#include "dapcf/link/external_vehicle.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,5 +1,5 @@
 // Frame conversions, TIMESYNC clock mapping and the LiDAR scan datagram of the vehicle link.
-#include "dapcf/runtime/link_protocol.hpp"
+#include "dapcf/link/link_protocol.hpp"
 
 #include <gtest/gtest.h>
 

@@ -14,8 +14,8 @@
 #include <thread>
 #include <vector>
 
-#include "dapcf/runtime/companion_link.hpp"
-#include "dapcf/runtime/mavlink_sim_vehicle.hpp"
+#include "dapcf/link/companion_link.hpp"
+#include "dapcf/link/mavlink_sim_vehicle.hpp"
 #include "dapcf/sim/world.hpp"
 
 namespace dapcf::test {

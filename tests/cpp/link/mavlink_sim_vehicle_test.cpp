@@ -1,6 +1,6 @@
 // The simulated MAVLink vehicle: hold before the companion takes over, the script's command
 // timeout (land or cut) and recovery, absolute-deadline physics.
-#include "dapcf/runtime/mavlink_sim_vehicle.hpp"
+#include "dapcf/link/mavlink_sim_vehicle.hpp"
 
 #include <gtest/gtest.h>
 
@@ -9,7 +9,7 @@
 
 #include "dapcf/core/quaternion.hpp"
 #include "dapcf/runtime/clock.hpp"
-#include "runtime/link_test_util.hpp"
+#include "link/link_test_util.hpp"
 
 namespace dapcf {
 namespace {

@@ -45,3 +45,24 @@ TEST(Trajectory, RejectsBadPieces) {
 
 }  // namespace
 }  // namespace dapcf
+
+namespace dapcf {
+namespace {
+
+TEST(QuinticPiece, MatchesBothEndsAndRestToRestIsItsSpecialCase) {
+  const Vec3 p0(0.1, -0.2, 0.3), v0(1.0, 0.5, -0.2), a0(0.3, -0.1, 0.2);
+  const Vec3 p1(1.0, 0.4, 0.2), v1(-0.2, 0.0, 0.1), a1(0.0, 0.2, -0.3);
+  const PolynomialTrajectory t({quinticPiece(p0, v0, a0, p1, v1, a1, 0.8)}, 2.0, 0.0);
+  const FlatOutput s = t.sample(2.0), e = t.sample(2.8 - 1e-12);
+  EXPECT_LT((s.p - p0).norm() + (s.v - v0).norm() + (s.a - a0).norm(), 1e-12);
+  EXPECT_LT((e.p - p1).norm() + (e.v - v1).norm() + (e.a - a1).norm(), 1e-8);
+  const PolynomialTrajectory r = restToRest(p0, p1, 2.0, 0.0, 0.0);
+  const FlatOutput m = r.sample(1.0);
+  EXPECT_LT((m.p - 0.5 * (p0 + p1)).norm(), 1e-12);
+  EXPECT_NEAR(m.v.norm(), 1.875 * (p1 - p0).norm() / 2.0, 1e-12);
+  EXPECT_NEAR(restToRestDuration(0.3, 0.3, 1.0), 1.875, 1e-12);
+  EXPECT_NEAR(restToRestDuration(0.1, 0.3, 1.0), 1.0, 1e-12);
+}
+
+}  // namespace
+}  // namespace dapcf

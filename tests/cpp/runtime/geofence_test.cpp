@@ -14,7 +14,7 @@ namespace {
 // tunnel (0.6 × 0.6 m, 3.6 m from x = 0) and one outside its fence (0.1 m beyond the walls).
 struct Scene {
   std::shared_ptr<World> world = std::make_shared<World>(TunnelSpec());
-  TunnelGeofence fence{world, TunnelGeofenceParams()};
+  TunnelGeofence fence{world->sharedCorridor(), TunnelGeofenceParams()};
   VoxelGrid map;
   Vec3 inside_obstacle{1.825, 0.025, 0.325}, outside_obstacle{1.025, 0.725, 0.325};
   Scene() {

@@ -1,4 +1,4 @@
-// MDNMPC in closed loop with the simulator (issue 5): true state fed back, MPC at 100 Hz,
+// MDNMPC in closed loop with the simulator: true state fed back, MPC at 100 Hz,
 // u_0 held on the thrust-lag plant, sensors off. Step responses, steady disturbance
 // rejection through f̂_ext in the model, and circle tracking.
 #include <gtest/gtest.h>

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "dapcf/core/error.hpp"
+#include "dapcf/sim/world.hpp"
 
 namespace dapcf {
 namespace {
@@ -23,14 +24,14 @@ TEST(Mission, TunnelGeometryPutsStartBeforeEntryAndGoalBeyondExit) {
   TunnelSpec spec;  // straight 3.6 × 0.6 × 0.6 m along +x from the origin
   World w(spec);
   MissionParams p;
-  const MissionGeometry g = tunnelMissionGeometry(w, p);
+  const MissionGeometry g = tunnelMissionGeometry(*w.corridor(), p);
   EXPECT_NEAR(g.start_W.x(), -0.6, 1e-9);
   EXPECT_NEAR(g.start_W.z(), 0.3, 1e-9);
   EXPECT_NEAR(g.ground_start_W.z(), 0.15, 1e-9);
   EXPECT_NEAR(g.goal_W.x(), 3.6 + 0.6, 1e-9);
   EXPECT_NEAR(g.tunnel_length_m, 3.6, 1e-9);
   p.takeoff_height_m = 0.5;  // above the centre line
-  EXPECT_THROW(tunnelMissionGeometry(w, p), ConfigError);
+  EXPECT_THROW(tunnelMissionGeometry(*w.corridor(), p), ConfigError);
 }
 
 TEST(Mission, ParamsNameTheField) {

@@ -1,5 +1,5 @@
 // From the map alone (simulated LiDAR → OctoMap → distance field) the planner finds a certified
-// trajectory through each paper tunnel that stays near the centre line (issue 6). Links the
+// trajectory through each paper tunnel that stays near the centre line. Links the
 // runtime target because it needs the simulator's world and LiDAR and the planning layer.
 #include <gtest/gtest.h>
 

@@ -1,5 +1,5 @@
 #pragma once
-// Fallback position controller for the supervisor (issue 7: "NMPC failure → fallback
+// Fallback position controller for the supervisor ("NMPC failure → fallback
 // controller"): a geometric tracking law on SE(3) after Lee, Leok & McClamroch (CDC 2010) in
 // its rate-command form (the inner INDI loop closes the rates):
 //   f_des = m (a_ref + K_p e_p + K_v e_v − g) − f̂_ext + R Γ Rᵀ v      (world frame)
@@ -21,6 +21,15 @@ struct GeometricControllerParams {
   double max_tilt_rad = 0.6;
   // Rate gain of the torque folded into thrust_ff_N, for rate loops that pass it through.
   double pass_through_rate_gain_1_s = 20.0;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("position_gain_1_s2", &GeometricControllerParams::position_gain_1_s2, "K_p");
+    v.field("velocity_gain_1_s", &GeometricControllerParams::velocity_gain_1_s, "K_v");
+    v.field("attitude_gain_1_s", &GeometricControllerParams::attitude_gain_1_s, "K_R");
+    v.field("max_tilt_rad", &GeometricControllerParams::max_tilt_rad, "largest commanded tilt, rad");
+    v.field("pass_through_rate_gain_1_s", &GeometricControllerParams::pass_through_rate_gain_1_s, "Rate gain of the torque folded into thrust_ff_N, for rate loops that pass it through.");
+  }
   void validate() const;
 };
 

@@ -39,6 +39,15 @@ struct IndiParams {
   bool use_acceleration_feedforward = true;      // add the MPC's ω̇_des to ω̇_d
   double yaw_rate_max_rad_s = 2.0;               // |ω_des,z| is clipped to this [rad/s]
   double angular_accel_max_rad_s2 = 200.0;       // ‖ω̇_d‖ per axis clipped to this [rad/s²]
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("mode", &IndiParams::mode, "INDI (paper) or pass-through of the MPC's thrusts");
+    v.field("rate_gain_1_s", &IndiParams::rate_gain_1_s, "K_ω, diagonal [1/s]");
+    v.field("use_acceleration_feedforward", &IndiParams::use_acceleration_feedforward, "add the MPC's ω̇_des to ω̇_d");
+    v.field("yaw_rate_max_rad_s", &IndiParams::yaw_rate_max_rad_s, "|ω_des,z| is clipped to this [rad/s]");
+    v.field("angular_accel_max_rad_s2", &IndiParams::angular_accel_max_rad_s2, "‖ω̇_d‖ per axis clipped to this [rad/s²]");
+  }
   void validate() const;
 };
 

@@ -1,5 +1,5 @@
 #pragma once
-// Ipopt back end of the MDNMPC (issue 5, the design's back end): the OCP of mdnmpc_problem.hpp
+// Ipopt back end of the MDNMPC (the design's back end): the OCP of mdnmpc_problem.hpp
 // as a multiple-shooting NLP, solved by Debian's Ipopt 3.11 through its C++ TNLP interface.
 //
 //  - variables z = [x_0, u_0, x_1, u_1, …, x_N], constraints x_0 = x̂ and

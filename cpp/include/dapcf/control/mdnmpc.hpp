@@ -31,6 +31,15 @@ struct MdnmpcParams {
   bool use_disturbance_estimate = true; // false: the paper's "mdnmpc" baseline (no f̂/τ̂ in the model)
   bool use_torque_estimate = true;      // also hold τ̂_ext over the horizon (with the force)
   double rate_lookahead_s = 0.005;      // instant of ω_d, ω̇_d after t: mid-point of a 100 Hz period
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("mpc", &MdnmpcParams::mpc, "the optimal control problem");
+    v.field("solver", &MdnmpcParams::solver, "back end: rti | ipopt");
+    v.field("use_disturbance_estimate", &MdnmpcParams::use_disturbance_estimate, "false: the paper's \"mdnmpc\" baseline (no f̂/τ̂ in the model)");
+    v.field("use_torque_estimate", &MdnmpcParams::use_torque_estimate, "also hold τ̂_ext over the horizon (with the force)");
+    v.field("rate_lookahead_s", &MdnmpcParams::rate_lookahead_s, "instant of ω_d, ω̇_d after t: mid-point of a 100 Hz period");
+  }
   void validate() const;
 };
 

@@ -58,6 +58,28 @@ struct MpcParams {
   // Fallback (Mdnmpc): samples that may reuse the shifted previous solution after failures.
   int fallback_max_steps = 5;
 
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("horizon_steps", &MpcParams::horizon_steps, "N (paper §IV)");
+    v.field("dt_s", &MpcParams::dt_s, "shooting interval dt (paper §IV)");
+    v.field("rk4_substeps", &MpcParams::rk4_substeps, "RK4 steps per shooting interval");
+    v.field("q_position", &MpcParams::q_position, "per m²");
+    v.field("q_attitude", &MpcParams::q_attitude, "on q_e − [1,0,0,0], [w,x,y,z]");
+    v.field("q_velocity", &MpcParams::q_velocity, "per (m/s)²");
+    v.field("q_rate", &MpcParams::q_rate, "per (rad/s)²");
+    v.field("q_thrust", &MpcParams::q_thrust, "per N² (Table II prints three entries; one per rotor)");
+    v.field("q_input", &MpcParams::q_input, "per N², on u − u_ref");
+    v.field("yaw_rate_penalty", &MpcParams::yaw_rate_penalty, "per (rad/s)² of yaw-rate bound violation (soft bound)");
+    v.field("rti_iterations_per_sample", &MpcParams::rti_iterations_per_sample, "Gauss–Newton SQP iterations per sample (1 = real-time iteration)");
+    v.field("qp_max_iterations", &MpcParams::qp_max_iterations, "interior-point iterations of the structured QP");
+    v.field("qp_tolerance", &MpcParams::qp_tolerance, "on the mean complementarity z·s (relative to the gradient and multiplier scale)");
+    v.field("ipopt_max_iter", &MpcParams::ipopt_max_iter, "ipopt back end");
+    v.field("ipopt_exact_hessian", &MpcParams::ipopt_exact_hessian, "false: Ipopt's limited-memory quasi-Newton Hessian");
+    v.field("ipopt_max_wall_time_s", &MpcParams::ipopt_max_wall_time_s, "deadline of one solve (enforced in the intermediate callback)");
+    v.field("ipopt_tolerance", &MpcParams::ipopt_tolerance, "Ipopt convergence tolerance (Ipopt back end)");
+    v.field("fallback_max_steps", &MpcParams::fallback_max_steps, "Fallback (Mdnmpc): samples that may reuse the shifted previous solution after failures.");
+  }
   // Throws ConfigError naming the field and the bound.
   void validate() const;
 };

@@ -1,5 +1,5 @@
 #pragma once
-// The common interface of the MDNMPC solver back ends (issue 5): every back end optimises the
+// The common interface of the MDNMPC solver back ends: every back end optimises the
 // one OCP of mdnmpc_problem.hpp. The runtime picks one by name through makeMpcSolver.
 #include <memory>
 #include <string>

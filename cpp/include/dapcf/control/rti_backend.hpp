@@ -1,5 +1,5 @@
 #pragma once
-// Real-time-iteration back end of the MDNMPC (issue 5, the flying system's default): Gauss–Newton
+// Real-time-iteration back end of the MDNMPC (the flying system's default): Gauss–Newton
 // SQP on the multiple-shooting OCP of mdnmpc_problem.hpp, one iteration per sample by default
 // (Diehl et al., "Real-time optimization and nonlinear model predictive control of processes
 // governed by differential-algebraic equations", J. Process Control 2002).
@@ -52,6 +52,11 @@ class RtiBackend final : public MpcSolver {
   // Structured QP: Δx_0 = dx0, Δx_{k+1} = A Δx + B Δu + c, lb ≤ Δu ≤ ub. Returns false if it
   // did not converge or went non-finite; iterations in *iters.
   bool solveQp(const StateVector& dx0, int* iters) noexcept;
+  bool unconstrainedStep(const StateVector& dx0) noexcept;
+  void startInterior(const StateVector& dx0) noexcept;
+  double affinePredictor(const StateVector& dx0) noexcept;
+  double centredCorrector(const StateVector& dx0, double sigma_mu) noexcept;
+  void qpResiduals(double* mu, double* rd, double* zmax) noexcept;
   void riccatiFactor() noexcept;
   void riccatiSolve(const StateVector& dx0) noexcept;  // uses rt_ (modified gradient)
   void adoptIterate() noexcept;  // x̄ += Δx, ū += Δu, renormalise

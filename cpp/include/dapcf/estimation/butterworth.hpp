@@ -24,6 +24,12 @@ namespace dapcf {
 struct ButterworthParams {
   double cutoff_hz = 10.0;         // -3 dB frequency f_c
   double sample_rate_hz = 500.0;   // f_s, the rate step() is called at
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("cutoff_hz", &ButterworthParams::cutoff_hz, "-3 dB frequency f_c");
+    v.field("sample_rate_hz", &ButterworthParams::sample_rate_hz, "f_s, the rate step() is called at");
+  }
   // Throws ConfigError: both positive, cutoff_hz < 0.45 sample_rate_hz (below Nyquist with margin).
   void validate() const;
 };

@@ -21,6 +21,14 @@ struct DisturbanceIntensityParams {
   double torque_weight_1_m = 10.0;    // w_τ [1/m]
   double window_s = 1.0;              // ΔT of the sliding-window peak [s]
   double max_sample_rate_hz = 1000.0; // sizes the window storage (samples per second, upper bound)
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("force_weight", &DisturbanceIntensityParams::force_weight, "w_f [-]");
+    v.field("torque_weight_1_m", &DisturbanceIntensityParams::torque_weight_1_m, "w_τ [1/m]");
+    v.field("window_s", &DisturbanceIntensityParams::window_s, "ΔT of the sliding-window peak [s]");
+    v.field("max_sample_rate_hz", &DisturbanceIntensityParams::max_sample_rate_hz, "sizes the window storage (samples per second, upper bound)");
+  }
   void validate() const;
 };
 

@@ -41,6 +41,18 @@ struct ObserverParams {
   bool propagate_attitude = true;       // propagate odometry attitude/velocity with the IMU
   double calibration_duration_s = 1.0;  // hover-offset averaging window [s]
   double sensor_timeout_s = 0.1;        // a stream silent for longer makes step() kNotReady [s]
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("step_rate_hz", &ObserverParams::step_rate_hz, "rate of step(), sample rate of the filters [Hz]");
+    v.field("force", &ObserverParams::force, "outer loop");
+    v.field("torque", &ObserverParams::torque, "inner loop");
+    v.field("intensity", &ObserverParams::intensity, "disturbance intensity d(t) and its window peak");
+    v.field("average_imu", &ObserverParams::average_imu, "true: mean of the IMU samples since the last step");
+    v.field("propagate_attitude", &ObserverParams::propagate_attitude, "propagate odometry attitude/velocity with the IMU");
+    v.field("calibration_duration_s", &ObserverParams::calibration_duration_s, "hover-offset averaging window [s]");
+    v.field("sensor_timeout_s", &ObserverParams::sensor_timeout_s, "a stream silent for longer makes step() kNotReady [s]");
+  }
   // Throws ConfigError naming the field (nested fields as "force.cutoff_hz").
   void validate() const;
 };

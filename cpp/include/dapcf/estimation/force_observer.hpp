@@ -28,6 +28,12 @@ namespace dapcf {
 struct ForceObserverParams {
   double cutoff_hz = 10.0;    // Butterworth cut-off for accelerometer, rotor speeds and drag
   double max_force_N = 20.0;  // clamp on ‖f̂_ext‖ (≈ 2 m g: beyond that the estimate is a fault)
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("cutoff_hz", &ForceObserverParams::cutoff_hz, "Butterworth cut-off for accelerometer, rotor speeds and drag");
+    v.field("max_force_N", &ForceObserverParams::max_force_N, "clamp on ‖f̂_ext‖ (≈ 2 m g: beyond that the estimate is a fault)");
+  }
   // Throws ConfigError naming the field; cutoff_hz must also fit the sample rate (see
   // ButterworthParams::validate, checked when the observer is built).
   void validate() const;

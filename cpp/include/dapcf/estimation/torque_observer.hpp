@@ -23,6 +23,12 @@ namespace dapcf {
 struct TorqueObserverParams {
   double cutoff_hz = 30.0;     // Butterworth cut-off for gyro and rotor speeds (also the INDI filter)
   double max_torque_Nm = 1.0;  // clamp on ‖τ̂_ext‖ (≈ 1.5× the full roll authority of this frame)
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("cutoff_hz", &TorqueObserverParams::cutoff_hz, "Butterworth cut-off for gyro and rotor speeds (also the INDI filter)");
+    v.field("max_torque_Nm", &TorqueObserverParams::max_torque_Nm, "clamp on ‖τ̂_ext‖ (≈ 1.5× the full roll authority of this frame)");
+  }
   void validate() const;
 };
 

@@ -1,5 +1,5 @@
 #pragma once
-// Companion side of the vehicle link (issue 9): MAVLink 2 over UDP to the flight controller
+// Companion side of the vehicle link: MAVLink 2 over UDP to the flight controller
 // (firmware/ardupilot/dapcf_rotor.lua) or to the simulated vehicle (MavlinkSimVehicle), feeding
 // an ExternalVehicle. Two threads of its own, no Python in them:
 //  - receive: poll() on the MAVLink and LiDAR sockets; frames, checks signatures, converts
@@ -19,8 +19,8 @@
 #include <vector>
 
 #include "dapcf/model/vehicle_params.hpp"
-#include "dapcf/runtime/external_vehicle.hpp"
-#include "dapcf/runtime/link_protocol.hpp"
+#include "dapcf/link/external_vehicle.hpp"
+#include "dapcf/link/link_protocol.hpp"
 
 namespace dapcf {
 
@@ -42,6 +42,23 @@ struct CompanionLinkParams {
   // SCHED_FIFO priority of both threads where permitted (above the flight loops, which the
   // link feeds); 0 = default scheduler.
   int realtime_priority = 35;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("vehicle_host", &CompanionLinkParams::vehicle_host, "the flight controller's MAVLink UDP address");
+    v.field("vehicle_port", &CompanionLinkParams::vehicle_port, "the vehicle's UDP port");
+    v.field("bind_host", &CompanionLinkParams::bind_host, "our MAVLink and LiDAR sockets");
+    v.field("bind_port", &CompanionLinkParams::bind_port, "0: any free port (LiDAR: always any)");
+    v.field("mode", &CompanionLinkParams::mode, "rotor commands (Lua script) or attitude targets (stock ArduPilot)");
+    v.field("command_rate_hz", &CompanionLinkParams::command_rate_hz, "rotor commands sent at most this often");
+    v.field("telemetry_timeout_s", &CompanionLinkParams::telemetry_timeout_s, "silence longer than this: link lost (logged)");
+    v.field("timesync_rate_hz", &CompanionLinkParams::timesync_rate_hz, "TIMESYNC rate, Hz");
+    v.field("heartbeat_rate_hz", &CompanionLinkParams::heartbeat_rate_hz, "companion heartbeat rate, Hz");
+    v.field("allow_unsigned_telemetry", &CompanionLinkParams::allow_unsigned_telemetry, "with a key: accept unsigned telemetry too");
+    v.field("attitude_rate_time_constant_s", &CompanionLinkParams::attitude_rate_time_constant_s, "attitude mode: FC rate loop time constant");
+    v.field("round_trip_capacity", &CompanionLinkParams::round_trip_capacity, "round trips kept until takeRoundTrips()");
+    v.field("realtime_priority", &CompanionLinkParams::realtime_priority, "SCHED_FIFO priority of both threads where permitted (above the flight loops, which the link feeds); 0 = default scheduler.");
+  }
   void validate() const;
 };
 

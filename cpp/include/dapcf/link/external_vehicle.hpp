@@ -1,5 +1,5 @@
 #pragma once
-// A vehicle outside this process (issue 9): a flight controller reached over MAVLink
+// A vehicle outside this process: a flight controller reached over MAVLink
 // (python/dapcf/link.py), or the simulated MAVLink vehicle `python -m dapcf.vehicle`.
 //
 // Two sides, two threads:
@@ -33,9 +33,20 @@ struct ExternalVehicleParams {
   int rotor_speed_queue_capacity = 128;
   int odometry_queue_capacity = 32;
   int max_scan_points = 8192;            // capacity of a pushed LiDAR scan (points)
+  Vec3 lidar_mount_position_B = Vec3(0.0, 0.0, 0.05);  // the LiDAR's origin in the body frame
   // Samples stamped more than this after the current flight time are rejected (a broken time
   // synchronisation must not deliver samples "from the future" to the observers) [s].
   double max_future_stamp_s = 0.05;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("imu_queue_capacity", &ExternalVehicleParams::imu_queue_capacity, "samples held between two vehicle steps (≥ 1)");
+    v.field("rotor_speed_queue_capacity", &ExternalVehicleParams::rotor_speed_queue_capacity, "rotor-speed samples held between two vehicle steps (≥ 1)");
+    v.field("odometry_queue_capacity", &ExternalVehicleParams::odometry_queue_capacity, "odometry samples held between two vehicle steps (≥ 1)");
+    v.field("max_scan_points", &ExternalVehicleParams::max_scan_points, "capacity of a pushed LiDAR scan (points)");
+    v.field("lidar_mount_position_B", &ExternalVehicleParams::lidar_mount_position_B, "the LiDAR's origin in the body frame");
+    v.field("max_future_stamp_s", &ExternalVehicleParams::max_future_stamp_s, "Samples stamped more than this after the current flight time are rejected (a broken time synchronisation must not deliver samples \"from the future\" to the observers) [s].");
+  }
   void validate() const;
 };
 
@@ -81,6 +92,7 @@ class ExternalVehicle final : public VehicleInterface {
   Status sendRotorCommand(const RotorCommand& cmd) noexcept override;
   Status step(double t_s, VehicleFeedback* out) noexcept override;
   const LidarScan& lastScan() const override { return scan_; }
+  int maxScanPoints() const override { return p_.max_scan_points; }
 
  private:
   ExternalVehicleParams p_;

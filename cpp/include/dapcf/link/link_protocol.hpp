@@ -1,5 +1,5 @@
 #pragma once
-// The vehicle link's protocol (issue 9), shared by the companion side (CompanionLink), the
+// The vehicle link's protocol, shared by the companion side (CompanionLink), the
 // simulated MAVLink vehicle (MavlinkSimVehicle) and firmware/ardupilot/dapcf_rotor.lua.
 // MAVLink itself stays in the runtime's .cpp files (DESIGN §3); this header has no MAVLink type.
 //

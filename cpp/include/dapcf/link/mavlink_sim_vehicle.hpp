@@ -1,5 +1,5 @@
 #pragma once
-// The simulator as a MAVLink vehicle (issue 9; what `python -m dapcf.vehicle` runs): speaks the
+// The simulator as a MAVLink vehicle (what `python -m dapcf.vehicle` runs): speaks the
 // protocol of link_protocol.hpp as a flight controller running firmware/ardupilot/dapcf_rotor.lua.
 // Two threads of its own:
 //  - physics: SimulatedVehicle stepped at its rate (1 kHz) to absolute deadlines on the host
@@ -14,7 +14,7 @@
 // over → failsafe: land (its own level descent, LAND) or cut (motors to minimum); a valid
 // command again hands control back (not after landing).
 //
-// firmware = kStock (issue 9, the fallback for stock ArduPilot in GUIDED_NOGPS): no script, so
+// firmware = kStock (the fallback for stock ArduPilot in GUIDED_NOGPS): no script, so
 // SET_ACTUATOR_CONTROL_TARGET is ignored (counted) and signed SET_ATTITUDE_TARGET addressed to
 // us with type_mask "attitude ignored, body rates and thrust used" (128) is the command: body
 // rates FRD (→ FLU, DESIGN §2) and thrust 0..1 of 4·rotor_thrust_max_N (CompanionLink's
@@ -33,8 +33,8 @@
 #include <vector>
 
 #include "dapcf/model/vehicle_params.hpp"
-#include "dapcf/runtime/companion_link.hpp"
-#include "dapcf/runtime/link_protocol.hpp"
+#include "dapcf/link/companion_link.hpp"
+#include "dapcf/link/link_protocol.hpp"
 #include "dapcf/runtime/simulated_vehicle.hpp"
 
 namespace dapcf {
@@ -47,12 +47,27 @@ const char* toString(SimVehicleMode m);
 // One axis of the stock rate loop, in ArduPilot's units (ATC_RAT_RLL_* / _PIT_* / _YAW_*):
 // gains per rad/s of rate error to normalised output, filters in Hz (0 = off).
 struct RatePidParams {
-  double p = 0.0, i = 0.0, d = 0.0;
+  double p = 0.0;           // proportional gain
+  double i = 0.0;           // integral gain
+  double d = 0.0;           // derivative gain
   double ff = 0.0;          // feed-forward of the (filtered) target rate
   double imax = 0.5;        // |I term| limit (normalised output)
   double fltt_hz = 40.0;    // target filter
   double flte_hz = 0.0;     // error filter
   double fltd_hz = 40.0;    // derivative filter
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("p", &RatePidParams::p, "proportional gain");
+    v.field("i", &RatePidParams::i, "integral gain");
+    v.field("d", &RatePidParams::d, "derivative gain");
+    v.field("ff", &RatePidParams::ff, "feed-forward of the (filtered) target rate");
+    v.field("imax", &RatePidParams::imax, "|I term| limit (normalised output)");
+    v.field("fltt_hz", &RatePidParams::fltt_hz, "target filter");
+    v.field("flte_hz", &RatePidParams::flte_hz, "error filter");
+    v.field("fltd_hz", &RatePidParams::fltd_hz, "derivative filter");
+  }
+  void validate() const { validate(""); }
   void validate(const std::string& prefix) const;
 };
 
@@ -87,6 +102,31 @@ struct MavlinkSimVehicleParams {
   // SCHED_FIFO priority of both threads where permitted (a flight controller's loop runs
   // above everything on its board); 0 = default scheduler.
   int realtime_priority = 40;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("host", &MavlinkSimVehicleParams::host, "listen address");
+    v.field("port", &MavlinkSimVehicleParams::port, "listen UDP port");
+    v.field("command_timeout_s", &MavlinkSimVehicleParams::command_timeout_s, "DPC_TIMEOUT_MS of the script");
+    v.field("failsafe", &MavlinkSimVehicleParams::failsafe, "DPC_FS_ACT of the script: LAND mode or motor cut");
+    v.field("imu_rate_hz", &MavlinkSimVehicleParams::imu_rate_hz, "HIGHRES_IMU (≤ the simulated IMU rate)");
+    v.field("attitude_rate_hz", &MavlinkSimVehicleParams::attitude_rate_hz, "ATTITUDE for ground stations");
+    v.field("heartbeat_rate_hz", &MavlinkSimVehicleParams::heartbeat_rate_hz, "vehicle heartbeat rate, Hz");
+    v.field("ack_every", &MavlinkSimVehicleParams::ack_every, "DPC_ACK: one acknowledgement per this many commands");
+    v.field("max_peers", &MavlinkSimVehicleParams::max_peers, "ground stations + companion answered");
+    v.field("peer_timeout_s", &MavlinkSimVehicleParams::peer_timeout_s, "silent peers (not the companion) forgotten");
+    v.field("allow_unsigned_ids", &MavlinkSimVehicleParams::allow_unsigned_ids, "message ids accepted unsigned (none)");
+    v.field("hold_p_W", &MavlinkSimVehicleParams::hold_p_W, "GUIDED hold position (the take-off point)");
+    v.field("hold_yaw_rad", &MavlinkSimVehicleParams::hold_yaw_rad, "GUIDED hold heading, rad");
+    v.field("ground_z_m", &MavlinkSimVehicleParams::ground_z_m, "LAND ends below ground_z_m + 0.12 m at < 0.1 m/s");
+    v.field("max_catchup_steps", &MavlinkSimVehicleParams::max_catchup_steps, "physics ticks run back to back after a stall");
+    v.field("firmware", &MavlinkSimVehicleParams::firmware, "the Lua script's rotor commands or stock ArduPilot's attitude targets");
+    v.field("rate_roll", &MavlinkSimVehicleParams::rate_roll, "Stock rate loop (firmware = kStock). P sets a 0.05 s rate time constant on every axis (P·τ_full/J = 20 /s, the CompanionLink's attitude_rate_time_constant_s): roll 0.0675, pitch 0.0744 (≈ the Holybro QAV250 frame file's 0.074; 250 class), yaw 0.45 (k_t = 0.015 m gives little yaw authority); I = P on roll/pitch, P/10 on yaw, FF 0 as ArduPilot's multicopter defaults; D ≈ 0.02 s·P on roll/pitch; 40 Hz target/derivative filters for 5-inch props. No yaw error filter (ArduPilot's default FLTE 2 Hz would make yaw ≈ 0.1 s slower than the time constant the companion assumes).");
+    v.field("rate_pitch", &MavlinkSimVehicleParams::rate_pitch, "stock rate loop, pitch axis");
+    v.field("rate_yaw", &MavlinkSimVehicleParams::rate_yaw, "stock rate loop, yaw axis");
+    v.field("max_body_rate_rad_s", &MavlinkSimVehicleParams::max_body_rate_rad_s, "commanded body rates clamped to this");
+    v.field("realtime_priority", &MavlinkSimVehicleParams::realtime_priority, "SCHED_FIFO priority of both threads where permitted (a flight controller's loop runs above everything on its board); 0 = default scheduler.");
+  }
   void validate() const;
 };
 

@@ -53,6 +53,17 @@ struct TunnelPiece {
   TurnDirection turn = TurnDirection::kLeft;  // arc: turning direction seen from above
   double rise_m = 0.0;       // sloped: height gained over the piece (or give pitch_deg)
   double pitch_deg = 0.0;    // sloped: climb angle, (-60, 60) degrees
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("kind", &TunnelPiece::kind, "straight, arc or sloped");
+    v.field("length_m", &TunnelPiece::length_m, "straight, sloped: length along the centre line (along the slope)");
+    v.field("radius_m", &TunnelPiece::radius_m, "arc: radius of the centre line");
+    v.field("angle_deg", &TunnelPiece::angle_deg, "arc: swept angle, (0, 360)");
+    v.field("turn", &TunnelPiece::turn, "arc: turning direction seen from above");
+    v.field("rise_m", &TunnelPiece::rise_m, "sloped: height gained over the piece (or give pitch_deg)");
+    v.field("pitch_deg", &TunnelPiece::pitch_deg, "sloped: climb angle, (-60, 60) degrees");
+  }
   void validate() const;     // field names relative to the piece
 };
 
@@ -62,6 +73,13 @@ struct ProfilePoint {
   double s_m = 0.0;
   double width_m = 0.6;
   double height_m = 0.6;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("s_m", &ProfilePoint::s_m, "arc length of this profile point, m");
+    v.field("width_m", &ProfilePoint::width_m, "cross-section width there, m");
+    v.field("height_m", &ProfilePoint::height_m, "cross-section height there, m");
+  }
   void validate() const;
 };
 
@@ -80,6 +98,16 @@ struct CorridorSpec {
   double height_m = 0.6;
   std::vector<TunnelPiece> pieces{TunnelPiece{}};
   std::vector<ProfilePoint> profile;    // optional varying cross-section
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("entry_m", &CorridorSpec::entry_m, "floor centre of the entry face");
+    v.field("heading_deg", &CorridorSpec::heading_deg, "initial heading, from +x toward +y");
+    v.field("width_m", &CorridorSpec::width_m, "cross-section when `profile` is empty");
+    v.field("height_m", &CorridorSpec::height_m, "cross-section height when profile is empty, m");
+    v.field("pieces", &CorridorSpec::pieces, "the centre line's pieces, in order");
+    v.field("profile", &CorridorSpec::profile, "optional varying cross-section");
+  }
   // Throws ConfigError naming the field: non-finite entry or heading, non-positive sizes, no
   // pieces, an invalid piece, an unsorted profile, an arc tighter than half the widest
   // cross-section (its inner wall would fold), a centre line that comes back within a

@@ -136,4 +136,44 @@ struct ReferenceState {
   }
 };
 
+// One scan: the first `count` columns of points_B are valid returns (body frame, m).
+struct LidarScan {
+  double t_s = kNaN;
+  int count = 0;
+  Vec3 origin_B = nanVec3();  // sensor origin in the body frame (its mount)
+  Eigen::Matrix3Xd points_B;
+  Eigen::VectorXd ranges_m;
+};
+
+struct CollisionReport {
+  bool collided = false;
+  double t_s = kNaN;
+  Vec3 point_W = nanVec3();      // deepest body point
+  Vec3 normal_W = nanVec3();     // surface normal there, into free space
+  double penetration_m = kNaN;   // depth of the deepest body point (> 0 in contact)
+};
+
+// What the world did to the vehicle during the last step: the ground truth observers are
+// scored against. force_W and torque_B are the total external wrench (ΔT_i included,
+// nominal rotor drag excluded, parasitic drag included), matching f_ext and τ_ext of paper
+// eqs. (1), (3).
+struct TrueDisturbance {
+  double t_s = kNaN;
+  Vec3 force_W = nanVec3();
+  Vec3 torque_B = nanVec3();
+  Vec4 delta_thrust_N = nanVec4();
+  Vec3 v_air_W = nanVec3();
+  Vec3 parasitic_drag_W = nanVec3();  // F_p, part of force_W
+};
+
+// Samples produced by one physics step; a flag marks which are new.
+struct SensorOutputs {
+  bool has_imu = false;
+  bool has_rotor_speed = false;
+  bool has_odometry = false;
+  ImuSample imu;
+  RotorSpeedSample rotor_speed;
+  OdometrySample odometry;
+};
+
 }  // namespace dapcf

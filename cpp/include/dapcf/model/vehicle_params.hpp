@@ -27,6 +27,26 @@ struct VehicleParams {
   double gravity_m_s2 = 9.81;
   MotorModel motor_model = MotorModel::kThrustLag;
 
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("mass_kg", &VehicleParams::mass_kg, "m, Table I");
+    v.field("inertia_kg_m2", &VehicleParams::inertia_kg_m2, "diag J, Table I");
+    v.field("yaw_torque_coeff_m", &VehicleParams::yaw_torque_coeff_m, "k_t: yaw torque per newton of thrust");
+    v.field("motor_time_constant_s", &VehicleParams::motor_time_constant_s, "σ, Table I");
+    v.field("arm_length_m", &VehicleParams::arm_length_m, "l of M_t (motor-to-motor diagonal, DESIGN §2)");
+    v.field("thrust_coeff_N_per_rpm2", &VehicleParams::thrust_coeff_N_per_rpm2, "k_n, T = k_n Ω², Ω in rpm");
+    v.field("rotor_drag_kg_s", &VehicleParams::rotor_drag_kg_s, "diag Γ, paper eq. (1)");
+    v.field("rotor_thrust_min_N", &VehicleParams::rotor_thrust_min_N, "per-rotor command bounds (DESIGN §2)");
+    v.field("rotor_thrust_max_N", &VehicleParams::rotor_thrust_max_N, "upper per-rotor thrust command bound, N (DESIGN §2)");
+    v.field("yaw_rate_max_rad_s", &VehicleParams::yaw_rate_max_rad_s, "largest commanded yaw rate, rad/s");
+    v.field("propeller_radius_m", &VehicleParams::propeller_radius_m, "5-inch propellers");
+    v.field("rotor_plane_offset_m", &VehicleParams::rotor_plane_offset_m, "rotor plane above the CoM");
+    v.field("collision_radius_m", &VehicleParams::collision_radius_m, "collision cylinder (0.39 m overall width)");
+    v.field("collision_height_m", &VehicleParams::collision_height_m, "height of the collision cylinder, m");
+    v.field("gravity_m_s2", &VehicleParams::gravity_m_s2, "gravitational acceleration g, m/s²");
+    v.field("motor_model", &VehicleParams::motor_model, "motor dynamics: first-order thrust lag (paper) or rotor-speed lag");
+  }
   // Throws ConfigError naming the first field out of bounds.
   void validate() const;
 

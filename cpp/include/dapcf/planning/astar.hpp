@@ -34,6 +34,17 @@ struct AStarParams {
   double max_detour_m = std::numeric_limits<double>::infinity();
   double prune_tolerance_m = 0.02;
   double max_segment_length_m = 0.6;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("required_clearance_m", &AStarParams::required_clearance_m, "collision radius 0.195 m + 0.01 m");
+    v.field("preferred_clearance_m", &AStarParams::preferred_clearance_m, "d_pref: no clearance cost beyond this distance");
+    v.field("clearance_weight", &AStarParams::clearance_weight, "w_c");
+    v.field("max_expansions", &AStarParams::max_expansions, "search budget in expanded cells");
+    v.field("max_detour_m", &AStarParams::max_detour_m, "Cells farther from the goal than the start is, by more than this, are not entered (inf: none pruned). While the goal lies beyond the known map A* cannot reach it and expands every reachable cell before settling on the one nearest the goal, the whole mapped tunnel behind the vehicle included; the bound keeps the search to detours of at most this length (the answer is then the nearest cell reachable that way). If the goal cell is traversable but was not reached inside the bound, or no cell nearer the goal was, the search is repeated without it.");
+    v.field("prune_tolerance_m", &AStarParams::prune_tolerance_m, "a shortcut may lose at most this much of the raw path's clearance, m");
+    v.field("max_segment_length_m", &AStarParams::max_segment_length_m, "longest straight segment of the pruned path, m");
+  }
   void validate() const;
 };
 

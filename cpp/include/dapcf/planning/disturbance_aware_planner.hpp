@@ -48,6 +48,20 @@ struct PlannerParams {
   double min_piece_duration_s = 0.08;
   int max_attempts = 3;                 // back-end attempts: 2nd stiffer J_d, J_c; 3rd also 2x pieces
   double goal_tolerance_m = 0.05;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("front_end", &PlannerParams::front_end, "path search: A* or OMPL");
+    v.field("astar", &PlannerParams::astar, "A* front end");
+    v.field("ompl", &PlannerParams::ompl, "OMPL front end");
+    v.field("minco", &PlannerParams::minco, "MINCO back end");
+    v.field("certifier", &PlannerParams::certifier, "dense trajectory certificate");
+    v.field("retime_threshold_m_s", &PlannerParams::retime_threshold_m_s, "a v_max change larger than this re-times the trajectory, m/s");
+    v.field("initial_speed_fraction", &PlannerParams::initial_speed_fraction, "initial durations: length / (fraction · v_max)");
+    v.field("min_piece_duration_s", &PlannerParams::min_piece_duration_s, "shortest trajectory piece, s");
+    v.field("max_attempts", &PlannerParams::max_attempts, "back-end attempts: 2nd stiffer J_d, J_c; 3rd also 2x pieces");
+    v.field("goal_tolerance_m", &PlannerParams::goal_tolerance_m, "a plan ending this near the goal reaches it, m");
+  }
   void validate() const;
 };
 

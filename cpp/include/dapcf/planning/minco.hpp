@@ -129,6 +129,25 @@ struct MincoParams {
   // d(c) + n·(p − c) instead, so a sample there is pushed out along n. Lookups are cached per
   // optimisation (the map is constant during one).
   bool collision_stencil = true;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("weight_time", &MincoParams::weight_time, "λ_t, 1/s");
+    v.field("weight_smoothness", &MincoParams::weight_smoothness, "λ_s, s⁵/m²");
+    v.field("weight_dynamics", &MincoParams::weight_dynamics, "λ_d");
+    v.field("weight_collision", &MincoParams::weight_collision, "λ_c, 1/(m²·s)");
+    v.field("a_max_m_s2", &MincoParams::a_max_m_s2, "acceleration limit a_max, m/s²");
+    v.field("j_max_m_s3", &MincoParams::j_max_m_s3, "jerk limit j_max, m/s³");
+    v.field("safety_margin_m", &MincoParams::safety_margin_m, "C_o: penalty starts when the distance field drops below");
+    v.field("samples_per_piece", &MincoParams::samples_per_piece, "sample intervals per piece for J_d and J_c");
+    v.field("penalty_smoothing", &MincoParams::penalty_smoothing, "μ of the C¹ hinge, in the squared units of each limit");
+    v.field("limit_scale", &MincoParams::limit_scale, "fraction of v/a/j limits used inside the cost");
+    v.field("max_iterations", &MincoParams::max_iterations, "L-BFGS iteration limit");
+    v.field("rel_cost_tolerance", &MincoParams::rel_cost_tolerance, "Stop when J changed relatively by less over 3 iterations. With the stencil's continuous J_c, 1e-3 ends within 0.5 % of the cost that 1e-4 reaches, in 2–3× fewer evaluations (planner_bench, paper tunnels).");
+    v.field("grad_tolerance", &MincoParams::grad_tolerance, "‖∂J/∂x‖ relative to max(1, ‖x‖)");
+    v.field("memory", &MincoParams::memory, "L-BFGS history");
+    v.field("collision_stencil", &MincoParams::collision_stencil, "J_c's obstacle distance for a sample: the smallest over the 8 voxels around the sample of the distance to the nearest obstacle point that the distance field holds for each voxel's centre (true), or the field's hyperplane at the sample itself (false). The field keeps one nearest obstacle per voxel, so looked up at the sample it switches at voxel faces and d_o(p) jumps there, which stalls line searches; the 8-voxel minimum is continuous except where the stencil's best obstacle changes (≈ half the cost evaluations in the paper tunnels). Voxel centres inside an obstacle (or outside a geofence) contribute their hyperplane d(c) + n·(p − c) instead, so a sample there is pushed out along n. Lookups are cached per optimisation (the map is constant during one).");
+  }
   void validate() const;
 };
 
@@ -155,6 +174,7 @@ class MincoOptimizer {
   void unpack(const Eigen::VectorXd& x, Eigen::Matrix3Xd* W, Eigen::VectorXd* T) const;
   // J(x) and ∂J/∂x (grad may be nullptr). Fills the per-term breakdown of the last call.
   double cost(const Eigen::VectorXd& x, Eigen::VectorXd* grad);
+  void addPiecePenalties(int g, double t_start, double* Jd, double* Jc);
   const MincoInfo& lastBreakdown() const { return last_; }
 
   // Full solve from the initial via-points W0 (3×(M−1)) and durations T0 (M). The result

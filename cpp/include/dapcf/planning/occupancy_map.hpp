@@ -40,6 +40,19 @@ struct OccupancyMapParams {
   // most of them. Free space appears up to (k − 1) scan periods later: the conservative side.
   // setBox commits at once.
   int free_space_commit_scans = 1;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("resolution_m", &OccupancyMapParams::resolution_m, "voxel edge, m");
+    v.field("bounds_min_W", &OccupancyMapParams::bounds_min_W, "lower corner of the mapped volume (unless taken from the world), m");
+    v.field("bounds_max_W", &OccupancyMapParams::bounds_max_W, "upper corner of the mapped volume, m");
+    v.field("max_range_m", &OccupancyMapParams::max_range_m, "free space is carved up to here (the local planning horizon)");
+    v.field("max_distance_m", &OccupancyMapParams::max_distance_m, "the distance field is clamped to this, m");
+    v.field("prob_hit", &OccupancyMapParams::prob_hit, "occupancy probability of a LiDAR return");
+    v.field("prob_miss", &OccupancyMapParams::prob_miss, "occupancy probability of a beam passing through");
+    v.field("hysteresis_log_odds", &OccupancyMapParams::hysteresis_log_odds, "Band (log-odds, 0 … 1.5) a known voxel's log-odds must cross to change class; 0: OctoMap's plain threshold.");
+    v.field("free_space_commit_scans", &OccupancyMapParams::free_space_commit_scans, "The distance field (and occupancy()) take newly free voxels only every this many scans (1 … 10), new obstacles at every scan. A sparse scan pattern leaves unknown gaps among the free voxels that the next scans fill; each gap is an obstacle of the field whose removal re-runs a distance wave over its surroundings, so gathering two scans' free space skips most of them. Free space appears up to (k − 1) scan periods later: the conservative side. setBox commits at once.");
+  }
   void validate() const;
 };
 

@@ -1,5 +1,5 @@
 #pragma once
-// OMPL alternative to the A* front end (issue 6), behind the same PathFrontEnd interface:
+// OMPL alternative to the A* front end, behind the same PathFrontEnd interface:
 // an informed or batch asymptotically optimal planner (Informed RRT* or BIT*) in R³ over the
 // map bounds, minimising path length under a wall-clock limit. A state is valid when the
 // distance field is ≥ required_clearance_m; motions are checked at the voxel size (OMPL's
@@ -22,6 +22,16 @@ struct OmplFrontEndParams {
   double range_m = 0.3;                // RRT* extension length (ignored by BIT*)
   double max_segment_length_m = 0.6;
   bool simplify = true;                // OMPL path shortcutting before returning
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("planner", &OmplFrontEndParams::planner, "OMPL planner used");
+    v.field("time_limit_s", &OmplFrontEndParams::time_limit_s, "wall-clock budget per search");
+    v.field("required_clearance_m", &OmplFrontEndParams::required_clearance_m, "states closer to an obstacle are invalid, m");
+    v.field("range_m", &OmplFrontEndParams::range_m, "RRT* extension length (ignored by BIT*)");
+    v.field("max_segment_length_m", &OmplFrontEndParams::max_segment_length_m, "longest straight segment of the path, m");
+    v.field("simplify", &OmplFrontEndParams::simplify, "OMPL path shortcutting before returning");
+  }
   void validate() const;
 };
 

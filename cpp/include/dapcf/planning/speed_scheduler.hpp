@@ -20,6 +20,14 @@ struct SpeedSchedulerParams {
   double v_min_m_s = 0.3;
   double alpha_v = 0.12;                 // m/s per unit of disturbance intensity
   double change_threshold_m_s = 0.08;    // |Δv_max| that triggers a re-timing (planner)
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("v_nom_m_s", &SpeedSchedulerParams::v_nom_m_s, "v_nom: the speed limit without disturbance, m/s (paper eq. (v_max))");
+    v.field("v_min_m_s", &SpeedSchedulerParams::v_min_m_s, "v_min: the lowest speed limit, m/s");
+    v.field("alpha_v", &SpeedSchedulerParams::alpha_v, "m/s per unit of disturbance intensity");
+    v.field("change_threshold_m_s", &SpeedSchedulerParams::change_threshold_m_s, "|Δv_max| that triggers a re-timing (planner)");
+  }
   void validate() const;
 };
 

@@ -1,5 +1,5 @@
 #pragma once
-// Dense certificate of a planned trajectory (issue 6): speed ≤ v_max(t), ‖acc‖ ≤ a_max,
+// Dense certificate of a planned trajectory: speed ≤ v_max(t), ‖acc‖ ≤ a_max,
 // ‖jerk‖ ≤ j_max (each with a small relative tolerance) and clearance: the distance field at
 // the centre of mass ≥ collision radius + margin (vehicle collision cylinder radius 0.195 m,
 // DESIGN §2), sampled every sample_dt_s and at most every half voxel along the path. Unknown
@@ -17,6 +17,14 @@ struct CertifierParams {
   double clearance_margin_m = 0.005;
   double limit_tolerance = 0.03;   // relative slack on v/a/j limits (sampling, rounding)
   double sample_dt_s = 0.005;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("collision_radius_m", &CertifierParams::collision_radius_m, "vehicle radius the clearance is checked against, m");
+    v.field("clearance_margin_m", &CertifierParams::clearance_margin_m, "extra clearance beyond the radius, m");
+    v.field("limit_tolerance", &CertifierParams::limit_tolerance, "relative slack on v/a/j limits (sampling, rounding)");
+    v.field("sample_dt_s", &CertifierParams::sample_dt_s, "time step of the dense check, s");
+  }
   void validate() const;
 };
 

@@ -15,6 +15,15 @@ struct VoxelGridParams {
   Vec3 size_m = Vec3(4.0, 2.0, 2.0);    // extent along x, y, z (rounded up to whole voxels)
   double max_distance_m = 2.0;          // distance clamp
   bool unknown_is_occupied = true;      // planning semantics; false only for diagnostics
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("resolution_m", &VoxelGridParams::resolution_m, "voxel edge, m");
+    v.field("origin_W", &VoxelGridParams::origin_W, "minimum corner of the grid");
+    v.field("size_m", &VoxelGridParams::size_m, "extent along x, y, z (rounded up to whole voxels)");
+    v.field("max_distance_m", &VoxelGridParams::max_distance_m, "distance clamp");
+    v.field("unknown_is_occupied", &VoxelGridParams::unknown_is_occupied, "planning semantics; false only for diagnostics");
+  }
   void validate() const;
 };
 

@@ -1,5 +1,5 @@
 #pragma once
-// Fixed-rate loops on their own threads under one of two clocks (issue 7, DESIGN §4.8):
+// Fixed-rate loops on their own threads under one of two clocks (DESIGN §4.8):
 //  - lockstep: simulated time advances in ticks (1 ms default); at tick k every loop due at k
 //    (k ≡ phase mod period) runs — loops with a budget on their own thread, overlapping later
 //    ticks; the others on the executor's thread, since their outputs are only seen after the

@@ -4,7 +4,7 @@
 // Without it the planner is free to fly around a tunnel standing in an open hall (the curved
 // tunnel's exit is closer around the outside than through the tube), which is not the mission.
 //
-// Signed slack (positive inside), in the tunnel's local coordinates (World::project):
+// Signed slack (positive inside), in the corridor's local coordinates (Corridor::project):
 //   s < 0     (approach):  min(s + approach_length, zone_half_width − |lat|, zone_height − h)
 //   0 ≤ s ≤ L (tube):      min(w(s)/2 + margin − |lat|, h(s) + margin − h)
 //   s > L     (exit):      min(L + exit_length − s, zone_half_width − |lat|, zone_height − h)
@@ -14,7 +14,7 @@
 #include <memory>
 
 #include "dapcf/planning/obstacle_map.hpp"
-#include "dapcf/sim/world.hpp"
+#include "dapcf/model/corridor.hpp"
 
 namespace dapcf {
 
@@ -24,18 +24,27 @@ struct TunnelGeofenceParams {
   double zone_half_width_m = 0.8;   // of the approach and exit zones
   double zone_height_m = 1.2;       // above the tunnel floor
   double wall_margin_m = 0.1;       // fence this far outside the tube's walls
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("approach_length_m", &TunnelGeofenceParams::approach_length_m, "before the entry");
+    v.field("exit_length_m", &TunnelGeofenceParams::exit_length_m, "beyond the exit");
+    v.field("zone_half_width_m", &TunnelGeofenceParams::zone_half_width_m, "of the approach and exit zones");
+    v.field("zone_height_m", &TunnelGeofenceParams::zone_height_m, "above the tunnel floor");
+    v.field("wall_margin_m", &TunnelGeofenceParams::wall_margin_m, "fence this far outside the tube's walls");
+  }
   void validate() const;
 };
 
 class TunnelGeofence {
  public:
-  TunnelGeofence(std::shared_ptr<const World> world, const TunnelGeofenceParams& params);
+  TunnelGeofence(std::shared_ptr<const Corridor> corridor, const TunnelGeofenceParams& params);
   // Signed slack to the fence, m (positive inside the flight volume).
   double slack(const Vec3& p_W) const noexcept;
   bool inside(const Vec3& p_W) const noexcept { return slack(p_W) >= 0.0; }
 
  private:
-  std::shared_ptr<const World> world_;
+  std::shared_ptr<const Corridor> corridor_;
   TunnelGeofenceParams p_;
   double length_;
 };

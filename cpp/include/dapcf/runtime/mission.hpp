@@ -1,18 +1,18 @@
 #pragma once
-// Missions and their supervisor (issue 7): the mission state machine (take-off, approach,
-// traverse, exit, hover, land), watchdogs on every input stream and the fallbacks — NMPC
-// failure → fallback controller, planner failure → hold (hover), imminent collision or
-// geofence breach → stop, lost odometry → emergency descent. Every transition is reported
-// with its reason.
+// Missions: their kinds, phases and parameters, and the geometry of a tunnel mission (start,
+// goal, heading, floor). The rules that move a mission between phases are the supervisor's
+// (supervisor.hpp).
 #include <string>
 
 #include "dapcf/core/status.hpp"
 #include "dapcf/model/trajectory.hpp"
-#include "dapcf/sim/world.hpp"
+#include "dapcf/model/corridor.hpp"
 
 namespace dapcf {
 
 enum class MissionKind { kTunnel = 0, kTrajectory = 1 };
+// After a refused passage: land behind it, or fly back along the flown path and land at the start.
+enum class NoPassageAction { kLand = 0, kReturn = 1 };
 
 enum class MissionPhase {
   kTakeoff = 0,
@@ -28,6 +28,7 @@ enum class MissionPhase {
   kTrajectory, // following a user trajectory (control experiments)
 };
 const char* toString(MissionPhase p);
+const char* toString(NoPassageAction a);
 
 struct MissionParams {
   MissionKind kind = MissionKind::kTunnel;
@@ -48,20 +49,63 @@ struct MissionParams {
   double hold_timeout_s = 6.0;        // hold (planner failure) longer than this → land
   double max_duration_s = 60.0;
   double geofence_margin_m = 0.3;     // beyond the geofence (or the world bounds) by more → stop
-  double collision_stop_margin_m = 0.02;  // map distance below radius + this → stop
+  // Map distance at the estimate below collision radius + this → stop. Negative: the map's walls
+  // lie up to a voxel inside the true ones (voxels straddle the surface), so the map distance
+  // underestimates the clearance by 0 … resolution (docs/runtime.md: the nominal flights' minimum).
+  double collision_stop_margin_m = -0.03;
+  double brake_decel_m_s2 = 2.0;      // imminent-collision stop: mean deceleration to rest
+  // No passage: the planner finding no traversable path for this long refuses the passage.
+  double no_passage_timeout_s = 1.5;
+  double no_passage_backoff_m = 1.0;  // look this far back along the flown path for the hold point
+  double hold_clearance_m = 0.05;     // a good hold point: map distance ≥ collision radius + this
+  double back_off_speed_m_s = 0.3;    // peak speed of the back-off and the return
+  double refusal_hold_s = 2.0;        // hold behind a refused passage before the action
+  NoPassageAction no_passage_action = NoPassageAction::kLand;
+  double crumb_spacing_m = 0.1;       // flown-path record for the back-off and the return
+  double land_target_above_floor_m = 0.03;  // the landing aims this far above floor contact
+  double emergency_duration_s = 3.0;  // emergency descent, then the flight ends
   // Watchdogs: a stream silent for longer than its timeout trips the supervisor.
   double odometry_timeout_s = 0.05;
   double imu_timeout_s = 0.02;
   double rotor_speed_timeout_s = 0.02;
-  double emergency_descent_thrust_ratio = 0.92;  // collective / hover collective
   int mpc_fail_limit = 3;             // consecutive failed MPC outputs → fallback controller
+  double indi_fallback_timeout_s = 0.5;  // INDI in pass-through this long while flying → hold
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("kind", &MissionParams::kind, "tunnel mission or a user trajectory");
+    v.field("start_before_entry_m", &MissionParams::start_before_entry_m, "start point this far before the entry, on the axis");
+    v.field("goal_beyond_exit_m", &MissionParams::goal_beyond_exit_m, "goal this far beyond the exit");
+    v.field("takeoff_height_m", &MissionParams::takeoff_height_m, "CoM height above the ground at the start");
+    v.field("takeoff_speed_m_s", &MissionParams::takeoff_speed_m_s, "mean climb speed of the take-off");
+    v.field("initial_free_half_width_m", &MissionParams::initial_free_half_width_m, "Half-width of the volume around the take-off point that the operator declares clear: the map starts with it free, since the LiDAR cannot see its own surroundings below ±30°.");
+    v.field("hover_time_s", &MissionParams::hover_time_s, "hover at the goal before landing");
+    v.field("land_speed_m_s", &MissionParams::land_speed_m_s, "peak descent speed of the landing, m/s");
+    v.field("touchdown_speed_m_s", &MissionParams::touchdown_speed_m_s, "Floor contact during the landing at up to this speed is the touchdown, not a collision (ArduPilot's final-descent LAND_SPEED default is 0.5 m/s).");
+    v.field("goal_tolerance_m", &MissionParams::goal_tolerance_m, "the goal is reached within this distance, m");
+    v.field("settle_tolerance_m", &MissionParams::settle_tolerance_m, "take-off done when this close to its end point");
+    v.field("hold_timeout_s", &MissionParams::hold_timeout_s, "hold (planner failure) longer than this → land");
+    v.field("max_duration_s", &MissionParams::max_duration_s, "the flight ends (failed) after this much simulated time, s");
+    v.field("geofence_margin_m", &MissionParams::geofence_margin_m, "beyond the geofence (or the world bounds) by more → stop");
+    v.field("collision_stop_margin_m", &MissionParams::collision_stop_margin_m, "map distance at the estimate below collision radius + this → stop (negative: the map underestimates the clearance by up to a voxel)");
+    v.field("brake_decel_m_s2", &MissionParams::brake_decel_m_s2, "imminent-collision stop: mean deceleration to rest");
+    v.field("no_passage_timeout_s", &MissionParams::no_passage_timeout_s, "No passage: the planner finding no traversable path for this long refuses the passage.");
+    v.field("no_passage_backoff_m", &MissionParams::no_passage_backoff_m, "look this far back along the flown path for the hold point");
+    v.field("hold_clearance_m", &MissionParams::hold_clearance_m, "a good hold point: map distance ≥ collision radius + this");
+    v.field("back_off_speed_m_s", &MissionParams::back_off_speed_m_s, "peak speed of the back-off and the return");
+    v.field("refusal_hold_s", &MissionParams::refusal_hold_s, "hold behind a refused passage before the action");
+    v.field("no_passage_action", &MissionParams::no_passage_action, "after a refused passage: land behind it, or return to the start and land");
+    v.field("crumb_spacing_m", &MissionParams::crumb_spacing_m, "flown-path record for the back-off and the return");
+    v.field("land_target_above_floor_m", &MissionParams::land_target_above_floor_m, "the landing aims this far above floor contact");
+    v.field("emergency_duration_s", &MissionParams::emergency_duration_s, "emergency descent, then the flight ends");
+    v.field("odometry_timeout_s", &MissionParams::odometry_timeout_s, "Watchdogs: a stream silent for longer than its timeout trips the supervisor.");
+    v.field("imu_timeout_s", &MissionParams::imu_timeout_s, "IMU silent this long trips the watchdog, s");
+    v.field("rotor_speed_timeout_s", &MissionParams::rotor_speed_timeout_s, "rotor-speed telemetry silent this long trips the watchdog, s");
+    v.field("mpc_fail_limit", &MissionParams::mpc_fail_limit, "consecutive failed MPC outputs → fallback controller");
+    v.field("indi_fallback_timeout_s", &MissionParams::indi_fallback_timeout_s, "INDI in pass-through this long while flying → hold");
+  }
   void validate() const;
 };
-
-// Quintic rest-to-rest segment from a to b in duration_s starting at t0.
-PolynomialTrajectory restToRest(const Vec3& a, const Vec3& b, double duration_s, double t0_s, double yaw_rad);
-// Holds p from t0 for duration_s.
-PolynomialTrajectory holdAt(const Vec3& p, double t0_s, double duration_s, double yaw_rad);
 
 struct MissionGeometry {
   Vec3 ground_start_W = nanVec3();  // take-off point (takeoff_height_m above the ground)
@@ -72,6 +116,6 @@ struct MissionGeometry {
   double tunnel_length_m = kNaN;
 };
 
-MissionGeometry tunnelMissionGeometry(const World& world, const MissionParams& p);
+MissionGeometry tunnelMissionGeometry(const Corridor& corridor, const MissionParams& p);
 
 }  // namespace dapcf

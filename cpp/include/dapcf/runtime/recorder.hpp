@@ -34,6 +34,9 @@ struct TelemetryRecord {
   double collective_N = kNaN;
   double mpc_solve_ms = kNaN;
   int mpc_status = 0, mpc_iterations = 0, controller = 0;  // controller: 0 MDNMPC, 1 fallback
+  int rate_loop_status = 0;           // Status of the inner rate loop (fallback: INDI gave way)
+  int vehicle_status = 0;             // Status of the vehicle's last step
+  double map_distance_m = kNaN;       // planner's map distance at the estimate
 };
 
 struct EventRecord {

@@ -1,7 +1,8 @@
 #pragma once
 // The built-in simulator as a VehicleInterface: rigid body + motors (Simulator), the
 // narrow-space aerodynamics of the world (AerodynamicEffect), optional extra effects,
-// LiDAR and collision checking against the world geometry.
+// LiDAR and collision checking against the world geometry. The one place where the runtime
+// wires the simulator (DESIGN §3): everything above it sees a VehicleInterface.
 #include <memory>
 #include <vector>
 
@@ -9,6 +10,7 @@
 #include "dapcf/sim/aerodynamics.hpp"
 #include "dapcf/sim/collision.hpp"
 #include "dapcf/sim/lidar.hpp"
+#include "dapcf/sim/simulator.hpp"
 #include "dapcf/sim/world.hpp"
 
 namespace dapcf {
@@ -20,13 +22,28 @@ struct SimulatedVehicleParams {
   LidarParams lidar;
   bool lidar_enabled = true;
   CollisionParams collision;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("simulator", &SimulatedVehicleParams::simulator, "rigid body, motors and sensors");
+    v.field("aero", &SimulatedVehicleParams::aero, "near-wall aerodynamics of the world");
+    v.field("aero_enabled", &SimulatedVehicleParams::aero_enabled, "apply the world's aerodynamics");
+    v.field("lidar", &SimulatedVehicleParams::lidar, "the simulated LiDAR");
+    v.field("lidar_enabled", &SimulatedVehicleParams::lidar_enabled, "simulate the LiDAR (off: no scans, no map)");
+    v.field("collision", &SimulatedVehicleParams::collision, "collision checking against the world");
+  }
   void validate() const;
 };
+
+// Where the LiDAR is stepped: inside step() (scans reported through has_scan), or by the
+// runtime's own LiDAR loop through scanAt().
+enum class LidarStepping { kInStep = 0, kOwnLoop = 1 };
 
 class SimulatedVehicle final : public VehicleInterface {
  public:
   SimulatedVehicle(std::shared_ptr<const World> world, const VehicleParams& vehicle,
-                   const SimulatedVehicleParams& params, const VehicleState& initial);
+                   const SimulatedVehicleParams& params, const VehicleState& initial,
+                   LidarStepping lidar_stepping = LidarStepping::kInStep);
 
   // Extra effects (injected pushes, wind) on top of the world's aerodynamics.
   void addEffect(std::shared_ptr<ExternalEffect> effect);
@@ -35,6 +52,10 @@ class SimulatedVehicle final : public VehicleInterface {
   Status sendRotorCommand(const RotorCommand& cmd) noexcept override;
   Status step(double t_s, VehicleFeedback* out) noexcept override;
   const LidarScan& lastScan() const override { return scan_; }
+  int maxScanPoints() const override;
+  double scanLoopRateHz() const override;
+  // The LiDAR loop's scan from the true state at t_s (kOwnLoop; out sized by maxScanPoints()).
+  Status scanAt(double t_s, const VehicleState& truth, LidarScan* out) noexcept override;
 
   const Simulator& simulator() const { return sim_; }
   const World& world() const { return *world_; }
@@ -47,6 +68,7 @@ class SimulatedVehicle final : public VehicleInterface {
   std::unique_ptr<Lidar> lidar_;
   CollisionChecker collision_;
   VehicleState initial_;
+  LidarStepping lidar_stepping_;
   LidarScan scan_;
 };
 

@@ -1,15 +1,12 @@
 #pragma once
-// The vehicle behind one interface (issue 7): the built-in simulator, or a flight controller
-// over MAVLink (issue 9). The vehicle loop calls step() at the physics/IO rate; it returns the
-// sensor samples that arrived and, when the vehicle is simulated, the ground truth.
+// The vehicle behind one interface: the built-in simulator, or a flight controller over
+// MAVLink. The vehicle loop calls step() at the physics/IO rate; it returns the sensor samples
+// that arrived and, when the vehicle is simulated, the ground truth. Only message types from
+// the model layer cross it, so the flight system needs no simulator to fly a real vehicle.
 #include <cstdint>
 
 #include "dapcf/core/status.hpp"
 #include "dapcf/model/messages.hpp"
-#include "dapcf/sim/collision.hpp"
-#include "dapcf/sim/lidar.hpp"
-#include "dapcf/sim/sensors.hpp"
-#include "dapcf/sim/simulator.hpp"
 
 namespace dapcf {
 
@@ -34,6 +31,15 @@ class VehicleInterface {
   virtual Status step(double t_s, VehicleFeedback* out) noexcept = 0;
   // Latest LiDAR scan, body frame (valid after has_scan).
   virtual const LidarScan& lastScan() const = 0;
+  // The most points a scan can hold (the flight system sizes its buffers once).
+  virtual int maxScanPoints() const = 0;
+  // A vehicle whose scans the runtime takes on a loop of its own (a simulated LiDAR: its ray
+  // casts take milliseconds, far more than an IO period) reports that loop's rate (> 0) and
+  // fills a scan from the state at t_s; other vehicles deliver scans through step().
+  virtual double scanLoopRateHz() const { return 0.0; }
+  virtual Status scanAt(double /*t_s*/, const VehicleState& /*truth*/, LidarScan* /*out*/) noexcept {
+    return Status::kNotReady;
+  }
 };
 
 }  // namespace dapcf

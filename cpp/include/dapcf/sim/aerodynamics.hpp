@@ -32,6 +32,15 @@ struct WindParams {
   double gust_time_constant_s = 1.0;  // OU correlation time of the gusts
   double fan_turbulence = 0.15;       // OU fluctuation of a fan jet relative to its local speed
   bool fans_enabled = true;           // add the world's fan jets
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("constant_m_s", &WindParams::constant_m_s, "steady wind, world frame");
+    v.field("gust_std_m_s", &WindParams::gust_std_m_s, "OU gust standard deviation per axis");
+    v.field("gust_time_constant_s", &WindParams::gust_time_constant_s, "OU correlation time of the gusts");
+    v.field("fan_turbulence", &WindParams::fan_turbulence, "OU fluctuation of a fan jet relative to its local speed");
+    v.field("fans_enabled", &WindParams::fans_enabled, "add the world's fan jets");
+  }
   void validate() const;
 };
 
@@ -70,6 +79,39 @@ struct AeroParams {
   double blockage_max = 0.8;            // β clip
   double surface_range_m = 3.0;         // box faces farther than this are ignored
   WindParams wind;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("ground_gain", &AeroParams::ground_gain, "κ_g (fitted: 1.4 N at 0.2 m)");
+    v.field("body_coeff", &AeroParams::body_coeff, "K_b");
+    v.field("induced_velocity_m_s", &AeroParams::induced_velocity_m_s, "v_i, hover induced velocity (forward-flight factor)");
+    v.field("ceiling_k1", &AeroParams::ceiling_k1, "K1 (fitted: 1.3 N at 1.0 m, ceiling at 1.2 m)");
+    v.field("ceiling_k2_m", &AeroParams::ceiling_k2_m, "K2");
+    v.field("wall_suction", &AeroParams::wall_suction, "c_w0: suction per rotor thrust at one radius");
+    v.field("wall_range_radii", &AeroParams::wall_range_radii, "x_max: no suction beyond x_max R");
+    v.field("wall_thrust_loss", &AeroParams::wall_thrust_loss, "k_wT");
+    v.field("wall_loss_decay", &AeroParams::wall_loss_decay, "λ_w (in radii)");
+    v.field("factor_max", &AeroParams::factor_max, "clip of each thrust factor");
+    v.field("min_distance_radii", &AeroParams::min_distance_radii, "distances clipped to ≥ this many radii");
+    v.field("turbulence_enabled", &AeroParams::turbulence_enabled, "Recirculation turbulence.");
+    v.field("turbulence_sigma0", &AeroParams::turbulence_sigma0, "σ_0 (fitted: mean |F_z| 0.5 N at 0.6 m)");
+    v.field("confinement_ref", &AeroParams::confinement_ref, "Γ_ref (0.6 × 0.6 m tunnel)");
+    v.field("confinement_exp", &AeroParams::confinement_exp, "p");
+    v.field("confinement_range_m", &AeroParams::confinement_range_m, "L: farther surfaces do not close the recirculation");
+    v.field("surface_boost", &AeroParams::surface_boost, "a_n");
+    v.field("surface_decay_m", &AeroParams::surface_decay_m, "λ_n");
+    v.field("rotor_correlation", &AeroParams::rotor_correlation, "ρ");
+    v.field("buffet_lateral", &AeroParams::buffet_lateral, "r_lat");
+    v.field("buffet_longitudinal", &AeroParams::buffet_longitudinal, "r_long");
+    v.field("speed_ref_m_s", &AeroParams::speed_ref_m_s, "v_c");
+    v.field("speed_exp", &AeroParams::speed_exp, "p_v");
+    v.field("correlation_length_m", &AeroParams::correlation_length_m, "L_c");
+    v.field("recirculation_speed_m_s", &AeroParams::recirculation_speed_m_s, "u_r");
+    v.field("frontal_area_m2", &AeroParams::frontal_area_m2, "A_front");
+    v.field("blockage_max", &AeroParams::blockage_max, "β clip");
+    v.field("surface_range_m", &AeroParams::surface_range_m, "box faces farther than this are ignored");
+    v.field("wind", &AeroParams::wind, "constant wind, gusts and the fans' jets");
+  }
   void validate() const;
 };
 
@@ -116,6 +158,13 @@ class AerodynamicEffect final : public ExternalEffect {
     Vec3 gust = Vec3::Zero();
   };
   EffectOutput compute(const VehicleState& s, const Noise& nz, AeroDetails* d) const noexcept;
+  struct RotorNearWall {
+    double floor_m = kNaN, ceiling_m = kNaN;  // along −n / +n to the nearest up- / down-facing surface
+    double eta_ground = 1.0, eta_ceiling = 1.0, eta_wall = 1.0;
+    double near = 0.0;                        // Σ exp(−d / surface_decay) over the surfaces
+    Vec3 suction_W = Vec3::Zero();            // side walls' pull on this rotor
+  };
+  RotorNearWall rotorNearWall(const Vec3& p_i, const Vec3& n, double thrust_N, double ff, LocalSurfaces* ls) const noexcept;
   double normal() noexcept { return normal_(rng_); }
 
   std::shared_ptr<const World> world_;

@@ -17,16 +17,15 @@ namespace dapcf {
 struct CollisionParams {
   int azimuth_samples = 64;   // points around each rim
   double margin_m = 0.0;      // contact when the body comes closer than this
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("azimuth_samples", &CollisionParams::azimuth_samples, "points around each rim");
+    v.field("margin_m", &CollisionParams::margin_m, "contact when the body comes closer than this");
+  }
   void validate() const;
 };
 
-struct CollisionReport {
-  bool collided = false;
-  double t_s = kNaN;
-  Vec3 point_W = nanVec3();      // deepest body point
-  Vec3 normal_W = nanVec3();     // surface normal there, into free space
-  double penetration_m = kNaN;   // depth of the deepest body point (> 0 in contact)
-};
 
 class CollisionChecker {
  public:

@@ -1,5 +1,5 @@
 #pragma once
-// Simulated 3-D LiDAR (issue 3): a rotating multi-beam pattern, 360° horizontally × ±30°
+// Simulated 3-D LiDAR: a rotating multi-beam pattern, 360° horizontally × ±30°
 // vertically (defaults: 180 × 16 = 2880 beams per scan, like a 16-line sensor at 2° azimuth
 // steps), 10 Hz, Gaussian range noise, min/max range, seeded. Rays are cast against the World;
 // points come out in the body frame B (x forward, y left, z up), metres. Buffers are sized in
@@ -33,16 +33,24 @@ struct LidarParams {
   // report no-return beams at maximum range). Maps use them to clear free space along the beam
   // without marking an obstacle, which is how open air beyond a tunnel exit becomes known.
   bool report_no_return = true;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("horizontal_beams", &LidarParams::horizontal_beams, "azimuth samples over 360°");
+    v.field("vertical_beams", &LidarParams::vertical_beams, "elevation lines between fov_down_deg and fov_up_deg");
+    v.field("fov_up_deg", &LidarParams::fov_up_deg, "highest beam elevation, deg");
+    v.field("fov_down_deg", &LidarParams::fov_down_deg, "lowest beam elevation (negative: below the horizon), deg");
+    v.field("rate_hz", &LidarParams::rate_hz, "scan rate, Hz");
+    v.field("min_range_m", &LidarParams::min_range_m, "returns closer than this are dropped (own frame)");
+    v.field("max_range_m", &LidarParams::max_range_m, "longest range reported, m");
+    v.field("range_noise_m", &LidarParams::range_noise_m, "std of the range error");
+    v.field("mount_position_B", &LidarParams::mount_position_B, "sensor origin in the body frame");
+    v.field("non_repetitive", &LidarParams::non_repetitive, "Non-repetitive coverage: every scan shifts the pattern by a low-discrepancy fraction of one beam spacing in azimuth and elevation (golden-ratio and √2 sequences), so successive scans fill the gaps between beams, as Livox-type sensors (e.g. the Mid-360, 360° × 59°) do with their rosette pattern. false: every scan repeats the same beams.");
+    v.field("report_no_return", &LidarParams::report_no_return, "Beams without a return come out as points at max_range_m (the convention of drivers that report no-return beams at maximum range). Maps use them to clear free space along the beam without marking an obstacle, which is how open air beyond a tunnel exit becomes known.");
+  }
   void validate() const;
 };
 
-// One scan: the first `count` columns of points_B are valid returns (body frame, m).
-struct LidarScan {
-  double t_s = kNaN;
-  int count = 0;
-  Eigen::Matrix3Xd points_B;
-  Eigen::VectorXd ranges_m;
-};
 
 class Lidar {
  public:

@@ -17,6 +17,15 @@ struct ImuParams {
   double gyro_noise_rad_s = 0.003;    // white noise std per sample
   double accel_bias_m_s2 = 0.02;      // std of the constant per-axis bias drawn at reset
   double gyro_bias_rad_s = 0.001;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("rate_hz", &ImuParams::rate_hz, "IMU sample rate, Hz");
+    v.field("accel_noise_m_s2", &ImuParams::accel_noise_m_s2, "white noise std per sample (vibration dominated)");
+    v.field("gyro_noise_rad_s", &ImuParams::gyro_noise_rad_s, "white noise std per sample");
+    v.field("accel_bias_m_s2", &ImuParams::accel_bias_m_s2, "std of the constant per-axis bias drawn at reset");
+    v.field("gyro_bias_rad_s", &ImuParams::gyro_bias_rad_s, "std of the constant per-axis gyro bias drawn at reset, rad/s");
+  }
   void validate() const;
 };
 
@@ -25,6 +34,14 @@ struct RotorSpeedParams {
   double noise_rpm = 30.0;            // white noise std
   double quantisation_rpm = 10.0;     // telemetry resolution (0 = none)
   double latency_s = 0.0;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("rate_hz", &RotorSpeedParams::rate_hz, "ESC telemetry rate, Hz");
+    v.field("noise_rpm", &RotorSpeedParams::noise_rpm, "white noise std");
+    v.field("quantisation_rpm", &RotorSpeedParams::quantisation_rpm, "telemetry resolution (0 = none)");
+    v.field("latency_s", &RotorSpeedParams::latency_s, "telemetry latency, s");
+  }
   void validate() const;
 };
 
@@ -35,6 +52,16 @@ struct OdometryParams {
   double velocity_noise_m_s = 0.01;
   double attitude_noise_rad = 0.002;
   double rate_noise_rad_s = 0.003;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("rate_hz", &OdometryParams::rate_hz, "odometry rate, Hz");
+    v.field("latency_s", &OdometryParams::latency_s, "odometry latency, s");
+    v.field("position_noise_m", &OdometryParams::position_noise_m, "white position noise std, m");
+    v.field("velocity_noise_m_s", &OdometryParams::velocity_noise_m_s, "white velocity noise std, m/s");
+    v.field("attitude_noise_rad", &OdometryParams::attitude_noise_rad, "white attitude noise std, rad");
+    v.field("rate_noise_rad_s", &OdometryParams::rate_noise_rad_s, "white body-rate noise std, rad/s");
+  }
   void validate() const;
 };
 
@@ -42,18 +69,16 @@ struct SensorParams {
   ImuParams imu;
   RotorSpeedParams rotor_speed;
   OdometryParams odometry;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("imu", &SensorParams::imu, "IMU");
+    v.field("rotor_speed", &SensorParams::rotor_speed, "ESC rotor-speed telemetry");
+    v.field("odometry", &SensorParams::odometry, "odometry");
+  }
   void validate() const;
 };
 
-// Samples produced by one physics step; a flag marks which are new.
-struct SensorOutputs {
-  bool has_imu = false;
-  bool has_rotor_speed = false;
-  bool has_odometry = false;
-  ImuSample imu;
-  RotorSpeedSample rotor_speed;
-  OdometrySample odometry;
-};
 
 class SensorSuite {
  public:

@@ -25,21 +25,17 @@ struct SimulatorParams {
   // 0.018, 0.024) kg/m (ρ = 1.204 kg/m³, bluff-body C_D ≈ 1.0 after Hoerner 1965, A = 0.03 m²
   // front and side, 0.04 m² from above): 0.45 N at 5 m/s, 0.02 N at 1 m/s.
   Vec3 parasitic_drag_kg_m = Vec3::Zero();
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("physics_rate_hz", &SimulatorParams::physics_rate_hz, "physics integration rate, Hz");
+    v.field("sensors_enabled", &SimulatorParams::sensors_enabled, "false: perfect state only (reference comparisons)");
+    v.field("sensors", &SimulatorParams::sensors, "sensor models");
+    v.field("parasitic_drag_kg_m", &SimulatorParams::parasitic_drag_kg_m, "Parasitic (airframe) drag F_p = −drag_gain R C |v_rel| v_rel, v_rel = Rᵀ(v − v_air), with the effects' summed air velocity and blockage gain, C = diag(½ ρ C_D A) per body axis (RotorPy's c_Dx, c_Dy, c_Dz). Off by default: the paper's Γ was identified in flight, so it already holds the airframe's drag at the speeds flown (linear drag alone fits to ≈ 4 m/s: Faessler et al., RA-L 2018); switch it on with a Γ identified without it. This airframe: C ≈ (0.018, 0.018, 0.024) kg/m (ρ = 1.204 kg/m³, bluff-body C_D ≈ 1.0 after Hoerner 1965, A = 0.03 m² front and side, 0.04 m² from above): 0.45 N at 5 m/s, 0.02 N at 1 m/s.");
+  }
   void validate() const;
 };
 
-// What the world did to the vehicle during the last step: the ground truth observers are
-// scored against. force_W and torque_B are the total external wrench (ΔT_i included,
-// nominal rotor drag excluded, parasitic drag included), matching f_ext and τ_ext of paper
-// eqs. (1), (3).
-struct TrueDisturbance {
-  double t_s = kNaN;
-  Vec3 force_W = nanVec3();
-  Vec3 torque_B = nanVec3();
-  Vec4 delta_thrust_N = nanVec4();
-  Vec3 v_air_W = nanVec3();
-  Vec3 parasitic_drag_W = nanVec3();  // F_p, part of force_W
-};
 
 class Simulator {
  public:

@@ -31,6 +31,12 @@ enum class WallSide { kLeft = 0, kRight = 1 };
 struct BoxSpec {
   Vec3 min_m = Vec3(0.0, 0.0, 0.0);
   Vec3 max_m = Vec3(0.6, 0.6, 0.6);
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("min_m", &BoxSpec::min_m, "lower corner, world frame, m");
+    v.field("max_m", &BoxSpec::max_m, "upper corner, world frame, m");
+  }
   void validate() const;
 };
 
@@ -40,6 +46,14 @@ struct FanSpec {
   Vec3 axis = Vec3(1.0, 0.0, 0.0);        // blowing direction (normalised on use)
   double speed_m_s = 6.9;                 // jet speed at the outlet
   double diameter_m = 0.4;                // outlet diameter
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("position_m", &FanSpec::position_m, "centre of the fan outlet");
+    v.field("axis", &FanSpec::axis, "blowing direction (normalised on use)");
+    v.field("speed_m_s", &FanSpec::speed_m_s, "jet speed at the outlet");
+    v.field("diameter_m", &FanSpec::diameter_m, "outlet diameter");
+  }
   void validate() const;
 };
 
@@ -50,6 +64,15 @@ struct OpeningSpec {
   double s_end_m = 1.5;
   double bottom_m = 0.0;     // above the tunnel floor
   double top_m = 0.6;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("side", &OpeningSpec::side, "left or right wall (seen along the centre line)");
+    v.field("s_start_m", &OpeningSpec::s_start_m, "along the centre line");
+    v.field("s_end_m", &OpeningSpec::s_end_m, "end along the centre line, m");
+    v.field("bottom_m", &OpeningSpec::bottom_m, "above the tunnel floor");
+    v.field("top_m", &OpeningSpec::top_m, "top edge above the tunnel floor, m");
+  }
   void validate() const;
 };
 
@@ -58,6 +81,12 @@ struct OpeningSpec {
 struct WallSpec {
   Vec3 point_m = Vec3(0.0, 0.0, 0.0);
   Vec3 normal = Vec3(0.0, 1.0, 0.0);
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("point_m", &WallSpec::point_m, "a point on the wall plane, m");
+    v.field("normal", &WallSpec::normal, "normal into free space");
+  }
   void validate() const;
 };
 
@@ -75,6 +104,21 @@ struct TunnelSpec {
   bool ground_outside = true;           // ground plane z = floor of the entry outside the tube
   // The centre line and cross-section of the tube (the fields above of the same names).
   CorridorSpec corridor() const;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("name", &TunnelSpec::name, "the tunnel's name (logs, figures)");
+    v.field("entry_m", &TunnelSpec::entry_m, "floor centre of the entry face");
+    v.field("heading_deg", &TunnelSpec::heading_deg, "initial heading, from +x toward +y");
+    v.field("width_m", &TunnelSpec::width_m, "cross-section when `profile` is empty");
+    v.field("height_m", &TunnelSpec::height_m, "cross-section height when profile is empty, m");
+    v.field("pieces", &TunnelSpec::pieces, "the centre line's pieces, in order");
+    v.field("profile", &TunnelSpec::profile, "optional varying cross-section");
+    v.field("boxes", &TunnelSpec::boxes, "solid boxes in or around the tube");
+    v.field("fans", &TunnelSpec::fans, "fans blowing round jets");
+    v.field("openings", &TunnelSpec::openings, "holes in the side walls");
+    v.field("ground_outside", &TunnelSpec::ground_outside, "ground plane z = floor of the entry outside the tube");
+  }
   // Throws ConfigError naming the field: the corridor's checks (CorridorSpec::validate), bad
   // boxes, fans or openings (within [0, L]), open ends that look into the tube, a floor below
   // the ground plane.
@@ -90,6 +134,18 @@ struct RoomSpec {
   std::vector<WallSpec> walls;
   std::vector<BoxSpec> boxes;
   std::vector<FanSpec> fans;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("name", &RoomSpec::name, "the room's name (logs, figures)");
+    v.field("has_floor", &RoomSpec::has_floor, "a floor plane at floor_z_m");
+    v.field("floor_z_m", &RoomSpec::floor_z_m, "floor height, m");
+    v.field("has_ceiling", &RoomSpec::has_ceiling, "a ceiling plane at ceiling_z_m");
+    v.field("ceiling_z_m", &RoomSpec::ceiling_z_m, "ceiling height, m");
+    v.field("walls", &RoomSpec::walls, "wall planes");
+    v.field("boxes", &RoomSpec::boxes, "solid boxes");
+    v.field("fans", &RoomSpec::fans, "fans blowing round jets");
+  }
   void validate() const;
 };
 

@@ -1,0 +1,41 @@
+#pragma once
+// The flight's figures from its telemetry, as a pure function (DESIGN §4.12): one
+// implementation for the flight summary, the experiments and the baselines.
+//   tracking   e = ‖p_true − p_ref‖ and ‖v_true − v_ref‖ over the tracked samples: every
+//              airborne sample of a tunnel mission (not landed, aborted or in the emergency
+//              descent), or the samples inside [t0, t1] of a trajectory mission;
+//              RMSE, mean, standard deviation and maximum;
+//   traverse   tunnel missions: from the first sample with s ≥ 0 (entry) to the first with
+//              s ≥ L (exit) along the corridor (the paper's Table III duration); speed ‖v_true‖
+//              and disturbance d(t) averaged over the samples in between;
+//   clearance  the minimum of the recorded clearance over the flight, and of the planner's map
+//              distance at the estimate while flying the mission (approach, traverse, exit).
+#include <cstdint>
+#include <vector>
+
+#include "dapcf/runtime/recorder.hpp"
+
+namespace dapcf {
+
+struct MetricsWindow {
+  bool tunnel = true;
+  double tunnel_length_m = kNaN;  // tunnel missions
+  double t0_s = kNaN, t1_s = kNaN;  // trajectory missions: the measured span
+};
+
+struct FlightMetrics {
+  bool traversed = false;          // tunnel: the exit was reached
+  double t_entry_s = kNaN, t_exit_s = kNaN;
+  double duration_s = kNaN;        // traverse (tunnel) or t1 − t0 (trajectory)
+  double avg_speed_m_s = kNaN, max_speed_m_s = kNaN;
+  double avg_disturbance = kNaN;
+  double min_clearance_m = kNaN;
+  double min_map_distance_m = kNaN;
+  double tracking_rmse_m = kNaN, mean_tracking_error_m = kNaN, std_tracking_error_m = kNaN;
+  double max_tracking_error_m = kNaN, max_velocity_error_m_s = kNaN;
+  std::uint64_t tracked_samples = 0;
+};
+
+FlightMetrics summarize(const std::vector<TelemetryRecord>& telemetry, const MetricsWindow& window);
+
+}  // namespace dapcf

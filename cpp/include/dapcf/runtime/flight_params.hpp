@@ -1,0 +1,141 @@
+#pragma once
+// Everything one flight needs besides the world and the vehicle: the loop rates, the
+// components' parameters, the mission, the faults injected for tests. The defaults here are the
+// flown defaults; where a flight deliberately departs from a component's own default, the
+// override and its reason are next to it (the measurements behind them are in docs/).
+#include <cstdint>
+
+#include "dapcf/control/emergency_descent.hpp"
+#include "dapcf/control/geometric_controller.hpp"
+#include "dapcf/control/indi_rate_loop.hpp"
+#include "dapcf/control/mdnmpc.hpp"
+#include "dapcf/estimation/dual_loop_observer.hpp"
+#include "dapcf/planning/disturbance_aware_planner.hpp"
+#include "dapcf/planning/occupancy_map.hpp"
+#include "dapcf/planning/speed_scheduler.hpp"
+#include "dapcf/runtime/executor.hpp"
+#include "dapcf/runtime/geofence.hpp"
+#include "dapcf/runtime/mission.hpp"
+#include "dapcf/runtime/simulated_vehicle.hpp"
+
+namespace dapcf {
+
+enum class ControllerKind { kMdnmpcIndi = 0, kMdnmpc = 1 };
+enum class SpeedPolicy { kAdaptive = 0, kFixed = 1 };
+
+struct LoopRates {
+  double vehicle_hz = 1000.0;
+  double inner_hz = 500.0;
+  double mpc_hz = 100.0;
+  double risk_hz = 100.0;
+  double supervisor_hz = 100.0;
+  double planner_hz = 10.0;
+  double mapping_hz = 10.0;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("vehicle_hz", &LoopRates::vehicle_hz, "vehicle I/O and physics loop, Hz (equals the physics rate)");
+    v.field("inner_hz", &LoopRates::inner_hz, "observers, state estimate and inner INDI loop, Hz");
+    v.field("mpc_hz", &LoopRates::mpc_hz, "MDNMPC loop, Hz");
+    v.field("risk_hz", &LoopRates::risk_hz, "disturbance risk → v_max loop, Hz");
+    v.field("supervisor_hz", &LoopRates::supervisor_hz, "supervisor and telemetry loop, Hz");
+    v.field("planner_hz", &LoopRates::planner_hz, "planner loop, Hz");
+    v.field("mapping_hz", &LoopRates::mapping_hz, "map update loop, Hz");
+  }
+  void validate() const;
+};
+
+// Faults injected on purpose, for the supervisor's tests.
+struct FaultParams {
+  double planner_failure_after_s = -1.0;  // ≥ 0: the planner reports stop-and-hover from then on
+  double odometry_nan_after_s = -1.0;     // ≥ 0: odometry samples turn NaN from then on
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("planner_failure_after_s", &FaultParams::planner_failure_after_s, "≥ 0: the planner reports stop-and-hover from then on");
+    v.field("odometry_nan_after_s", &FaultParams::odometry_nan_after_s, "≥ 0: odometry samples turn NaN from then on");
+  }
+  void validate() const;
+};
+
+struct FlightParams {
+  ControllerKind controller = ControllerKind::kMdnmpcIndi;
+  SpeedPolicy speed_policy = SpeedPolicy::kAdaptive;
+  double fixed_speed_m_s = 0.6;
+  ClockMode clock = ClockMode::kLockstep;
+  // Real time: SCHED_FIFO base priority of the ≥ 100 Hz loops (rate-monotonic above it) where
+  // the system permits it; 0 = default scheduler. Below a MAVLink link's threads (35, 40).
+  int realtime_priority = 20;
+  std::uint64_t seed = 0;
+  LoopRates rates;
+  VehicleParams vehicle;
+  SimulatedVehicleParams sim;
+  ObserverParams observer;
+  IndiParams indi;
+  MdnmpcParams mpc;
+  GeometricControllerParams fallback;
+  EmergencyDescentParams emergency;
+  SpeedSchedulerParams speed;
+  // Flight overrides of the components' defaults (the measurements: docs/runtime.md, "Flown
+  // defaults"): A* detours bounded to 1 m (the search otherwise expands the mapped tunnel behind
+  // the vehicle while the goal lies beyond the map) ...
+  PlannerParams planner = [] {
+    PlannerParams p;
+    p.astar.max_detour_m = 1.0;
+    return p;
+  }();
+  // ... and the map carves 2 m along each beam (≈ 2 s of look-ahead), keeps distances to 0.6 m
+  // (A*'s preferred clearance), holds voxels with a 0.5 log-odds hysteresis and commits new
+  // free space every second scan (both: fewer distance-field waves for the same map).
+  OccupancyMapParams map = [] {
+    OccupancyMapParams m;
+    m.max_range_m = 2.0;
+    m.max_distance_m = 0.6;
+    m.hysteresis_log_odds = 0.5;
+    m.free_space_commit_scans = 2;
+    return m;
+  }();
+  // Map bounds from the world (its bounding box with start and goal, grown by the margin)
+  // instead of map.bounds_*: the distance field costs grow with the mapped volume.
+  bool map_bounds_from_world = true;
+  double map_margin_m = 0.5;
+  // Tunnel missions: the planner's map carries the mission geofence (geofence.hpp).
+  bool geofence_enabled = true;
+  // ... and scans map only the geofenced volume (the planner treats the rest as an obstacle
+  // anyway): carving the open hall around a tunnel costs distance-field time for nothing.
+  bool map_geofence_only = true;
+  TunnelGeofenceParams geofence;
+  MissionParams mission;
+  FaultParams faults;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("controller", &FlightParams::controller, "mdnmpc_indi (full DAPCF) or mdnmpc (the paper's baseline)");
+    v.field("speed_policy", &FlightParams::speed_policy, "adaptive (disturbance-aware v_max) or fixed");
+    v.field("fixed_speed_m_s", &FlightParams::fixed_speed_m_s, "v_max of the fixed speed policy, m/s");
+    v.field("clock", &FlightParams::clock, "lockstep (simulated time, reproducible) or realtime (wall clock)");
+    v.field("realtime_priority", &FlightParams::realtime_priority, "Real time: SCHED_FIFO base priority of the ≥ 100 Hz loops (rate-monotonic above it) where the system permits it; 0 = default scheduler. Below a MAVLink link's threads (35, 40).");
+    v.field("seed", &FlightParams::seed, "random seed of the simulation (noise, turbulence)");
+    v.field("rates", &FlightParams::rates, "loop rates");
+    v.field("vehicle", &FlightParams::vehicle, "the vehicle the controllers assume (the vehicle file)");
+    v.field("sim", &FlightParams::sim, "the built-in simulator");
+    v.field("observer", &FlightParams::observer, "dual-loop INDI observers");
+    v.field("indi", &FlightParams::indi, "inner INDI rate loop");
+    v.field("mpc", &FlightParams::mpc, "MDNMPC");
+    v.field("fallback", &FlightParams::fallback, "geometric fallback controller");
+    v.field("emergency", &FlightParams::emergency, "emergency descent law (no odometry)");
+    v.field("speed", &FlightParams::speed, "disturbance risk function (speed scheduler)");
+    v.field("planner", &FlightParams::planner, "Flight overrides of the components' defaults (the measurements: docs/runtime.md, \"Flown defaults\"): A* detours bounded to 1 m (the search otherwise expands the mapped tunnel behind the vehicle while the goal lies beyond the map) ...");
+    v.field("map", &FlightParams::map, "... and the map carves 2 m along each beam (≈ 2 s of look-ahead), keeps distances to 0.6 m (A*'s preferred clearance), holds voxels with a 0.5 log-odds hysteresis and commits new free space every second scan (both: fewer distance-field waves for the same map).");
+    v.field("map_bounds_from_world", &FlightParams::map_bounds_from_world, "Map bounds from the world (its bounding box with start and goal, grown by the margin) instead of map.bounds_*: the distance field costs grow with the mapped volume.");
+    v.field("map_margin_m", &FlightParams::map_margin_m, "map bounds grow the world's bounding box by this, m");
+    v.field("geofence_enabled", &FlightParams::geofence_enabled, "Tunnel missions: the planner's map carries the mission geofence (geofence.hpp).");
+    v.field("map_geofence_only", &FlightParams::map_geofence_only, "... and scans map only the geofenced volume (the planner treats the rest as an obstacle anyway): carving the open hall around a tunnel costs distance-field time for nothing.");
+    v.field("geofence", &FlightParams::geofence, "tunnel geofence");
+    v.field("mission", &FlightParams::mission, "mission and supervisor");
+    v.field("faults", &FlightParams::faults, "faults injected for tests");
+  }
+  void validate() const;
+};
+
+}  // namespace dapcf

@@ -1,0 +1,79 @@
+#include "dapcf/runtime/flight_metrics.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "dapcf/runtime/mission.hpp"
+
+namespace dapcf {
+
+namespace {
+
+bool airborne(int phase) {
+  const auto p = static_cast<MissionPhase>(phase);
+  return p != MissionPhase::kLanded && p != MissionPhase::kAborted && p != MissionPhase::kEmergency;
+}
+
+struct Accumulator {
+  double sum = 0.0, sum2 = 0.0, max = 0.0;
+  std::uint64_t n = 0;
+  void add(double x) {
+    sum += x;
+    sum2 += x * x;
+    max = std::max(max, x);
+    ++n;
+  }
+  double mean() const { return n > 0 ? sum / static_cast<double>(n) : kNaN; }
+};
+
+}  // namespace
+
+FlightMetrics summarize(const std::vector<TelemetryRecord>& telemetry, const MetricsWindow& w) {
+  FlightMetrics out;
+  Accumulator err, speed, disturbance;
+  double max_verr = 0.0;
+  const double L = w.tunnel_length_m;
+  for (const TelemetryRecord& r : telemetry) {
+    if (std::isfinite(r.clearance_m))
+      out.min_clearance_m = std::isfinite(out.min_clearance_m) ? std::min(out.min_clearance_m, r.clearance_m) : r.clearance_m;
+    const auto ph = static_cast<MissionPhase>(r.phase);
+    const bool mission_leg = ph == MissionPhase::kApproach || ph == MissionPhase::kTraverse || ph == MissionPhase::kExit;
+    if (mission_leg && std::isfinite(r.map_distance_m) && !(r.map_distance_m >= out.min_map_distance_m))
+      out.min_map_distance_m = r.map_distance_m;
+    const bool tracked = w.tunnel ? airborne(r.phase) : (r.t_s >= w.t0_s && r.t_s <= w.t1_s);
+    if (tracked && r.p_true.allFinite() && r.p_ref.allFinite()) {
+      err.add((r.p_true - r.p_ref).norm());
+      if (r.v_ref.allFinite()) max_verr = std::max(max_verr, (r.v_true - r.v_ref).norm());
+    }
+    const bool s_known = std::isfinite(r.tunnel_s_m);
+    const bool in_segment = w.tunnel ? (s_known && r.tunnel_s_m >= 0.0 && r.tunnel_s_m <= L && std::isnan(out.t_exit_s))
+                                     : tracked;
+    if (w.tunnel && std::isnan(out.t_entry_s) && s_known && r.tunnel_s_m >= 0.0) out.t_entry_s = r.t_s;
+    if (w.tunnel && std::isfinite(out.t_entry_s) && std::isnan(out.t_exit_s) && s_known && r.tunnel_s_m >= L)
+      out.t_exit_s = r.t_s;
+    if (in_segment && r.v_true.allFinite()) {
+      speed.add(r.v_true.norm());
+      if (std::isfinite(r.intensity)) disturbance.sum += r.intensity;
+      ++disturbance.n;
+    }
+  }
+  if (err.n > 0) {
+    const double n = static_cast<double>(err.n);
+    out.tracking_rmse_m = std::sqrt(err.sum2 / n);
+    out.mean_tracking_error_m = err.sum / n;
+    out.std_tracking_error_m = std::sqrt(std::max(0.0, err.sum2 / n - out.mean_tracking_error_m * out.mean_tracking_error_m));
+    out.max_tracking_error_m = err.max;
+    out.max_velocity_error_m_s = max_verr;
+    out.tracked_samples = err.n;
+  }
+  if (speed.n > 0) {
+    out.avg_speed_m_s = speed.mean();
+    out.max_speed_m_s = speed.max;
+    out.avg_disturbance = disturbance.mean();
+  }
+  out.traversed = std::isfinite(out.t_exit_s);
+  out.duration_s = w.tunnel ? (out.traversed ? out.t_exit_s - out.t_entry_s : kNaN) : (w.t1_s - w.t0_s);
+  return out;
+}
+
+}  // namespace dapcf

@@ -1,0 +1,50 @@
+#include "dapcf/runtime/flight_params.hpp"
+
+#include <cmath>
+
+#include "dapcf/core/error.hpp"
+
+namespace dapcf {
+
+void LoopRates::validate() const {
+  requirePositive("vehicle_hz", vehicle_hz);
+  requirePositive("inner_hz", inner_hz);
+  requirePositive("mpc_hz", mpc_hz);
+  requirePositive("risk_hz", risk_hz);
+  requirePositive("supervisor_hz", supervisor_hz);
+  requirePositive("planner_hz", planner_hz);
+  requirePositive("mapping_hz", mapping_hz);
+  for (double r : {inner_hz, mpc_hz, risk_hz, supervisor_hz, planner_hz, mapping_hz})
+    if (r > vehicle_hz) throw ConfigError("vehicle_hz", "must be the fastest loop rate");
+}
+
+void FaultParams::validate() const {
+  requireFinite("planner_failure_after_s", planner_failure_after_s);
+  requireFinite("odometry_nan_after_s", odometry_nan_after_s);
+}
+
+void FlightParams::validate() const {
+  if (controller != ControllerKind::kMdnmpcIndi && controller != ControllerKind::kMdnmpc)
+    throw ConfigError("controller", "must be mdnmpc-indi or mdnmpc");
+  requireInRange("fixed_speed_m_s", fixed_speed_m_s, 0.05, 10.0);
+  requireInRange("realtime_priority", realtime_priority, 0, 80);
+  validateNested("rates", [&] { rates.validate(); });
+  validateNested("vehicle", [&] { vehicle.validate(); });
+  validateNested("sim", [&] { sim.validate(); });
+  validateNested("observer", [&] { observer.validate(); });
+  validateNested("indi", [&] { indi.validate(); });
+  validateNested("mpc", [&] { mpc.validate(); });
+  validateNested("fallback", [&] { fallback.validate(); });
+  validateNested("emergency", [&] { emergency.validate(); });
+  validateNested("speed", [&] { speed.validate(); });
+  validateNested("planner", [&] { planner.validate(); });
+  validateNested("map", [&] { map.validate(); });
+  requireInRange("map_margin_m", map_margin_m, 0.0, 10.0);
+  validateNested("geofence", [&] { geofence.validate(); });
+  validateNested("mission", [&] { mission.validate(); });
+  validateNested("faults", [&] { faults.validate(); });
+  if (std::abs(sim.simulator.physics_rate_hz - rates.vehicle_hz) > 1e-9)
+    throw ConfigError("rates.vehicle_hz", "must equal sim.simulator.physics_rate_hz (one physics step per IO period)");
+}
+
+}  // namespace dapcf

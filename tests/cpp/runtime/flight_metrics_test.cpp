@@ -1,0 +1,79 @@
+#include "dapcf/runtime/flight_metrics.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "dapcf/runtime/mission.hpp"
+
+namespace dapcf {
+namespace {
+
+// A tunnel flight along +x at 0.5 m/s through a 1 m tunnel, 0.02 m to the side of its
+// reference, sampled at 100 Hz, landing (and later landed) after the exit.
+std::vector<TelemetryRecord> straightFlight() {
+  std::vector<TelemetryRecord> out;
+  for (int i = 0; i <= 400; ++i) {
+    TelemetryRecord r;
+    r.t_s = 0.01 * i;
+    const double x = -0.5 + 0.5 * r.t_s;
+    r.phase = static_cast<int>(r.t_s < 3.5 ? MissionPhase::kTraverse : MissionPhase::kLanded);
+    r.p_true = Vec3(x, 0.02, 0.3);
+    r.v_true = Vec3(0.5, 0.0, 0.0);
+    r.p_ref = Vec3(x, 0.0, 0.3);
+    r.v_ref = Vec3(0.5, 0.1, 0.0);
+    r.tunnel_s_m = x;
+    r.intensity = x >= 0.0 && x <= 1.0 ? 2.0 : 10.0;
+    r.clearance_m = 0.1 - 0.01 * std::abs(x - 0.5);
+    out.push_back(r);
+  }
+  return out;
+}
+
+TEST(FlightMetrics, TunnelTraverseFromEntryToExit) {
+  MetricsWindow w;
+  w.tunnel_length_m = 1.0;
+  const FlightMetrics m = summarize(straightFlight(), w);
+  EXPECT_TRUE(m.traversed);
+  EXPECT_NEAR(m.t_entry_s, 1.0, 1e-9);
+  EXPECT_NEAR(m.t_exit_s, 3.0, 1e-9);
+  EXPECT_NEAR(m.duration_s, 2.0, 1e-9);
+  EXPECT_NEAR(m.avg_speed_m_s, 0.5, 1e-12);
+  EXPECT_NEAR(m.avg_disturbance, 2.0, 1e-12);  // only inside the tunnel
+}
+
+TEST(FlightMetrics, TrackingOverAirborneSamplesOnly) {
+  MetricsWindow w;
+  w.tunnel_length_m = 1.0;
+  const FlightMetrics m = summarize(straightFlight(), w);
+  EXPECT_NEAR(m.tracking_rmse_m, 0.02, 1e-12);
+  EXPECT_NEAR(m.mean_tracking_error_m, 0.02, 1e-12);
+  EXPECT_NEAR(m.std_tracking_error_m, 0.0, 1e-6);
+  EXPECT_NEAR(m.max_velocity_error_m_s, 0.1, 1e-12);
+  EXPECT_EQ(m.tracked_samples, 350u);  // the landed samples are not tracked
+  EXPECT_NEAR(m.min_clearance_m, 0.1 - 0.01 * 1.0, 1e-12);  // at x = 1.5 m
+}
+
+TEST(FlightMetrics, NoExitIsNoTraverse) {
+  std::vector<TelemetryRecord> t = straightFlight();
+  t.resize(250);  // ends at x = 0.74
+  MetricsWindow w;
+  w.tunnel_length_m = 1.0;
+  const FlightMetrics m = summarize(t, w);
+  EXPECT_FALSE(m.traversed);
+  EXPECT_TRUE(std::isnan(m.duration_s));
+}
+
+TEST(FlightMetrics, TrajectoryWindow) {
+  MetricsWindow w;
+  w.tunnel = false;
+  w.t0_s = 1.0;
+  w.t1_s = 2.0;
+  const FlightMetrics m = summarize(straightFlight(), w);
+  EXPECT_EQ(m.tracked_samples, 101u);
+  EXPECT_NEAR(m.duration_s, 1.0, 1e-12);
+  EXPECT_NEAR(m.avg_speed_m_s, 0.5, 1e-12);
+}
+
+}  // namespace
+}  // namespace dapcf
