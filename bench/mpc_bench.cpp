@@ -1,4 +1,4 @@
-// Google Benchmark of the MDNMPC back ends (issue 5) on the 1 m/s circle in closed loop with
+// Google Benchmark of the MDNMPC back ends on the 1 m/s circle in closed loop with
 // the simulator at 100 Hz: RTI preparation and feedback phases (targets ≈0.17 ms + ≈0.22 ms,
 // p99 ≤ 1 ms for the sum), a whole RTI sample, and a warm-started Ipopt solve (target ≤ 10 ms
 // median). Each iteration is one control sample; only the measured phase is timed (manual

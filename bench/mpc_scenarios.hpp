@@ -1,5 +1,5 @@
 #pragma once
-// The MDNMPC benchmark and closed-loop test problems (issue 5), shared by
+// The MDNMPC benchmark and closed-loop test problems, shared by
 // tests/cpp/runtime/mdnmpc_closed_loop_test.cpp, bench/mpc_bench.cpp and the bench bindings:
 // a 1 m step, hover recovery from a 30° tilt with body rates, and a 1 m/s circle, flown in
 // closed loop with the simulator (true state fed back, MPC at 100 Hz, u_0 held between

@@ -1,4 +1,4 @@
-// Per-step cost of the dual-loop observers and the inner INDI loop at 500 Hz (issue 4 target:
+// Per-step cost of the dual-loop observers and the inner INDI loop at 500 Hz (target:
 // both observers plus the inner loop ≤ 1 µs per step). Inputs are a recorded-like synthetic
 // hover stream with noise, so branches and filter states are realistic.
 #include <benchmark/benchmark.h>

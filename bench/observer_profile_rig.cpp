@@ -1,4 +1,4 @@
-#include "dapcf/runtime/observer_profile.hpp"
+#include "observer_profile_rig.hpp"
 
 #include <algorithm>
 #include <chrono>

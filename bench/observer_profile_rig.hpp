@@ -1,5 +1,5 @@
 #pragma once
-// Observer test rig and the standard observer profile (issue 4, `python -m dapcf.bench
+// Observer test rig and the standard observer profile (`python -m dapcf.bench
 // observer`). The rig flies the simulator at 1 kHz with a simple hover/velocity controller
 // on the true state (a test harness, not a flight controller: PD position loop, geometric
 // attitude loop), feeds every sensor sample to a DualLoopObserver stepped at 500 Hz and, if
@@ -97,6 +97,17 @@ struct ObserverProfileParams {
   int timing_repeats = 20;          // replays of the recorded sensor stream for step_ns
   ObserverParams observer;
   IndiParams indi;
+  // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
+  template <class V>
+  static void describe(V& v) {
+    v.field("seed", &ObserverProfileParams::seed, "random seed");
+    v.field("use_indi", &ObserverProfileParams::use_indi, "close the rate loop through INDI during the profile");
+    v.field("include_tunnel", &ObserverProfileParams::include_tunnel, "tunnel turbulence segment (AerodynamicEffect)");
+    v.field("tunnel_duration_s", &ObserverProfileParams::tunnel_duration_s, "length of the tunnel hover segment, s");
+    v.field("timing_repeats", &ObserverProfileParams::timing_repeats, "replays of the recorded sensor stream for step_ns");
+    v.field("observer", &ObserverProfileParams::observer, "observers under test");
+    v.field("indi", &ObserverProfileParams::indi, "inner INDI loop (rate-loop mode)");
+  }
   void validate() const;
 };
 

@@ -1,4 +1,4 @@
-// Planner benchmark (issue 6) in the three paper tunnels with the flight's map (0.05 m voxels,
+// Planner benchmark in the three paper tunnels with the flight's map (0.05 m voxels,
 // 2 m carving range, 0.6 m distance field, mapping only the mission's geofence): map update per LiDAR scan (OctoMap ray casting + incremental dynamicEDT3D), A* front end, MINCO back end with the
 // collision term, and a full replan (front end + back end + certificate). Targets: back end
 // <= 2 ms for ~10 pieces, replan <= 20 ms, map update <= 10 ms per scan.
@@ -90,7 +90,7 @@ Scene& scene(int kind) {
   sc->map_params = flight.map;
   sc->map_params.bounds_min_W = box.min_m - Vec3::Constant(flight.map_margin_m);
   sc->map_params.bounds_max_W = box.max_m + Vec3::Constant(flight.map_margin_m);
-  sc->fence = std::make_unique<TunnelGeofence>(sc->world, flight.geofence);
+  sc->fence = std::make_unique<TunnelGeofence>(sc->world->sharedCorridor(), flight.geofence);
   sc->map = sc->newMap();
   for (std::size_t i = 0; i < sc->scans.size(); ++i) sc->map->insertScan(sc->origins[i], sc->scans[i]);
   // Start and goal 0.3 m inside the ends: the simulated LiDAR reports no point for beams

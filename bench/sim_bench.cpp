@@ -1,5 +1,5 @@
 // Google Benchmark of the model and simulator core: one 1 kHz RK4 step (target ≤ 2 µs,
-// issue 2), the RK4 step with its discrete Jacobians (the NMPC's per-stage cost) and a full
+// the RK4 step with its discrete Jacobians (the NMPC's per-stage cost) and a full
 // simulator step with sensors.
 #include <benchmark/benchmark.h>
 

@@ -1,5 +1,5 @@
 // World and aerodynamics costs: the full aerodynamic step for four rotors (geometry queries +
-// model; issue 3 target ≤ 2 µs), signed distance and ray casts in the paper tunnels, a LiDAR scan.
+// model; target ≤ 2 µs), signed distance and ray casts in the paper tunnels, a LiDAR scan.
 #include <benchmark/benchmark.h>
 
 #include <memory>

@@ -1,7 +1,7 @@
 # The MAVLink C library, generated at build time from the dialect XML that pymavlink ships
 # (ardupilotmega, MAVLink 2) with pymavlink's own C generator: the same XML as the Python side,
 # so both agree on message layouts and CRC extras. Nothing is vendored. The headers go to
-# <build>/mavlink and reach only the runtime layer's .cpp files (DESIGN §3: one adapter).
+# <build>/mavlink and reach only the link layer's .cpp files (DESIGN §3: one adapter).
 if(NOT Python_EXECUTABLE)
   find_package(Python COMPONENTS Interpreter REQUIRED)
 endif()
@@ -32,14 +32,14 @@ target_include_directories(dapcf_mavlink SYSTEM INTERFACE ${DAPCF_MAVLINK_DIR})
 # LiDAR scan datagrams are authenticated with HMAC-SHA256 (OpenSSL's libcrypto).
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 
-add_dependencies(dapcf_runtime dapcf_mavlink_generate)
-dapcf_vendor(dapcf_runtime LIBS dapcf_mavlink OpenSSL::Crypto)
+add_dependencies(dapcf_link dapcf_mavlink_generate)
+dapcf_vendor(dapcf_link LIBS dapcf_mavlink OpenSSL::Crypto)
 
 # No MAVLink header in a public header (DESIGN §3): such an include fails the configure.
 file(GLOB_RECURSE _dapcf_public_headers CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cpp/include/*.hpp)
 foreach(h ${_dapcf_public_headers})
   file(STRINGS ${h} _mavlink_incs REGEX "^[ \t]*#[ \t]*include[ \t]*[<\"](ardupilotmega|common|standard|minimal|mavlink)[/_.]")
   if(_mavlink_incs)
-    message(FATAL_ERROR "${h}: includes MAVLink; MAVLink stays in the runtime's .cpp files (DESIGN §3)")
+    message(FATAL_ERROR "${h}: includes MAVLink; MAVLink stays in the link layer's .cpp files (DESIGN §3)")
   endif()
 endforeach()
