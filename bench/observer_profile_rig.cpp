@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 
+#include "dapcf/control/so3_attitude.hpp"
 #include "dapcf/core/error.hpp"
 #include "dapcf/core/quaternion.hpp"
 #include "dapcf/sim/aerodynamics.hpp"
@@ -76,12 +77,7 @@ void ObserverRig::control(double t_s, const ObserverOutput& o) noexcept {
                    p_.velocity_gain_1_s.cwiseProduct(v_ref_ - x.v_W);
   const Vec3 f_d = vp_.mass_kg * (a_d - g) + R * vp_.rotor_drag_kg_s.asDiagonal() * R.transpose() * x.v_W;
   const double T = std::max(0.0, f_d.dot(R.col(2)));
-  const Vec3 z_d = f_d.normalized();
-  const Vec3 x_c(std::cos(yaw_ref_), std::sin(yaw_ref_), 0.0);
-  const Vec3 y_d = z_d.cross(x_c).normalized();
-  Mat3 R_d;
-  R_d << y_d.cross(z_d), y_d, z_d;
-  const Vec3 e_R = 0.5 * vee(R_d.transpose() * R - R.transpose() * R_d);
+  const Vec3 e_R = attitudeTarget(f_d, yaw_ref_, R).e_R;
   const Mat3 J = vp_.inertia_kg_m2.asDiagonal();
   const Vec3 tau = J * (-p_.attitude_gain_1_s2 * e_R - p_.rate_damping_1_s * x.w_B) + x.w_B.cross(J * x.w_B);
   Vec4 u;

@@ -62,7 +62,7 @@ class FlightConfig:
     controller: str = "mdnmpc-indi"
     solver: str = "rti"
     speed_policy: str = "adaptive"
-    v_fixed_m_s: float = 0.6
+    v_fixed_m_s: Optional[float] = None  # None: FlightParams.fixed_speed_m_s
     seed: int = 0
     realtime: bool = False
     log: Optional[str] = None
@@ -89,7 +89,8 @@ class FlightConfig:
         mpc.solver = self.solver
         base.mpc = mpc
         base.speed_policy = POLICIES[self.speed_policy]
-        base.fixed_speed_m_s = float(self.v_fixed_m_s)
+        if self.v_fixed_m_s is not None:
+            base.fixed_speed_m_s = float(self.v_fixed_m_s)
         base.seed = int(self.seed)
         base.clock = ClockMode.realtime if (self.realtime or self.connect) else ClockMode.lockstep
         try:
@@ -271,8 +272,9 @@ def effective_mission_yaml(cfg: FlightConfig) -> str:
         top["tunnel_file"] = str(cfg.tunnel_file)
     else:
         top["tunnel"] = cfg.tunnel or "sloped"
+    flown = cfg.flight_params()
     top.update(vehicle=str(cfg.vehicle), controller=cfg.controller, solver=cfg.solver, speed_policy=cfg.speed_policy,
-               v_fixed_m_s=float(cfg.v_fixed_m_s), seed=int(cfg.seed), realtime=bool(cfg.realtime), params=params)
+               v_fixed_m_s=float(flown.fixed_speed_m_s), seed=int(cfg.seed), realtime=bool(cfg.realtime), params=params)
     head = ("# Effective mission (python -m dapcf.fly --print-config): every parameter with the value the flight\n"
             "# uses. params holds FlightParams; its controller, speed policy, speed, seed, clock and vehicle\n"
             "# come from the top-level options above it.\n")

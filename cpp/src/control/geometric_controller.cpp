@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "dapcf/control/so3_attitude.hpp"
 #include "dapcf/core/error.hpp"
 #include "dapcf/core/quaternion.hpp"
 
@@ -53,16 +54,7 @@ Status GeometricController::step(double t_s, const VehicleState& s, const FlatOu
     f_des.head<2>() *= max_h / horiz;
     status = Status::kSaturated;
   }
-  const Vec3 z_des = f_des.normalized();
-  const Vec3 x_c(std::cos(ref.yaw), std::sin(ref.yaw), 0.0);
-  Vec3 y_des = z_des.cross(x_c);
-  if (y_des.norm() < 1e-6) y_des = R.col(1);
-  y_des.normalize();
-  Mat3 R_des;
-  R_des.col(0) = y_des.cross(z_des);
-  R_des.col(1) = y_des;
-  R_des.col(2) = z_des;
-  const Vec3 e_R = 0.5 * vee(R_des.transpose() * R - R.transpose() * R_des);
+  const Vec3 e_R = attitudeTarget(f_des, ref.yaw, R).e_R;
   const double T = f_des.dot(R.col(2));
   out->collective_thrust_N = std::max(T, 4.0 * v_.rotor_thrust_min_N);
   out->w_des_B = -p_.attitude_gain_1_s.cwiseProduct(e_R);

@@ -19,6 +19,7 @@
 #include "dapcf/core/quaternion.hpp"
 #include "dapcf/model/allocation.hpp"
 #include "dapcf/runtime/clock.hpp"
+#include "dapcf/control/so3_attitude.hpp"
 #include "mavlink_endpoint.hpp"
 
 namespace dapcf {
@@ -85,12 +86,7 @@ class HoldController {
     a = a.cwiseMax(-3.0).cwiseMin(3.0);
     const Vec3 f = vp_.mass_kg * (a + Vec3(0.0, 0.0, vp_.gravity_m_s2));
     const Mat3 R = rotationFromWxyz(s.q_WB);
-    const Vec3 z_d = f.normalized();
-    const Vec3 x_c(std::cos(yaw_ref), std::sin(yaw_ref), 0.0);
-    const Vec3 y_d = z_d.cross(x_c).normalized();
-    Mat3 R_d;
-    R_d << y_d.cross(z_d), y_d, z_d;
-    const Vec3 e_R = vee(0.5 * (R_d.transpose() * R - R.transpose() * R_d));
+    const Vec3 e_R = attitudeTarget(f, yaw_ref, R).e_R;
     const Vec3 J = vp_.inertia_kg_m2;
     const Vec3 w = s.w_B;
     const Vec3 tau = J.cwiseProduct(-60.0 * e_R - 12.0 * w) + w.cross(J.cwiseProduct(w));

@@ -230,4 +230,20 @@ void Executor::runRealTime(double duration_s) {
   sim_seconds_ = std::min(duration_s, std::chrono::duration<double>(DeadlineTimer::Clock::now() - t0).count());
 }
 
+std::vector<LoopSummary> Executor::summaries() const {
+  std::vector<LoopSummary> out;
+  for (int i = 0; i < numLoops(); ++i) {
+    const LoopStats ls = stats(i);
+    LoopSummary l;
+    l.name = loopName(i);
+    l.rate_hz = loops_[static_cast<std::size_t>(i)]->spec.rate_hz;
+    l.steps = ls.steps;
+    l.deadline_misses = ls.deadline_misses;
+    l.mean_latency_ms = 1e3 * ls.meanLatency();
+    l.max_latency_ms = 1e3 * ls.max_latency_s;
+    out.push_back(l);
+  }
+  return out;
+}
+
 }  // namespace dapcf

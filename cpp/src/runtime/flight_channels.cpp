@@ -1,11 +1,41 @@
 #include "flight_channels.hpp"
 
+#include "dapcf/core/error.hpp"
 #include "dapcf/runtime/flight_system.hpp"
 
 #include <algorithm>
 #include <cmath>
 
 namespace dapcf {
+
+Eigen::AlignedBox3d buildFlightMap(FlightLoopState& s, const FlightParams& p, const MissionGeometry& g,
+                                   const FlightSite& site) {
+  OccupancyMapParams map = p.map;
+  if (p.map_bounds_from_world) {
+    Vec3 lo = site.bounds_min_W.cwiseMin(g.ground_start_W).cwiseMin(g.goal_W);
+    Vec3 hi = site.bounds_max_W.cwiseMax(g.start_W).cwiseMax(g.goal_W);
+    map.bounds_min_W = lo - Vec3::Constant(p.map_margin_m);
+    map.bounds_max_W = hi + Vec3::Constant(p.map_margin_m);
+    map.validate();
+  }
+  s.map = std::make_unique<OccupancyMap>(map);
+  if (p.mission.kind == MissionKind::kTunnel && p.geofence_enabled) {
+    s.fence = std::make_unique<TunnelGeofence>(site.corridor, p.geofence);
+    s.fenced_map = std::make_unique<GeofencedMap>(*s.map, *s.fence);
+    if (p.map_geofence_only) {
+      const TunnelGeofence* fence = s.fence.get();
+      s.map->setRegion([fence](const Vec3& q) { return fence->inside(q); });
+    }
+    for (const Vec3& q : {g.ground_start_W, g.start_W, g.goal_W})
+      if (!s.fence->inside(q)) throw ConfigError("geofence", "the mission's start or goal lies outside the tunnel geofence");
+  }
+  const double hw = p.mission.initial_free_half_width_m;
+  if (hw <= 0.0) return Eigen::AlignedBox3d();
+  const Vec3 lo(g.start_W.x() - hw, g.start_W.y() - hw, g.ground_z_m + 0.02);
+  const Vec3 hi(g.start_W.x() + hw, g.start_W.y() + hw, g.start_W.z() + hw);
+  s.map->setBox(lo, hi, Occupancy::kFree);
+  return Eigen::AlignedBox3d(lo, hi);
+}
 
 SupervisorInputs supervisorInputs(double t, const FlightChannels& ch, const ChannelContext& ctx) {
   const StateMsg st = ch.state.read();

@@ -1,11 +1,24 @@
 #pragma once
 // The flight system's channels: the messages its loops exchange (each written by exactly one
-// loop), the mailboxes that carry them, and the two readers that look at all of them at once:
-// the supervisor's inputs and the telemetry record. Private to the flight system.
+// loop), the mailboxes that carry them, the state each loop owns, and the two readers that look
+// at all of them at once: the supervisor's inputs and the telemetry record. Private to the
+// flight system.
 #include <cstdint>
 #include <memory>
 
+#include <array>
+#include <mutex>
+
+#include "dapcf/control/emergency_descent.hpp"
+#include "dapcf/control/geometric_controller.hpp"
+#include "dapcf/control/indi_rate_loop.hpp"
+#include "dapcf/control/mdnmpc.hpp"
+#include "dapcf/estimation/dual_loop_observer.hpp"
 #include "dapcf/estimation/state_estimator.hpp"
+#include "dapcf/model/allocation.hpp"
+#include "dapcf/planning/occupancy_map.hpp"
+#include "dapcf/runtime/flight_params.hpp"
+#include "dapcf/runtime/flight_site.hpp"
 #include "dapcf/model/trajectory.hpp"
 #include "dapcf/planning/disturbance_aware_planner.hpp"
 #include "dapcf/planning/speed_scheduler.hpp"
@@ -115,6 +128,43 @@ struct FlightChannels {
 
 struct FlightSite;
 
+// State owned by the loops (each block is touched by one loop only, except the map, which the
+// mapping and planner loops share under map_m).
+struct FlightLoopState {
+  // vehicle loop
+  std::shared_ptr<VehicleInterface> vehicle;
+  std::array<std::shared_ptr<ScanW>, 3> scan_pool;
+  // LiDAR loop
+  LidarScan lidar_scan;
+  // inner loop
+  std::unique_ptr<Allocation> alloc;
+  std::unique_ptr<DualLoopObserver> observer;
+  std::unique_ptr<StateEstimator> estimator;
+  std::unique_ptr<IndiRateLoop> indi;
+  std::unique_ptr<IndiRateLoop> passthrough;
+  std::unique_ptr<EmergencyDescent> emergency;
+  // mpc loop
+  std::unique_ptr<Mdnmpc> mpc;
+  std::unique_ptr<GeometricController> fallback;
+  // risk loop
+  std::unique_ptr<SpeedScheduler> scheduler;
+  // planner loop
+  std::unique_ptr<DisturbanceAwarePlanner> planner;
+  bool planned = false;
+  std::uint64_t map_revision_seen = 0;
+  std::uint64_t plan_count = 0;
+  // mapping loop
+  mutable std::mutex map_m;
+  std::unique_ptr<OccupancyMap> map;
+  std::unique_ptr<TunnelGeofence> fence;
+  std::unique_ptr<GeofencedMap> fenced_map;
+  const ObstacleMap& planningMap() const { return fenced_map ? static_cast<const ObstacleMap&>(*fenced_map) : *map; }
+  std::uint64_t scan_seq_seen = 0;
+  double last_map_snapshot_t = -1e9;
+  // supervisor loop
+  std::unique_ptr<Supervisor> supervisor;
+};
+
 // What the readers need besides the channels.
 struct ChannelContext {
   const FlightSite* site = nullptr;       // tunnel progress and bounds
@@ -122,6 +172,13 @@ struct ChannelContext {
   double planner_hz = 10.0;
   bool stop_requested = false;
 };
+
+// The occupancy map, bounded by the site (and the mission's start and goal) and fenced by the
+// mission geofence, with the volume around the take-off point that the operator declares clear
+// set free (the LiDAR cannot see below its field of view around itself). Returns that volume
+// (empty when none is declared).
+Eigen::AlignedBox3d buildFlightMap(FlightLoopState& s, const FlightParams& p, const MissionGeometry& g,
+                                   const FlightSite& site);
 
 SupervisorInputs supervisorInputs(double t, const FlightChannels& ch, const ChannelContext& ctx);
 TelemetryRecord telemetryRecord(double t, const FlightChannels& ch, const ChannelContext& ctx,

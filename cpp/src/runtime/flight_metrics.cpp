@@ -76,4 +76,16 @@ FlightMetrics summarize(const std::vector<TelemetryRecord>& telemetry, const Met
   return out;
 }
 
+void FlightSummary::setFigures(const FlightMetrics& m) {
+  min_clearance_m = m.min_clearance_m;
+  min_map_distance_m = m.min_map_distance_m;
+  tracking_rmse_m = m.tracking_rmse_m;
+  max_tracking_error_m = m.max_tracking_error_m;
+  max_velocity_error_m_s = m.max_velocity_error_m_s;
+  avg_speed_m_s = m.avg_speed_m_s;
+  max_speed_m_s = m.max_speed_m_s;
+  avg_disturbance = m.avg_disturbance;
+  duration_s = m.duration_s;
+}
+
 }  // namespace dapcf

@@ -13,82 +13,6 @@
 
 namespace dapcf {
 
-// State owned by the loops (each block is touched by one loop only, except the map, which the
-// mapping and planner loops share under map_m).
-struct FlightSystem::Shared {
-  // vehicle loop
-  std::shared_ptr<VehicleInterface> vehicle;
-  std::array<std::shared_ptr<ScanW>, 3> scan_pool;
-  // LiDAR loop
-  LidarScan lidar_scan;
-  // inner loop
-  std::unique_ptr<Allocation> alloc;
-  std::unique_ptr<DualLoopObserver> observer;
-  std::unique_ptr<StateEstimator> estimator;
-  std::unique_ptr<IndiRateLoop> indi;
-  std::unique_ptr<IndiRateLoop> passthrough;
-  std::unique_ptr<EmergencyDescent> emergency;
-  // mpc loop
-  std::unique_ptr<Mdnmpc> mpc;
-  std::unique_ptr<GeometricController> fallback;
-  // risk loop
-  std::unique_ptr<SpeedScheduler> scheduler;
-  // planner loop
-  std::unique_ptr<DisturbanceAwarePlanner> planner;
-  bool planned = false;
-  std::uint64_t map_revision_seen = 0;
-  std::uint64_t plan_count = 0;
-  // mapping loop
-  mutable std::mutex map_m;
-  std::unique_ptr<OccupancyMap> map;
-  std::unique_ptr<TunnelGeofence> fence;
-  std::unique_ptr<GeofencedMap> fenced_map;
-  const ObstacleMap& planningMap() const { return fenced_map ? static_cast<const ObstacleMap&>(*fenced_map) : *map; }
-  std::uint64_t scan_seq_seen = 0;
-  double last_map_snapshot_t = -1e9;
-  // supervisor loop
-  std::unique_ptr<Supervisor> supervisor;
-};
-
-namespace {
-
-FlightSite siteOf(const World& world) {
-  FlightSite site;
-  site.name = world.name();
-  site.corridor = world.sharedCorridor();
-  site.bounds_min_W = world.bounds().min_m;
-  site.bounds_max_W = world.bounds().max_m;
-  return site;
-}
-
-}  // namespace
-
-FlightSite FlightSite::fromCorridor(std::shared_ptr<const Corridor> corridor, const std::string& name) {
-  if (!corridor) throw ConfigError("site.corridor", "must not be null");
-  FlightSite site;
-  site.name = name;
-  site.corridor = corridor;
-  const double inf = std::numeric_limits<double>::infinity();
-  Vec3 lo = Vec3::Constant(inf), hi = Vec3::Constant(-inf);
-  const double L = corridor->length();
-  for (double s = 0.0; s <= L + 1e-9; s += std::min(0.05, L)) {
-    const Vec3 t = corridor->centerlineTangent(s);
-    Vec3 lat = Vec3::UnitZ().cross(t);
-    lat = lat.norm() > 1e-9 ? Vec3(lat.normalized()) : Vec3::UnitY();
-    const Vec3 up = t.cross(lat).normalized();
-    const Vec2 size = corridor->crossSectionSize(s);
-    for (double a : {-0.5, 0.5})
-      for (double b : {-0.5, 0.5}) {
-        const Vec3 q = corridor->centerlinePoint(s) + a * size.x() * lat + b * size.y() * up;
-        lo = lo.cwiseMin(q);
-        hi = hi.cwiseMax(q);
-      }
-  }
-  site.bounds_min_W = lo;
-  site.bounds_max_W = hi;
-  return site;
-}
-
 FlightSystem::FlightSystem(std::shared_ptr<const World> world, const FlightParams& params)
     : world_(std::move(world)), p_(params) {
   if (!world_) throw ConfigError("world", "must not be null");
@@ -150,7 +74,7 @@ void FlightSystem::build() {
   if (p_.mission.kind == MissionKind::kTrajectory && user_trajectory_.empty())
     throw ConfigError("mission.kind", "trajectory missions need setTrajectory()");
   ch_ = std::make_unique<FlightChannels>();
-  s_ = std::make_unique<Shared>();
+  s_ = std::make_unique<FlightLoopState>();
   const VehicleParams& v = p_.vehicle;
 
   VehicleState initial = VehicleState::hover(geometry_.ground_start_W, v.hoverThrustPerRotorN());
@@ -188,7 +112,8 @@ void FlightSystem::build() {
   s_->fallback = std::make_unique<GeometricController>(v, p_.fallback);
   s_->scheduler = std::make_unique<SpeedScheduler>(p_.speed);
   s_->planner = std::make_unique<DisturbanceAwarePlanner>(p_.planner);
-  buildMap();
+  const Eigen::AlignedBox3d clear = buildFlightMap(*s_, p_, geometry_, site_);
+  if (world_ && !clear.isEmpty()) requireClear(*world_, clear, "mission.initial_free_half_width_m");
 
   // The first trajectory: take-off (tunnel) or the user trajectory after a short settle.
   std::shared_ptr<const PolynomialTrajectory> first;
@@ -218,46 +143,6 @@ void FlightSystem::build() {
   recorder_.event(0.0, "supervisor",
                   std::string("mission start: ") + (p_.mission.kind == MissionKind::kTunnel ? "tunnel " : "trajectory ") +
                       site_.name);
-}
-
-// The occupancy map, bounded by the world and fenced by the mission geofence, with the volume
-// around the take-off point declared clear by the operator.
-void FlightSystem::buildMap() {
-  OccupancyMapParams map = p_.map;
-  if (p_.map_bounds_from_world) {
-    Vec3 lo = site_.bounds_min_W.cwiseMin(geometry_.ground_start_W).cwiseMin(geometry_.goal_W);
-    Vec3 hi = site_.bounds_max_W.cwiseMax(geometry_.start_W).cwiseMax(geometry_.goal_W);
-    map.bounds_min_W = lo - Vec3::Constant(p_.map_margin_m);
-    map.bounds_max_W = hi + Vec3::Constant(p_.map_margin_m);
-    map.validate();
-  }
-  s_->map = std::make_unique<OccupancyMap>(map);
-  if (p_.mission.kind == MissionKind::kTunnel && p_.geofence_enabled) {
-    s_->fence = std::make_unique<TunnelGeofence>(site_.corridor, p_.geofence);
-    s_->fenced_map = std::make_unique<GeofencedMap>(*s_->map, *s_->fence);
-    if (p_.map_geofence_only) {
-      const TunnelGeofence* fence = s_->fence.get();
-      s_->map->setRegion([fence](const Vec3& q) { return fence->inside(q); });
-    }
-    for (const Vec3& q : {geometry_.ground_start_W, geometry_.start_W, geometry_.goal_W})
-      if (!s_->fence->inside(q))
-        throw ConfigError("geofence", "the mission's start or goal lies outside the tunnel geofence");
-  }
-  // The LiDAR cannot see below its field of view around itself; in simulation the volume must
-  // not touch the world's surfaces (on a site it is the operator's declaration).
-  const double hw = p_.mission.initial_free_half_width_m;
-  if (hw <= 0.0) return;
-  const Vec3 lo(geometry_.start_W.x() - hw, geometry_.start_W.y() - hw, geometry_.ground_z_m + 0.02);
-  const Vec3 hi(geometry_.start_W.x() + hw, geometry_.start_W.y() + hw, geometry_.start_W.z() + hw);
-  for (int i = 0; i <= 8; ++i)
-    for (int j = 0; j <= 8; ++j)
-      for (int k = 0; k <= 8; ++k) {
-        const Vec3 q = lo + (hi - lo).cwiseProduct(Vec3(i, j, k) / 8.0);
-        if (world_ && world_->signedDistance(q) < 0.0)
-          throw ConfigError("mission.initial_free_half_width_m",
-                            "the declared clear volume at the start reaches into the world's surfaces");
-      }
-  s_->map->setBox(lo, hi, Occupancy::kFree);
 }
 
 void FlightSystem::addLoops() {
@@ -338,7 +223,7 @@ void FlightSystem::publishScan(const LidarScan& scan) {
 
 // --- observers + state estimate + inner INDI loop, 500 Hz ---------------------------------------
 void FlightSystem::innerStep(double t) {
-  Shared& s = *s_;
+  FlightLoopState& s = *s_;
   ch_->imu.drain([&](const ImuSample& m) {
     if (s.observer->addImu(m) == Status::kOk) s.estimator->addImu(m);
   });
@@ -433,33 +318,9 @@ void FlightSystem::riskStep(double t) {
   ch_->vmax.write(lim);
 }
 
-// Usable width of the narrowest section in the map's reach ahead of s (corridor missions).
-double FlightSystem::passageWidth(double s_from_m) const {
-  const Corridor* corridor = site_.corridor.get();
-  if (!corridor || !std::isfinite(s_from_m)) return kNaN;
-  std::vector<PassageSection> sections;
-  const double res = s_->map->resolution();
-  for (double s = std::max(0.0, s_from_m); s <= std::min(s_from_m + p_.map.max_range_m, geometry_.tunnel_length_m);
-       s += 2.0 * res) {
-    PassageSection sec;
-    const Vec2 size = corridor->crossSectionSize(s);
-    const Vec3 tangent = corridor->centerlineTangent(s).normalized();
-    Vec3 lateral = Vec3::UnitZ().cross(tangent);
-    lateral = lateral.norm() > 1e-9 ? Vec3(lateral.normalized()) : Vec3::UnitY();
-    sec.center_W = corridor->centerlinePoint(s);
-    if (s_->map->occupancy(sec.center_W) == Occupancy::kUnknown) break;  // the map's frontier
-    sec.lateral_W = lateral;
-    sec.up_W = tangent.cross(lateral).normalized();
-    sec.width_m = size.x();
-    sec.height_m = size.y();
-    sections.push_back(sec);
-  }
-  return probePassage(s_->planningMap(), sections, res).free_width_m;
-}
-
 // --- planner, 10 Hz ------------------------------------------------------------------------------
 void FlightSystem::plannerStep(double t) {
-  Shared& s = *s_;
+  FlightLoopState& s = *s_;
   const ActiveMsg active = ch_->active.read();
   const StateMsg state = ch_->state.read();
   PlannerMsg msg = ch_->planner.read();
@@ -492,16 +353,7 @@ void FlightSystem::plannerStep(double t) {
     if (new_traj && !injected) {
       rep.trajectory = std::make_shared<PolynomialTrajectory>(s.planner->trajectory());
       ++s.plan_count;
-      PlanRecord rec;
-      rec.t_s = t;
-      rec.event = toString(out.event);
-      rec.pieces = out.pieces;
-      rec.duration_s = rep.trajectory->duration();
-      rec.v_limit_m_s = v_max;
-      for (double tau = rep.trajectory->startTime(); tau <= rep.trajectory->endTime(); tau += 0.05)
-        rec.path_W.push_back(rep.trajectory->sample(tau).p);
-      rec.via_points_W = s.planner->viaPoints();
-      recorder_.plan(std::move(rec));
+      recorder_.plan(PlanRecord::of(t, toString(out.event), out.pieces, v_max, *rep.trajectory, s.planner->viaPoints()));
     }
     if (out.event != PlannerEvent::kNone)
       recorder_.event(t, "planner", std::string(toString(out.event)) + " (" + toString(st) + ", " +
@@ -513,9 +365,10 @@ void FlightSystem::plannerStep(double t) {
                                               out.event == PlannerEvent::kNone);
     rep.no_path = (failed && s.planned) || (!s.planned && st != Status::kOk);
     if (rep.no_path && !std::isfinite(rep.passage_width_m)) {
-      rep.passage_width_m = state.valid && site_.corridor
-                                ? passageWidth(site_.corridor->project(state.est.state.p_W).s_m)
-                                : kNaN;
+      if (state.valid && site_.corridor) {
+        const double s_now = site_.corridor->project(state.est.state.p_W).s_m;
+        rep.passage_width_m = probeCorridorPassage(s.planningMap(), *site_.corridor, s_now, p_.map.max_range_m).free_width_m;
+      }
       rep.needed_width_m = 2.0 * p_.planner.astar.required_clearance_m;
     } else if (!rep.no_path) {
       rep.passage_width_m = rep.needed_width_m = kNaN;
@@ -527,7 +380,7 @@ void FlightSystem::plannerStep(double t) {
 
 // --- mapping, LiDAR rate ------------------------------------------------------------------------
 void FlightSystem::mappingStep(double t) {
-  Shared& s = *s_;
+  FlightLoopState& s = *s_;
   std::uint64_t seq = 0;
   const std::shared_ptr<const ScanW> scan = ch_->scan.read(&seq);
   if (!scan || seq == s.scan_seq_seen) return;
@@ -617,17 +470,8 @@ FlightSummary FlightSystem::summarize(const std::string& failure) {
   out.flight_time_s = exec_->simulatedSeconds();
   out.wall_time_s = exec_->wallSeconds();
   out.realtime_factor = out.wall_time_s > 0.0 ? out.flight_time_s / out.wall_time_s : kNaN;
-  for (int i = 0; i < exec_->numLoops(); ++i) {
-    const LoopStats ls = exec_->stats(i);
-    LoopSummary l;
-    l.name = exec_->loopName(i);
-    l.steps = ls.steps;
-    l.deadline_misses = ls.deadline_misses;
-    l.mean_latency_ms = 1e3 * ls.meanLatency();
-    l.max_latency_ms = 1e3 * ls.max_latency_s;
-    out.deadline_misses += ls.deadline_misses;
-    out.loops.push_back(l);
-  }
+  out.loops = exec_->summaries();
+  for (const LoopSummary& l : out.loops) out.deadline_misses += l.deadline_misses;
   MetricsWindow w;
   w.tunnel = p_.mission.kind == MissionKind::kTunnel;
   w.tunnel_length_m = geometry_.tunnel_length_m;
@@ -636,15 +480,7 @@ FlightSummary FlightSystem::summarize(const std::string& failure) {
     w.t1_s = user_trajectory_.endTime();
   }
   const FlightMetrics m = dapcf::summarize(recorder_.telemetryHistory(), w);
-  out.min_clearance_m = m.min_clearance_m;
-  out.min_map_distance_m = m.min_map_distance_m;
-  out.tracking_rmse_m = m.tracking_rmse_m;
-  out.max_tracking_error_m = m.max_tracking_error_m;
-  out.max_velocity_error_m_s = m.max_velocity_error_m_s;
-  out.avg_speed_m_s = m.avg_speed_m_s;
-  out.max_speed_m_s = m.max_speed_m_s;
-  out.avg_disturbance = m.avg_disturbance;
-  out.duration_s = m.duration_s;
+  out.setFigures(m);
   if (w.tunnel && !m.traversed) out.success = false;
   return out;
 }

@@ -2,6 +2,20 @@
 
 namespace dapcf {
 
+PlanRecord PlanRecord::of(double t_s, const std::string& event, int pieces, double v_limit_m_s,
+                          const PolynomialTrajectory& trajectory, std::vector<Vec3> via_points_W) {
+  PlanRecord rec;
+  rec.t_s = t_s;
+  rec.event = event;
+  rec.pieces = pieces;
+  rec.duration_s = trajectory.duration();
+  rec.v_limit_m_s = v_limit_m_s;
+  for (double tau = trajectory.startTime(); tau <= trajectory.endTime(); tau += 0.05)
+    rec.path_W.push_back(trajectory.sample(tau).p);
+  rec.via_points_W = std::move(via_points_W);
+  return rec;
+}
+
 Recorder::Recorder(std::size_t telemetry_capacity) {
   telemetry_.reserve(telemetry_capacity);
   events_.reserve(1024);

@@ -6,6 +6,26 @@
 
 namespace dapcf {
 
+FlightSite siteOf(const World& world) {
+  FlightSite site;
+  site.name = world.name();
+  site.corridor = world.sharedCorridor();
+  site.bounds_min_W = world.bounds().min_m;
+  site.bounds_max_W = world.bounds().max_m;
+  return site;
+}
+
+void requireClear(const World& world, const Eigen::AlignedBox3d& box, const std::string& field) {
+  const Vec3 lo = box.min(), hi = box.max();
+  for (int i = 0; i <= 8; ++i)
+    for (int j = 0; j <= 8; ++j)
+      for (int k = 0; k <= 8; ++k) {
+        const Vec3 q = lo + (hi - lo).cwiseProduct(Vec3(i, j, k) / 8.0);
+        if (world.signedDistance(q) < 0.0)
+          throw ConfigError(field, "the declared clear volume at the start reaches into the world's surfaces");
+      }
+}
+
 void SimulatedVehicleParams::validate() const {
   validateNested("simulator", [&] { simulator.validate(); });
   validateNested("aero", [&] { aero.validate(); });

@@ -109,7 +109,9 @@ def run_se3(spec: Mapping[str, Any]) -> dict:
         s = sim.state
         p = np.asarray(s.p_W)
         pr, vr, _ = _reference_at(ref, t)  # the reference at the state's own time
-        for key, val in (("t_s", t), ("p_true", p), ("v_true", np.asarray(s.v_W)), ("p_ref", pr), ("v_ref", vr),
+        # Copies: the state's arrays are views into the simulator, which the next step overwrites.
+        for key, val in (("t_s", t), ("p_true", np.array(p)), ("v_true", np.array(s.v_W)), ("p_ref", np.array(pr)),
+                         ("v_ref", np.array(vr)),
                          ("tunnel_s_m", world.project(p).s_m if world.has_tunnel else math.nan)):
             rows[key].append(val)
         force.append(float(np.linalg.norm(np.asarray(sim.true_disturbance.force_W))))

@@ -53,7 +53,7 @@ def tracking_specs(experiment: str) -> Callable[[int, int], list]:
 
 def tunnel_spec(tunnel: str, seed: int, policy: str = "adaptive") -> dict:
     spec = {"kind": "tunnel", "tunnel": tunnel, "controller": "mdnmpc-indi", "speed_policy": "adaptive",
-            "v_fixed_m_s": 0.6, "seed": seed}
+            "seed": seed}
     if policy.startswith("fixed-"):
         spec["speed_policy"] = "fixed"
         spec["v_fixed_m_s"] = float(policy.split("-", 1)[1])

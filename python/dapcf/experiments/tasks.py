@@ -103,7 +103,7 @@ def _flight_config(spec: Mapping[str, Any], tunnel: Optional[str] = None):
     from ..fly import FlightConfig
 
     return FlightConfig(tunnel=tunnel, controller=spec["controller"], speed_policy=spec.get("speed_policy", "adaptive"),
-                        v_fixed_m_s=float(spec.get("v_fixed_m_s", 0.6)), seed=int(spec["seed"]),
+                        v_fixed_m_s=spec.get("v_fixed_m_s"), seed=int(spec["seed"]),
                         params=dict(spec.get("params", {})))
 
 

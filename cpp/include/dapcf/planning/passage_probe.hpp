@@ -6,6 +6,7 @@
 // clearance when the supervisor refuses a passage.
 #include <vector>
 
+#include "dapcf/model/corridor.hpp"
 #include "dapcf/planning/obstacle_map.hpp"
 
 namespace dapcf {
@@ -25,5 +26,10 @@ struct PassageReport {
 
 // grid_m: spacing of the samples across each section (the map's resolution is a good choice).
 PassageReport probePassage(const ObstacleMap& map, const std::vector<PassageSection>& sections, double grid_m);
+
+// The corridor's sections from s_from_m ahead, every two voxels up to range_m or the map's
+// frontier (the first section whose middle is still unknown: beyond it the map knows nothing),
+// probed at the map's resolution.
+PassageReport probeCorridorPassage(const ObstacleMap& map, const Corridor& corridor, double s_from_m, double range_m);
 
 }  // namespace dapcf

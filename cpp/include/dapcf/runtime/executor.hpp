@@ -44,6 +44,15 @@ struct LoopSpec {
   int realtime_priority = 0;
 };
 
+struct LoopSummary {
+  std::string name;
+  double rate_hz = 0.0;
+  std::uint64_t steps = 0;
+  std::uint64_t deadline_misses = 0;
+  double mean_latency_ms = 0.0;
+  double max_latency_ms = 0.0;
+};
+
 class Executor {
  public:
   Executor(ClockMode mode, double tick_s = 1e-3);
@@ -72,6 +81,8 @@ class Executor {
   const std::string& loopName(int i) const { return loops_[i]->spec.name; }
   LoopStats stats(int i) const;
   double simulatedSeconds() const { return sim_seconds_; }
+  // Per-loop counts and latencies, in the order the loops were added.
+  std::vector<LoopSummary> summaries() const;
   double wallSeconds() const { return wall_seconds_; }
 
  private:

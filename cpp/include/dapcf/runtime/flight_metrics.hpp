@@ -13,6 +13,9 @@
 #include <cstdint>
 #include <vector>
 
+#include <string>
+
+#include "dapcf/runtime/executor.hpp"
 #include "dapcf/runtime/recorder.hpp"
 
 namespace dapcf {
@@ -37,5 +40,31 @@ struct FlightMetrics {
 };
 
 FlightMetrics summarize(const std::vector<TelemetryRecord>& telemetry, const MetricsWindow& window);
+
+// A flight's outcome (the supervisor's) and figures (summarize()), as fly prints it.
+struct FlightSummary {
+  bool success = false;
+  bool collided = false;
+  bool reached_goal = false;
+  bool aborted = false;
+  bool refused = false;            // a passage the planner rejected was refused safely
+  std::string reason;              // why the flight ended
+  double duration_s = kNaN;        // tunnel traverse (entry → exit) or trajectory duration
+  double avg_speed_m_s = kNaN;
+  double max_speed_m_s = kNaN;
+  double avg_disturbance = kNaN;   // mean of d(t) over the traverse
+  double min_clearance_m = kNaN;
+  double min_map_distance_m = kNaN;  // planner's map distance at the estimate, mission legs
+  double tracking_rmse_m = kNaN;
+  double max_tracking_error_m = kNaN;
+  double max_velocity_error_m_s = kNaN;
+  std::uint64_t deadline_misses = 0;
+  double realtime_factor = kNaN;   // simulated over wall seconds
+  double flight_time_s = kNaN;     // simulated seconds flown
+  double wall_time_s = kNaN;
+  int replans = 0;
+  std::vector<LoopSummary> loops;
+  void setFigures(const FlightMetrics& m);  // the figures of the flight's telemetry
+};
 
 }  // namespace dapcf

@@ -19,6 +19,7 @@
 
 #include "dapcf/runtime/flight_metrics.hpp"
 #include "dapcf/runtime/flight_params.hpp"
+#include "dapcf/runtime/flight_site.hpp"
 #include "dapcf/runtime/recorder.hpp"
 #include "dapcf/runtime/simulated_vehicle.hpp"
 #include "dapcf/runtime/supervisor.hpp"
@@ -26,51 +27,8 @@
 namespace dapcf {
 
 struct FlightChannels;
+struct FlightLoopState;
 struct ChannelContext;
-
-struct LoopSummary {
-  std::string name;
-  double rate_hz = 0.0;
-  std::uint64_t steps = 0;
-  std::uint64_t deadline_misses = 0;
-  double mean_latency_ms = 0.0;
-  double max_latency_ms = 0.0;
-};
-
-struct FlightSummary {
-  bool success = false;
-  bool collided = false;
-  bool reached_goal = false;
-  bool aborted = false;
-  bool refused = false;            // a passage the planner rejected was refused safely
-  std::string reason;              // why the flight ended
-  double duration_s = kNaN;        // tunnel traverse (entry → exit) or trajectory duration
-  double avg_speed_m_s = kNaN;
-  double max_speed_m_s = kNaN;
-  double avg_disturbance = kNaN;   // mean of d(t) over the traverse
-  double min_clearance_m = kNaN;
-  double min_map_distance_m = kNaN;  // planner's map distance at the estimate, mission legs
-  double tracking_rmse_m = kNaN;
-  double max_tracking_error_m = kNaN;
-  double max_velocity_error_m_s = kNaN;
-  std::uint64_t deadline_misses = 0;
-  double realtime_factor = kNaN;   // simulated over wall seconds
-  double flight_time_s = kNaN;     // simulated seconds flown
-  double wall_time_s = kNaN;
-  int replans = 0;
-  std::vector<LoopSummary> loops;
-};
-
-// Where a flight happens, as the flight stack knows it: a name, the corridor (a site's tunnel
-// file: centre line and cross-section; null for trajectory missions in the open) and the box
-// the map covers. A simulated flight takes it from its world, a real one from the site's file.
-struct FlightSite {
-  std::string name = "site";
-  std::shared_ptr<const Corridor> corridor;
-  Vec3 bounds_min_W = nanVec3(), bounds_max_W = nanVec3();
-  // The corridor's tube (its cross-sections every 5 cm) as the bounds.
-  static FlightSite fromCorridor(std::shared_ptr<const Corridor> corridor, const std::string& name);
-};
 
 class FlightSystem {
  public:
@@ -108,9 +66,7 @@ class FlightSystem {
   std::vector<Vec3> mapPoints() const;
 
  private:
-  struct Shared;
   void build();
-  void buildMap();
   void addLoops();
   void vehicleStep(double t);
   void innerStep(double t);
@@ -121,7 +77,6 @@ class FlightSystem {
   void mappingStep(double t);
   void lidarStep(double t);
   void publishScan(const LidarScan& scan);
-  double passageWidth(double s_from_m) const;
   ChannelContext channelContext() const;
   FlightSummary summarize(const std::string& failure);
 
@@ -134,7 +89,7 @@ class FlightSystem {
   std::vector<std::shared_ptr<ExternalEffect>> extra_effects_;
   Recorder recorder_;
   std::unique_ptr<FlightChannels> ch_;
-  std::unique_ptr<Shared> s_;
+  std::unique_ptr<FlightLoopState> s_;
   std::unique_ptr<Executor> exec_;
   std::thread bg_;
   std::atomic<bool> finished_{false};

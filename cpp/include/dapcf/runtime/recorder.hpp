@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "dapcf/core/types.hpp"
+#include "dapcf/model/trajectory.hpp"
 
 namespace dapcf {
 
@@ -53,6 +54,9 @@ struct PlanRecord {
   double v_limit_m_s = kNaN;
   std::vector<Vec3> path_W;        // the trajectory sampled every 50 ms
   std::vector<Vec3> via_points_W;
+  // A plan's record: the trajectory sampled every 50 ms.
+  static PlanRecord of(double t_s, const std::string& event, int pieces, double v_limit_m_s,
+                       const PolynomialTrajectory& trajectory, std::vector<Vec3> via_points_W);
 };
 
 struct MapRecord {

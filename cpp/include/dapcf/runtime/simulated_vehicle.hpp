@@ -4,8 +4,10 @@
 // LiDAR and collision checking against the world geometry. The one place where the runtime
 // wires the simulator (DESIGN §3): everything above it sees a VehicleInterface.
 #include <memory>
+#include <string>
 #include <vector>
 
+#include "dapcf/runtime/flight_site.hpp"
 #include "dapcf/runtime/vehicle_interface.hpp"
 #include "dapcf/sim/aerodynamics.hpp"
 #include "dapcf/sim/collision.hpp"
@@ -14,6 +16,11 @@
 #include "dapcf/sim/world.hpp"
 
 namespace dapcf {
+
+// The site a simulated flight flies: the world's name, corridor and bounds.
+FlightSite siteOf(const World& world);
+// Throws ConfigError(field) when the box reaches into the world's surfaces (sampled 9³).
+void requireClear(const World& world, const Eigen::AlignedBox3d& box, const std::string& field);
 
 struct SimulatedVehicleParams {
   SimulatorParams simulator;

@@ -1,0 +1,36 @@
+#include "dapcf/runtime/flight_site.hpp"
+
+#include <algorithm>
+#include <limits>
+
+#include "dapcf/core/error.hpp"
+
+namespace dapcf {
+
+FlightSite FlightSite::fromCorridor(std::shared_ptr<const Corridor> corridor, const std::string& name) {
+  if (!corridor) throw ConfigError("site.corridor", "must not be null");
+  FlightSite site;
+  site.name = name;
+  site.corridor = corridor;
+  const double inf = std::numeric_limits<double>::infinity();
+  Vec3 lo = Vec3::Constant(inf), hi = Vec3::Constant(-inf);
+  const double L = corridor->length();
+  for (double s = 0.0; s <= L + 1e-9; s += std::min(0.05, L)) {
+    const Vec3 t = corridor->centerlineTangent(s);
+    Vec3 lat = Vec3::UnitZ().cross(t);
+    lat = lat.norm() > 1e-9 ? Vec3(lat.normalized()) : Vec3::UnitY();
+    const Vec3 up = t.cross(lat).normalized();
+    const Vec2 size = corridor->crossSectionSize(s);
+    for (double a : {-0.5, 0.5})
+      for (double b : {-0.5, 0.5}) {
+        const Vec3 q = corridor->centerlinePoint(s) + a * size.x() * lat + b * size.y() * up;
+        lo = lo.cwiseMin(q);
+        hi = hi.cwiseMax(q);
+      }
+  }
+  site.bounds_min_W = lo;
+  site.bounds_max_W = hi;
+  return site;
+}
+
+}  // namespace dapcf
