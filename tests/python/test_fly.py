@@ -159,3 +159,22 @@ def test_print_config_flies_the_same_flight(tmp_path):
         s.pop("realtime_factor"), s.pop("log")
         runs.append(s)
     assert runs[0] == runs[1]
+
+
+def test_a_simulator_that_cannot_step_ends_the_flight(tmp_path):
+    # Non-finite physics (a drag so large that the step is rejected) used to hang the vehicle loop
+    # at full CPU: the step's status now reaches the supervisor, which ends the flight.
+    import yaml
+
+    from dapcf import config
+
+    vehicle = yaml.safe_load((config.CONFIG_DIR / "vehicles" / "dapcf-250.yaml").read_text())
+    vehicle["rotor_drag_kg_s"] = [1.0e9, 1.0e9, 1.0e9]
+    f = tmp_path / "heavy-drag.yaml"
+    f.write_text(yaml.safe_dump(vehicle))
+    out = subprocess.run([sys.executable, "-m", "dapcf.fly", "--tunnel", "straight", "--vehicle", str(f), "--json",
+                          "--log", str(tmp_path / "f.mcap")], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 1
+    s = json.loads(out.stdout)
+    assert s["reason"].startswith("vehicle cannot step") and not s["collided"]
+    assert (tmp_path / "f.mcap").stat().st_size > 0  # the failed flight still wrote its log
