@@ -106,6 +106,10 @@ if(DAPCF_BUILD_PYTHON)
   pybind11_add_module(_core NO_EXTRAS ${_binding_srcs})
   target_link_libraries(_core PRIVATE dapcf_link dapcf_bench_rigs)
   target_include_directories(_core PRIVATE ${PROJECT_SOURCE_DIR}/bindings)
+  string(TOUPPER "${CMAKE_BUILD_TYPE}" _bt)
+  target_compile_definitions(_core PRIVATE DAPCF_BUILD_TYPE="${CMAKE_BUILD_TYPE}"
+                             DAPCF_CXX_FLAGS="${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${_bt}}"
+                             DAPCF_NATIVE_ARCH_STR="$<IF:$<AND:$<BOOL:${DAPCF_NATIVE_ARCH}>,$<BOOL:${DAPCF_HAS_MARCH_NATIVE}>>,-march=native,generic>")
   # Developer builds (no pip install) leave the module in <build>/python_module; set
   # DAPCF_CORE_DIR to that folder and PYTHONPATH=python to import it from the source tree.
   set_target_properties(_core PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python_module)

@@ -39,4 +39,11 @@ PYBIND11_MODULE(_core, m) {
     (void)name;
     fn(m);
   }
+  // How this core was built (the flight log's provenance): compiler, build type, flags.
+  py::dict build;
+  build["compiler"] = std::string(__VERSION__);
+  build["build_type"] = std::string(DAPCF_BUILD_TYPE);
+  build["cxx_flags"] = std::string(DAPCF_CXX_FLAGS);
+  build["native_arch"] = std::string(DAPCF_NATIVE_ARCH_STR);
+  m.attr("build_info") = build;
 }

@@ -121,6 +121,10 @@ class FlightLog:
         self._plan_id = 0
         self.closed = False
 
+    def write_metadata(self, name: str, values: Mapping[str, Any]) -> None:
+        """An MCAP metadata record (string values): the flight's provenance."""
+        self._writer.write_metadata(name, {str(k): str(v) for k, v in values.items()})
+
     # -- what a drain returns ---------------------------------------------------------------
     def write_telemetry(self, tel: Mapping[str, np.ndarray]) -> None:
         # Columns are converted once per drain (NaN → None, JSON's null), not per sample: the

@@ -195,6 +195,7 @@ def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float 
 
         log_path = Path(cfg.log) if cfg.log else default_log_path(cfg)
         log = FlightLog(log_path, PHASES)
+        log.write_metadata("dapcf.provenance", provenance(cfg))
         log.write_scene(world)
     bar = None
     if progress:
@@ -279,6 +280,48 @@ def effective_mission_yaml(cfg: FlightConfig) -> str:
             "# uses. params holds FlightParams; its controller, speed policy, speed, seed, clock and vehicle\n"
             "# come from the top-level options above it.\n")
     return head + yaml.safe_dump(top, sort_keys=False, default_flow_style=None, width=100)
+
+
+def git_commit() -> str:
+    """The source tree's commit (with "-dirty" for uncommitted changes), or "unknown"."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                              timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return head + ("-dirty" if dirty else "") if head else "unknown"
+
+
+def _cpu_model() -> str:
+    import platform
+
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def provenance(cfg: FlightConfig) -> dict:
+    """How a flight was made: seed, site, vehicle, the merged parameters (as a mission file that
+    flies the same flight), the source commit, the core's build and the CPU."""
+    import platform
+
+    from . import _core
+
+    build = dict(getattr(_core, "build_info", {}))
+    return {"seed": cfg.seed, "tunnel": cfg.tunnel_file or cfg.tunnel or "", "vehicle": cfg.vehicle,
+            "controller": cfg.controller, "solver": cfg.solver, "speed_policy": cfg.speed_policy,
+            "mission_yaml": effective_mission_yaml(cfg), "git_commit": git_commit(),
+            "build": json.dumps(build, sort_keys=True), "cpu": _cpu_model(), "machine": platform.machine(),
+            "python": platform.python_version()}
 
 
 def default_log_path(cfg: FlightConfig) -> Path:
@@ -388,6 +431,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     s = result.summary
     if args.json:
         print(json.dumps({k: s[k] for k in SUMMARY_KEYS} | {"reason": s["reason"], "refused": s["refused"],
+                                                             "seed": cfg.seed, "git_commit": git_commit(),
                                                              "min_map_distance_m": s["min_map_distance_m"],
                                                              "log": str(result.log_path) if result.log_path else None}))
     else:

@@ -178,3 +178,21 @@ def test_a_simulator_that_cannot_step_ends_the_flight(tmp_path):
     s = json.loads(out.stdout)
     assert s["reason"].startswith("vehicle cannot step") and not s["collided"]
     assert (tmp_path / "f.mcap").stat().st_size > 0  # the failed flight still wrote its log
+
+
+def test_the_log_records_how_the_flight_was_made(tmp_path):
+    import yaml
+    from mcap.reader import make_reader
+
+    log = tmp_path / "f.mcap"
+    out = subprocess.run([sys.executable, "-m", "dapcf.fly", "--tunnel", "straight", "--seed", "3", "--json",
+                          "--log", str(log)], capture_output=True, text=True)
+    summary = json.loads(out.stdout)
+    assert summary["seed"] == 3 and summary["git_commit"]
+    with open(log, "rb") as f:
+        meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    prov = meta["dapcf.provenance"]
+    assert prov["seed"] == "3" and prov["tunnel"] == "straight" and prov["git_commit"] == summary["git_commit"]
+    assert "march" in prov["build"] or "generic" in prov["build"]
+    mission = yaml.safe_load(prov["mission_yaml"])  # the merged parameters, as a mission file
+    assert mission["seed"] == 3 and mission["params"]["mission"]["no_passage_action"] == "land"
