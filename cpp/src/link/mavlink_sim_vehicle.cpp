@@ -410,6 +410,8 @@ struct MavlinkSimVehicle::Impl {
         const std::uint32_t d = (seq - static_cast<std::uint32_t>(last_seq)) % link::kSeqMod;
         ok = d != 0 && d < link::kSeqMod / 2;
       }
+      // The cut failsafe disarms (as the script does): nothing hands the motors back.
+      if (mode == SimVehicleMode::kFailsafeCut) ok = false;
       if (!ok) {
         ++commands_rejected;
         return;
@@ -478,7 +480,7 @@ struct MavlinkSimVehicle::Impl {
       mode = SimVehicleMode::kCompanion;
       pending_event = "companion took control";
       rate_reset = true;
-    } else if (mode == SimVehicleMode::kFailsafeLand || mode == SimVehicleMode::kFailsafeCut) {
+    } else if (mode == SimVehicleMode::kFailsafeLand) {
       pending_event = std::string("commands back: control to the companion (was ") + toString(mode) + ")";
       mode = SimVehicleMode::kCompanion;
       rate_reset = true;

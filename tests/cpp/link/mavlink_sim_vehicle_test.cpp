@@ -89,6 +89,11 @@ TEST(MavlinkSimVehicle, CutFailsafeStopsTheMotors) {
   const VehicleState s = veh.vehicle->state();
   EXPECT_LT(s.v_W.z(), -0.5);  // falling
   EXPECT_LT(s.thrust_N.maxCoeff(), 0.5);
+  // Disarmed: later valid commands do not hand the motors back.
+  const std::uint64_t rejected = veh.vehicle->record().commands_rejected;
+  commandFor(*comp.link, 0.1, Vec4::Constant(VehicleParams{}.hoverThrustPerRotorN()));
+  EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kFailsafeCut);
+  EXPECT_GT(veh.vehicle->record().commands_rejected, rejected);
 }
 
 // Signed SET_ATTITUDE_TARGET at 500 Hz for `seconds`; calls sample() after each.
