@@ -9,8 +9,8 @@
 //   planner                10 Hz   plan / re-time / replan on the OctoMap distance field
 //   LiDAR (simulated)      10 Hz   ray casts from the true pose, off the 1 kHz physics loop
 //   mapping                LiDAR rate  scans → OctoMap + dynamicEDT3D
-// The runtime is the only layer with threads and clocks (executor.hpp); components get time
-// as an argument. Lockstep runs are bit-reproducible for a seed.
+// The runtime and the link above it are the only layers with threads and clocks (executor.hpp);
+// components get time as an argument. Lockstep runs are bit-reproducible for a seed.
 #include <atomic>
 #include <memory>
 #include <mutex>
