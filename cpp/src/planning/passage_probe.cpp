@@ -35,13 +35,11 @@ PassageReport probeCorridorPassage(const ObstacleMap& map, const Corridor& corri
   for (double s = std::max(0.0, s_from_m); s <= std::min(s_from_m + range_m, corridor.length()); s += 2.0 * res) {
     PassageSection sec;
     const Vec2 size = corridor.crossSectionSize(s);
-    const Vec3 tangent = corridor.centerlineTangent(s).normalized();
-    Vec3 lateral = Vec3::UnitZ().cross(tangent);
-    lateral = lateral.norm() > 1e-9 ? Vec3(lateral.normalized()) : Vec3::UnitY();
+    const CorridorFrame f = corridor.frameAt(s);
     sec.center_W = corridor.centerlinePoint(s);
     if (map.occupancy(sec.center_W) == Occupancy::kUnknown) break;
-    sec.lateral_W = lateral;
-    sec.up_W = tangent.cross(lateral).normalized();
+    sec.lateral_W = f.lateral;
+    sec.up_W = f.up;
     sec.width_m = size.x();
     sec.height_m = size.y();
     sections.push_back(sec);

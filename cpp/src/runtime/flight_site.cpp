@@ -16,14 +16,11 @@ FlightSite FlightSite::fromCorridor(std::shared_ptr<const Corridor> corridor, co
   Vec3 lo = Vec3::Constant(inf), hi = Vec3::Constant(-inf);
   const double L = corridor->length();
   for (double s = 0.0; s <= L + 1e-9; s += std::min(0.05, L)) {
-    const Vec3 t = corridor->centerlineTangent(s);
-    Vec3 lat = Vec3::UnitZ().cross(t);
-    lat = lat.norm() > 1e-9 ? Vec3(lat.normalized()) : Vec3::UnitY();
-    const Vec3 up = t.cross(lat).normalized();
+    const CorridorFrame f = corridor->frameAt(s);
     const Vec2 size = corridor->crossSectionSize(s);
     for (double a : {-0.5, 0.5})
-      for (double b : {-0.5, 0.5}) {
-        const Vec3 q = corridor->centerlinePoint(s) + a * size.x() * lat + b * size.y() * up;
+      for (double b : {0.0, 1.0}) {
+        const Vec3 q = f.floor_W + a * size.x() * f.lateral + b * size.y() * f.up;
         lo = lo.cwiseMin(q);
         hi = hi.cwiseMax(q);
       }

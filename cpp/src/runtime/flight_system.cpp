@@ -261,8 +261,9 @@ void FlightSystem::innerStep(double t) {
     ch_->rotor_cmd.write(out);
     return;
   }
-  RateCommand rc = ch_->rate.read().rate;
-  const bool fallback = ch_->rate.read().from_fallback;
+  const RateMsg rate = ch_->rate.read();
+  RateCommand rc = rate.rate;
+  const bool fallback = rate.from_fallback;
   if (active.emergency) {
     // No position feedback, and the observers stop once odometry is gone: the descent law on
     // the gyro, through the pass-through loop, which needs no filtered signals.
