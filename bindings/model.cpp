@@ -151,7 +151,10 @@ DAPCF_BINDING(10, model) {
       .def_readwrite("p_W", &OdometrySample::p_W)
       .def_readwrite("q_WB", &OdometrySample::q_WB)
       .def_readwrite("v_W", &OdometrySample::v_W)
-      .def_readwrite("w_B", &OdometrySample::w_B);
+      .def_readwrite("w_B", &OdometrySample::w_B)
+      .def_readwrite("position_information_W", &OdometrySample::position_information_W)
+      .def_readwrite("attitude_std_rad", &OdometrySample::attitude_std_rad)
+      .def_readwrite("degenerate_directions", &OdometrySample::degenerate_directions);
   py::class_<DisturbanceEstimate>(m, "DisturbanceEstimate")
       .def(py::init<>())
       .def_readwrite("t_s", &DisturbanceEstimate::t_s)

@@ -254,6 +254,9 @@ DAPCF_BINDING(25, sim_world) {
       .def_readonly("count", &LidarScan::count)
       .def_property_readonly("points_B", [](const LidarScan& s) {
         return Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>(s.points_B.leftCols(s.count).transpose());
+      })
+      .def_property_readonly("point_t_s", [](const LidarScan& s) {
+        return Eigen::VectorXd(s.point_t_s.head(std::min<Eigen::Index>(s.count, s.point_t_s.size())));
       });
   py::class_<Lidar, std::shared_ptr<Lidar>>(m, "Lidar")
       .def(py::init([](std::shared_ptr<World> w, const LidarParams& p) { return std::make_shared<Lidar>(std::move(w), p); }),

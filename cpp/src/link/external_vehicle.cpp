@@ -37,8 +37,10 @@ ExternalVehicle::ExternalVehicle(const ExternalVehicleParams& params, MonotonicC
   if (!clock_) throw ConfigError("clock", "must be callable");
   pending_.points_B.resize(3, p_.max_scan_points);
   pending_.ranges_m.resize(p_.max_scan_points);
+  pending_.point_t_s.resize(p_.max_scan_points);
   scan_.points_B.resize(3, p_.max_scan_points);
   scan_.ranges_m.resize(p_.max_scan_points);
+  scan_.point_t_s.resize(p_.max_scan_points);
   imu_.setImmediate(true);
   rpm_.setImmediate(true);
   odom_.setImmediate(true);
@@ -119,6 +121,7 @@ bool ExternalVehicle::pushScan(double t_s, const Eigen::Ref<const Eigen::Matrix3
   pending_.ranges_m.head(n) = points_B.leftCols(n).colwise().norm().transpose();
   pending_.count = n;
   pending_.t_s = t_s;
+  pending_.point_t_s.head(n).setConstant(t_s);  // the datagram carries one time per scan
   pending_.origin_B = p_.lidar_mount_position_B;
   pending_fresh_ = true;
   ++scan_n_;
@@ -210,6 +213,7 @@ Status ExternalVehicle::step(double t_s, VehicleFeedback* out) noexcept {
       pending_fresh_ = false;
       std::swap(pending_, scan_);  // swaps the buffers, allocates nothing
       scan_.t_s -= epoch;
+      scan_.point_t_s.head(scan_.count).array() -= epoch;
       out->has_scan = scan_.t_s <= horizon;
       if (!out->has_scan) ++future_n_;
     }

@@ -91,6 +91,7 @@ void FlightSystem::build() {
   const int points = std::max(s_->vehicle->maxScanPoints(), 1);
   s_->lidar_scan.points_B.resize(3, points);
   s_->lidar_scan.ranges_m.resize(points);
+  s_->lidar_scan.point_t_s.resize(points);
   for (auto& buf : s_->scan_pool) {
     buf = std::make_shared<ScanW>();
     buf->points_W.resize(3, points);

@@ -61,6 +61,7 @@ void Lidar::reset(std::uint64_t seed, LidarScan* scan) {
   if (scan) {
     scan->points_B.resize(3, dirs_B_.cols());
     scan->ranges_m.resize(dirs_B_.cols());
+    scan->point_t_s.resize(dirs_B_.cols());
     scan->count = 0;
     scan->t_s = kNaN;
   }
@@ -130,6 +131,7 @@ Status Lidar::scanNow(double t, const VehicleState& s, LidarScan* scan) noexcept
   scan->count = n;
   scan->origin_B = p_.mount_position_B;
   scan->t_s = t;
+  scan->point_t_s.head(n).setConstant(t);  // one pose for the whole scan
   return Status::kOk;
 }
 

@@ -68,6 +68,14 @@ struct OdometrySample {
   Vec4 q_WB = nanVec4();
   Vec3 v_W = nanVec3();
   Vec3 w_B = nanVec3();
+  // What the source knows of its own error (LiDAR-inertial odometry reports it; motion capture
+  // and truth-plus-noise sources leave it NaN and the estimator uses its configured noise).
+  // Position information (inverse covariance, world frame, 1/m²): a zero eigenvalue marks a
+  // direction the frame's geometry did not constrain (a straight tunnel's axis), along which the
+  // source's position is dead-reckoned and must not be trusted.
+  Mat3 position_information_W = Mat3::Constant(kNaN);
+  double attitude_std_rad = kNaN;  // 1σ of each attitude error angle
+  int degenerate_directions = 0;   // how many eigen-directions fell below the source's threshold
 };
 
 // Observers' output (paper eqs. (outer), (inner), (disturbance intensity)).
@@ -137,12 +145,17 @@ struct ReferenceState {
 };
 
 // One scan: the first `count` columns of points_B are valid returns (body frame, m).
+// A sweeping sensor takes each point at its own time from the pose the body had then, so the
+// points of a moving vehicle are distorted; point_t_s lets the receiver deskew them (each point
+// transformed by the estimated pose at its own time). An instantaneous scan has every point_t_s
+// equal to t_s.
 struct LidarScan {
-  double t_s = kNaN;
+  double t_s = kNaN;          // frame end: the time the last point was taken
   int count = 0;
   Vec3 origin_B = nanVec3();  // sensor origin in the body frame (its mount)
-  Eigen::Matrix3Xd points_B;
+  Eigen::Matrix3Xd points_B;  // each in the body frame of its own time
   Eigen::VectorXd ranges_m;
+  Eigen::VectorXd point_t_s;  // per-point time, s (same clock as t_s)
 };
 
 struct CollisionReport {
