@@ -122,6 +122,7 @@ py::dict metricsDict(const FlightMetrics& m) {
   d["max_speed_m_s"] = opt(m.max_speed_m_s);
   d["avg_disturbance"] = opt(m.avg_disturbance);
   d["min_clearance_m"] = opt(m.min_clearance_m);
+  d["min_clearance_outside_m"] = opt(m.min_clearance_outside_m);
   d["min_map_distance_m"] = opt(m.min_map_distance_m);
   d["tracking_rmse_m"] = opt(m.tracking_rmse_m);
   d["mean_tracking_error_m"] = opt(m.mean_tracking_error_m);
@@ -252,6 +253,7 @@ DAPCF_BINDING(80, runtime) {
       .def_readonly("max_speed_m_s", &FlightSummary::max_speed_m_s)
       .def_readonly("avg_disturbance", &FlightSummary::avg_disturbance)
       .def_readonly("min_clearance_m", &FlightSummary::min_clearance_m)
+      .def_readonly("min_clearance_outside_m", &FlightSummary::min_clearance_outside_m)
       .def_readonly("min_map_distance_m", &FlightSummary::min_map_distance_m)
       .def_readonly("tracking_rmse_m", &FlightSummary::tracking_rmse_m)
       .def_readonly("max_tracking_error_m", &FlightSummary::max_tracking_error_m)

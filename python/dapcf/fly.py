@@ -126,6 +126,8 @@ def summary_dict(s) -> dict:
     out["reason"] = s.reason
     out["refused"] = s.refused
     out["min_map_distance_m"] = s.min_map_distance_m if math.isfinite(s.min_map_distance_m) else None
+    out["min_clearance_outside_m"] = (s.min_clearance_outside_m if math.isfinite(s.min_clearance_outside_m)
+                                      else None)
     out["flight_time_s"] = s.flight_time_s
     out["replans"] = s.replans
     out["max_tracking_error_m"] = s.max_tracking_error_m if math.isfinite(s.max_tracking_error_m) else None
@@ -433,6 +435,7 @@ def main(argv: Optional[list[str]] = None) -> int:
         print(json.dumps({k: s[k] for k in SUMMARY_KEYS} | {"reason": s["reason"], "refused": s["refused"],
                                                              "seed": cfg.seed, "git_commit": git_commit(),
                                                              "min_map_distance_m": s["min_map_distance_m"],
+                                                             "min_clearance_outside_m": s["min_clearance_outside_m"],
                                                              "log": str(result.log_path) if result.log_path else None}))
     else:
         print_summary(s, result)

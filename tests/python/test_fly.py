@@ -22,7 +22,10 @@ def test_paper_tunnels_fly_to_the_end(tunnel, tmp_path):
     s = r.summary
     assert s["success"], s["reason"]
     assert not s["collided"] and s["reached_goal"]
-    assert s["min_clearance_m"] > 0.0
+    # Exact clearance inside the tunnel (0.105 m a side when centred): a vehicle that drifts
+    # 8.5 cm toward a wall fails this; take-off and landing are reported apart.
+    assert s["min_clearance_m"] > 0.02
+    assert s["min_clearance_outside_m"] is not None
     assert 0.2 < s["avg_speed_m_s"] < 1.2
     assert s["duration_s"] > 3.0
     assert s["avg_disturbance"] > 0.5  # the tunnel disturbs the vehicle

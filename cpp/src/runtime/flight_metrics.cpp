@@ -34,8 +34,12 @@ FlightMetrics summarize(const std::vector<TelemetryRecord>& telemetry, const Met
   double max_verr = 0.0;
   const double L = w.tunnel_length_m;
   for (const TelemetryRecord& r : telemetry) {
-    if (std::isfinite(r.clearance_m))
-      out.min_clearance_m = std::isfinite(out.min_clearance_m) ? std::min(out.min_clearance_m, r.clearance_m) : r.clearance_m;
+    if (std::isfinite(r.clearance_m)) {
+      // Tunnel missions: record s is the true position's arc length when the truth is known.
+      const bool inside = !w.tunnel || (std::isfinite(r.tunnel_s_m) && r.tunnel_s_m >= 0.0 && r.tunnel_s_m <= L);
+      double& m = inside ? out.min_clearance_m : out.min_clearance_outside_m;
+      if (!(r.clearance_m >= m)) m = r.clearance_m;
+    }
     const auto ph = static_cast<MissionPhase>(r.phase);
     const bool mission_leg = ph == MissionPhase::kApproach || ph == MissionPhase::kTraverse || ph == MissionPhase::kExit;
     if (mission_leg && std::isfinite(r.map_distance_m) && !(r.map_distance_m >= out.min_map_distance_m))
@@ -78,6 +82,7 @@ FlightMetrics summarize(const std::vector<TelemetryRecord>& telemetry, const Met
 
 void FlightSummary::setFigures(const FlightMetrics& m) {
   min_clearance_m = m.min_clearance_m;
+  min_clearance_outside_m = m.min_clearance_outside_m;
   min_map_distance_m = m.min_map_distance_m;
   tracking_rmse_m = m.tracking_rmse_m;
   max_tracking_error_m = m.max_tracking_error_m;

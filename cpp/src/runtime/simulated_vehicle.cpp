@@ -82,7 +82,7 @@ Status SimulatedVehicle::step(double t_s, VehicleFeedback* out) noexcept {
   out->truth = sim_.state();
   out->disturbance = sim_.trueDisturbance();
   collision_.step(sim_.time(), out->truth, &out->contact);
-  out->clearance_m = collision_.clearance(out->truth.p_W, out->truth.q_WB);
+  out->clearance_m = collision_.lastClearance();
   out->collided = collision_.collided();
   out->has_scan = false;
   if (lidar_ && lidar_stepping_ == LidarStepping::kInStep && lidar_->step(sim_.time(), out->truth, &scan_) == Status::kOk)

@@ -25,7 +25,6 @@ CollisionChecker::CollisionChecker(std::shared_ptr<const World> world, const Veh
   p_.validate();
   r_ = vehicle.collision_radius_m;
   hh_ = 0.5 * vehicle.collision_height_m;
-  bound_ = std::sqrt(r_ * r_ + hh_ * hh_);
   constexpr double kTwoPi = 6.283185307179586;
   const int n = p_.azimuth_samples;
   std::vector<Vec3> all;
@@ -65,16 +64,12 @@ CollisionChecker::CollisionChecker(std::shared_ptr<const World> world, const Veh
 void CollisionChecker::reset() {
   first_ = CollisionReport{};
   max_pen_ = 0.0;
+  last_clearance_ = kNaN;
 }
 
 double CollisionChecker::clearance(const Vec3& p, const Vec4& q, Vec3* deepest) const noexcept {
   const double centre = world_->signedDistance(p);
   if (!std::isfinite(centre)) return centre;
-  // Broad phase: the whole body is inside a ball of radius bound_ around its centre.
-  if (centre > bound_ + 0.01) {
-    if (deepest) *deepest = p;
-    return centre - bound_;
-  }
   const Mat3 R = rotationFromWxyz(Vec4(q.normalized()));
   // Lower bounds of the groups, nearest first; a group whose bound is not below the best
   // sample so far cannot hold the minimum (nor can any after it).
@@ -101,12 +96,14 @@ double CollisionChecker::clearance(const Vec3& p, const Vec4& q, Vec3* deepest) 
 
 Status CollisionChecker::step(double t, const VehicleState& s, CollisionReport* out) noexcept {
   CollisionReport rep;
+  last_clearance_ = kNaN;
   if (!std::isfinite(t) || !s.p_W.allFinite() || !s.q_WB.allFinite() || !(s.q_WB.norm() > 0.0)) {
     if (out) *out = rep;
     return Status::kInvalidInput;
   }
   Vec3 deepest;
   const double c = clearance(s.p_W, s.q_WB, &deepest);
+  last_clearance_ = c;
   if (c < p_.margin_m) {
     rep.collided = true;
     rep.t_s = t;

@@ -51,7 +51,10 @@ TEST(FlightMetrics, TrackingOverAirborneSamplesOnly) {
   EXPECT_NEAR(m.std_tracking_error_m, 0.0, 1e-6);
   EXPECT_NEAR(m.max_velocity_error_m_s, 0.1, 1e-12);
   EXPECT_EQ(m.tracked_samples, 350u);  // the landed samples are not tracked
-  EXPECT_NEAR(m.min_clearance_m, 0.1 - 0.01 * 1.0, 1e-12);  // at x = 1.5 m
+  // Inside the tunnel (0 ≤ s ≤ 1) the clearance is lowest at its ends, 0.095 m; outside it
+  // (take-off before the entry, after the exit) at x = 1.5 m, 0.09 m, which must not count.
+  EXPECT_NEAR(m.min_clearance_m, 0.1 - 0.01 * 0.5, 1e-12);
+  EXPECT_NEAR(m.min_clearance_outside_m, 0.1 - 0.01 * 1.0, 1e-12);
 }
 
 TEST(FlightMetrics, NoExitIsNoTraverse) {

@@ -77,12 +77,14 @@ TEST(Collision, TouchingEachWallTypeIsDetectedOneCentimetreClearIsNot) {
 }
 
 TEST(Collision, SkippingFarPatchesGivesTheNearestSampleExactly) {
-  // Random poses near walls, box edges and the tunnel, any attitude: clearance() equals the
-  // minimum over every body sample although it evaluates only the patches that can hold it.
+  // Random poses near walls, box edges and the tunnel and far from them, any attitude:
+  // clearance() equals the minimum over every body sample although it evaluates only the
+  // patches that can hold it. Far from every surface too: a centre-distance-minus-bound figure
+  // underestimates a level body's clearance by up to its half-diagonal (issue 20).
   VehicleParams vp;
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
-  int near = 0;
+  int far = 0;
   for (const auto& w : {wallRoomWithBox(), tunnel()}) {
     CollisionChecker cc(w, vp);
     for (int trial = 0; trial < 400; ++trial) {
@@ -94,15 +96,23 @@ TEST(Collision, SkippingFarPatchesGivesTheNearestSampleExactly) {
       for (const Vec3& s : cc.samples()) brute = std::min(brute, w->signedDistance(p + R * s));
       const double c = cc.clearance(p, q);
       const double bound = std::hypot(vp.collision_radius_m, 0.5 * vp.collision_height_m);
-      if (w->signedDistance(p) <= bound + 0.01) {  // the narrow phase
-        EXPECT_EQ(c, brute) << "trial " << trial;
-        ++near;
-      } else {
-        EXPECT_LE(c, brute);  // the broad phase's lower bound
-      }
+      EXPECT_EQ(c, brute) << "trial " << trial;
+      if (w->signedDistance(p) > bound + 0.01) ++far;
     }
   }
-  EXPECT_GT(near, 300);
+  EXPECT_GT(far, 50);  // the poses reach beyond the old broad phase's radius
+}
+
+TEST(Collision, StepReportsTheClearanceItFound) {
+  VehicleParams vp;
+  const auto room = wallRoomWithBox();
+  CollisionChecker cc(room, vp);
+  EXPECT_TRUE(std::isnan(cc.lastClearance()));
+  const Vec3 p(0.0, 1.0, 0.5 * vp.collision_height_m + 0.3);  // level, 0.3 m above the floor
+  CollisionReport rep;
+  cc.step(0.1, at(p, Vec4(1, 0, 0, 0)), &rep);
+  EXPECT_EQ(cc.lastClearance(), cc.clearance(p, Vec4(1, 0, 0, 0)));
+  EXPECT_NEAR(cc.lastClearance(), room->signedDistance(p) - 0.5 * vp.collision_height_m, 1e-9);
 }
 
 TEST(Collision, TiltedBodyReachesLowerAndFirstContactIsLatched) {

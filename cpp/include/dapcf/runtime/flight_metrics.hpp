@@ -8,8 +8,11 @@
 //   traverse   tunnel missions: from the first sample with s ≥ 0 (entry) to the first with
 //              s ≥ L (exit) along the corridor (the paper's Table III duration); speed ‖v_true‖
 //              and disturbance d(t) averaged over the samples in between;
-//   clearance  the minimum of the recorded clearance over the flight, and of the planner's map
-//              distance at the estimate while flying the mission (approach, traverse, exit).
+//   clearance  the minimum of the recorded (exact narrow-phase) clearance: tunnel missions over
+//              the samples inside the tunnel (true position at 0 ≤ s ≤ L), with take-off,
+//              approach and landing as a separate figure; trajectory missions over the whole
+//              flight. Also the minimum of the planner's map distance at the estimate while
+//              flying the mission (approach, traverse, exit).
 #include <cstdint>
 #include <vector>
 
@@ -32,7 +35,8 @@ struct FlightMetrics {
   double duration_s = kNaN;        // traverse (tunnel) or t1 − t0 (trajectory)
   double avg_speed_m_s = kNaN, max_speed_m_s = kNaN;
   double avg_disturbance = kNaN;
-  double min_clearance_m = kNaN;
+  double min_clearance_m = kNaN;          // in the tunnel (tunnel) or the whole flight
+  double min_clearance_outside_m = kNaN;  // tunnel: take-off, approach, exit and landing
   double min_map_distance_m = kNaN;
   double tracking_rmse_m = kNaN, mean_tracking_error_m = kNaN, std_tracking_error_m = kNaN;
   double max_tracking_error_m = kNaN, max_velocity_error_m_s = kNaN;
@@ -53,7 +57,8 @@ struct FlightSummary {
   double avg_speed_m_s = kNaN;
   double max_speed_m_s = kNaN;
   double avg_disturbance = kNaN;   // mean of d(t) over the traverse
-  double min_clearance_m = kNaN;
+  double min_clearance_m = kNaN;   // exact; tunnel missions: inside the tunnel only
+  double min_clearance_outside_m = kNaN;  // tunnel missions: outside it (take-off, landing)
   double min_map_distance_m = kNaN;  // planner's map distance at the estimate, mission legs
   double tracking_rmse_m = kNaN;
   double max_tracking_error_m = kNaN;

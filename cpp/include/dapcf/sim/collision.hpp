@@ -32,10 +32,14 @@ class CollisionChecker {
   CollisionChecker(std::shared_ptr<const World> world, const VehicleParams& vehicle,
                    const CollisionParams& params = CollisionParams{});
   void reset();
-  // Smallest signed distance of the body surface at this pose (negative: penetration depth).
+  // Smallest signed distance of the body surface samples at this pose (negative: penetration
+  // depth). Exact over the samples wherever the body is: the groups' bounds only skip patches
+  // that cannot hold the minimum (a centre-distance-minus-radius bound is not a clearance).
   double clearance(const Vec3& p_W, const Vec4& q_WB, Vec3* deepest_W = nullptr) const noexcept;
   // This step's contact in *out (collided false when clear); latches the first contact.
   Status step(double t_s, const VehicleState& state, CollisionReport* out) noexcept;
+  // The clearance step() found (NaN before the first step or for an invalid state).
+  double lastClearance() const { return last_clearance_; }
   const CollisionReport& firstContact() const { return first_; }
   double maxPenetration() const { return max_pen_; }
   bool collided() const { return first_.collided; }
@@ -45,7 +49,7 @@ class CollisionChecker {
  private:
   std::shared_ptr<const World> world_;
   CollisionParams p_;
-  double r_, hh_, bound_;
+  double r_, hh_;
   // Body samples, stored group by group: a group is a patch of the surface (an azimuth sector
   // of the upper or lower half) inside a ball, whose centre's distance bounds every sample of
   // it (the signed distance is 1-Lipschitz), so patches that cannot beat the nearest sample
@@ -60,6 +64,7 @@ class CollisionChecker {
   std::vector<Group> groups_;
   CollisionReport first_;
   double max_pen_ = 0.0;
+  double last_clearance_ = kNaN;
 };
 
 }  // namespace dapcf
