@@ -162,8 +162,15 @@ def test_cli_hover_json_csv_markdown(tmp_path, capsys):
     js = json.loads(capsys.readouterr().out)
     assert set(js) == {"0.2", "0.6", "1.0"}
     for v in js.values():
-        assert set(v) == {"mdnmpc_error_m", "indi_error_m", "force_z_N"}
-        assert all(isinstance(x, float) and math.isfinite(x) for x in v.values())
+        assert set(v) == {"mdnmpc_error_m", "mdnmpc_error_ci95", "mdnmpc_failures", "indi_error_m", "indi_error_ci95",
+                          "indi_failures", "force_z_N"}
+        for k in ("mdnmpc_error_m", "indi_error_m", "force_z_N"):
+            if v[k] is not None:  # None: every trial of that controller crashed (counted in *_failures)
+                assert isinstance(v[k], float) and math.isfinite(v[k])
+        for c in ("mdnmpc", "indi"):
+            if v[f"{c}_error_m"] is not None:
+                lo, hi = v[f"{c}_error_ci95"]
+                assert lo <= v[f"{c}_error_m"] <= hi
     rows = list(csv.DictReader(open(tmp_path / "hover.csv")))
     assert len(rows) == 6 and {r["controller"] for r in rows} == {"mdnmpc", "mdnmpc-indi"}
     md = (tmp_path / "results.md").read_text()
@@ -194,23 +201,29 @@ def test_json_keys_of_every_experiment():
     for n in ("circle", "lemniscate"):
         assert set(js[n]) == {"mdnmpc", "mdnmpc_indi"}
         for v in js[n].values():
-            assert set(v) == {"rmse_m", "max_error_m", "max_vel_error_m_s"}
+            assert set(v) == {"rmse_m", "rmse_ci95", "max_error_m", "max_vel_error_m_s", "max_vel_error_ci95", "failures"}
+            assert v["failures"] == 1  # the collided seed is counted, not averaged
     assert set(js["tunnels"]) == {"straight", "sloped", "curved"}
     for v in js["tunnels"].values():
-        assert set(v) == {"success_rate", "avg_disturbance", "avg_speed_m_s", "max_speed_m_s", "duration_s"}
+        assert set(v) == {"success_rate", "success_ci95", "avg_disturbance", "avg_disturbance_ci95", "avg_speed_m_s",
+                          "avg_speed_ci95", "max_speed_m_s", "duration_s", "duration_ci95",
+                          "min_clearance_in_tunnel_m", "trials"}
         assert v["success_rate"] == pytest.approx(0.5)    # seeds 0, 1: one success
+        lo, hi = v["success_ci95"]
+        assert 0.0 < lo < 0.5 < hi < 1.0                  # Wilson: one of two is far from certain
     assert set(js["ablation"]) == {"straight", "sloped", "curved"}
     for per in js["ablation"].values():
         assert set(per) == {"adaptive", "fixed-0.3", "fixed-0.6", "fixed-1.0", "fixed-1.5", "no-indi", "se3-baseline"}
         for v in per.values():
-            assert set(v) == {"success_rate", "collision_rate", "duration_s"}
+            assert set(v) == {"success_rate", "success_ci95", "collision_rate", "collision_ci95", "duration_s",
+                              "duration_ci95", "min_clearance_in_tunnel_m", "trials"}
             assert v["collision_rate"] == pytest.approx(0.5)
     # The SE3 baseline flies the adaptive flights' references: one per tunnel and seed.
     se3 = [r for r in res["ablation"] if r["spec"]["kind"] == "se3"]
     assert len(se3) == 6
     # The ablation table shows the speed actually flown beside the policy's limit.
     md = report.md_ablation(batches.SUMMARIZE["ablation"](res["ablation"]))
-    assert "| max speed [m/s] |" in md and "| fixed-1.5 | 1/2 | 50 % | 7.00 | 0.50 | 1.00 |" in md
+    assert "| max speed [m/s] |" in md and "| fixed-1.5 | 1/2 [9–91 %] | 50 % | 7.00 [7.00, 7.00] | 0.50 | 1.00 |" in md
 
 
 @pytest.mark.parametrize("argv, msg", [
@@ -272,3 +285,26 @@ def test_se3_baseline_flies_a_reference_in_calm_air():
     t = np.asarray(ref["t_s"])
     expected = t[np.argmax(x >= 3.6)] - t[np.argmax(x >= 0.0)]
     assert m["duration_s"] == pytest.approx(expected, abs=0.15)
+
+
+def test_report_is_written_whole_from_the_run():
+    """results.md is generated, never edited: the same results give the same file, its findings
+    quote the run's own numbers (with intervals) and its header says how it was made."""
+    class Fake:
+        def run(self, specs, desc=""):
+            return _fake_results(specs)
+
+    res = cli.run_batch(["tunnels", "ablation"], 2, 0, Fake())
+    summaries = {n: batches.SUMMARIZE[n](res[n]) for n in res}
+    meta = {"command": "python -m dapcf.experiments all --trials 2", "trials": 2, "seed": 0, "wall_s": 60.0,
+            "flights": 10, "runner": "1 local worker(s)", "notes": cli.NOTES, **report.provenance()}
+    a, b = report.markdown(summaries, meta, {}), report.markdown(summaries, meta, {})
+    assert a == b
+    assert f"Commit `{meta['git_commit']}`" in a and "CPU" in a
+    found = report.findings(summaries)
+    assert any(f.startswith("Ablation, straight: adaptive 1/2 [9–91 %], 7.00 [7.00, 7.00] s") for f in found)
+    assert "## Findings (from this run's numbers)" in a
+    # Changing a flight changes the findings: they are computed, not written.
+    res["ablation"][0]["metrics"]["duration_s"] = 9.0
+    again = report.findings({"ablation": batches.SUMMARIZE["ablation"](res["ablation"])})
+    assert again != [f for f in found if f.startswith("Ablation")]

@@ -12,6 +12,8 @@ from typing import Any, Callable, Mapping, Optional, Sequence
 
 import numpy as np
 
+from .stats import bootstrap_ci, wilson_ci
+
 HOVER_HEIGHTS_M = (0.2, 0.6, 1.0)
 HOVER_DURATION_S = 12.0
 CONTROLLERS = ("mdnmpc", "mdnmpc-indi")
@@ -125,17 +127,26 @@ def summarize_hover(results: Sequence[Mapping]) -> dict:
         per = {}
         for c in CONTROLLERS:
             rs = [r["metrics"] for r in results if r["spec"]["height_m"] == h and r["spec"]["controller"] == c]
-            per[c] = {"mean_error_m": _mean(m["mean_error_m"] for m in rs),
-                      "std_error_m": _mean(m["std_error_m"] for m in rs),
-                      "max_error_m": _mean(m["max_error_m"] for m in rs),
-                      "f_hat_z_N": _mean(m["mean_f_hat_z_N"] for m in rs),
-                      "tau_hat_Nm": _mean(m["mean_tau_hat_Nm"] for m in rs),
-                      "f_true_z_N": _mean(m["mean_f_true_z_N"] for m in rs),
+            # Crashed or unfinished hovers are failures, counted beside the means, not in them:
+            # an error over the few samples before a crash says nothing about holding a hover.
+            ok = [m for m in rs if m["completed"] and not m["collided"]]
+            per[c] = {"mean_error_m": _mean(m["mean_error_m"] for m in ok),
+                      "mean_error_ci95": bootstrap_ci(m["mean_error_m"] for m in ok),
+                      "std_error_m": _mean(m["std_error_m"] for m in ok),
+                      "max_error_m": _mean(m["max_error_m"] for m in ok),
+                      "f_hat_z_N": _mean(m["mean_f_hat_z_N"] for m in ok),
+                      "tau_hat_Nm": _mean(m["mean_tau_hat_Nm"] for m in ok),
+                      "f_true_z_N": _mean(m["mean_f_true_z_N"] for m in ok),
                       "completed": sum(bool(m["completed"]) for m in rs),
-                      "collided": sum(bool(m["collided"]) for m in rs), "trials": len(rs)}
+                      "collided": sum(bool(m["collided"]) for m in rs), "trials": len(rs),
+                      "held": len(ok), "success_ci95": wilson_ci(len(ok), len(rs))}
             table.append({"height_m": h, "controller": c, **per[c]})
         js[f"{h:.1f}"] = {"mdnmpc_error_m": per["mdnmpc"]["mean_error_m"],
+                          "mdnmpc_error_ci95": per["mdnmpc"]["mean_error_ci95"],
+                          "mdnmpc_failures": per["mdnmpc"]["trials"] - per["mdnmpc"]["held"],
                           "indi_error_m": per["mdnmpc-indi"]["mean_error_m"],
+                          "indi_error_ci95": per["mdnmpc-indi"]["mean_error_ci95"],
+                          "indi_failures": per["mdnmpc-indi"]["trials"] - per["mdnmpc-indi"]["held"],
                           "force_z_N": per["mdnmpc-indi"]["f_hat_z_N"]}
     return {"json": js, "table": table}
 
@@ -144,11 +155,15 @@ def summarize_tracking(results: Sequence[Mapping]) -> dict:
     js, table = {}, []
     for c in CONTROLLERS:
         rs = [r["metrics"] for r in results if r["spec"]["controller"] == c]
-        agg = {"rmse_m": _mean(m["rmse_m"] for m in rs), "max_error_m": _mean(m["max_error_m"] for m in rs),
-               "max_vel_error_m_s": _mean(m["max_vel_error_m_s"] for m in rs)}
+        ok = [m for m in rs if m["completed"] and not m.get("collided")]  # failures: counted, not averaged
+        agg = {"rmse_m": _mean(m["rmse_m"] for m in ok), "rmse_ci95": bootstrap_ci(m["rmse_m"] for m in ok),
+               "max_error_m": _mean(m["max_error_m"] for m in ok),
+               "max_vel_error_m_s": _mean(m["max_vel_error_m_s"] for m in ok),
+               "max_vel_error_ci95": bootstrap_ci(m["max_vel_error_m_s"] for m in ok),
+               "failures": len(rs) - len(ok)}
         js[_key(c)] = agg
-        table.append({"controller": c, **agg, "rmse_std_m": _std(m["rmse_m"] for m in rs),
-                      "f_hat_N": _mean(m["mean_f_hat_N"] for m in rs),
+        table.append({"controller": c, **agg, "rmse_std_m": _std(m["rmse_m"] for m in ok),
+                      "f_hat_N": _mean(m["mean_f_hat_N"] for m in ok),
                       "completed": sum(bool(m["completed"]) for m in rs), "trials": len(rs)})
     return {"json": js, "table": table}
 
@@ -161,11 +176,17 @@ def _reason(text: str) -> str:
 def _success_stats(rs: Sequence[Mapping]) -> dict:
     ok = [m for m in rs if m["success"]]
     n = len(rs)
-    return {"success_rate": (len(ok) / n) if n else None,
-            "collision_rate": (sum(bool(m["collided"]) for m in rs) / n) if n else None,
+    collisions = sum(bool(m["collided"]) for m in rs)
+    clear = [m["min_clearance_m"] for m in rs if m.get("min_clearance_m") is not None]
+    return {"success_rate": (len(ok) / n) if n else None, "success_ci95": wilson_ci(len(ok), n),
+            "collision_rate": (collisions / n) if n else None, "collision_ci95": wilson_ci(collisions, n),
             "duration_s": _mean(m["duration_s"] for m in ok),
+            "duration_ci95": bootstrap_ci(m["duration_s"] for m in ok),
             "avg_speed_m_s": _mean(m["avg_speed_m_s"] for m in ok),
+            "avg_speed_ci95": bootstrap_ci(m["avg_speed_m_s"] for m in ok),
             "max_speed_m_s": _mean(m["max_speed_m_s"] for m in ok),
+            # exact clearance inside the tunnel (the summary's min_clearance_m), over every flight
+            "min_clearance_in_tunnel_m": min(clear, default=None),
             "trials": n, "successes": len(ok)}
 
 
@@ -176,8 +197,11 @@ def summarize_tunnels(results: Sequence[Mapping]) -> dict:
         st = _success_stats(rs)
         ok = [m for m in rs if m["success"]]
         st["avg_disturbance"] = _mean(m["avg_disturbance"] for m in ok)
-        st["min_clearance_m"] = min((m["min_clearance_m"] for m in rs if m["min_clearance_m"] is not None), default=None)
-        js[tn] = {k: st[k] for k in ("success_rate", "avg_disturbance", "avg_speed_m_s", "max_speed_m_s", "duration_s")}
+        st["avg_disturbance_ci95"] = bootstrap_ci(m["avg_disturbance"] for m in ok)
+        st["min_clearance_m"] = st["min_clearance_in_tunnel_m"]
+        js[tn] = {k: st[k] for k in ("success_rate", "success_ci95", "avg_disturbance", "avg_disturbance_ci95",
+                                     "avg_speed_m_s", "avg_speed_ci95", "max_speed_m_s", "duration_s",
+                                     "duration_ci95", "min_clearance_in_tunnel_m", "trials")}
         reasons = sorted({_reason(m["reason"]) for m in rs if not m["success"]})
         table.append({"tunnel": tn, **st, "failures": "; ".join(reasons)})
     return {"json": js, "table": table}
@@ -190,7 +214,8 @@ def summarize_ablation(results: Sequence[Mapping]) -> dict:
         for pol in POLICIES:
             rs = [r["metrics"] for r in results if r["spec"]["tunnel"] == tn and policy_of(r["spec"]) == pol]
             st = _success_stats(rs)
-            js[tn][pol] = {k: st[k] for k in ("success_rate", "collision_rate", "duration_s")}
+            js[tn][pol] = {k: st[k] for k in ("success_rate", "success_ci95", "collision_rate", "collision_ci95",
+                                              "duration_s", "duration_ci95", "min_clearance_in_tunnel_m", "trials")}
             st["max_tracking_error_m"] = _mean(m.get("max_tracking_error_m") for m in rs if m["success"])
             reasons = sorted({_reason(m["reason"]) for m in rs if not m["success"]})
             table.append({"tunnel": tn, "policy": pol, **st, "failures": "; ".join(reasons)})

@@ -45,17 +45,12 @@ NOTES = (
     "world's `AerodynamicEffect` and a `CollisionChecker`; reference = the adaptive DAPCF flight's p/v/a "
     "(take-off to the end of the goal hover). Success = no collision, tunnel exit reached, within the goal "
     "tolerance at the end.",
-    "Lemniscate maximum velocity error: for both controllers it comes at the fan jet, which the vehicle crosses "
-    "in ≈ 0.1 s at 5 m/s. With INDI the peak is on leaving the jet: the force estimate lags the vanishing jet "
-    "force (the observer's low-pass), the motors take ≈ 35 ms to act on it, and MDNMPC holds it constant over "
-    "its horizon (the paper's slow-varying assumption), so the vehicle over-corrects for a moment. INDI gains "
-    "most on the steadier ground effect (RMSE, maximum position error).",
-    "Fast fixed speeds: the planner's partial plans end at rest inside the 2 m of free space that the LiDAR has "
-    "carved, so the speed actually flown saturates (max speed column: ≈ 1.1–1.2 m/s under a 1.5 m/s limit; "
-    "1.1–1.3 m/s under 2 or 3 m/s, seeds 0–1) and never outruns the map; and the model's recirculation "
-    "turbulence falls with speed, so tracking errors fall too. The simulated odometry stays exact at speed and "
-    "scans have no motion distortion: the perception limits behind the paper's \"too fast\" are not modelled, "
-    "and in our simulation only the slow side of \"neither fast nor slow\" fails.",
+    "Intervals: success rates with a 95 % Wilson score interval, means with a 95 % percentile bootstrap "
+    "(2000 resamples, fixed seed) over the flights that did not fail; failed flights are counted beside the "
+    "means, not in them.",
+    "Reproducibility: the same build, seed and command give bit-identical flights (lockstep clock). The core "
+    "is built for its machine (`DAPCF_NATIVE_ARCH`, `-march=native` by default), so another CPU or compiler "
+    "gives other flights; compare across machines through the intervals, not the digits.",
 )
 
 
@@ -173,7 +168,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     wall = time.perf_counter() - start
     summaries = {n: batches.SUMMARIZE[n](results[n]) for n in names}
     meta = {"command": "python -m dapcf.experiments " + " ".join(shlex.quote(x) for x in argv),
-            "trials": a.trials, "seed": a.seed, "wall_s": wall,
+            "trials": a.trials, "seed": a.seed, "wall_s": wall, **report.provenance(),
             "flights": sum(len(results[n]) for n in names),
             "runner": f"Dask scheduler {a.scheduler}" if a.scheduler else f"{runner.workers} local worker(s)",
             "hover_s": a.hover_seconds, "notes": NOTES}

@@ -77,14 +77,14 @@ def md_hover(s: Mapping) -> str:
     for h in HOVER_HEIGHTS_M:
         a, b = t[(h, "mdnmpc")], t[(h, "mdnmpc-indi")]
         p = PAPER["hover"][f"{h:.1f}"]
-        body.append([f"{h:.1f} m", f"{_fmt(a['mean_error_m'])} ± {_fmt(a['std_error_m'])}",
-                     f"{_fmt(b['mean_error_m'])} ± {_fmt(b['std_error_m'])}",
+        body.append([f"{h:.1f} m", f"{_fmt(a['mean_error_m'])}{_ci_text(a.get('mean_error_ci95'))}",
+                     f"{_fmt(b['mean_error_m'])}{_ci_text(b.get('mean_error_ci95'))}",
                      _reduction(a["mean_error_m"], b["mean_error_m"]),
                      f"{p['mdnmpc']:.3f} → {p['indi']:.3f}",
                      _fmt(b["f_hat_z_N"], 2), _fmt(b["f_true_z_N"], 2), f"≈{p['f_z']}", _fmt(b["tau_hat_Nm"], 3),
                      f"{a['completed']}/{a['trials']} ({a['collided']} coll.)",
                      f"{b['completed']}/{b['trials']} ({b['collided']} coll.)"])
-    return _table(["height", "MDNMPC error [m] (mean ± std)", "MDNMPC+INDI error [m]", "change", "paper MDNMPC → INDI [m]",
+    return _table(["height", "MDNMPC error [m] (mean [95 % CI])", "MDNMPC+INDI error [m]", "change", "paper MDNMPC → INDI [m]",
                    "est. f_z [N]", "true f_z [N]", "paper f_z [N]", "est. |τ| [N·m]", "MDNMPC completed",
                    "MDNMPC+INDI completed"], body)
 
@@ -94,9 +94,11 @@ def md_tracking(name: str, s: Mapping) -> str:
     a, b = t["mdnmpc"], t["mdnmpc-indi"]
     p = PAPER[name]
     body = []
+    cis = {"rmse_m": "rmse_ci95", "max_vel_error_m_s": "max_vel_error_ci95"}
     for k, label in (("rmse_m", "RMSE [m]"), ("max_error_m", "max position error [m]"),
                      ("max_vel_error_m_s", "max velocity error [m/s]")):
-        body.append([label, _fmt(a[k]), _fmt(b[k]), _reduction(a[k], b[k]),
+        body.append([label, _fmt(a[k]) + _ci_text(a.get(cis.get(k, ""))), _fmt(b[k]) + _ci_text(b.get(cis.get(k, ""))),
+                     _reduction(a[k], b[k]),
                      f"{p['mdnmpc'][k]:.3f} → {p['mdnmpc_indi'][k]:.3f}"])
     body.append(["flights completed", f"{a['completed']}/{a['trials']}", f"{b['completed']}/{b['trials']}", "", ""])
     return _table(["metric", "MDNMPC", "MDNMPC+INDI", "change", "paper MDNMPC → INDI"], body)
@@ -106,41 +108,114 @@ def md_tunnels(s: Mapping) -> str:
     body = []
     for r in s["table"]:
         p = PAPER["tunnels"][r["tunnel"]]
-        body.append([r["tunnel"], f"{r['successes']}/{r['trials']}",
+        body.append([r["tunnel"], f"{r['successes']}/{r['trials']}{_ci_text(r.get('success_ci95'), pct=True)}",
                      f"{_fmt(r['avg_disturbance'], 2)} ({p['avg_disturbance']:.2f})",
                      f"{_fmt(r['avg_speed_m_s'], 2)} ({p['avg_speed_m_s']:.2f})",
                      f"{_fmt(r['max_speed_m_s'], 2)} ({p['max_speed_m_s']:.2f})",
-                     f"{_fmt(r['duration_s'], 2)} ({p['duration_s']:.2f})",
+                     f"{_fmt(r['duration_s'], 2)}{_ci_text(r.get('duration_ci95'), 2)} ({p['duration_s']:.2f})",
                      _fmt(r["min_clearance_m"], 3), r["failures"] or "—"])
     return _table(["tunnel", "success", "avg disturbance (paper)", "avg speed [m/s] (paper)", "max speed [m/s] (paper)",
-                   "duration [s] (paper)", "min clearance [m]", "failure reasons"], body)
+                   "duration [s] [95 % CI] (paper)", "min clearance in the tunnel [m]", "failure reasons"], body)
 
 
 def md_ablation(s: Mapping) -> str:
     body = []
     for r in s["table"]:
-        body.append([r["tunnel"], r["policy"], f"{r['successes']}/{r['trials']}", _pct(r["collision_rate"]),
-                     _fmt(r["duration_s"], 2), _fmt(r["avg_speed_m_s"], 2), _fmt(r["max_speed_m_s"], 2),
-                     _fmt(r.get("max_tracking_error_m"), 3), r["failures"] or "—"])
-    return _table(["tunnel", "policy", "success", "collisions", "duration [s]", "avg speed [m/s]", "max speed [m/s]",
-                   "max tracking error [m]", "failure reasons"], body)
+        body.append([r["tunnel"], r["policy"], f"{r['successes']}/{r['trials']}{_ci_text(r.get('success_ci95'), pct=True)}",
+                     _pct(r["collision_rate"]), _fmt(r["duration_s"], 2) + _ci_text(r.get("duration_ci95"), 2),
+                     _fmt(r["avg_speed_m_s"], 2), _fmt(r["max_speed_m_s"], 2),
+                     _fmt(r.get("max_tracking_error_m"), 3), _fmt(r.get("min_clearance_in_tunnel_m"), 3),
+                     r["failures"] or "—"])
+    return _table(["tunnel", "policy", "success [95 % CI]", "collisions", "duration [s] [95 % CI]", "avg speed [m/s]",
+                   "max speed [m/s]", "max tracking error [m]", "min clearance in the tunnel [m]", "failure reasons"],
+                  body)
+
+
+def provenance() -> dict:
+    """How the numbers were made: the commit, the core's build flags and the CPU."""
+    import json as _json
+
+    from .. import _core
+    from ..fly import _cpu_model, git_commit
+
+    return {"git_commit": git_commit(), "build": _json.dumps(dict(getattr(_core, "build_info", {})), sort_keys=True),
+            "cpu": _cpu_model()}
+
+
+def _ci_text(ci: Optional[Sequence[float]], nd: int = 3, pct: bool = False) -> str:
+    if not ci:
+        return ""
+    if pct:
+        return f" [{100 * ci[0]:.0f}–{100 * ci[1]:.0f} %]"
+    return f" [{ci[0]:.{nd}f}, {ci[1]:.{nd}f}]"
+
+
+def findings(summaries: Mapping[str, Mapping]) -> list:
+    """The notes that carry numbers, written from this run's own summaries (nothing measured
+    by hand): INDI against the MDNMPC baseline, the adaptive policy against fixed limits, and
+    the speed actually flown under the fastest fixed limit."""
+    out = []
+    if "hover" in summaries:
+        t = {(r["height_m"], r["controller"]): r for r in summaries["hover"]["table"]}
+        parts = []
+        for h in HOVER_HEIGHTS_M:
+            a, b = t[(h, "mdnmpc")], t[(h, "mdnmpc-indi")]
+            parts.append(f"{h:.1f} m: {_fmt(a['mean_error_m'])}{_ci_text(a.get('mean_error_ci95'))} → "
+                         f"{_fmt(b['mean_error_m'])}{_ci_text(b.get('mean_error_ci95'))} m "
+                         f"({_reduction(a['mean_error_m'], b['mean_error_m'])}; MDNMPC failed "
+                         f"{a['trials'] - a.get('held', a['trials'])}/{a['trials']}, INDI "
+                         f"{b['trials'] - b.get('held', b['trials'])}/{b['trials']})")
+        out.append("Hover, MDNMPC → MDNMPC+INDI mean error over the hovers that held [95 % CI]: " + "; ".join(parts)
+                   + ". The paper's real flights: −40 … −69 %.")
+    for name in ("circle", "lemniscate"):
+        if name in summaries:
+            t = {r["controller"]: r for r in summaries[name]["table"]}
+            a, b = t["mdnmpc"], t["mdnmpc-indi"]
+            out.append(f"{name.capitalize()}: RMSE {_fmt(a['rmse_m'])}{_ci_text(a.get('rmse_ci95'))} → "
+                       f"{_fmt(b['rmse_m'])}{_ci_text(b.get('rmse_ci95'))} m, maximum velocity error "
+                       f"{_fmt(a['max_vel_error_m_s'])}{_ci_text(a.get('max_vel_error_ci95'))} → "
+                       f"{_fmt(b['max_vel_error_m_s'])}{_ci_text(b.get('max_vel_error_ci95'))} m/s "
+                       f"({_reduction(a['max_vel_error_m_s'], b['max_vel_error_m_s'])}).")
+    if "ablation" in summaries:
+        t = {(r["tunnel"], r["policy"]): r for r in summaries["ablation"]["table"]}
+        for tn in TUNNELS:
+            ad = t.get((tn, "adaptive"))
+            if ad is None:
+                continue
+            parts = []
+            for pol in POLICIES:
+                r = t.get((tn, pol))
+                if r is None or pol == "adaptive" or not pol.startswith("fixed-"):
+                    continue
+                parts.append(f"{pol} {r['successes']}/{r['trials']}{_ci_text(r.get('success_ci95'), pct=True)}, "
+                             f"{_fmt(r['duration_s'], 2)}{_ci_text(r.get('duration_ci95'), 2)} s, max speed flown "
+                             f"{_fmt(r['max_speed_m_s'], 2)} m/s")
+            out.append(f"Ablation, {tn}: adaptive {ad['successes']}/{ad['trials']}"
+                       f"{_ci_text(ad.get('success_ci95'), pct=True)}, {_fmt(ad['duration_s'], 2)}"
+                       f"{_ci_text(ad.get('duration_ci95'), 2)} s; " + "; ".join(parts) + ".")
+    return out
 
 
 def markdown(summaries: Mapping[str, Mapping], meta: Mapping[str, Any], figures: Mapping[str, str]) -> str:
+    prov = ""
+    if meta.get("git_commit"):
+        prov = (f" Commit `{meta['git_commit']}`, core build `{meta.get('build', '')}`, CPU "
+                f"{meta.get('cpu', 'unknown')}.")
     out = ["# DAPCF experiments: our simulation beside the paper",
            "",
            f"Generated by `{meta['command']}` ({meta['trials']} trial(s) per configuration, seeds "
            f"{meta['seed']}…{meta['seed'] + meta['trials'] - 1}; {meta['flights']} flights, "
-           f"{meta['wall_s'] / 60:.1f} min wall time on {meta['runner']}). Our numbers come from the "
-           "simulator (lockstep, bit-reproducible for a seed); the paper's are real flights (DESIGN §8). "
-           "Means over the trials; errors are ground truth against the reference.",
+           f"{meta['wall_s'] / 60:.1f} min wall time on {meta['runner']}).{prov} This file is written whole by "
+           "that command; nothing in it is edited by hand. Our numbers come from the simulator; the paper's "
+           "are real flights (DESIGN §8). Errors are ground truth against the reference; intervals are 95 %.",
            ""]
     fig = lambda k, cap: [f"![{cap}]({figures[k]})", ""] if k in figures else []  # noqa: E731
     if "hover" in summaries:
         out += ["## Hover 0.3 m from a side wall (paper Fig. \"hovering\")", "",
                 f"Scene `wall-room` (floor, ceiling at 1.2 m, wall at y = 0), hover at (0, 0.3, h) for "
                 f"{meta.get('hover_s', 12):g} s; errors after the first {min(2.0, 0.25 * meta.get('hover_s', 12)):g} s "
-                "(a flight that collides counts with the samples before the collision). est. = the dual-loop "
+                "(a hover that collides or does not finish is a failure: counted in the completed columns, not in the "
+                "error means). est. = the dual-loop "
                 "observer's mean f̂_ext,z (MDNMPC+INDI flights); true = the simulator's.", "",
                 md_hover(summaries["hover"]), ""] + fig("hover", "hover")
     if "circle" in summaries:
@@ -165,6 +240,9 @@ def markdown(summaries: Mapping[str, Mapping], meta: Mapping[str, Any], figures:
                 "controller (default gains, true state) flying the adaptive flight's reference in our simulator. "
                 "Duration and speed over the successful flights.", "",
                 md_ablation(summaries["ablation"]), ""] + fig("ablation", "ablation")
+    found = findings(summaries)
+    if found:
+        out += ["## Findings (from this run's numbers)", ""] + [f"- {n}" for n in found] + [""]
     if meta.get("notes"):
         out += ["## Notes", ""] + [f"- {n}" for n in meta["notes"]] + [""]
     return "\n".join(out)
