@@ -45,6 +45,9 @@ void PlannerParams::validate() const {
   requirePositive("min_piece_duration_s", min_piece_duration_s);
   if (max_attempts < 1 || max_attempts > 10) throw ConfigError("max_attempts", "must be in [1, 10]");
   requirePositive("goal_tolerance_m", goal_tolerance_m);
+  if (!(extend_partial_within_s > 0.0))  // +inf allowed: extend on every map change
+    throw ConfigError("extend_partial_within_s", "must be > 0 (inf: on every map change), got " +
+                                                      detail::str(extend_partial_within_s));
   const double need = certifier.collision_radius_m + certifier.clearance_margin_m;
   if (minco.safety_margin_m < need)
     throw ConfigError("minco.safety_margin_m", "must be >= the certified clearance " + detail::str(need) +
@@ -69,6 +72,7 @@ void DisturbanceAwarePlanner::reset(const PlannerParams& params) {
   goal_ = nanVec3();
   v_plan_ = kNaN;
   reaches_goal_ = false;
+  map_grew_ = false;
   stop_ = false;
 }
 
@@ -170,6 +174,7 @@ Status DisturbanceAwarePlanner::backEnd(double t_s, const BoundaryState& start, 
 Status DisturbanceAwarePlanner::replan(double t_s, const BoundaryState& start, double v_max, const ObstacleMap& map,
                                        PlannerOutput* out, PlannerEvent success_event) {
   PathFrontEnd* fe = ompl_ ? static_cast<PathFrontEnd*>(ompl_.get()) : static_cast<PathFrontEnd*>(&astar_);
+  map_grew_ = false;  // this attempt sees the whole map (a failed one waits for the map to grow)
   Status st = fe->search(map, start.p_W, goal_, &out->front_end);
   if (st != Status::kOk || out->front_end.waypoints.size() < 2) return st == Status::kOk ? Status::kInfeasible : st;
   std::vector<Vec3> pts(out->front_end.waypoints.begin() + 1, out->front_end.waypoints.end());
@@ -269,11 +274,13 @@ Status DisturbanceAwarePlanner::step(double t_s, const BoundaryState& current, d
   }
   bool need_replan = false;
   if (map_changed) {
+    map_grew_ = true;
     CertificateReport rep;
     const Status cs = certifier_.certify(traj_, map, traj_limits_, &rep, t_s, false);
     out->certificate = rep;
-    need_replan = cs != Status::kOk || !reaches_goal_;
+    need_replan = cs != Status::kOk;  // collision risk or a blocked path
   }
+  if (!reaches_goal_ && map_grew_ && traj_.endTime() - t_s < params_.extend_partial_within_s) need_replan = true;
   if (stop_) need_replan = true;  // keep trying to find a way out of stop-and-hover
   if (finished && !at_goal) need_replan = true;
   const bool speed_changed = std::abs(v_max_m_s - v_plan_) > params_.retime_threshold_m_s;

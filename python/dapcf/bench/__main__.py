@@ -1,4 +1,4 @@
-"""python -m dapcf.bench {sim,observer,mpc,planner,loop,link} [options]
+"""python -m dapcf.bench {sim,observer,mpc,planner,loop,link,replan} [options]
 
 Each benchmark lives in dapcf.bench.<name> with a main(argv) -> int.
 """
@@ -14,6 +14,7 @@ BENCHMARKS = {
     "planner": "map update, front end, MINCO back end and replans in the paper tunnels",
     "loop": "the full flying system in lockstep: real-time factor and deadline misses",
     "link": "MAVLink command round trip over loopback",
+    "replan": "the planner's replanning rule in the paper tunnels: replans, durations, run-to-run noise",
 }
 
 

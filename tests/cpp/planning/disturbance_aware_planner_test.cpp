@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
+
 #include "dapcf/core/error.hpp"
 #include "planning/tunnel_fixtures.hpp"
 
@@ -139,6 +142,43 @@ TEST(Planner, BoxAppearingTriggersReplanAroundIt) {
   }
   EXPECT_GT(max_lat, 0.25 + 0.195);  // went around the box
   EXPECT_LT((tr.sample(tr.endTime()).p - goal).norm(), 1e-6);
+}
+
+// A partial plan (the map known up to x = 2) is extended when its remainder runs short and the
+// map has grown, not on every map change; +inf restores extension on every change.
+TEST(Planner, PartialPlanIsExtendedWhenItRunsShortNotOnEveryMapChange) {
+  for (const double within : {1.5, std::numeric_limits<double>::infinity()}) {
+    VoxelGrid grid = corridor();
+    grid.setBox(Vec3(2.0, -2.0, 0.06), Vec3(6.0, 2.0, 2.0), Occupancy::kUnknown);
+    grid.updateDistanceField();
+    PlannerParams pp;
+    pp.extend_partial_within_s = within;
+    DisturbanceAwarePlanner planner(pp);
+    PlannerOutput out;
+    const Vec3 start(0.0, 0.0, 0.5), goal(4.0, 0.0, 0.5);
+    ASSERT_EQ(planner.plan(0.0, at(start), goal, 0.8, grid, &out), Status::kOk);
+    ASSERT_FALSE(out.reaches_goal);
+    const PolynomialTrajectory first = planner.trajectory();
+    ASSERT_GT(first.endTime(), 2.0);  // ≈ 2 m at ≤ 0.8 m/s, rest to rest
+    // The map grows (more is known) early in the plan.
+    grid.setBox(Vec3(2.0, -2.0, 0.06), Vec3(3.0, 2.0, 2.0), Occupancy::kFree);
+    grid.updateDistanceField();
+    ASSERT_EQ(planner.step(0.3, sampleState(first, 0.3), 0.8, true, grid, &out), Status::kOk);
+    if (std::isinf(within)) {
+      EXPECT_EQ(out.event, PlannerEvent::kReplanned);
+      continue;
+    }
+    EXPECT_EQ(out.event, PlannerEvent::kNone) << "plenty of the plan remains: keep it";
+    // No map change since: nothing to extend with, even when short.
+    const double t_short = first.endTime() - 1.0;
+    ASSERT_EQ(planner.step(t_short - 0.1, sampleState(first, t_short - 0.1), 0.8, false, grid, &out), Status::kOk);
+    EXPECT_EQ(out.event, PlannerEvent::kReplanned) << "the map grew at t = 0.3 s and the plan now runs short";
+    EXPECT_GT(planner.trajectory().sample(planner.trajectory().endTime()).p.x(),
+              first.sample(first.endTime()).p.x() + 0.5);
+    const PolynomialTrajectory second = planner.trajectory();
+    ASSERT_EQ(planner.step(t_short, sampleState(second, t_short), 0.8, false, grid, &out), Status::kOk);
+    EXPECT_EQ(out.event, PlannerEvent::kNone) << "extended once; the map has not grown since";
+  }
 }
 
 TEST(Planner, BlockedTunnelMeansStopAndHover) {

@@ -6,8 +6,12 @@
 //    with the remaining via-points of the current trajectory and durations scaled by
 //    v_old/v_new; the front end is not run;
 //  - the map changed and the remaining trajectory no longer keeps its clearance (intersects
-//    newly mapped obstacles or leaves known free space), or the last plan stopped short of the
-//    goal: replan front and back end;
+//    newly mapped obstacles or leaves known free space): replan front and back end (the paper's
+//    collision-triggered replan);
+//  - a partial plan (it stops short of the goal, at the edge of the mapped free space) is
+//    extended by a replan once less than extend_partial_within_s of it remains and the map has
+//    grown since it was planned — not on every map change, which would replan at the LiDAR
+//    rate and make planner noise as large as the policy effects measured with it;
 //  - on failure keep the last certified trajectory while its remainder is still clear, else
 //    report stop-and-hover (PlannerEvent::kStopAndHover, Status::kInfeasible) to the supervisor.
 // Every replan starts at the current reference state (p, v, a) at time t, so the reference
@@ -48,6 +52,10 @@ struct PlannerParams {
   double min_piece_duration_s = 0.08;
   int max_attempts = 3;                 // back-end attempts: 2nd stiffer J_d, J_c; 3rd also 2x pieces
   double goal_tolerance_m = 0.05;
+  // Extend a partial plan when less than this remains (ours: the rest-to-rest end of a partial
+  // plan brakes from v_nom = 1.05 m/s at a_max/2 = 1 m/s² over ≈ 1.05 s; 1.5 s replans before
+  // the braking starts; docs/planning.md sweeps it). +inf: extend on every map change.
+  double extend_partial_within_s = 1.5;
   // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
   template <class V>
   static void describe(V& v) {
@@ -61,6 +69,7 @@ struct PlannerParams {
     v.field("min_piece_duration_s", &PlannerParams::min_piece_duration_s, "shortest trajectory piece, s");
     v.field("max_attempts", &PlannerParams::max_attempts, "back-end attempts: 2nd stiffer J_d, J_c; 3rd also 2x pieces");
     v.field("goal_tolerance_m", &PlannerParams::goal_tolerance_m, "a plan ending this near the goal reaches it, m");
+    v.field("extend_partial_within_s", &PlannerParams::extend_partial_within_s, "a partial plan (short of the goal) is extended by a replan once less than this remains and the map has grown since it was planned (the rest-to-rest end brakes from v_nom = 1.05 m/s at a_max/2 over ≈ 1.05 s), s; +inf: on every map change");
   }
   void validate() const;
 };
@@ -117,6 +126,7 @@ class DisturbanceAwarePlanner {
   PolynomialTrajectory traj_;
   KinematicLimits traj_limits_;
   Vec3 goal_ = nanVec3();
+  bool map_grew_ = false;  // the map changed since the current plan was made
   double v_plan_ = kNaN;
   bool reaches_goal_ = false;
   bool stop_ = false;
