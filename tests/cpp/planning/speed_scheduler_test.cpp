@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include "dapcf/core/error.hpp"
 
 namespace dapcf {
@@ -43,6 +45,53 @@ TEST(SpeedScheduler, NonFiniteInputGivesTheSafeMinimum) {
   EXPECT_DOUBLE_EQ(out.v_max_m_s, s.params().v_min_m_s);
   EXPECT_EQ(s.step(0.0, -1.0, &out), Status::kInvalidInput);
   EXPECT_DOUBLE_EQ(out.v_max_m_s, s.params().v_min_m_s);
+}
+
+TEST(SpeedScheduler, OptionalTermsAreOffByDefault) {
+  SpeedScheduler s;
+  SpeedContext tight;
+  tight.clearance_m = 0.0;
+  tight.free_ahead_m = 0.1;
+  tight.degenerate = true;
+  EXPECT_DOUBLE_EQ(s.limit(1.5, tight), s.limit(1.5));  // the paper's function alone
+}
+
+TEST(SpeedScheduler, ClearanceTermSlowsNarrowPassages) {
+  SpeedSchedulerParams p;
+  p.clearance_term = true;
+  SpeedScheduler s(p);
+  SpeedContext c;
+  c.clearance_m = 0.5 * (p.clearance_low_m + p.clearance_high_m);  // half way: half the span
+  EXPECT_NEAR(s.limit(0.0, c), p.v_min_m_s + 0.5 * (p.v_nom_m_s - p.v_min_m_s), 1e-12);
+  c.clearance_m = p.clearance_high_m + 0.1;
+  EXPECT_DOUBLE_EQ(s.limit(0.0, c), p.v_nom_m_s);  // wide: the paper's function decides
+  EXPECT_DOUBLE_EQ(s.limit(1.5, c), SpeedScheduler().limit(1.5));
+  c.clearance_m = 0.04;
+  const double narrow = s.limit(0.0, c);
+  c.clearance_m = 0.08;
+  EXPECT_LT(narrow, s.limit(0.0, c));  // narrower, slower (a wrong sign fails here)
+  c.clearance_m = kNaN;
+  EXPECT_DOUBLE_EQ(s.limit(0.0, c), p.v_min_m_s);  // unknown: the safe side
+}
+
+TEST(SpeedScheduler, PerceptionTermStopsInsideTheKnownFreeSpace) {
+  SpeedSchedulerParams p;
+  p.perception_term = true;
+  SpeedScheduler s(p);
+  SpeedContext c;
+  c.free_ahead_m = 0.5;
+  const double v = s.limit(0.0, c);
+  // Reaction distance plus braking distance equals the known free length.
+  EXPECT_NEAR(v * p.reaction_latency_s + v * v / (2.0 * p.brake_decel_m_s2), 0.5, 1e-12);
+  EXPECT_LT(v, p.v_nom_m_s);
+  c.free_ahead_m = 0.25;
+  EXPECT_LT(s.limit(0.0, c), v);  // less known, slower
+  c.free_ahead_m = std::numeric_limits<double>::infinity();  // the plan reaches the goal
+  EXPECT_DOUBLE_EQ(s.limit(0.0, c), p.v_nom_m_s);
+  c.degenerate = true;
+  EXPECT_DOUBLE_EQ(s.limit(0.0, c), p.degenerate_v_max_m_s);
+  c.free_ahead_m = 0.0;
+  EXPECT_DOUBLE_EQ(s.limit(0.0, c), p.v_min_m_s);  // never below v_min: the plan itself brakes
 }
 
 TEST(SpeedScheduler, ValidateNamesField) {
