@@ -61,9 +61,67 @@ py::dict runOpenLoop(Simulator& sim, const Eigen::Ref<const Eigen::Matrix<double
   return out;
 }
 
+py::list matrixRows(const Eigen::MatrixXd& m) {
+  py::list rows;
+  for (Eigen::Index r = 0; r < m.rows(); ++r) {
+    py::list row;
+    for (Eigen::Index c = 0; c < m.cols(); ++c) row.append(m(r, c));
+    rows.append(row);
+  }
+  return rows;
+}
+
+py::list vectorList(const Eigen::VectorXd& v) {
+  py::list out;
+  for (Eigen::Index i = 0; i < v.size(); ++i) out.append(v(i));
+  return out;
+}
+
+// A drawn plant as plain values (the --json summary's realisation.drawn, the flight log).
+py::dict realisationDict(const VehicleRealisation& r) {
+  py::dict d;
+  d["mass_kg"] = r.body.mass_kg;
+  d["inertia_kg_m2"] = vectorList(r.body.inertia_kg_m2);
+  d["rotor_drag_kg_s"] = vectorList(r.body.rotor_drag_kg_s);
+  d["com_offset_B_m"] = vectorList(r.com_offset_B_m);
+  d["thrust_coeff_N_per_rpm2"] = vectorList(r.thrust_coeff_N_per_rpm2);
+  d["motor_gain"] = vectorList(r.motor_gain);
+  d["motor_time_constant_s"] = vectorList(r.motor_time_constant_s);
+  d["yaw_torque_coeff_m"] = vectorList(r.yaw_torque_coeff_m);
+  d["rotor_position_B_m"] = matrixRows(r.rotor_position_B_m.transpose());
+  d["rotor_axis_B"] = matrixRows(r.rotor_axis_B.transpose());
+  py::dict b;
+  b["enabled"] = r.battery.enabled;
+  b["initial_soc"] = r.initial_soc;
+  b["cell_resistance_ohm"] = r.cell_resistance_ohm;
+  b["initial_cell_ocv_V"] = lipoOpenCircuitVoltage(r.initial_soc);
+  d["battery"] = b;
+  py::dict imu;
+  imu["accel_matrix"] = matrixRows(r.imu.accel_matrix);
+  imu["gyro_matrix"] = matrixRows(r.imu.gyro_matrix);
+  imu["accel_bias_drift_m_s2"] = vectorList(r.imu.accel_bias_m_s2);
+  imu["gyro_bias_drift_rad_s"] = vectorList(r.imu.gyro_bias_rad_s);
+  imu["temperature_change_K"] = r.imu.temperature_change_K;
+  imu["accel_noise_density_m_s2_rtHz"] = r.imu.accel_noise_density_m_s2_rtHz;
+  imu["gyro_noise_density_rad_s_rtHz"] = r.imu.gyro_noise_density_rad_s_rtHz;
+  d["imu"] = imu;
+  return d;
+}
+
 }  // namespace
 
 DAPCF_BINDING(20, sim) {
+  bindParams<ImuErrorParams>(m, "ImuErrorParams", "Per-flight IMU errors (ICM-42688-P datasheet)");
+  bindParams<BatteryProfile>(m, "BatteryProfile", "Battery pack and its voltage sag");
+  bindParams<RealisationProfile>(m, "RealisationProfile", "Spreads of the plant around the nominal vehicle");
+  m.def("draw_realisation",
+        [](const VehicleParams& v, const RealisationProfile& p, std::uint64_t seed) {
+          return realisationDict(drawRealisation(v, p, seed));
+        },
+        py::arg("vehicle"), py::arg("profile"), py::arg("seed"),
+        "The plant a flight draws (sim/vehicle_realisation.hpp), as plain values");
+  m.def("lipo_open_circuit_voltage", &lipoOpenCircuitVoltage, py::arg("soc"),
+        "Open-circuit voltage of one LiPo cell (Chen & Rincón-Mora 2006), V");
   bindParams<ImuParams>(m, "ImuParams");
   bindParams<RotorSpeedParams>(m, "RotorSpeedParams");
   bindParams<OdometryParams>(m, "OdometryParams");
@@ -123,5 +181,10 @@ DAPCF_BINDING(20, sim) {
       .def_property_readonly("state", &Simulator::state)
       .def_property_readonly("rotor_command", &Simulator::rotorCommand)
       .def_property_readonly("true_disturbance", &Simulator::trueDisturbance)
-      .def_property_readonly("true_acceleration", &Simulator::trueAcceleration);
+      .def_property_readonly("true_acceleration", &Simulator::trueAcceleration)
+      .def_property_readonly("realisation", [](const Simulator& s) { return realisationDict(s.realisation()); },
+                             "the plant drawn at the last reset")
+      .def_property_readonly("battery_soc", [](const Simulator& s) { return s.battery().soc(); })
+      .def_property_readonly("battery_cell_voltage_V", [](const Simulator& s) { return s.battery().cellVoltageV(); })
+      .def_property_readonly("battery_current_A", [](const Simulator& s) { return s.battery().currentA(); });
 }

@@ -21,7 +21,7 @@ from typing import Any, Mapping, Optional
 
 import pydantic
 
-from . import config
+from . import config, realisations
 from ._core import (ClockMode, ConfigError, ControllerKind, FlightParams, FlightSystem, MissionKind,
                     MissionPhase, SpeedPolicy)
 from .tunnels import make_world, tunnel_names
@@ -47,6 +47,7 @@ class MissionFile(pydantic.BaseModel):
     speed_policy: Optional[str] = None
     v_fixed_m_s: Optional[float] = None
     seed: Optional[pydantic.StrictInt] = None
+    realisation: Optional[str] = None
     realtime: Optional[bool] = None
     log: Optional[str] = None
     plot: Optional[str] = None
@@ -64,6 +65,7 @@ class FlightConfig:
     speed_policy: str = "adaptive"
     v_fixed_m_s: Optional[float] = None  # None: FlightParams.fixed_speed_m_s
     seed: int = 0
+    realisation: str = realisations.DEFAULT_REALISATION  # plant profile (configs/realisations.yaml)
     realtime: bool = False
     log: Optional[str] = None
     plot: Optional[str] = None
@@ -74,7 +76,9 @@ class FlightConfig:
     link_mode: str = "rotor"          # --connect: rotor (Lua script) or attitude (stock firmware)
 
     def flight_params(self) -> FlightParams:
-        base = config.build(FlightParams, self.params, path="params")
+        # The realisation profile is the base of the plant's spreads; params may override fields.
+        profile = {"sim": {"simulator": {"realisation": realisations.profile_fields(self.realisation)}}}
+        base = config.build(FlightParams, realisations.merge(profile, self.params), path="params")
         base.vehicle = load_vehicle(self.vehicle)
         if self.controller not in CONTROLLERS:
             raise ConfigError(f"controller: must be one of {', '.join(CONTROLLERS)}, got {self.controller!r}")
@@ -190,6 +194,8 @@ def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float 
         fs.set_trajectory(trajectory)
     for e in effects:
         fs.add_effect(e)
+    # The plant this flight flies (a MAVLink vehicle is its own plant: none drawn).
+    realisation = None if cfg.connect else realisation_record(cfg, params)
     log_path = None
     log = None
     if write_log:
@@ -197,7 +203,7 @@ def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float 
 
         log_path = Path(cfg.log) if cfg.log else default_log_path(cfg)
         log = FlightLog(log_path, PHASES)
-        log.write_metadata("dapcf.provenance", provenance(cfg))
+        log.write_metadata("dapcf.provenance", provenance(cfg, realisation))
         log.write_scene(world)
     bar = None
     if progress:
@@ -246,6 +252,7 @@ def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float 
             bar.close()
     tel = fs.telemetry_history()
     summary = summary_dict(s)
+    summary["realisation"] = realisation
     plot_path = None
     if cfg.plot:
         from .plots import flight_figure
@@ -277,7 +284,8 @@ def effective_mission_yaml(cfg: FlightConfig) -> str:
         top["tunnel"] = cfg.tunnel or "sloped"
     flown = cfg.flight_params()
     top.update(vehicle=str(cfg.vehicle), controller=cfg.controller, solver=cfg.solver, speed_policy=cfg.speed_policy,
-               v_fixed_m_s=float(flown.fixed_speed_m_s), seed=int(cfg.seed), realtime=bool(cfg.realtime), params=params)
+               v_fixed_m_s=float(flown.fixed_speed_m_s), seed=int(cfg.seed), realisation=cfg.realisation,
+               realtime=bool(cfg.realtime), params=params)
     head = ("# Effective mission (python -m dapcf.fly --print-config): every parameter with the value the flight\n"
             "# uses. params holds FlightParams; its controller, speed policy, speed, seed, clock and vehicle\n"
             "# come from the top-level options above it.\n")
@@ -311,9 +319,15 @@ def _cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
-def provenance(cfg: FlightConfig) -> dict:
+def realisation_record(cfg: FlightConfig, params: FlightParams) -> dict:
+    """The profile and the drawn plant of a simulated flight (the --json summary's ``realisation``)."""
+    return {"profile": cfg.realisation, "seed": int(cfg.seed),
+            "drawn": realisations.drawn(params.vehicle, params.sim.simulator.realisation, cfg.seed)}
+
+
+def provenance(cfg: FlightConfig, realisation: Optional[dict] = None) -> dict:
     """How a flight was made: seed, site, vehicle, the merged parameters (as a mission file that
-    flies the same flight), the source commit, the core's build and the CPU."""
+    flies the same flight), the drawn plant (JSON), the source commit, the core's build and the CPU."""
     import platform
 
     from . import _core
@@ -321,7 +335,8 @@ def provenance(cfg: FlightConfig) -> dict:
     build = dict(getattr(_core, "build_info", {}))
     return {"seed": cfg.seed, "tunnel": cfg.tunnel_file or cfg.tunnel or "", "vehicle": cfg.vehicle,
             "controller": cfg.controller, "solver": cfg.solver, "speed_policy": cfg.speed_policy,
-            "mission_yaml": effective_mission_yaml(cfg), "git_commit": git_commit(),
+            "mission_yaml": effective_mission_yaml(cfg), "realisation": json.dumps(realisation),
+            "git_commit": git_commit(),
             "build": json.dumps(build, sort_keys=True), "cpu": _cpu_model(), "machine": platform.machine(),
             "python": platform.python_version()}
 
@@ -355,7 +370,10 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
     ap.add_argument("--v-fixed", type=float, metavar="M_S", help="speed of the fixed policy [m/s]")
     ap.add_argument("--controller", choices=list(CONTROLLERS), help="mdnmpc-indi (full) or mdnmpc (baseline)")
     ap.add_argument("--solver", choices=SOLVERS, help="MDNMPC back end")
-    ap.add_argument("--seed", type=int, help="random seed of the simulation")
+    ap.add_argument("--seed", type=int, help="random seed of the simulation (and of the drawn plant)")
+    ap.add_argument("--realisation", metavar="PROFILE", help="how the simulated plant differs from the vehicle file: "
+                    f"a profile of configs/realisations.yaml ({', '.join(realisations.profile_names())}; "
+                    f"default {realisations.DEFAULT_REALISATION})")
     ap.add_argument("--log", metavar="FILE.mcap", help="flight log (default runs/flight-*.mcap)")
     ap.add_argument("--plot", metavar="FILE.png", help="write the paper-style figure")
     ap.add_argument("--report", metavar="FILE.html", help="write the flight's web page from its log (dapcf.report)")
@@ -385,7 +403,8 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
     if args.tunnel_file:
         cfg.tunnel, cfg.tunnel_file = None, args.tunnel_file
     for name, attr in (("vehicle", "vehicle"), ("speed_policy", "speed_policy"), ("v_fixed", "v_fixed_m_s"),
-                       ("controller", "controller"), ("solver", "solver"), ("seed", "seed"), ("log", "log"),
+                       ("controller", "controller"), ("solver", "solver"), ("seed", "seed"),
+                       ("realisation", "realisation"), ("log", "log"),
                        ("plot", "plot"), ("realtime", "realtime"), ("connect", "connect"), ("key", "key"),
                        ("insecure", "insecure"), ("link_mode", "link_mode")):
         v = getattr(args, name)
@@ -436,7 +455,8 @@ def main(argv: Optional[list[str]] = None) -> int:
                                                              "seed": cfg.seed, "git_commit": git_commit(),
                                                              "min_map_distance_m": s["min_map_distance_m"],
                                                              "min_clearance_outside_m": s["min_clearance_outside_m"],
-                                                             "log": str(result.log_path) if result.log_path else None}))
+                                                             "log": str(result.log_path) if result.log_path else None,
+                                                             "realisation": s["realisation"]}))
     else:
         print_summary(s, result)
     if not s["success"]:

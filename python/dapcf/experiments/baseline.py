@@ -52,8 +52,10 @@ def run_se3(spec: Mapping[str, Any]) -> dict:
     from ..bench.sim import RPM_PER_RAD_S, rotorpy_params
     from ..fly import FlightConfig
 
+    from ..realisations import DEFAULT_REALISATION
+
     cfg = FlightConfig(tunnel=spec["tunnel"], controller="mdnmpc-indi", seed=int(spec["seed"]),
-                       params=dict(spec.get("params", {})))
+                       realisation=spec.get("realisation", DEFAULT_REALISATION), params=dict(spec.get("params", {})))
     params = cfg.flight_params()
     world = cfg.world()
     vehicle = params.vehicle

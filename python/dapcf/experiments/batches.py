@@ -93,7 +93,10 @@ def ablation_stage2(specs: Sequence[Mapping], results: Sequence[Mapping]) -> lis
     out = []
     for s, r in zip(specs, results):
         if s.get("reference") and s["controller"] == "mdnmpc-indi" and s["speed_policy"] == "adaptive":
-            out.append({"kind": "se3", "tunnel": s["tunnel"], "seed": s["seed"], "reference": r["reference"]})
+            se3 = {"kind": "se3", "tunnel": s["tunnel"], "seed": s["seed"], "reference": r["reference"]}
+            if "realisation" in s:
+                se3["realisation"] = s["realisation"]
+            out.append(se3)
     return out
 
 

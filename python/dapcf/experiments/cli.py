@@ -22,6 +22,8 @@ from pathlib import Path
 from typing import Optional
 
 from . import batches, report
+from .._core import ConfigError
+from ..realisations import DEFAULT_REALISATION, profile_fields, profile_names
 from .runner import Runner, default_workers
 
 DEFAULT_TRIALS = 3
@@ -71,6 +73,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     ap.add_argument("--seed", type=int, default=0, help="seed of the first trial (default 0)")
     ap.add_argument("--out", metavar="DIR", default=None,
                     help=f"output directory (default {DEFAULT_OUT_ALL} for all, else {DEFAULT_OUT})")
+    ap.add_argument("--realisation", metavar="PROFILE", default=DEFAULT_REALISATION,
+                    help="how the simulated plant differs from the vehicle file: a profile of "
+                         f"configs/realisations.yaml ({', '.join(profile_names())}; default {DEFAULT_REALISATION})")
     ap.add_argument("--json", action="store_true", help="print one JSON object with the results on stdout")
     ap.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
     ap.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask distributed scheduler instead")
@@ -86,6 +91,10 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
             check_out_path(a.report, "--report")
         except ReportError as e:
             raise UsageError(str(e)) from None
+    try:
+        profile_fields(a.realisation)
+    except ConfigError as e:  # unknown or invalid profile
+        raise UsageError(str(e)) from None
     if a.trials < 1:
         raise UsageError(f"--trials: must be ≥ 1, got {a.trials}")
     if not (0 <= a.seed < 2**63 - 2**20):
@@ -105,11 +114,15 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 
 def run_batch(names: list[str], trials: int, seed: int, runner: Runner,
-              hover_s: float = batches.HOVER_DURATION_S) -> dict:
+              hover_s: float = batches.HOVER_DURATION_S, realisation: str = DEFAULT_REALISATION) -> dict:
     """Results per experiment name: the flights' result dicts, all experiments flown as one batch
-    (shared flights once), then the second stage (SE3 baseline)."""
+    (shared flights once), then the second stage (SE3 baseline). Every flight draws its plant
+    from the ``realisation`` profile and its seed."""
     specs = {n: (batches.SPECS[n](trials, seed, hover_s) if n == "hover" else batches.SPECS[n](trials, seed))
              for n in names}
+    for n in names:
+        for s in specs[n]:
+            s["realisation"] = realisation
     flat = [s for n in names for s in specs[n]]
     res = runner.run(flat, desc="flights")
     out, i = {}, 0
@@ -161,14 +174,14 @@ def main(argv: Optional[list[str]] = None) -> int:
     start = time.perf_counter()
     try:
         with runner:
-            results = run_batch(names, a.trials, a.seed, runner, a.hover_seconds)
+            results = run_batch(names, a.trials, a.seed, runner, a.hover_seconds, a.realisation)
     except OSError as e:
         print(f"dapcf.experiments: {e}", file=sys.stderr)
         return 2
     wall = time.perf_counter() - start
     summaries = {n: batches.SUMMARIZE[n](results[n]) for n in names}
     meta = {"command": "python -m dapcf.experiments " + " ".join(shlex.quote(x) for x in argv),
-            "trials": a.trials, "seed": a.seed, "wall_s": wall, **report.provenance(),
+            "trials": a.trials, "seed": a.seed, "realisation": a.realisation, "wall_s": wall, **report.provenance(),
             "flights": sum(len(results[n]) for n in names),
             "runner": f"Dask scheduler {a.scheduler}" if a.scheduler else f"{runner.workers} local worker(s)",
             "hover_s": a.hover_seconds, "notes": NOTES}

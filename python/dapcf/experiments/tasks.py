@@ -22,6 +22,8 @@ from typing import Any, Mapping, Optional
 
 import numpy as np
 
+from ..realisations import DEFAULT_REALISATION
+
 SCENES = {"hover": "wall-room", "circle": "circle-room", "lemniscate": "lemniscate-room"}
 SETTLE_HOVER_S = 2.0     # hover: errors measured after this much of the hold (observer start-up),
                          # or after a quarter of a shorter hold
@@ -104,7 +106,7 @@ def _flight_config(spec: Mapping[str, Any], tunnel: Optional[str] = None):
 
     return FlightConfig(tunnel=tunnel, controller=spec["controller"], speed_policy=spec.get("speed_policy", "adaptive"),
                         v_fixed_m_s=spec.get("v_fixed_m_s"), seed=int(spec["seed"]),
-                        params=dict(spec.get("params", {})))
+                        realisation=spec.get("realisation", DEFAULT_REALISATION), params=dict(spec.get("params", {})))
 
 
 def _summary_metrics(s: Mapping[str, Any]) -> dict:
