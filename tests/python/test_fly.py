@@ -124,6 +124,7 @@ def test_cli_json_summary_has_the_design_keys(tmp_path):
     for k in ("success", "collided", "reached_goal", "duration_s", "avg_speed_m_s", "max_speed_m_s",
               "avg_disturbance", "min_clearance_m", "tracking_rmse_m", "deadline_misses", "realtime_factor"):
         assert k in s
+    assert s["realisation"]["profile"] == "typical" and s["realisation"]["drawn"]["mass_kg"] > 0.0
     assert (tmp_path / "f.png").stat().st_size > 10000
 
 

@@ -63,12 +63,12 @@ Stats statsOf(const std::vector<double>& x) {
   return s;
 }
 
-// A normal clipped at ±3σ has std 0.9866σ; with n = 4000 samples the sample std is within ±4 %
-// (3.5 standard errors) and the mean within 0.06σ.
+// A normal clipped at ±3σ has std 0.9866σ; with n = 4000 samples the sample std is within ±5 %
+// and the mean within ±0.08σ (both ≈ 4.5 standard errors: about 150 such checks run).
 void expectClippedNormal(const std::vector<double>& x, double sigma, const char* what) {
   const Stats s = statsOf(x);
-  EXPECT_NEAR(s.std, 0.9866 * sigma, 0.04 * sigma) << what;
-  EXPECT_NEAR(s.mean, 0.0, 0.06 * sigma) << what;
+  EXPECT_NEAR(s.std, 0.9866 * sigma, 0.05 * sigma) << what;
+  EXPECT_NEAR(s.mean, 0.0, 0.08 * sigma) << what;
   EXPECT_LE(s.max_abs, 3.0 * sigma * (1 + 1e-12)) << what;
   EXPECT_GT(s.max_abs, 2.5 * sigma) << what;  // the tails are there
 }
@@ -227,7 +227,7 @@ TEST(VehicleRealisation, ImuErrorsFollowTheirProfile) {
   const double ss = 0.9866 * 0.005, st = 0.9866 * 5.0;
   const double sd = std::sqrt(ss * ss + 5e-5 * 5e-5 * st * st / 3.0);
   const Stats d = statsOf(collect(rs, [&](const auto& r) { return r.imu.accel_matrix(1, 1) - 1.0; }));
-  EXPECT_NEAR(d.std, sd, 0.04 * sd);
+  EXPECT_NEAR(d.std, sd, 0.05 * sd);
   // Bias drift: U(±c)·ΔT, var = c² var(ΔT) / 3, bounded by c |ΔT|.
   const double sb = p.imu.gyro_bias_temp_coeff_rad_s_K * 5.0 / std::sqrt(3.0);
   const Stats b = statsOf(collect(rs, [&](const auto& r) { return r.imu.gyro_bias_rad_s(2); }));
@@ -293,11 +293,18 @@ TEST(VehicleRealisation, BatterySagsWithChargeAndLoad) {
   // Twice the thrust draws 2^1.5 the power: more sag, lower thrust per command.
   b.step(2.0 * W, 0.0);
   EXPECT_LT(b.thrustFactor(), f_hover);
-  // A minute of hover discharges I·60 s / capacity and the thrust per command falls.
+  // A minute of hover discharges ∫I dt / capacity; at constant power the current rises as the
+  // voltage falls, and the thrust per command falls.
   b.reset(r, W);
   const double i0 = b.currentA();
-  for (int k = 0; k < 60000; ++k) b.step(W, 1e-3);
-  EXPECT_NEAR(b.soc(), 0.9 - i0 * 60.0 / (3600.0 * r.battery.capacity_Ah), 2e-3);
+  double charge_As = 0.0;
+  for (int k = 0; k < 60000; ++k) {
+    b.step(W, 1e-3);
+    charge_As += b.currentA() * 1e-3;
+  }
+  EXPECT_NEAR(b.soc(), 0.9 - charge_As / (3600.0 * r.battery.capacity_Ah), 1e-9);
+  EXPECT_GT(b.currentA(), i0);
+  EXPECT_GT(charge_As, i0 * 60.0);
   EXPECT_LT(b.thrustFactor(), f_hover);
 }
 

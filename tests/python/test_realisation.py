@@ -1,0 +1,95 @@
+"""Vehicle realisations: the profiles load and validate, the simulated plant differs from the
+nominal model while the flight stack keeps the nominal vehicle, and the drawn plant is in the
+summary and the log so a flight can be replayed."""
+import json
+
+import numpy as np
+import pytest
+
+from dapcf import _core, config
+from dapcf._core import ConfigError, RealisationProfile, Simulator, SimulatorParams, VehicleState
+from dapcf.fly import FlightConfig, run_flight
+from dapcf.realisations import DEFAULT_REALISATION, PROFILES_FILE, drawn, load_profile, profile_names
+from dapcf.vehicles import load_vehicle
+
+
+def test_profiles_exist_and_validate():
+    assert {"exact", "typical", "worn"} <= set(profile_names())
+    assert DEFAULT_REALISATION == "typical"
+    for name in profile_names():
+        load_profile(name)
+    exact = config.to_dict(load_profile("exact"))
+    assert exact == config.to_dict(RealisationProfile())  # all zero: the nominal plant
+
+
+def test_unknown_or_bad_profile_is_a_one_line_config_error(tmp_path, monkeypatch):
+    with pytest.raises(ConfigError, match="realisation: unknown profile 'nope'"):
+        FlightConfig(realisation="nope").flight_params()
+    bad = tmp_path / "r.yaml"
+    bad.write_text("p:\n  mass_rel_std: -0.1\n")
+    monkeypatch.setattr("dapcf.realisations.PROFILES_FILE", bad)
+    with pytest.raises(ConfigError, match="realisation.p.mass_rel_std"):
+        load_profile("p")
+
+
+def test_flight_stack_keeps_the_nominal_vehicle():
+    nominal = config.to_dict(load_vehicle())
+    for name in ("exact", "typical"):
+        p = FlightConfig(realisation=name).flight_params()
+        assert config.to_dict(p.vehicle) == nominal
+        assert config.to_dict(p.sim.simulator.realisation) == config.to_dict(load_profile(name))
+    # A mission's params override single fields of the profile.
+    p = FlightConfig(realisation="typical", params={"sim": {"simulator": {"realisation": {"mass_rel_std": 0.0}}}})
+    assert p.flight_params().sim.simulator.realisation.mass_rel_std == 0.0
+    assert p.flight_params().sim.simulator.realisation.inertia_rel_std == load_profile("typical").inertia_rel_std
+
+
+def test_drawn_plant_is_deterministic_and_is_what_the_simulator_flies():
+    v = load_vehicle()
+    prof = load_profile("typical")
+    a, b, c = drawn(v, prof, 11), drawn(v, prof, 11), drawn(v, prof, 12)
+    assert a == b and a != c
+    assert a["mass_kg"] != v.mass_kg and len(a["thrust_coeff_N_per_rpm2"]) == 4
+    e = drawn(v, load_profile("exact"), 11)
+    assert e["mass_kg"] == v.mass_kg and e["motor_gain"] == [1.0] * 4 and not e["battery"]["enabled"]
+    sp = SimulatorParams()
+    sp.realisation = prof
+    sim = Simulator(v, sp)
+    sim.reset(VehicleState.hover(np.zeros(3), v.hover_thrust_per_rotor_N()), 11)
+    assert sim.realisation == a
+
+
+def _open_loop(profile: str, seed: int = 3):
+    v = load_vehicle()
+    sp = SimulatorParams()
+    sp.sensors_enabled = False
+    sp.realisation = load_profile(profile)
+    sim = Simulator(v, sp)
+    sim.reset(VehicleState.hover(np.array([0.0, 0.0, 1.0]), v.hover_thrust_per_rotor_N()), seed)
+    cmds = np.full((50, 4), v.hover_thrust_per_rotor_N())
+    return sim, sim.run_open_loop(cmds, 10)["x"]
+
+
+def test_plant_differs_from_the_model_and_exact_hovers_still():
+    _, exact = _open_loop("exact")
+    assert np.abs(exact[:, :3] - [0.0, 0.0, 1.0]).max() < 1e-9  # the nominal hover command holds
+    sim, typical = _open_loop("typical")
+    assert np.abs(typical[-1, :3] - exact[-1, :3]).max() > 1e-3
+    assert sim.battery_soc < sim.realisation["battery"]["initial_soc"]  # the pack discharges
+
+
+def test_flights_with_exact_and_typical_differ_and_record_the_plant(tmp_path):
+    from dapcf.report import read_flight
+
+    short = {"mission": {"max_duration_s": 4.0}}
+    a = run_flight(FlightConfig(tunnel="straight", seed=7, realisation="exact", params=short,
+                                log=str(tmp_path / "a.mcap")))
+    b = run_flight(FlightConfig(tunnel="straight", seed=7, realisation="typical", params=short,
+                                log=str(tmp_path / "b.mcap")))
+    assert not np.array_equal(a.telemetry["p_true"], b.telemetry["p_true"], equal_nan=True)
+    assert a.summary["realisation"]["profile"] == "exact"
+    rb = b.summary["realisation"]
+    assert rb["profile"] == "typical" and rb["seed"] == 7
+    assert rb["drawn"] == drawn(load_vehicle(), load_profile("typical"), 7)
+    meta = read_flight(tmp_path / "b.mcap").metadata["dapcf.provenance"]
+    assert json.loads(meta["realisation"]) == json.loads(json.dumps(rb))
