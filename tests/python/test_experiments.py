@@ -273,9 +273,10 @@ def _line_reference(tunnel):
 def test_se3_baseline_flies_a_reference_in_calm_air():
     # Without the near-wall aerodynamics RotorPy's SE3 controller, configured for our vehicle
     # and rotor order, follows the line through the straight tunnel (a wrong rotor order or yaw
-    # sign would diverge or collide).
+    # sign would diverge or collide). The nominal plant: SE3 has no integral action, so a drawn
+    # plant's thrust error (a few %) sits in its altitude error (0.16 m with `typical`, seed 0).
     spec = {"kind": "se3", "tunnel": "straight", "seed": 0, "reference": _line_reference("straight"),
-            "params": {"sim": {"aero_enabled": False}}}
+            "realisation": "exact", "params": {"sim": {"aero_enabled": False}}}
     m = run_task(spec)["metrics"]
     assert m["success"], m["reason"]
     assert m["max_tracking_error_m"] < 0.08   # RotorPy default gains, no jerk feed-forward
