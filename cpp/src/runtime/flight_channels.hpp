@@ -3,7 +3,10 @@
 // loop), the mailboxes that carry them, the state each loop owns, and the two readers that look
 // at all of them at once: the supervisor's inputs and the telemetry record. Private to the
 // flight system.
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
+#include <limits>
 #include <memory>
 
 #include <array>
@@ -65,6 +68,9 @@ struct PlannerMsg {
   double map_distance_m = kNaN;  // at the estimate when the planner last ran
   Vec3 away_W = nanVec3();
   double map_t_s = kNaN;
+  // Path length of the planner's trajectory still ahead when it is partial (ends at the edge of
+  // the mapped free space); +inf when it reaches the goal. The perception speed term reads it.
+  double free_ahead_m = kNaN;
 };
 
 struct ActiveMsg {
@@ -90,6 +96,23 @@ inline BoundaryState boundaryOf(const FlatOutput& f) {
   b.v_W = f.v;
   b.a_W = f.a;
   return b;
+}
+
+// Path length of `tr` from t to its end (+inf when it reaches the goal: nothing to stop for),
+// summed over chords of 20 ms (2 cm at 1 m/s); planner rate, not the hot path.
+inline double remainingPathLength(const PolynomialTrajectory& tr, double t, bool reaches_goal) {
+  if (reaches_goal) return std::numeric_limits<double>::infinity();
+  const double t0 = std::max(t, tr.startTime()), t1 = tr.endTime();
+  if (!(t1 > t0)) return 0.0;
+  const int n = std::clamp(static_cast<int>((t1 - t0) / 0.02), 8, 2000);
+  double len = 0.0;
+  Vec3 prev = tr.sample(t0).p;
+  for (int i = 1; i <= n; ++i) {
+    const Vec3 p = tr.sample(t0 + (t1 - t0) * i / n).p;
+    len += (p - prev).norm();
+    prev = p;
+  }
+  return len;
 }
 
 inline ActiveMsg activeFrom(const SupervisorDecision& d) {

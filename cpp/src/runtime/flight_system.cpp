@@ -315,7 +315,11 @@ void FlightSystem::riskStep(double t) {
   } else {
     const DisturbanceEstimate est = ch_->estimate.read();
     const double peak = std::isfinite(est.peak_intensity) ? est.peak_intensity : 0.0;
-    if (s_->scheduler->step(t, peak, &lim) != Status::kOk) return;
+    const PlannerMsg plan = ch_->planner.read();
+    SpeedContext ctx;  // the optional terms' inputs (off by default)
+    ctx.clearance_m = plan.map_distance_m - p_.vehicle.collision_radius_m;
+    ctx.free_ahead_m = plan.free_ahead_m;
+    if (s_->scheduler->step(t, peak, &lim, ctx) != Status::kOk) return;
   }
   ch_->vmax.write(lim);
 }
@@ -361,6 +365,7 @@ void FlightSystem::plannerStep(double t) {
       recorder_.event(t, "planner", std::string(toString(out.event)) + " (" + toString(st) + ", " +
                                           std::to_string(out.pieces) + " pieces)");
     rep.reaches_goal = out.reaches_goal;
+    msg.free_ahead_m = s.planner->hasTrajectory() ? remainingPathLength(s.planner->trajectory(), t, out.reaches_goal) : kNaN;
     rep.stop_and_hover = injected || s.planner->stopAndHover();
     // No traversable path: (re)planning failed and only the old plan or a stop is left.
     const bool failed = st != Status::kOk && (out.event == PlannerEvent::kKeptLast || out.event == PlannerEvent::kStopAndHover ||
