@@ -135,7 +135,10 @@ def test_bench_loop_reports_each_flight_and_rejects_bad_input(capsys):
     (f,) = res["flights"]
     assert f["tunnel"] == "straight" and f["seed"] == 2 and f["success"]
     assert f["realtime_factor"] > 0.0 and res["min_realtime_factor"] == f["realtime_factor"]
-    assert res["deadline_misses"] == f["deadline_misses"] == 0
+    # Reported, not bounded: deadline misses depend on the machine's load (a benchmark's number,
+    # not a unit test's).
+    assert res["deadline_misses"] == f["deadline_misses"] and isinstance(f["deadline_misses"], int)
+    assert f["deadline_misses"] >= 0
     assert {"mapping", "mpc", "planner", "vehicle"} <= set(f["loop_cpu_ms"])
     assert all(v >= 0.0 for v in f["loop_cpu_ms"].values()) and f["loop_cpu_ms"]["mpc"] > 0.0
     assert bench_loop.main(["--tunnels", "spiral"]) == 2
