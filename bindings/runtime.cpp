@@ -175,7 +175,11 @@ DAPCF_BINDING(80, runtime) {
   py::enum_<ClockMode>(m, "ClockMode").value("lockstep", ClockMode::kLockstep).value("realtime", ClockMode::kRealTime);
   py::enum_<ControllerKind>(m, "ControllerKind")
       .value("mdnmpc_indi", ControllerKind::kMdnmpcIndi)
-      .value("mdnmpc", ControllerKind::kMdnmpc);
+      .value("mdnmpc", ControllerKind::kMdnmpc)
+      .value("mdnmpc_integral", ControllerKind::kMdnmpcIntegral)
+      .value("se3", ControllerKind::kSe3)
+      .value("se3_integral", ControllerKind::kSe3Integral)
+      .value("pid_cascade", ControllerKind::kPidCascade);
   py::enum_<SpeedPolicy>(m, "SpeedPolicy").value("adaptive", SpeedPolicy::kAdaptive).value("fixed", SpeedPolicy::kFixed);
   py::enum_<MissionKind>(m, "MissionKind").value("tunnel", MissionKind::kTunnel).value("trajectory", MissionKind::kTrajectory);
   py::enum_<MissionPhase>(m, "MissionPhase")
@@ -192,6 +196,8 @@ DAPCF_BINDING(80, runtime) {
       .value("trajectory", MissionPhase::kTrajectory);
 
   bindParams<GeometricControllerParams>(m, "GeometricControllerParams");
+  bindParams<PidCascadeParams>(m, "PidCascadeParams", "PX4-structured cascaded PID baseline (control/pid_cascade.hpp)");
+  bindParams<PositionIntegratorParams>(m, "PositionIntegratorParams", "integral action on the position error (control/position_integrator.hpp)");
   bindParams<EmergencyDescentParams>(m, "EmergencyDescentParams");
   bindParams<LoopRates>(m, "LoopRates");
   bindParams<FaultParams>(m, "FaultParams");

@@ -29,7 +29,13 @@ from .vehicles import DEFAULT_VEHICLE, load_vehicle
 
 SUMMARY_KEYS = ("success", "collided", "reached_goal", "duration_s", "avg_speed_m_s", "max_speed_m_s",
                 "avg_disturbance", "min_clearance_m", "tracking_rmse_m", "deadline_misses", "realtime_factor")
-CONTROLLERS = {"mdnmpc-indi": ControllerKind.mdnmpc_indi, "mdnmpc": ControllerKind.mdnmpc}
+# DAPCF and the ablation's baselines (docs/baselines.md, "Baselines"). The baselines fly the same
+# references on the same state estimate, without INDI or the disturbance estimate. A baseline's
+# tuned gains live in configs/controllers/<name>.yaml (with the command that produced them),
+# merged under the flight's own params.
+CONTROLLERS = {"mdnmpc-indi": ControllerKind.mdnmpc_indi, "mdnmpc": ControllerKind.mdnmpc,
+               "mdnmpc-integral": ControllerKind.mdnmpc_integral, "se3-tuned": ControllerKind.se3,
+               "se3-integral": ControllerKind.se3_integral, "pid-cascade": ControllerKind.pid_cascade}
 SOLVERS = ("rti", "ipopt")
 LINK_MODES = ("rotor", "attitude")
 POLICIES = {"adaptive": SpeedPolicy.adaptive, "fixed": SpeedPolicy.fixed}
@@ -74,10 +80,10 @@ class FlightConfig:
     link_mode: str = "rotor"          # --connect: rotor (Lua script) or attitude (stock firmware)
 
     def flight_params(self) -> FlightParams:
-        base = config.build(FlightParams, self.params, path="params")
-        base.vehicle = load_vehicle(self.vehicle)
         if self.controller not in CONTROLLERS:
             raise ConfigError(f"controller: must be one of {', '.join(CONTROLLERS)}, got {self.controller!r}")
+        base = config.build(FlightParams, merge_params(controller_gains(self.controller), self.params), path="params")
+        base.vehicle = load_vehicle(self.vehicle)
         if self.solver not in SOLVERS:
             raise ConfigError(f"solver: must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
         if self.speed_policy not in POLICIES:
@@ -107,6 +113,29 @@ class FlightConfig:
     @property
     def world_name(self) -> str:
         return Path(self.tunnel_file).stem if self.tunnel_file else (self.tunnel or "sloped")
+
+
+def controller_gains_file(controller: str) -> Path:
+    return config.CONFIG_DIR / "controllers" / f"{controller}.yaml"
+
+
+def controller_gains(controller: str) -> dict:
+    """The ``params`` of configs/controllers/<controller>.yaml (tuned baseline gains), or {}."""
+    path = controller_gains_file(controller)
+    if not path.exists():
+        return {}
+    data = config.load_yaml(path)
+    if set(data) - {"params"} or not isinstance(data.get("params", {}), dict):
+        raise ConfigError(f"{path}: must hold only a 'params' mapping")
+    return dict(data.get("params") or {})
+
+
+def merge_params(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict:
+    """``over`` on top of ``base``, nested mappings merged key by key."""
+    out = dict(base)
+    for k, v in (over or {}).items():
+        out[k] = merge_params(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
+    return out
 
 
 @dataclass
@@ -353,7 +382,8 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
     ap.add_argument("--vehicle", metavar="FILE", help=f"vehicle YAML file or preset (default {DEFAULT_VEHICLE})")
     ap.add_argument("--speed-policy", choices=list(POLICIES), help="adaptive (DAPCF) or fixed speed")
     ap.add_argument("--v-fixed", type=float, metavar="M_S", help="speed of the fixed policy [m/s]")
-    ap.add_argument("--controller", choices=list(CONTROLLERS), help="mdnmpc-indi (full) or mdnmpc (baseline)")
+    ap.add_argument("--controller", choices=list(CONTROLLERS), help="mdnmpc-indi (full DAPCF); baselines: mdnmpc (the paper's), mdnmpc-integral, "
+                    "se3-tuned, se3-integral, pid-cascade")
     ap.add_argument("--solver", choices=SOLVERS, help="MDNMPC back end")
     ap.add_argument("--seed", type=int, help="random seed of the simulation")
     ap.add_argument("--log", metavar="FILE.mcap", help="flight log (default runs/flight-*.mcap)")

@@ -213,17 +213,21 @@ def test_json_keys_of_every_experiment():
         assert 0.0 < lo < 0.5 < hi < 1.0                  # Wilson: one of two is far from certain
     assert set(js["ablation"]) == {"straight", "sloped", "curved"}
     for per in js["ablation"].values():
-        assert set(per) == {"adaptive", "fixed-0.3", "fixed-0.6", "fixed-1.0", "fixed-1.5", "no-indi", "se3-baseline"}
+        assert set(per) == {"adaptive", "fixed-0.3", "fixed-0.6", "fixed-1.0", "fixed-1.5", "no-indi",
+                            "mdnmpc-integral", "se3-tuned", "se3-integral", "pid-cascade", "se3-baseline"}
+        # A row per controller, each named.
+        assert {v["controller"] for v in per.values()} >= {"mdnmpc-indi", "mdnmpc", "mdnmpc-integral", "se3-tuned",
+                                                          "se3-integral", "pid-cascade"}
         for v in per.values():
-            assert set(v) == {"success_rate", "success_ci95", "collision_rate", "collision_ci95", "duration_s",
-                              "duration_ci95", "min_clearance_in_tunnel_m", "trials"}
+            assert set(v) == {"controller", "success_rate", "success_ci95", "collision_rate", "collision_ci95",
+                              "duration_s", "duration_ci95", "min_clearance_in_tunnel_m", "tracking_rmse_m", "trials"}
             assert v["collision_rate"] == pytest.approx(0.5)
     # The SE3 baseline flies the adaptive flights' references: one per tunnel and seed.
     se3 = [r for r in res["ablation"] if r["spec"]["kind"] == "se3"]
     assert len(se3) == 6
     # The ablation table shows the speed actually flown beside the policy's limit.
     md = report.md_ablation(batches.SUMMARIZE["ablation"](res["ablation"]))
-    assert "| max speed [m/s] |" in md and "| fixed-1.5 | 1/2 [9–91 %] | 50 % | 7.00 [7.00, 7.00] | 0.50 | 1.00 |" in md
+    assert "| max speed [m/s] |" in md and "| fixed-1.5 | mdnmpc-indi | 1/2 [9–91 %] | 50 % | 7.00 [7.00, 7.00] | 0.50 | 1.00 |" in md
 
 
 @pytest.mark.parametrize("argv, msg", [

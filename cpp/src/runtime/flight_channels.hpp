@@ -146,6 +146,13 @@ struct FlightLoopState {
   // mpc loop
   std::unique_ptr<Mdnmpc> mpc;
   std::unique_ptr<GeometricController> fallback;
+  // the baselines (FlightParams::controller): their controller and, for the PID cascade, its
+  // rate loop in the inner loop
+  std::unique_ptr<GeometricController> se3;
+  std::unique_ptr<PidCascade> pid;
+  std::unique_ptr<PidRateLoop> pid_rate;
+  std::unique_ptr<PositionIntegrator> integrator;
+  Status baseline_status = Status::kOk;
   // risk loop
   std::unique_ptr<SpeedScheduler> scheduler;
   // planner loop

@@ -24,8 +24,8 @@ void FaultParams::validate() const {
 }
 
 void FlightParams::validate() const {
-  if (controller != ControllerKind::kMdnmpcIndi && controller != ControllerKind::kMdnmpc)
-    throw ConfigError("controller", "must be mdnmpc-indi or mdnmpc");
+  if (static_cast<int>(controller) < 0 || static_cast<int>(controller) > static_cast<int>(ControllerKind::kPidCascade))
+    throw ConfigError("controller", "must be mdnmpc-indi, mdnmpc, mdnmpc-integral, se3, se3-integral or pid-cascade");
   requireInRange("fixed_speed_m_s", fixed_speed_m_s, 0.05, 10.0);
   requireInRange("realtime_priority", realtime_priority, 0, 80);
   validateNested("rates", [&] { rates.validate(); });
@@ -35,6 +35,9 @@ void FlightParams::validate() const {
   validateNested("indi", [&] { indi.validate(); });
   validateNested("mpc", [&] { mpc.validate(); });
   validateNested("fallback", [&] { fallback.validate(); });
+  validateNested("se3", [&] { se3.validate(); });
+  validateNested("pid", [&] { pid.validate(); });
+  validateNested("integrator", [&] { integrator.validate(); });
   validateNested("emergency", [&] { emergency.validate(); });
   validateNested("speed", [&] { speed.validate(); });
   validateNested("planner", [&] { planner.validate(); });

@@ -107,10 +107,7 @@ void FlightSystem::build() {
   s_->passthrough = std::make_unique<IndiRateLoop>(v, indi);
   s_->emergency = std::make_unique<EmergencyDescent>(v, p_.emergency);
 
-  MdnmpcParams mpc = p_.mpc;
-  if (p_.controller == ControllerKind::kMdnmpc) mpc.use_disturbance_estimate = false;
-  s_->mpc = std::make_unique<Mdnmpc>(v, mpc);
-  s_->fallback = std::make_unique<GeometricController>(v, p_.fallback);
+  buildControllers();
   s_->scheduler = std::make_unique<SpeedScheduler>(p_.speed);
   s_->planner = std::make_unique<DisturbanceAwarePlanner>(p_.planner);
   const Eigen::AlignedBox3d clear = buildFlightMap(*s_, p_, geometry_, site_);
@@ -271,9 +268,13 @@ void FlightSystem::innerStep(double t) {
     if (!s.emergency->active()) s.emergency->reset(s.observer->attitude());
     s.emergency->step(t, s.estimator->lastGyro(), 1.0 / p_.rates.inner_hz, &rc);
   }
-  const bool pass = active.emergency || (p_.controller == ControllerKind::kMdnmpc && !fallback);
+  // Rate loop: INDI for DAPCF and the fallback, the baselines' own without INDI.
+  RateController* loop = s.indi.get();
+  if (active.emergency) loop = s.passthrough.get();
+  else if (!fallback && p_.controller == ControllerKind::kPidCascade) loop = s.pid_rate.get();
+  else if (!fallback && p_.controller != ControllerKind::kMdnmpcIndi) loop = s.passthrough.get();
   InnerMsg inner;
-  inner.rate_loop = pass ? s.passthrough->step(t, rc, obs.filtered, &out) : s.indi->step(t, rc, obs.filtered, &out);
+  inner.rate_loop = loop->step(t, rc, obs.filtered, &out);
   ch_->inner.write(inner);
   ch_->rotor_cmd.write(out);
 }
@@ -290,11 +291,15 @@ void FlightSystem::mpcStep(double t) {
     const Vec3 f = (p_.controller == ControllerKind::kMdnmpcIndi && est.f_ext_W.allFinite()) ? est.f_ext_W : Vec3::Zero();
     msg.status = s_->fallback->step(t, st.est.state, ref, f, &msg.rate);
     msg.from_fallback = true;
+  } else if (p_.controller == ControllerKind::kSe3 || p_.controller == ControllerKind::kSe3Integral ||
+             p_.controller == ControllerKind::kPidCascade) {
+    baselineStep(t, st.est.state, active.trajectory->sample(t), &msg);
   } else {
     MdnmpcInput in;
     in.state = st.est.state;
     in.trajectory = active.trajectory.get();
     in.disturbance = est;
+    if (p_.controller == ControllerKind::kMdnmpcIntegral) in.disturbance = integralForce(t, st.est.state, active.trajectory->sample(t));
     if (!in.disturbance.f_ext_W.allFinite()) in.disturbance.f_ext_W.setZero();
     if (!in.disturbance.tau_ext_B.allFinite()) in.disturbance.tau_ext_B.setZero();
     MdnmpcOutput out;
@@ -302,8 +307,49 @@ void FlightSystem::mpcStep(double t) {
     msg.rate = out.rate;
     msg.solve_ms = out.solve_time_ms;
     msg.iterations = out.iterations;
+    s_->baseline_status = msg.status;
   }
   ch_->rate.write(msg);
+}
+
+void FlightSystem::buildControllers() {
+  const VehicleParams& v = p_.vehicle;
+  MdnmpcParams mpc = p_.mpc;
+  if (p_.controller == ControllerKind::kMdnmpc) mpc.use_disturbance_estimate = false;
+  if (p_.controller == ControllerKind::kMdnmpcIntegral) {
+    // The model carries the integral term in the disturbance's place, and no torque estimate.
+    mpc.use_disturbance_estimate = true;
+    mpc.use_torque_estimate = false;
+  }
+  s_->mpc = std::make_unique<Mdnmpc>(v, mpc);
+  s_->fallback = std::make_unique<GeometricController>(v, p_.fallback);
+  s_->se3 = std::make_unique<GeometricController>(v, p_.se3);
+  s_->pid = std::make_unique<PidCascade>(v, p_.pid);
+  s_->pid_rate = std::make_unique<PidRateLoop>(v, p_.pid);
+  s_->integrator = std::make_unique<PositionIntegrator>(p_.integrator);
+}
+
+// The integral term as a fictitious external force f = −m a_I: the controllers cancel it,
+// adding m a_I toward the reference. It stops growing while the last command saturated.
+DisturbanceEstimate FlightSystem::integralForce(double t, const VehicleState& state, const FlatOutput& ref) {
+  Vec3 a_I;
+  s_->integrator->step(t, ref.p - state.p_W, s_->baseline_status == Status::kSaturated, &a_I);
+  DisturbanceEstimate d;
+  d.t_s = t;
+  d.f_ext_W = -p_.vehicle.mass_kg * a_I;
+  d.tau_ext_B.setZero();
+  return d;
+}
+
+// The SE3 and PID baselines on the estimate, without the disturbance estimate.
+void FlightSystem::baselineStep(double t, const VehicleState& state, const FlatOutput& ref, RateMsg* msg) {
+  if (p_.controller == ControllerKind::kPidCascade) {
+    msg->status = s_->pid->step(t, state, ref, &msg->rate);
+  } else {
+    const Vec3 f = p_.controller == ControllerKind::kSe3Integral ? integralForce(t, state, ref).f_ext_W : Vec3::Zero();
+    msg->status = s_->se3->step(t, state, ref, f, &msg->rate);
+  }
+  s_->baseline_status = msg->status;
 }
 
 // --- disturbance risk → v_max, 100 Hz -----------------------------------------------------------

@@ -19,7 +19,12 @@ HOVER_DURATION_S = 12.0
 CONTROLLERS = ("mdnmpc", "mdnmpc-indi")
 TUNNELS = ("straight", "sloped", "curved")
 FIXED_SPEEDS_M_S = (0.3, 0.6, 1.0, 1.5)
-POLICIES = ("adaptive",) + tuple(f"fixed-{v}" for v in FIXED_SPEEDS_M_S) + ("no-indi", "se3-baseline")
+# Baseline controllers (fly --controller), each flying the adaptive policy on the state estimate
+# like DAPCF; "no-indi" is the paper's MDNMPC baseline, "se3-baseline" RotorPy's SE3 on the true
+# state replaying the adaptive flight's reference (the earlier baseline, kept as context).
+BASELINE_CONTROLLERS = ("mdnmpc-integral", "se3-tuned", "se3-integral", "pid-cascade")
+POLICIES = (("adaptive",) + tuple(f"fixed-{v}" for v in FIXED_SPEEDS_M_S) + ("no-indi",) + BASELINE_CONTROLLERS +
+            ("se3-baseline",))
 EXPERIMENTS = ("hover", "circle", "lemniscate", "tunnels", "ablation")
 FIGURE_TUNNEL = "sloped"
 
@@ -61,6 +66,8 @@ def tunnel_spec(tunnel: str, seed: int, policy: str = "adaptive") -> dict:
         spec["v_fixed_m_s"] = float(policy.split("-", 1)[1])
     elif policy == "no-indi":
         spec["controller"] = "mdnmpc"
+    elif policy in BASELINE_CONTROLLERS:
+        spec["controller"] = policy
     elif policy != "adaptive":
         raise ValueError(f"policy: not a DAPCF flight policy: {policy!r}")
     return spec
@@ -107,9 +114,22 @@ def policy_of(spec: Mapping) -> str:
         return "se3-baseline"
     if spec["controller"] == "mdnmpc":
         return "no-indi"
+    if spec["controller"] in BASELINE_CONTROLLERS:
+        return spec["controller"]
     if spec["speed_policy"] == "fixed":
         return f"fixed-{spec['v_fixed_m_s']}"
     return "adaptive"
+
+
+def controller_of_policy(policy: str) -> str:
+    """The controller a row of the ablation flies."""
+    if policy == "no-indi":
+        return "mdnmpc"
+    if policy in BASELINE_CONTROLLERS:
+        return policy
+    if policy == "se3-baseline":
+        return "se3-rotorpy-truth"
+    return "mdnmpc-indi"
 
 
 # --- aggregation -------------------------------------------------------------------------------
@@ -214,9 +234,12 @@ def summarize_ablation(results: Sequence[Mapping]) -> dict:
         for pol in POLICIES:
             rs = [r["metrics"] for r in results if r["spec"]["tunnel"] == tn and policy_of(r["spec"]) == pol]
             st = _success_stats(rs)
-            js[tn][pol] = {k: st[k] for k in ("success_rate", "success_ci95", "collision_rate", "collision_ci95",
-                                              "duration_s", "duration_ci95", "min_clearance_in_tunnel_m", "trials")}
+            st["controller"] = controller_of_policy(pol)
+            st["tracking_rmse_m"] = _mean(m.get("tracking_rmse_m") for m in rs if m["success"])
             st["max_tracking_error_m"] = _mean(m.get("max_tracking_error_m") for m in rs if m["success"])
+            js[tn][pol] = {k: st[k] for k in ("controller", "success_rate", "success_ci95", "collision_rate",
+                                              "collision_ci95", "duration_s", "duration_ci95",
+                                              "min_clearance_in_tunnel_m", "tracking_rmse_m", "trials")}
             reasons = sorted({_reason(m["reason"]) for m in rs if not m["success"]})
             table.append({"tunnel": tn, "policy": pol, **st, "failures": "; ".join(reasons)})
     return {"json": js, "table": table}

@@ -121,14 +121,15 @@ def md_tunnels(s: Mapping) -> str:
 def md_ablation(s: Mapping) -> str:
     body = []
     for r in s["table"]:
-        body.append([r["tunnel"], r["policy"], f"{r['successes']}/{r['trials']}{_ci_text(r.get('success_ci95'), pct=True)}",
+        body.append([r["tunnel"], r["policy"], r.get("controller", "—"),
+                     f"{r['successes']}/{r['trials']}{_ci_text(r.get('success_ci95'), pct=True)}",
                      _pct(r["collision_rate"]), _fmt(r["duration_s"], 2) + _ci_text(r.get("duration_ci95"), 2),
-                     _fmt(r["avg_speed_m_s"], 2), _fmt(r["max_speed_m_s"], 2),
+                     _fmt(r["avg_speed_m_s"], 2), _fmt(r["max_speed_m_s"], 2), _fmt(r.get("tracking_rmse_m"), 3),
                      _fmt(r.get("max_tracking_error_m"), 3), _fmt(r.get("min_clearance_in_tunnel_m"), 3),
                      r["failures"] or "—"])
-    return _table(["tunnel", "policy", "success [95 % CI]", "collisions", "duration [s] [95 % CI]", "avg speed [m/s]",
-                   "max speed [m/s]", "max tracking error [m]", "min clearance in the tunnel [m]", "failure reasons"],
-                  body)
+    return _table(["tunnel", "policy", "controller", "success [95 % CI]", "collisions", "duration [s] [95 % CI]",
+                   "avg speed [m/s]", "max speed [m/s]", "tracking RMSE [m]", "max tracking error [m]",
+                   "min clearance in the tunnel [m]", "failure reasons"], body)
 
 
 def provenance() -> dict:
@@ -236,7 +237,9 @@ def markdown(summaries: Mapping[str, Mapping], meta: Mapping[str, Any], figures:
     if "ablation" in summaries:
         out += ["## Ablation", "",
                 "Per tunnel and seed: adaptive speed (DAPCF) vs fixed 0.3 / 0.6 / 1.0 / 1.5 m/s (MDNMPC + INDI); "
-                "`no-indi` = adaptive speed with the MDNMPC alone; `se3-baseline` = RotorPy's SE3 geometric "
+                "`no-indi` = adaptive speed with the MDNMPC alone; `mdnmpc-integral`, `se3-tuned`, `se3-integral` and "
+                "`pid-cascade` = adaptive speed with that baseline controller (`fly --controller`, on the state "
+                "estimate, tuned gains of configs/controllers/); `se3-baseline` = RotorPy's SE3 geometric "
                 "controller (default gains, true state) flying the adaptive flight's reference in our simulator. "
                 "Duration and speed over the successful flights.", "",
                 md_ablation(summaries["ablation"]), ""] + fig("ablation", "ablation")

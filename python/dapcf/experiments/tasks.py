@@ -102,7 +102,7 @@ def _merge(base: Mapping, over: Mapping) -> dict:
 def _flight_config(spec: Mapping[str, Any], tunnel: Optional[str] = None):
     from ..fly import FlightConfig
 
-    return FlightConfig(tunnel=tunnel, controller=spec["controller"], speed_policy=spec.get("speed_policy", "adaptive"),
+    return FlightConfig(tunnel=tunnel, tunnel_file=spec.get("tunnel_file"), controller=spec["controller"], speed_policy=spec.get("speed_policy", "adaptive"),
                         v_fixed_m_s=spec.get("v_fixed_m_s"), seed=int(spec["seed"]),
                         params=dict(spec.get("params", {})))
 

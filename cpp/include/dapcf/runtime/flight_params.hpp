@@ -9,6 +9,8 @@
 #include "dapcf/control/geometric_controller.hpp"
 #include "dapcf/control/indi_rate_loop.hpp"
 #include "dapcf/control/mdnmpc.hpp"
+#include "dapcf/control/pid_cascade.hpp"
+#include "dapcf/control/position_integrator.hpp"
 #include "dapcf/estimation/dual_loop_observer.hpp"
 #include "dapcf/planning/disturbance_aware_planner.hpp"
 #include "dapcf/planning/occupancy_map.hpp"
@@ -20,7 +22,11 @@
 
 namespace dapcf {
 
-enum class ControllerKind { kMdnmpcIndi = 0, kMdnmpc = 1 };
+// DAPCF (MDNMPC + INDI) and the ablation's baselines, all on the same state estimate:
+// the paper's MDNMPC without INDI, with an integral term, the SE3 geometric law (with and
+// without an integral term) and a PX4-structured PID cascade; none of the baselines uses INDI
+// or the disturbance estimate.
+enum class ControllerKind { kMdnmpcIndi = 0, kMdnmpc = 1, kMdnmpcIntegral = 2, kSe3 = 3, kSe3Integral = 4, kPidCascade = 5 };
 enum class SpeedPolicy { kAdaptive = 0, kFixed = 1 };
 
 struct LoopRates {
@@ -74,6 +80,10 @@ struct FlightParams {
   IndiParams indi;
   MdnmpcParams mpc;
   GeometricControllerParams fallback;
+  // The baselines' own gains (the tuned ones: configs/controllers/*.yaml).
+  GeometricControllerParams se3;
+  PidCascadeParams pid;
+  PositionIntegratorParams integrator;
   EmergencyDescentParams emergency;
   SpeedSchedulerParams speed;
   // Flight overrides of the components' defaults (the measurements: docs/runtime.md, "Flown
@@ -110,7 +120,7 @@ struct FlightParams {
   // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
   template <class V>
   static void describe(V& v) {
-    v.field("controller", &FlightParams::controller, "mdnmpc_indi (full DAPCF) or mdnmpc (the paper's baseline)");
+    v.field("controller", &FlightParams::controller, "mdnmpc_indi (full DAPCF), mdnmpc (the paper's baseline), mdnmpc_integral, se3, se3_integral or pid_cascade (baselines)");
     v.field("speed_policy", &FlightParams::speed_policy, "adaptive (disturbance-aware v_max) or fixed");
     v.field("fixed_speed_m_s", &FlightParams::fixed_speed_m_s, "v_max of the fixed speed policy, m/s");
     v.field("clock", &FlightParams::clock, "lockstep (simulated time, reproducible) or realtime (wall clock)");
@@ -123,6 +133,9 @@ struct FlightParams {
     v.field("indi", &FlightParams::indi, "inner INDI rate loop");
     v.field("mpc", &FlightParams::mpc, "MDNMPC");
     v.field("fallback", &FlightParams::fallback, "geometric fallback controller");
+    v.field("se3", &FlightParams::se3, "SE3 baseline controller (se3, se3_integral)");
+    v.field("pid", &FlightParams::pid, "PX4-structured PID cascade baseline (pid_cascade)");
+    v.field("integrator", &FlightParams::integrator, "integral action on the position error (se3_integral, mdnmpc_integral)");
     v.field("emergency", &FlightParams::emergency, "emergency descent law (no odometry)");
     v.field("speed", &FlightParams::speed, "disturbance risk function (speed scheduler)");
     v.field("planner", &FlightParams::planner, "Flight overrides of the components' defaults (the measurements: docs/runtime.md, \"Flown defaults\"): A* detours bounded to 1 m (the search otherwise expands the mapped tunnel behind the vehicle while the goal lies beyond the map) ...");

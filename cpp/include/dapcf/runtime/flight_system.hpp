@@ -29,6 +29,7 @@ namespace dapcf {
 struct FlightChannels;
 struct FlightLoopState;
 struct ChannelContext;
+struct RateMsg;
 
 class FlightSystem {
  public:
@@ -71,6 +72,9 @@ class FlightSystem {
   void vehicleStep(double t);
   void innerStep(double t);
   void mpcStep(double t);
+  void buildControllers();
+  void baselineStep(double t, const VehicleState& state, const FlatOutput& ref, RateMsg* msg);
+  DisturbanceEstimate integralForce(double t, const VehicleState& state, const FlatOutput& ref);
   void riskStep(double t);
   void supervisorStep(double t);
   void plannerStep(double t);
