@@ -8,8 +8,9 @@ of configs/controllers' defaults, scaled as a whole so its axes keep their ratio
      tunnels and seeds; keep the best (objective below), then move to the next group;
   3. repeat for --passes passes (a pass changing nothing ends the search).
 
-Objective, lexicographic: most successful flights, then the lowest mean tracking RMSE over them
-(fewest failures first, so a fast-but-crashing gain never wins on error). Ties keep the
+Objective, lexicographic: most successful flights, then the lowest mean tracking RMSE over all
+the flights (a failed flight with its RMSE up to the failure), so a crashing gain never wins on
+error and the search still moves while nothing succeeds. Ties keep the
 incumbent. Tuning flies seeds from --seed (default 1000) on: disjoint from the evaluation seeds
 of `python -m dapcf.experiments` (0 …), so the tuned gains are not fitted to the evaluation.
 Every flight is lockstep and bit-reproducible, so the same command gives the same gains.
@@ -95,10 +96,12 @@ def _specs(controller: str, params: Mapping, tunnels: Sequence[str], seeds: Sequ
 
 
 def objective(results: Sequence[Mapping]) -> tuple:
-    """(successes, mean RMSE over them); larger successes, then smaller RMSE, is better."""
-    ok = [r["metrics"] for r in results if r["metrics"]["success"]]
-    rmse = [m["tracking_rmse_m"] for m in ok if m.get("tracking_rmse_m") is not None]
-    return len(ok), (sum(rmse) / len(rmse)) if rmse else math.inf
+    """(successes, mean tracking RMSE over every flight); more successes, then a smaller RMSE, is
+    better. Failed flights count with their RMSE up to the failure, so the search still has a
+    gradient while no candidate succeeds."""
+    ms = [r["metrics"] for r in results]
+    rmse = [m["tracking_rmse_m"] for m in ms if m.get("tracking_rmse_m") is not None]
+    return sum(bool(m["success"]) for m in ms), (sum(rmse) / len(rmse)) if rmse else math.inf
 
 
 def better(a: tuple, b: tuple) -> bool:

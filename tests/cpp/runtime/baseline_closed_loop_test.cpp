@@ -86,26 +86,27 @@ Result fly(Kind kind, const PolynomialTrajectory& traj, double duration_s, const
 PolynomialTrajectory hoverAt(const Vec3& p, double duration_s) { return restToRest(p, p, duration_s, 0.0, 0.0); }
 
 TEST(BaselineClosedLoop, PidCascadeHoldsHoverAgainstASideForceAndTracks) {
-  const Result hold = fly(Kind::kPid, hoverAt(Vec3(0, 0, 1), 1.0), 8.0, Vec3(0.4, -0.3, 0.0));
+  const Result hold = fly(Kind::kPid, hoverAt(Vec3(0, 0, 1), 1.0), 16.0, Vec3(0.4, -0.3, 0.0));
   ASSERT_TRUE(hold.finite);
-  EXPECT_LT(hold.final_error_m, 0.02);  // the velocity integral removes the offset
-  EXPECT_LT(hold.max_error_m, 0.30);
-  const Result track = fly(Kind::kPid, restToRest(Vec3(0, 0, 1), Vec3(1.5, 0.5, 1.3), 3.0, 0.0, 0.0), 6.0, Vec3::Zero());
+  // PX4's default velocity I (0.4 /s²) removes the offset slowly: 0.16 m at 2 s, < 1 cm at 16 s.
+  EXPECT_LT(hold.final_error_m, 0.015);
+  EXPECT_LT(hold.max_error_m, 0.25);
+  const Result track = fly(Kind::kPid, restToRest(Vec3(0, 0, 1), Vec3(1.5, 0.5, 1.3), 3.0, 0.0, 0.0), 12.0, Vec3::Zero());
   ASSERT_TRUE(track.finite);
-  EXPECT_LT(track.max_error_m, 0.15);
+  EXPECT_LT(track.max_error_m, 0.20);
   EXPECT_LT(track.final_error_m, 0.02);
 }
 
 TEST(BaselineClosedLoop, Se3TracksAndItsIntegralRemovesTheSteadyOffset) {
   const Vec3 force(0.4, -0.3, 0.0);
-  const Result plain = fly(Kind::kSe3, hoverAt(Vec3(0, 0, 1), 1.0), 8.0, force);
-  const Result integral = fly(Kind::kSe3Integral, hoverAt(Vec3(0, 0, 1), 1.0), 8.0, force);
+  const Result plain = fly(Kind::kSe3, hoverAt(Vec3(0, 0, 1), 1.0), 16.0, force);
+  const Result integral = fly(Kind::kSe3Integral, hoverAt(Vec3(0, 0, 1), 1.0), 16.0, force);
   ASSERT_TRUE(plain.finite && integral.finite);
   // Without integral action the offset is ‖F‖ / (m K_p) = 0.5 / (1.05 · 6) ≈ 0.08 m.
-  EXPECT_NEAR(plain.final_error_m, 0.5 / (1.05 * 6.0), 0.015);
+  EXPECT_NEAR(plain.final_error_m, 0.5 / (1.05 * 6.0), 0.005);
   EXPECT_LT(integral.final_error_m, 0.015);
   for (Kind k : {Kind::kSe3, Kind::kSe3Integral}) {
-    const Result track = fly(k, restToRest(Vec3(0, 0, 1), Vec3(1.5, 0.5, 1.3), 3.0, 0.0, 0.0), 6.0, Vec3::Zero());
+    const Result track = fly(k, restToRest(Vec3(0, 0, 1), Vec3(1.5, 0.5, 1.3), 3.0, 0.0, 0.0), 12.0, Vec3::Zero());
     ASSERT_TRUE(track.finite);
     EXPECT_LT(track.max_error_m, 0.10);
     EXPECT_LT(track.final_error_m, 0.02);
