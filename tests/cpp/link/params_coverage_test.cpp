@@ -59,6 +59,8 @@ TEST(ParamsCoverage, EveryDescribedStructIsCovered) {
   DAPCF_COVERED(MdnmpcParams);
   DAPCF_COVERED(MpcParams);
   DAPCF_COVERED(GeometricControllerParams);
+  DAPCF_COVERED(PidCascadeParams);
+  DAPCF_COVERED(PositionIntegratorParams);
   DAPCF_COVERED(EmergencyDescentParams);
   DAPCF_COVERED(SpeedSchedulerParams);
   DAPCF_COVERED(PlannerParams);
