@@ -306,3 +306,11 @@ def main(argv: Optional[list] = None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+def merge_nested(base: Mapping[str, Any], over: Optional[Mapping[str, Any]]) -> dict:
+    """``over`` on top of ``base``, nested mappings merged key by key (``over`` wins)."""
+    out = dict(base)
+    for k, v in (over or {}).items():
+        out[k] = merge_nested(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
+    return out

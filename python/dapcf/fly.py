@@ -29,7 +29,13 @@ from .vehicles import DEFAULT_VEHICLE, load_vehicle
 
 SUMMARY_KEYS = ("success", "collided", "reached_goal", "duration_s", "avg_speed_m_s", "max_speed_m_s",
                 "avg_disturbance", "min_clearance_m", "tracking_rmse_m", "deadline_misses", "realtime_factor")
-CONTROLLERS = {"mdnmpc-indi": ControllerKind.mdnmpc_indi, "mdnmpc": ControllerKind.mdnmpc}
+# DAPCF and the ablation's baselines (docs/baselines.md, "Baselines"). The baselines fly the same
+# references on the same state estimate, without INDI or the disturbance estimate. A baseline's
+# tuned gains live in configs/controllers/<name>.yaml (with the command that produced them),
+# merged under the flight's own params.
+CONTROLLERS = {"mdnmpc-indi": ControllerKind.mdnmpc_indi, "mdnmpc": ControllerKind.mdnmpc,
+               "mdnmpc-integral": ControllerKind.mdnmpc_integral, "se3-tuned": ControllerKind.se3,
+               "se3-integral": ControllerKind.se3_integral, "pid-cascade": ControllerKind.pid_cascade}
 SOLVERS = ("rti", "ipopt")
 LINK_MODES = ("rotor", "attitude")
 POLICIES = {"adaptive": SpeedPolicy.adaptive, "fixed": SpeedPolicy.fixed}
@@ -76,12 +82,14 @@ class FlightConfig:
     link_mode: str = "rotor"          # --connect: rotor (Lua script) or attitude (stock firmware)
 
     def flight_params(self) -> FlightParams:
-        # The realisation profile is the base of the plant's spreads; params may override fields.
-        profile = {"sim": {"simulator": {"realisation": realisations.profile_fields(self.realisation)}}}
-        base = config.build(FlightParams, realisations.merge(profile, self.params), path="params")
-        base.vehicle = load_vehicle(self.vehicle)
         if self.controller not in CONTROLLERS:
             raise ConfigError(f"controller: must be one of {', '.join(CONTROLLERS)}, got {self.controller!r}")
+        # Layers, later wins: the realisation profile (the plant's spreads), the controller's tuned
+        # gains, then the mission's own params.
+        profile = {"sim": {"simulator": {"realisation": realisations.profile_fields(self.realisation)}}}
+        layered = merge_params(merge_params(profile, controller_gains(self.controller)), self.params)
+        base = config.build(FlightParams, layered, path="params")
+        base.vehicle = load_vehicle(self.vehicle)
         if self.solver not in SOLVERS:
             raise ConfigError(f"solver: must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
         if self.speed_policy not in POLICIES:
@@ -111,6 +119,24 @@ class FlightConfig:
     @property
     def world_name(self) -> str:
         return Path(self.tunnel_file).stem if self.tunnel_file else (self.tunnel or "sloped")
+
+
+def controller_gains_file(controller: str) -> Path:
+    return config.CONFIG_DIR / "controllers" / f"{controller}.yaml"
+
+
+def controller_gains(controller: str) -> dict:
+    """The ``params`` of configs/controllers/<controller>.yaml (tuned baseline gains), or {}."""
+    path = controller_gains_file(controller)
+    if not path.exists():
+        return {}
+    data = config.load_yaml(path)
+    if set(data) - {"params"} or not isinstance(data.get("params", {}), dict):
+        raise ConfigError(f"{path}: must hold only a 'params' mapping")
+    return dict(data.get("params") or {})
+
+
+merge_params = config.merge_nested  # mission params on top of tuned gains
 
 
 @dataclass
@@ -368,7 +394,8 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
     ap.add_argument("--vehicle", metavar="FILE", help=f"vehicle YAML file or preset (default {DEFAULT_VEHICLE})")
     ap.add_argument("--speed-policy", choices=list(POLICIES), help="adaptive (DAPCF) or fixed speed")
     ap.add_argument("--v-fixed", type=float, metavar="M_S", help="speed of the fixed policy [m/s]")
-    ap.add_argument("--controller", choices=list(CONTROLLERS), help="mdnmpc-indi (full) or mdnmpc (baseline)")
+    ap.add_argument("--controller", choices=list(CONTROLLERS), help="mdnmpc-indi (full DAPCF); baselines: mdnmpc (the paper's), mdnmpc-integral, "
+                    "se3-tuned, se3-integral, pid-cascade")
     ap.add_argument("--solver", choices=SOLVERS, help="MDNMPC back end")
     ap.add_argument("--seed", type=int, help="random seed of the simulation (and of the drawn plant)")
     ap.add_argument("--realisation", metavar="PROFILE", help="how the simulated plant differs from the vehicle file: "

@@ -44,9 +44,4 @@ def drawn(vehicle: VehicleParams, profile: RealisationProfile, seed: int) -> dic
     return draw_realisation(vehicle, profile, int(seed))
 
 
-def merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict:
-    """Nested mapping ``over`` on top of ``base`` (``over`` wins field by field)."""
-    out = dict(base)
-    for k, v in over.items():
-        out[k] = merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
-    return out
+merge = config.merge_nested

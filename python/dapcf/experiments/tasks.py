@@ -22,6 +22,7 @@ from typing import Any, Mapping, Optional
 
 import numpy as np
 
+from ..config import merge_nested as _merge
 from ..realisations import DEFAULT_REALISATION
 
 SCENES = {"hover": "wall-room", "circle": "circle-room", "lemniscate": "lemniscate-room"}
@@ -93,18 +94,12 @@ def tracking_metrics(tel: Mapping[str, np.ndarray], t0: float, t1: float) -> dic
     }
 
 
-def _merge(base: Mapping, over: Mapping) -> dict:
-    """Nested mapping ``over`` on top of ``base``."""
-    out = dict(base)
-    for k, v in over.items():
-        out[k] = _merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
-    return out
 
 
 def _flight_config(spec: Mapping[str, Any], tunnel: Optional[str] = None):
     from ..fly import FlightConfig
 
-    return FlightConfig(tunnel=tunnel, controller=spec["controller"], speed_policy=spec.get("speed_policy", "adaptive"),
+    return FlightConfig(tunnel=tunnel, tunnel_file=spec.get("tunnel_file"), controller=spec["controller"], speed_policy=spec.get("speed_policy", "adaptive"),
                         v_fixed_m_s=spec.get("v_fixed_m_s"), seed=int(spec["seed"]),
                         realisation=spec.get("realisation", DEFAULT_REALISATION), params=dict(spec.get("params", {})))
 
