@@ -251,16 +251,21 @@ DAPCF_BINDING(50, planning) {
       .def_readonly("t_s", &SpeedLimit::t_s)
       .def_readonly("v_max_m_s", &SpeedLimit::v_max_m_s)
       .def_readonly("changed", &SpeedLimit::changed);
-  py::class_<SpeedScheduler>(m, "SpeedScheduler", "v_max = clamp(v_nom - alpha_v d_p, v_min, v_nom)")
+  py::class_<SpeedContext>(m, "SpeedContext", "inputs of the speed limit's optional terms (NaN: unknown)")
+      .def(py::init<>())
+      .def_readwrite("clearance_m", &SpeedContext::clearance_m)
+      .def_readwrite("free_ahead_m", &SpeedContext::free_ahead_m)
+      .def_readwrite("degenerate", &SpeedContext::degenerate);
+  py::class_<SpeedScheduler>(m, "SpeedScheduler", "v_max = clamp(v_nom - alpha_v d_p, v_min, v_nom), optional terms")
       .def(py::init<const SpeedSchedulerParams&>(), py::arg("params") = SpeedSchedulerParams())
-      .def("limit", &SpeedScheduler::limit, py::arg("peak_intensity"))
+      .def("limit", &SpeedScheduler::limit, py::arg("peak_intensity"), py::arg("context") = SpeedContext())
       .def("step",
-           [](SpeedScheduler& s, double t, double d) {
+           [](SpeedScheduler& s, double t, double d, const SpeedContext& c) {
              SpeedLimit out;
-             const Status st = s.step(t, d, &out);
+             const Status st = s.step(t, d, &out, c);
              return py::make_tuple(st, out);
            },
-           py::arg("t_s"), py::arg("peak_intensity"))
+           py::arg("t_s"), py::arg("peak_intensity"), py::arg("context") = SpeedContext())
       .def("commit", &SpeedScheduler::commit, py::arg("v_max_m_s"))
       .def_property_readonly("committed", &SpeedScheduler::committed);
 
