@@ -14,31 +14,47 @@ topic                      schema                      content
 /planner/path              foxglove.SceneUpdate        each planned trajectory and its via points
 /map/points                foxglove.PointCloud         occupied OctoMap voxels (every second)
 /world/scene               foxglove.SceneUpdate        the tunnel or room (walls, boxes)
+/tf                        foxglove.FrameTransform     world → body at every telemetry sample (the true
+                                                       pose in simulation, else the estimate)
+/vehicle/body              foxglove.SceneUpdate        the collision cylinder and a heading arrow in
+                                                       the ``body`` frame (frame-locked: it moves with
+                                                       /tf, so Foxglove's 3-D panel shows the vehicle)
 /supervisor/events         foxglove.Log                mission transitions, watchdogs, planner events
 /link/stats                JSON (dapcf.LinkStats)      MAVLink link (--connect): rates, loss, round
                                                        trip, rejected packets; link events in
                                                        /supervisor/events (name "link")
 =========================  ==========================  =============================================
 
-Chunks are small and the file is flushed at every drain, so a crash loses at most the last
-drain period (0.5 s of wall time by default).
+Each drain (every 0.5 s of wall time by default) writes every topic and then flushes, which
+closes the open chunk: a killed flight (``kill -9``) loses at most what was recorded since the
+last drain, on every topic. ``read_topics`` and ``iter_messages`` read such a cut log up to the
+damage, and ``python -m dapcf.flightlog recover LOG.mcap`` rewrites it as a complete MCAP file
+(indexes and summary), so that any MCAP reader opens it.
+
+Numbers the flight did not have (no ground truth on a real vehicle, no MPC solve in a step) are
+JSON ``null``; the telemetry schema says so (``"type": ["number", "null"]``).
 """
 from __future__ import annotations
 
 import json
 import math
 import os
+import struct
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Optional
 
 import numpy as np
 
 import foxglove
-from foxglove.channels import LogChannel, PointCloudChannel, PoseInFrameChannel, SceneUpdateChannel
+from foxglove.channels import (FrameTransformChannel, LogChannel, PointCloudChannel, PoseInFrameChannel,
+                               SceneUpdateChannel)
 from foxglove.mcap import MCAPWriteOptions
 from foxglove.messages import (
     Color,
+    ArrowPrimitive,
     CubePrimitive,
+    CylinderPrimitive,
+    FrameTransform,
     LinePrimitive,
     LinePrimitiveLineType,
     Log,
@@ -58,24 +74,26 @@ from foxglove.messages import (
 )
 
 FRAME = "world"
+BODY_FRAME = "body"
 TOPICS = ("/vehicle/pose", "/vehicle/pose_estimate", "/reference/pose", "/telemetry", "/planner/path",
-          "/map/points", "/world/scene", "/supervisor/events")
+          "/map/points", "/world/scene", "/supervisor/events", "/tf", "/vehicle/body")
 LINK_TOPICS = ("/link/stats",)  # flights over MAVLink (--connect) only
 
-_VEC = {"type": "array", "items": {"type": "number"}}
+_NUM = {"type": ["number", "null"]}  # null: the flight did not have this number (NaN)
+_VEC = {"type": "array", "items": _NUM}
 TELEMETRY_SCHEMA = {
     "title": "dapcf.Telemetry",
     "type": "object",
     "properties": {
         "phase": {"type": "string"},
-        "speed_m_s": {"type": "number"}, "v_max_m_s": {"type": "number"},
-        "disturbance": {"type": "number"}, "disturbance_peak": {"type": "number"},
+        "speed_m_s": _NUM, "v_max_m_s": _NUM,
+        "disturbance": _NUM, "disturbance_peak": _NUM,
         "velocity_W": _VEC, "velocity_ref_W": _VEC,
         "f_hat_W": _VEC, "tau_hat_B": _VEC, "f_true_W": _VEC, "tau_true_B": _VEC,
-        "thrust_cmd_N": _VEC, "rpm_cmd": _VEC, "w_des_B": _VEC, "collective_N": {"type": "number"},
-        "mpc_solve_ms": {"type": "number"}, "mpc_status": {"type": "integer"},
+        "thrust_cmd_N": _VEC, "rpm_cmd": _VEC, "w_des_B": _VEC, "collective_N": _NUM,
+        "mpc_solve_ms": _NUM, "mpc_status": {"type": "integer"},
         "mpc_iterations": {"type": "integer"}, "fallback_controller": {"type": "boolean"},
-        "clearance_m": {"type": "number"}, "tracking_error_m": {"type": "number"},
+        "clearance_m": _NUM, "tracking_error_m": _NUM,
     },
 }
 
@@ -100,7 +118,6 @@ class FlightLog:
 
     def __init__(self, path: os.PathLike | str, phase_names: Mapping[int, str]):
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         self._phases = dict(phase_names)
         self._ctx = foxglove.Context()
         self._writer = foxglove.open_mcap(str(self.path), allow_overwrite=True, context=self._ctx,
@@ -117,6 +134,8 @@ class FlightLog:
         self._map = PointCloudChannel("/map/points", context=c)
         self._scene = SceneUpdateChannel("/world/scene", context=c)
         self._events = LogChannel("/supervisor/events", context=c)
+        self._tf = FrameTransformChannel("/tf", context=c)
+        self._body = SceneUpdateChannel("/vehicle/body", context=c)
         self._link = None
         self._plan_id = 0
         self.closed = False
@@ -178,6 +197,12 @@ class FlightLog:
                 self._pose_est.log(PoseInFrame(timestamp=ts, frame_id=FRAME,
                                                pose=_pose(p_est[i], q_est[i] if q_est_ok[i] else identity)),
                                    log_time=ns)
+            if truth[i] or est_ok[i]:  # world → body: the truth where there is one, else the estimate
+                p, q, q_ok = (p_true[i], q_true[i], q_true_ok[i]) if truth[i] else (p_est[i], q_est[i], q_est_ok[i])
+                q = q if q_ok else identity
+                self._tf.log(FrameTransform(timestamp=ts, parent_frame_id=FRAME, child_frame_id=BODY_FRAME,
+                                            translation=Vector3(x=p[0], y=p[1], z=p[2]),
+                                            rotation=Quaternion(w=q[0], x=q[1], y=q[2], z=q[3])), log_time=ns)
             if ref_ok[i]:
                 self._ref.log(PoseInFrame(timestamp=ts, frame_id=FRAME, pose=_pose(p_ref[i], identity)), log_time=ns)
             msg = {"phase": phases[i]}
@@ -186,6 +211,19 @@ class FlightLog:
             msg.update({"mpc_status": status[i], "mpc_iterations": iterations[i], "fallback_controller": fallback[i],
                         "clearance_m": clearance[i], "tracking_error_m": tracking[i]})
             self._telemetry.log(json.dumps(msg).encode(), log_time=ns)
+
+    def write_vehicle(self, vehicle, t: float = 0.0) -> None:
+        """The vehicle's collision cylinder (VehicleParams.collision_radius_m / _height_m) and an
+        arrow along body x, frame-locked to ``body`` so that they follow /tf."""
+        r, h = float(vehicle.collision_radius_m), float(vehicle.collision_height_m)
+        identity = np.array([1.0, 0.0, 0.0, 0.0])
+        body = CylinderPrimitive(pose=_pose(np.zeros(3), identity), size=Vector3(x=2 * r, y=2 * r, z=h),
+                                 bottom_scale=1.0, top_scale=1.0, color=Color(r=0.2, g=0.4, b=0.9, a=0.5))
+        heading = ArrowPrimitive(pose=_pose(np.zeros(3), identity), shaft_length=0.8 * r, shaft_diameter=0.02,
+                                 head_length=0.2 * r, head_diameter=0.05, color=Color(r=0.9, g=0.2, b=0.2, a=1.0))
+        entity = SceneEntity(timestamp=_ts(t), frame_id=BODY_FRAME, id="vehicle", frame_locked=True,
+                             cylinders=[body], arrows=[heading])
+        self._body.log(SceneUpdate(entities=[entity]), log_time=_ns(t))
 
     def write_events(self, events) -> None:
         for t, source, text in events:
@@ -229,31 +267,10 @@ class FlightLog:
 
     def write_scene(self, world, t: float = 0.0) -> None:
         """The world as line outlines (tunnel cross-sections and rails) plus its boxes."""
-        lines = []
-        if world.has_tunnel:
-            L = world.tunnel_length
-            s_grid = np.linspace(0.0, L, max(2, int(L / 0.1) + 1))
-            rails = {k: [] for k in range(4)}
-            for s in s_grid:
-                c = np.asarray(world.centerline_point(s))
-                tan = np.asarray(world.centerline_tangent(s))
-                w, h = world.cross_section_size(s)
-                left = np.cross([0.0, 0.0, 1.0], tan)
-                left /= np.linalg.norm(left)
-                up = np.cross(tan, left)
-                corners = [c + 0.5 * w * left - 0.5 * h * up, c - 0.5 * w * left - 0.5 * h * up,
-                           c - 0.5 * w * left + 0.5 * h * up, c + 0.5 * w * left + 0.5 * h * up]
-                for k, q in enumerate(corners):
-                    rails[k].append(q)
-                if abs(s % 0.5) < 0.05 or s in (0.0, L):
-                    ring = corners + [corners[0]]
-                    lines.append(LinePrimitive(type=LinePrimitiveLineType.LineStrip, thickness=0.01,
-                                               points=[Point3(x=float(q[0]), y=float(q[1]), z=float(q[2])) for q in ring],
-                                               color=Color(r=0.6, g=0.6, b=0.7, a=1.0)))
-            for k in range(4):
-                lines.append(LinePrimitive(type=LinePrimitiveLineType.LineStrip, thickness=0.01,
-                                           points=[Point3(x=float(q[0]), y=float(q[1]), z=float(q[2])) for q in rails[k]],
-                                           color=Color(r=0.6, g=0.6, b=0.7, a=1.0)))
+        grey = Color(r=0.6, g=0.6, b=0.7, a=1.0)
+        lines = [LinePrimitive(type=LinePrimitiveLineType.LineStrip, thickness=0.01, color=grey,
+                               points=[Point3(x=float(q[0]), y=float(q[1]), z=float(q[2])) for q in line])
+                 for line in tunnel_outline(world)]
         cubes = []
         for b in world.boxes:
             lo, hi = np.asarray(b.min_m), np.asarray(b.max_m)
@@ -273,13 +290,142 @@ class FlightLog:
             self.closed = True
 
 
-def read_topics(path: os.PathLike | str) -> dict[str, int]:
-    """Message count per topic, read back with the ``mcap`` reader (tests, README)."""
-    from mcap.reader import make_reader
+def tunnel_outline(world) -> list[list[np.ndarray]]:
+    """A tunnel as line strips: its cross-section rectangle every 0.5 m (and at both ends) and the
+    four rails along its corners; no lines for a world without a tunnel."""
+    if not world.has_tunnel:
+        return []
+    L = world.tunnel_length
+    rails: list[list[np.ndarray]] = [[] for _ in range(4)]
+    rings = []
+    for s in np.linspace(0.0, L, max(2, int(L / 0.1) + 1)):
+        c = np.asarray(world.centerline_point(s))
+        tan = np.asarray(world.centerline_tangent(s))
+        w, h = world.cross_section_size(s)
+        left = np.cross([0.0, 0.0, 1.0], tan)
+        left /= np.linalg.norm(left)
+        up = np.cross(tan, left)
+        corners = [c + 0.5 * w * left - 0.5 * h * up, c - 0.5 * w * left - 0.5 * h * up,
+                   c - 0.5 * w * left + 0.5 * h * up, c + 0.5 * w * left + 0.5 * h * up]
+        for k, q in enumerate(corners):
+            rails[k].append(q)
+        if abs(s % 0.5) < 0.05 or s in (0.0, L):
+            rings.append(corners + [corners[0]])
+    return rings + rails
 
-    counts: dict[str, int] = {}
+
+class LogContents:
+    """What a (possibly cut) log holds, in file order: schemas, channels, messages, metadata."""
+
+    def __init__(self):
+        self.header = None
+        self.schemas: dict[int, Any] = {}
+        self.channels: dict[int, Any] = {}
+        self.messages: list = []      # mcap.records.Message, file order
+        self.metadata: list = []      # mcap.records.Metadata
+        self.complete = False         # the footer was reached
+        self.damage: Optional[str] = None  # why reading stopped early
+
+    def topic(self, message) -> str:
+        return self.channels[message.channel_id].topic
+
+
+def read_log(path: os.PathLike | str) -> LogContents:
+    """Every record of ``path`` up to its end or its first damaged record (a flight killed while
+    writing leaves a chunk half written and no summary): a cut log reads as what it holds."""
+    from mcap import records as R
+    from mcap.exceptions import McapError
+    from mcap.stream_reader import StreamReader
+
+    out = LogContents()
     with open(path, "rb") as f:
-        reader = make_reader(f)
-        for _schema, channel, _message in reader.iter_messages():
-            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+        try:
+            for rec in StreamReader(f, validate_crcs=True).records:
+                if isinstance(rec, R.Header):
+                    out.header = rec
+                elif isinstance(rec, R.Schema):
+                    out.schemas[rec.id] = rec
+                elif isinstance(rec, R.Channel):
+                    out.channels[rec.id] = rec
+                elif isinstance(rec, R.Message):
+                    if rec.channel_id in out.channels:
+                        out.messages.append(rec)
+                elif isinstance(rec, R.Metadata):
+                    out.metadata.append(rec)
+                elif isinstance(rec, R.Footer):
+                    out.complete = True
+        except (McapError, ValueError, EOFError, OSError, struct.error, UnicodeDecodeError) as e:
+            out.damage = f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
+    return out
+
+
+def read_topics(path: os.PathLike | str) -> dict[str, int]:
+    """Message count per topic (tests, README); a cut log gives the counts of what it holds."""
+    counts: dict[str, int] = {}
+    log = read_log(path)
+    for m in log.messages:
+        t = log.topic(m)
+        counts[t] = counts.get(t, 0) + 1
     return counts
+
+
+def recover(path: os.PathLike | str, out: os.PathLike | str | None = None) -> dict:
+    """Rewrite a cut log as a complete MCAP file (chunks, indexes, summary): everything up to the
+    damage, messages in time order. ``out`` defaults to ``path`` itself (replaced atomically)."""
+    from mcap.writer import CompressionType, Writer
+
+    src = Path(path)
+    dst = Path(out) if out is not None else src
+    log = read_log(src)
+    if log.header is None:
+        raise ValueError(f"{src}: not an MCAP file (no header record)")
+    tmp = dst.with_name(dst.name + ".recovering")
+    with open(tmp, "wb") as f:
+        w = Writer(f, compression=CompressionType.ZSTD, chunk_size=256 * 1024)
+        w.start(profile=log.header.profile, library=log.header.library)
+        schema_ids = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in log.schemas.items()}
+        channel_ids = {cid: w.register_channel(c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0),
+                                               dict(c.metadata))
+                       for cid, c in log.channels.items()}
+        for m in sorted(log.messages, key=lambda m: m.log_time):
+            w.add_message(channel_ids[m.channel_id], m.log_time, m.data, m.publish_time, m.sequence)
+        for md in log.metadata:
+            w.add_metadata(md.name, dict(md.metadata))
+        w.finish()
+    os.replace(tmp, dst)
+    counts: dict[str, int] = {}
+    for m in log.messages:
+        counts[log.topic(m)] = counts.get(log.topic(m), 0) + 1
+    return {"path": str(dst), "was_complete": log.complete, "damage": log.damage, "messages": len(log.messages),
+            "topics": counts}
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    import argparse
+    import sys
+
+    ap = argparse.ArgumentParser(prog="python -m dapcf.flightlog",
+                                 description="Flight logs: list a log's topics, or recover one cut short.")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    tp = sub.add_parser("topics", help="message count per topic (a cut log: what it holds)")
+    tp.add_argument("log", metavar="LOG.mcap")
+    rp = sub.add_parser("recover", help="rewrite a log cut short (kill -9, crash) as a complete MCAP file")
+    rp.add_argument("log", metavar="LOG.mcap")
+    rp.add_argument("--out", metavar="FILE.mcap", help="write here instead of replacing LOG.mcap")
+    args = ap.parse_args(argv)
+    if not Path(args.log).is_file():
+        print(f"dapcf.flightlog: {args.log}: no such file", file=sys.stderr)
+        return 2
+    try:
+        if args.cmd == "topics":
+            print(json.dumps(read_topics(args.log), indent=1))
+        else:
+            print(json.dumps(recover(args.log, args.out)))
+    except (ValueError, OSError) as e:
+        print(f"dapcf.flightlog: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

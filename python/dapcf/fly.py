@@ -32,6 +32,7 @@ SUMMARY_KEYS = ("success", "collided", "reached_goal", "duration_s", "avg_speed_
 CONTROLLERS = {"mdnmpc-indi": ControllerKind.mdnmpc_indi, "mdnmpc": ControllerKind.mdnmpc}
 SOLVERS = ("rti", "ipopt")
 LINK_MODES = ("rotor", "attitude")
+LOG_FORMATS = ("mcap", "ros2")
 POLICIES = {"adaptive": SpeedPolicy.adaptive, "fixed": SpeedPolicy.fixed}
 PHASES = {int(v): k for k, v in MissionPhase.__members__.items()}
 
@@ -49,6 +50,7 @@ class MissionFile(pydantic.BaseModel):
     seed: Optional[pydantic.StrictInt] = None
     realtime: Optional[bool] = None
     log: Optional[str] = None
+    log_format: Optional[str] = None
     plot: Optional[str] = None
     params: Optional[dict[str, Any]] = None
 
@@ -66,6 +68,7 @@ class FlightConfig:
     seed: int = 0
     realtime: bool = False
     log: Optional[str] = None
+    log_format: str = "mcap"          # mcap (Foxglove schemas, dapcf.flightlog) or ros2 (a bag, dapcf.ros2log)
     plot: Optional[str] = None
     params: Mapping[str, Any] = field(default_factory=dict)
     connect: Optional[str] = None     # MAVLink vehicle (udp:127.0.0.1:PORT) instead of the built-in sim
@@ -193,12 +196,11 @@ def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float 
     log_path = None
     log = None
     if write_log:
-        from .flightlog import FlightLog
-
         log_path = Path(cfg.log) if cfg.log else default_log_path(cfg)
-        log = FlightLog(log_path, PHASES)
+        log = open_log(cfg.log_format, log_path)
         log.write_metadata("dapcf.provenance", provenance(cfg))
         log.write_scene(world)
+        log.write_vehicle(params.vehicle)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -328,7 +330,35 @@ def provenance(cfg: FlightConfig) -> dict:
 
 def default_log_path(cfg: FlightConfig) -> Path:
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    return Path("runs") / f"flight-{cfg.world_name}-seed{cfg.seed}-{stamp}.mcap"
+    suffix = "" if cfg.log_format == "ros2" else ".mcap"  # a ROS 2 bag is a folder
+    path = Path("runs") / f"flight-{cfg.world_name}-seed{cfg.seed}-{stamp}{suffix}"
+    path.parent.mkdir(parents=True, exist_ok=True)  # the default folder is ours to make
+    return path
+
+
+def check_log_path(path: Path, log_format: str) -> None:
+    """A log named by the user goes into a folder that exists (a typo must not create folders)."""
+    if log_format not in LOG_FORMATS:
+        raise ConfigError(f"log_format: must be one of {', '.join(LOG_FORMATS)}, got {log_format!r}")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise ConfigError(f"log: {parent}: no such directory (create it first)")
+    if log_format == "ros2" and path.exists():
+        raise ConfigError(f"log: {path}: exists; a ROS 2 bag is written into a new folder")
+    if log_format == "mcap" and path.is_dir():
+        raise ConfigError(f"log: {path}: is a directory")
+
+
+def open_log(log_format: str, path: Path):
+    """The flight's log writer: Foxglove MCAP (dapcf.flightlog) or a ROS 2 bag (dapcf.ros2log)."""
+    check_log_path(path, log_format)
+    if log_format == "ros2":
+        from .ros2log import Ros2Log
+
+        return Ros2Log(path, PHASES)
+    from .flightlog import FlightLog
+
+    return FlightLog(path, PHASES)
 
 
 def load_mission_file(path: str) -> dict:
@@ -356,7 +386,9 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
     ap.add_argument("--controller", choices=list(CONTROLLERS), help="mdnmpc-indi (full) or mdnmpc (baseline)")
     ap.add_argument("--solver", choices=SOLVERS, help="MDNMPC back end")
     ap.add_argument("--seed", type=int, help="random seed of the simulation")
-    ap.add_argument("--log", metavar="FILE.mcap", help="flight log (default runs/flight-*.mcap)")
+    ap.add_argument("--log", metavar="FILE.mcap", help="flight log (default runs/flight-*.mcap); its folder must exist")
+    ap.add_argument("--log-format", choices=LOG_FORMATS, help="mcap: Foxglove schemas (default); ros2: a ROS 2 bag "
+                    "folder (MCAP storage, CDR, standard message types; docs/ros2.md)")
     ap.add_argument("--plot", metavar="FILE.png", help="write the paper-style figure")
     ap.add_argument("--report", metavar="FILE.html", help="write the flight's web page from its log (dapcf.report)")
     ap.add_argument("--realtime", action="store_true", default=None, help="wall-clock loops instead of lockstep")
@@ -385,7 +417,7 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
     if args.tunnel_file:
         cfg.tunnel, cfg.tunnel_file = None, args.tunnel_file
     for name, attr in (("vehicle", "vehicle"), ("speed_policy", "speed_policy"), ("v_fixed", "v_fixed_m_s"),
-                       ("controller", "controller"), ("solver", "solver"), ("seed", "seed"), ("log", "log"),
+                       ("controller", "controller"), ("solver", "solver"), ("seed", "seed"), ("log", "log"), ("log_format", "log_format"),
                        ("plot", "plot"), ("realtime", "realtime"), ("connect", "connect"), ("key", "key"),
                        ("insecure", "insecure"), ("link_mode", "link_mode")):
         v = getattr(args, name)
@@ -424,6 +456,9 @@ def main(argv: Optional[list[str]] = None) -> int:
         if args.report:
             from .report import check_report_path, fly_report
             check_report_path(args.report)
+            if cfg.log_format != "mcap":
+                raise ConfigError("--report: the page is made from the Foxglove MCAP log; "
+                                  "use it with --log-format mcap")
         result = run_flight(cfg, progress=not args.json)
         if args.report:  # failed flights too: the page shows why
             fly_report(cfg, result, args.report)
