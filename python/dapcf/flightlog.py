@@ -25,10 +25,10 @@ topic                      schema                      content
                                                        /supervisor/events (name "link")
 =========================  ==========================  =============================================
 
-Each drain (every 0.5 s of wall time by default) writes every topic and then flushes, which
-closes the open chunk: a killed flight (``kill -9``) loses at most what was recorded since the
-last drain, on every topic. ``read_topics`` and ``iter_messages`` read such a cut log up to the
-damage, and ``python -m dapcf.flightlog recover LOG.mcap`` rewrites it as a complete MCAP file
+Each drain (every 0.25 s of wall time by default, fly.run_flight) writes every topic and then
+flushes, which closes the open chunk: a killed flight (``kill -9``) loses at most what was
+recorded since the last drain began (the period plus one drain's own time, under 0.5 s), on
+every topic. ``read_log`` and ``read_topics`` read such a cut log up to the damage, and ``python -m dapcf.flightlog recover LOG.mcap`` rewrites it as a complete MCAP file
 (indexes and summary), so that any MCAP reader opens it.
 
 Numbers the flight did not have (no ground truth on a real vehicle, no MPC solve in a step) are

@@ -141,7 +141,7 @@ def summary_dict(s) -> dict:
     return out
 
 
-def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float = 0.5, world=None,
+def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float = 0.25, world=None,
                trajectory=None, effects=(), write_log: bool = True) -> FlightResult:
     """Fly one mission (the tunnel of ``cfg``, or ``trajectory`` in ``world``) and write its log
     and figure.
