@@ -13,8 +13,15 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
-option(DAPCF_BUILD_TESTS "Build the gtest suites" ON)
-option(DAPCF_BUILD_BENCH "Build the Google Benchmark programs" ON)
+# colcon sets COLCON=1 in the environment of the builds it runs (colcon_core/command.py): a ROS 2
+# workspace builds the libraries and their CMake package, not our tests and benchmarks.
+if(DEFINED ENV{COLCON})
+  set(_dapcf_dev_default OFF)
+else()
+  set(_dapcf_dev_default ON)
+endif()
+option(DAPCF_BUILD_TESTS "Build the gtest suites" ${_dapcf_dev_default})
+option(DAPCF_BUILD_BENCH "Build the Google Benchmark programs" ${_dapcf_dev_default})
 option(DAPCF_BUILD_PYTHON "Build the pybind11 module dapcf._core" ${SKBUILD})
 # The flight code runs where it is built (the vehicle's computer or the simulation host), so it
 # is compiled for that CPU's vector units (AVX2 / AVX-512 with FMA here): Eigen's fixed-size
@@ -51,6 +58,9 @@ dapcf_layer(link DEPS runtime sim estimation control planning model core)
 
 include(cmake/DapcfVendors.cmake)
 include(cmake/DapcfMavlink.cmake)
+if(NOT SKBUILD)  # the wheel carries the Python module only
+  include(cmake/DapcfInstall.cmake)
+endif()
 
 # Test rigs shared by the benchmarks, the bindings and their tests (bench/*_rig.cpp): closed
 # loops with their own simple controllers that exist to measure a component, not to fly.
@@ -78,6 +88,13 @@ if(DAPCF_BUILD_TESTS)
       gtest_discover_tests(${test_name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
     endforeach()
   endforeach()
+  if(NOT SKBUILD)
+    # A downstream project finds the installed package and links it (tests/cmake/downstream).
+    add_test(NAME cmake_package_downstream
+             COMMAND ${CMAKE_COMMAND} -DDAPCF_BUILD_DIR=${CMAKE_BINARY_DIR} -DDAPCF_SOURCE_DIR=${PROJECT_SOURCE_DIR}
+                     -DDAPCF_CXX_COMPILER=${CMAKE_CXX_COMPILER} -P ${PROJECT_SOURCE_DIR}/tests/cmake/downstream_test.cmake)
+    set_tests_properties(cmake_package_downstream PROPERTIES TIMEOUT 300)
+  endif()
 endif()
 
 if(DAPCF_BUILD_BENCH)

@@ -33,7 +33,8 @@ target_include_directories(dapcf_mavlink SYSTEM INTERFACE ${DAPCF_MAVLINK_DIR})
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 
 add_dependencies(dapcf_link dapcf_mavlink_generate)
-dapcf_vendor(dapcf_link LIBS dapcf_mavlink OpenSSL::Crypto)
+# The generated headers are needed only to build the link layer, not by its users.
+dapcf_vendor(dapcf_link LIBS $<BUILD_INTERFACE:dapcf_mavlink> OpenSSL::Crypto)
 
 # No MAVLink header in a public header (DESIGN §3): such an include fails the configure.
 file(GLOB_RECURSE _dapcf_public_headers CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cpp/include/*.hpp)

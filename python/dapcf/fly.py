@@ -244,7 +244,10 @@ def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float 
             vlink.stop()
         if log is not None:
             log.close()
-        if bar is not None:
+        if bar is not None:  # the bar counts against the timeout; a flight that ended is 100 % done
+            if bar.n > 0:
+                bar.total = bar.n
+                bar.refresh()
             bar.close()
     tel = fs.telemetry_history()
     summary = summary_dict(s)

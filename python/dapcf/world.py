@@ -113,8 +113,9 @@ def show(world: World, out: str, speed: float = 0.0, vehicle=None) -> dict:
     fig, axes = plt.subplots(2, 2, figsize=(14, 9.5), constrained_layout=True)
     (ax_top, ax_side), (ax_cs, ax_line) = axes
     b = world.bounds
-    vmax = 3.0
+    vmax = None  # the shared scale is set from the drawn values once all panels exist
     cmap = plt.get_cmap("viridis").with_extremes(bad="#d9d9d9")
+    fields = []  # every drawn field, for the one shared colour scale
     summary = {"world": world.name, "png": out}
     if world.has_tunnel:
         L = world.tunnel_length
@@ -133,17 +134,18 @@ def show(world: World, out: str, speed: float = 0.0, vehicle=None) -> dict:
         z0 = float(c[0, 2])
         F = _field(fx, world, np.stack([X, Y, np.full_like(X, z0)], axis=-1), thrust)
         im = ax_top.pcolormesh(X, Y, F, cmap=cmap, vmin=0, vmax=vmax, shading="auto")
+        fields.append((ax_top.collections[-1], F))
         for sign in (-1, 1):
             wall = floor + sign * 0.5 * sizes[:, 0:1] * lat
             ax_top.plot(wall[:, 0], wall[:, 1], "k-", lw=2)
-        ax_top.plot(c[:, 0], c[:, 1], "w--", lw=1, label="centre line")
+        ax_top.plot(c[:, 0], c[:, 1], "--", color="tab:red", lw=1, label="centre line")
         ax_top.annotate("entry", c[0, :2], color="k", fontsize=9, xytext=(-30, 8), textcoords="offset points")
         ax_top.annotate("exit", c[-1, :2], color="k", fontsize=9, xytext=(5, 8), textcoords="offset points")
         ax_top.set_title(f"Top view at z = {z0:.2f} m (hover)")
         ax_top.set_xlabel("x [m]")
         ax_top.set_ylabel("y [m]")
         ax_top.set_aspect("equal")
-        ax_top.legend(loc="lower right", fontsize=8)
+        ax_top.legend(loc="upper left", bbox_to_anchor=(0.0, -0.12), fontsize=8, frameon=False)
         # Side view: unrolled along the centre line (s, height above the floor), lateral 0.
         hmax = float(sizes[:, 1].max())
         S, H = np.meshgrid(s, np.linspace(-0.1, hmax + 0.1, 90))
@@ -152,6 +154,7 @@ def show(world: World, out: str, speed: float = 0.0, vehicle=None) -> dict:
         P = fl + np.outer(H.ravel(), [0, 0, 1])
         Fs = _field(fx, world, P.reshape(S.shape + (3,)), thrust)
         ax_side.pcolormesh(S, H, Fs, cmap=cmap, vmin=0, vmax=vmax, shading="auto")
+        fields.append((ax_side.collections[-1], Fs))
         ax_side.plot(s, np.zeros_like(s), "k-", lw=2)
         ax_side.plot(s, sizes[:, 1], "k-", lw=2)
         ax_side.set_title("Side view along the centre line (hover)")
@@ -168,6 +171,7 @@ def show(world: World, out: str, speed: float = 0.0, vehicle=None) -> dict:
         P = base + Lg[..., None] * lm + Hg[..., None] * np.array([0, 0, 1.0])
         Fc = _field(fx, world, P, thrust)
         ax_cs.pcolormesh(Lg, Hg, Fc, cmap=cmap, vmin=0, vmax=vmax, shading="auto")
+        fields.append((ax_cs.collections[-1], Fc))
         ax_cs.add_patch(plt.Rectangle((-0.5 * w, 0), w, h, fill=False, lw=2, ec="k"))
         ax_cs.set_title(f"Cross-section at s = {sm:.2f} m (looking along the tunnel)")
         ax_cs.set_xlabel("lateral offset, + = left [m]")
@@ -193,6 +197,7 @@ def show(world: World, out: str, speed: float = 0.0, vehicle=None) -> dict:
         zt = 0.6
         F = _field(fx, world, np.stack([X, Y, np.full_like(X, zt)], axis=-1), thrust)
         im = ax_top.pcolormesh(X, Y, F, cmap=cmap, vmin=0, vmax=vmax, shading="auto")
+        fields.append((ax_top.collections[-1], F))
         for bx in world.boxes:
             ax_top.add_patch(plt.Rectangle(tuple(bx.min_m[:2]), *(bx.max_m[:2] - bx.min_m[:2]), fill=False, ec="k", lw=2))
         for fan in world.fans:
@@ -206,12 +211,14 @@ def show(world: World, out: str, speed: float = 0.0, vehicle=None) -> dict:
         Yg, Zg = np.meshgrid(ys, np.linspace(-0.05, zmax, 100))
         Fs = _field(fx, world, np.stack([np.zeros_like(Yg), Yg, Zg], axis=-1), thrust)
         ax_side.pcolormesh(Yg, Zg, Fs, cmap=cmap, vmin=0, vmax=vmax, shading="auto")
+        fields.append((ax_side.collections[-1], Fs))
         ax_side.set_title("Side view: plane x = 0 (hover)")
         ax_side.set_xlabel("y [m]")
         ax_side.set_ylabel("z [m]")
         Xg, Zg2 = np.meshgrid(xs, np.linspace(-0.05, zmax, 100))
         Fc = _field(fx, world, np.stack([Xg, np.full_like(Xg, 0.3), Zg2], axis=-1), thrust)
         ax_cs.pcolormesh(Xg, Zg2, Fc, cmap=cmap, vmin=0, vmax=vmax, shading="auto")
+        fields.append((ax_cs.collections[-1], Fc))
         ax_cs.set_title("Section: plane y = 0.3 m (hover)")
         ax_cs.set_xlabel("x [m]")
         ax_cs.set_ylabel("z [m]")
@@ -222,10 +229,18 @@ def show(world: World, out: str, speed: float = 0.0, vehicle=None) -> dict:
     ax_line.set_ylabel("RMS disturbance force [N]")
     ax_line.set_title("Disturbance magnitude along the line")
     ax_line.grid(True, alpha=0.3)
-    ax_line.legend(fontsize=8, loc="upper center")
-    for ax in (ax_top, ax_side, ax_cs):
-        cb = fig.colorbar(im, ax=ax, shrink=0.9)
-        cb.set_label("RMS disturbance force [N]")
+    ax_line.legend(fontsize=8, loc="best")
+    # One colour scale for the three maps, up to the 99th percentile of what they show (a fixed
+    # 3 N cap saturated whole panels of the curved tunnel); larger values are the arrow's extension.
+    drawn = np.concatenate([np.ravel(F[np.isfinite(F)]) for _, F in fields])
+    vmax = float(np.percentile(drawn, 99.0)) if drawn.size else 1.0
+    for mesh, _ in fields:
+        mesh.set_clim(0.0, vmax)
+    cb = fig.colorbar(im, ax=[ax_top, ax_side, ax_cs], shrink=0.9, extend="max" if drawn.max() > vmax else "neither")
+    cb.set_label("RMS disturbance force [N]")
+    summary["colour_max_N"] = vmax
+    summary["field_max_N"] = float(drawn.max()) if drawn.size else 0.0
+    summary["clipped_fraction"] = float(np.mean(drawn > vmax)) if drawn.size else 0.0
     fig.suptitle(f"World '{world.name}': near-wall aerodynamic disturbance on a level vehicle at hover thrust\n"
                  "colour = RMS force √(|F̄|² + σ_Fz²): steady ground/ceiling/wall force plus turbulent spread; grey = solid",
                  fontsize=12)
@@ -298,7 +313,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     _add_world_args(pp)
     pp.add_argument("--at", required=True, help="X,Y,Z hover point [m]")
     pp.add_argument("--seconds", type=float, default=10.0, help="probe duration (default 10 s)")
-    pp.add_argument("--seed", type=int, default=0)
+    pp.add_argument("--seed", default="0", help="integer >= 0 (default 0)")
     gp = sub.add_parser("generate", help="write a tunnel file drawn from a family, labelled passable or not",
                         description="Write a tunnel YAML drawn from a family's distribution (docs/tunnels.md), "
                                     "its header saying whether the vehicle's collision body passes.")
@@ -315,7 +330,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         world = _world_from_args(args)
         vp = _vehicle(args.vehicle)
         if args.cmd == "probe":
-            res = probe(world, _parse_point(args.at), args.seconds, args.seed, vp)
+            res = probe(world, _parse_point(args.at), args.seconds, _parse_seed(args.seed), vp)
             if args.json:
                 print(json.dumps(res))
             else:

@@ -166,3 +166,11 @@ def test_recover_cli(tmp_path, reference):
     out = subprocess.run([sys.executable, "-m", "dapcf.flightlog", "recover", str(tmp_path / "none.mcap")],
                          capture_output=True, text=True)
     assert out.returncode == 2 and "no such file" in out.stderr
+
+
+def test_a_log_in_a_missing_folder_is_a_one_line_error(tmp_path):
+    target = tmp_path / "nonexistent_dir" / "x.mcap"
+    out = subprocess.run([sys.executable, "-m", "dapcf.fly", "--tunnel", "straight", "--json", "--log", str(target)],
+                         capture_output=True, text=True)
+    assert out.returncode == 2 and "no such directory" in out.stderr and out.stderr.count("\n") == 1, out.stderr
+    assert not target.parent.exists()

@@ -236,3 +236,23 @@ def test_world_and_tunnel_spec_give_their_corridor():
     cs.width_m = -1.0
     with pytest.raises(ConfigError, match="^width_m"):
         _core.Corridor(cs)
+
+
+def test_probe_rejects_a_negative_seed_in_one_line():
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "dapcf.world", "probe", "--tunnel", "straight", "--at", "0,0,0.3",
+                          "--seed", "-1"], capture_output=True, text=True)
+    assert out.returncode == 2 and "--seed" in out.stderr and out.stderr.count("\n") == 1, out.stderr
+
+
+def test_world_figure_scales_its_colours_to_the_field(tmp_path):
+    """One colour scale for all maps, up to the field's 99th percentile (the old fixed 3 N cap
+    saturated the curved tunnel's near-wall bands), with an extension for what lies above."""
+    from dapcf.tunnels import make_world
+    from dapcf.world import show
+
+    res = show(make_world(tunnel="curved"), str(tmp_path / "w.png"))
+    assert res["colour_max_N"] > 3.0 and res["clipped_fraction"] <= 0.011
+    assert (tmp_path / "w.png").stat().st_size > 20_000

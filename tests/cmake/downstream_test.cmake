@@ -1,0 +1,35 @@
+# ctest cmake_package_downstream: install the built tree into a fresh prefix, then configure and
+# build tests/cmake/downstream against it with find_package(dapcf) and run the program. The
+# program prints the default vehicle's mass (VehicleParams::mass_kg, 1.05 kg) and the end of a
+# 2 m rest-to-rest trajectory (x = 2): a wrong header or a missing library fails here.
+foreach(v DAPCF_BUILD_DIR DAPCF_SOURCE_DIR DAPCF_CXX_COMPILER)
+  if(NOT DEFINED ${v})
+    message(FATAL_ERROR "${v} not set")
+  endif()
+endforeach()
+set(work ${DAPCF_BUILD_DIR}/cmake_package_downstream)
+file(REMOVE_RECURSE ${work})
+execute_process(COMMAND ${CMAKE_COMMAND} --install ${DAPCF_BUILD_DIR} --prefix ${work}/prefix
+                RESULT_VARIABLE rc OUTPUT_QUIET)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "install failed (${rc})")
+endif()
+if(EXISTS ${work}/prefix/dapcf/_core${CMAKE_SHARED_MODULE_SUFFIX})
+  message(STATUS "(the Python module was installed too: ignored)")
+endif()
+execute_process(COMMAND ${CMAKE_COMMAND} -S ${DAPCF_SOURCE_DIR}/tests/cmake/downstream -B ${work}/build
+                        -DCMAKE_PREFIX_PATH=${work}/prefix -DCMAKE_CXX_COMPILER=${DAPCF_CXX_COMPILER}
+                        -DCMAKE_BUILD_TYPE=Release
+                RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "downstream configure failed:\n${out}\n${err}")
+endif()
+execute_process(COMMAND ${CMAKE_COMMAND} --build ${work}/build -j1 RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "downstream build failed:\n${out}\n${err}")
+endif()
+execute_process(COMMAND ${work}/build/downstream RESULT_VARIABLE rc OUTPUT_VARIABLE out)
+if(NOT rc EQUAL 0 OR NOT out MATCHES "mass_kg=1\\.050000 end_x=2\\.000000")
+  message(FATAL_ERROR "downstream program: rc ${rc}, printed '${out}'")
+endif()
+message(STATUS "downstream project found dapcf in ${work}/prefix: ${out}")
