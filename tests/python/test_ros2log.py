@@ -149,3 +149,21 @@ def test_cli_writes_a_bag_folder_and_refuses_an_existing_one(tmp_path):
     out = subprocess.run([sys.executable, "-m", "dapcf.fly", "--log-format", "ros2", "--log", str(bag),
                           "--report", str(tmp_path / "r.html")], capture_output=True, text=True)
     assert out.returncode == 2 and "--log-format mcap" in out.stderr
+
+
+def test_a_flush_puts_everything_written_on_disk(tmp_path):
+    """What a kill -9 right after a drain leaves: the bag's .mcap holds every message so far."""
+    from dapcf.flightlog import read_log
+
+    bag = tmp_path / "b"
+    log = Ros2Log(bag, {0: "idle"})
+    log.write_events([(0.1 * k, "supervisor", f"event {k}") for k in range(20)])
+    log.write_maps([(0.5, np.zeros((3, 3)))])
+    log.flush()
+    snapshot = tmp_path / "snapshot.mcap"
+    snapshot.write_bytes((bag / "b.mcap").read_bytes())
+    cut = read_log(snapshot)
+    assert not cut.complete
+    topics = [cut.topic(m) for m in cut.messages]
+    assert topics.count("/rosout") == 20 and topics.count("/map/points") == 1
+    log.close()
