@@ -58,9 +58,7 @@ dapcf_layer(link DEPS runtime sim estimation control planning model core)
 
 include(cmake/DapcfVendors.cmake)
 include(cmake/DapcfMavlink.cmake)
-if(NOT SKBUILD)  # the wheel carries the Python module only
-  include(cmake/DapcfInstall.cmake)
-endif()
+include(cmake/DapcfInstall.cmake)
 
 # Test rigs shared by the benchmarks, the bindings and their tests (bench/*_rig.cpp): closed
 # loops with their own simple controllers that exist to measure a component, not to fly.
@@ -88,13 +86,11 @@ if(DAPCF_BUILD_TESTS)
       gtest_discover_tests(${test_name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
     endforeach()
   endforeach()
-  if(NOT SKBUILD)
-    # A downstream project finds the installed package and links it (tests/cmake/downstream).
-    add_test(NAME cmake_package_downstream
-             COMMAND ${CMAKE_COMMAND} -DDAPCF_BUILD_DIR=${CMAKE_BINARY_DIR} -DDAPCF_SOURCE_DIR=${PROJECT_SOURCE_DIR}
-                     -DDAPCF_CXX_COMPILER=${CMAKE_CXX_COMPILER} -P ${PROJECT_SOURCE_DIR}/tests/cmake/downstream_test.cmake)
-    set_tests_properties(cmake_package_downstream PROPERTIES TIMEOUT 300)
-  endif()
+  # A downstream project finds the installed package and links it (tests/cmake/downstream).
+  add_test(NAME cmake_package_downstream
+           COMMAND ${CMAKE_COMMAND} -DDAPCF_BUILD_DIR=${CMAKE_BINARY_DIR} -DDAPCF_SOURCE_DIR=${PROJECT_SOURCE_DIR}
+                   -DDAPCF_CXX_COMPILER=${CMAKE_CXX_COMPILER} -P ${PROJECT_SOURCE_DIR}/tests/cmake/downstream_test.cmake)
+  set_tests_properties(cmake_package_downstream PROPERTIES TIMEOUT 300)
 endif()
 
 if(DAPCF_BUILD_BENCH)

@@ -1,6 +1,7 @@
 # Installs the layer libraries, the public headers and a CMake package (dapcfConfig.cmake with
 # the exported targets dapcf::<layer>), so that a downstream CMake or colcon package can
-# find_package(dapcf) and target_link_libraries(... dapcf::runtime). Not for the Python wheel.
+# find_package(dapcf) and target_link_libraries(... dapcf::runtime). All of it is the install
+# component dapcf_cmake; the Python wheel (scikit-build) leaves it out of its default install.
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
@@ -19,19 +20,23 @@ if(DAPCF_NATIVE_ARCH AND DAPCF_HAS_MARCH_NATIVE)
   target_compile_options(dapcf_core INTERFACE $<INSTALL_INTERFACE:$<$<COMPILE_LANGUAGE:CXX>:-march=native>>)
 endif()
 
+set(_c COMPONENT dapcf_cmake)
+if(SKBUILD)
+  list(APPEND _c EXCLUDE_FROM_ALL)
+endif()
 install(TARGETS ${_dapcf_targets} EXPORT dapcfTargets
-        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
-        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} ${_c}
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} ${_c}
         INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(DIRECTORY ${PROJECT_SOURCE_DIR}/cpp/include/dapcf DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(EXPORT dapcfTargets NAMESPACE dapcf:: DESTINATION ${DAPCF_INSTALL_CMAKEDIR})
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/cpp/include/dapcf DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} ${_c})
+install(EXPORT dapcfTargets NAMESPACE dapcf:: DESTINATION ${DAPCF_INSTALL_CMAKEDIR} ${_c})
 configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/dapcfConfig.cmake.in
                               ${CMAKE_BINARY_DIR}/dapcfConfig.cmake INSTALL_DESTINATION ${DAPCF_INSTALL_CMAKEDIR})
 write_basic_package_version_file(${CMAKE_BINARY_DIR}/dapcfConfigVersion.cmake COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_BINARY_DIR}/dapcfConfig.cmake ${CMAKE_BINARY_DIR}/dapcfConfigVersion.cmake
-        DESTINATION ${DAPCF_INSTALL_CMAKEDIR})
+        DESTINATION ${DAPCF_INSTALL_CMAKEDIR} ${_c})
 # colcon/ament: register the package in the install prefix's ament index, so ROS 2 tools list it.
-install(FILES ${PROJECT_SOURCE_DIR}/package.xml DESTINATION ${CMAKE_INSTALL_DATADIR}/dapcf)
+install(FILES ${PROJECT_SOURCE_DIR}/package.xml DESTINATION ${CMAKE_INSTALL_DATADIR}/dapcf ${_c})
 file(WRITE ${CMAKE_BINARY_DIR}/ament_index_marker "")
 install(FILES ${CMAKE_BINARY_DIR}/ament_index_marker DESTINATION ${CMAKE_INSTALL_DATADIR}/ament_index/resource_index/packages
-        RENAME dapcf)
+        RENAME dapcf ${_c})

@@ -1,4 +1,4 @@
-# ctest cmake_package_downstream: install the built tree into a fresh prefix, then configure and
+# ctest cmake_package_downstream: install the built tree's dapcf_cmake component into a fresh prefix, then configure and
 # build tests/cmake/downstream against it with find_package(dapcf) and run the program. The
 # program prints the default vehicle's mass (VehicleParams::mass_kg, 1.05 kg) and the end of a
 # 2 m rest-to-rest trajectory (x = 2): a wrong header or a missing library fails here.
@@ -9,13 +9,11 @@ foreach(v DAPCF_BUILD_DIR DAPCF_SOURCE_DIR DAPCF_CXX_COMPILER)
 endforeach()
 set(work ${DAPCF_BUILD_DIR}/cmake_package_downstream)
 file(REMOVE_RECURSE ${work})
-execute_process(COMMAND ${CMAKE_COMMAND} --install ${DAPCF_BUILD_DIR} --prefix ${work}/prefix
+# Only the CMake package's component: the libraries, headers and config (not the Python module).
+execute_process(COMMAND ${CMAKE_COMMAND} --install ${DAPCF_BUILD_DIR} --prefix ${work}/prefix --component dapcf_cmake
                 RESULT_VARIABLE rc OUTPUT_QUIET)
 if(NOT rc EQUAL 0)
   message(FATAL_ERROR "install failed (${rc})")
-endif()
-if(EXISTS ${work}/prefix/dapcf/_core${CMAKE_SHARED_MODULE_SUFFIX})
-  message(STATUS "(the Python module was installed too: ignored)")
 endif()
 execute_process(COMMAND ${CMAKE_COMMAND} -S ${DAPCF_SOURCE_DIR}/tests/cmake/downstream -B ${work}/build
                         -DCMAKE_PREFIX_PATH=${work}/prefix -DCMAKE_CXX_COMPILER=${DAPCF_CXX_COMPILER}
