@@ -1,9 +1,11 @@
 // dapcf._core: estimation layer (Butterworth filters, force/torque observers, disturbance
-// intensity, the dual-loop observer).
+// intensity, the dual-loop observer, the state estimator's parameters).
 #include "dapcf/estimation/butterworth.hpp"
 #include "dapcf/estimation/disturbance_intensity.hpp"
 #include "dapcf/estimation/dual_loop_observer.hpp"
+#include "dapcf/estimation/error_state_filter.hpp"
 #include "dapcf/estimation/force_observer.hpp"
+#include "dapcf/estimation/state_estimator.hpp"
 #include "dapcf/estimation/torque_observer.hpp"
 #include "params_binding.hpp"
 #include "registry.hpp"
@@ -27,6 +29,12 @@ DAPCF_BINDING(30, estimation) {
   bindParams<TorqueObserverParams>(m, "TorqueObserverParams", "Inner INDI torque observer, paper eq. (inner)");
   bindParams<DisturbanceIntensityParams>(m, "DisturbanceIntensityParams", "d = w_f |f| + w_tau |tau| and its sliding-window peak");
   bindParams<ObserverParams>(m, "ObserverParams", "Dual-loop INDI observers, paper §III-B");
+
+  bindParams<ErrorStateFilterParams>(m, "ErrorStateFilterParams",
+                                     "Error-state Kalman filter: IMU at its rate + delayed odometry (error_state_filter.hpp)");
+  py::enum_<EstimatorKind>(m, "EstimatorKind")
+      .value("observer_prediction", EstimatorKind::kObserverPrediction)
+      .value("eskf", EstimatorKind::kEskf);
 
   py::class_<ObserverOutput>(m, "ObserverOutput")
       .def(py::init<>())

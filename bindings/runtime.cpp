@@ -46,6 +46,8 @@ py::dict telemetryArrays(const std::vector<TelemetryRecord>& r) {
   d["p_est"] = column(r, &TelemetryRecord::p_est);
   d["v_est"] = column(r, &TelemetryRecord::v_est);
   d["q_est"] = column(r, &TelemetryRecord::q_est);
+  d["position_std_max_m"] = scalar(r, &TelemetryRecord::position_std_max_m);
+  d["degenerate_directions"] = scalar(r, &TelemetryRecord::degenerate_directions);
   d["p_ref"] = column(r, &TelemetryRecord::p_ref);
   d["v_ref"] = column(r, &TelemetryRecord::v_ref);
   d["a_ref"] = column(r, &TelemetryRecord::a_ref);
@@ -96,9 +98,16 @@ std::vector<TelemetryRecord> recordsFrom(const py::dict& d) {
   scalar("clearance_m", &TelemetryRecord::clearance_m);
   scalar("map_distance_m", &TelemetryRecord::map_distance_m);
   vec3("p_true", &TelemetryRecord::p_true);
+  vec3("p_est", &TelemetryRecord::p_est);
   vec3("v_true", &TelemetryRecord::v_true);
   vec3("p_ref", &TelemetryRecord::p_ref);
   vec3("v_ref", &TelemetryRecord::v_ref);
+  if (d.contains("degenerate_directions")) {
+    const auto a = d["degenerate_directions"].cast<py::array_t<int, py::array::forcecast>>();
+    if (static_cast<std::size_t>(a.size()) != n) throw ConfigError("degenerate_directions", "must have one value per t_s");
+    auto v = a.unchecked<1>();
+    for (std::size_t i = 0; i < n; ++i) recs[i].degenerate_directions = v(i);
+  }
   const int flying = static_cast<int>(MissionPhase::kTraverse);
   if (d.contains("phase")) {
     const auto a = d["phase"].cast<py::array_t<int, py::array::forcecast>>();
@@ -130,6 +139,9 @@ py::dict metricsDict(const FlightMetrics& m) {
   d["max_tracking_error_m"] = opt(m.max_tracking_error_m);
   d["max_velocity_error_m_s"] = opt(m.max_velocity_error_m_s);
   d["tracked_samples"] = m.tracked_samples;
+  d["odometry_error_rms_m"] = opt(m.odometry_error_rms_m);
+  d["odometry_error_max_m"] = opt(m.odometry_error_max_m);
+  d["degenerate_time_fraction"] = opt(m.degenerate_time_fraction);
   return d;
 }
 
@@ -264,6 +276,9 @@ DAPCF_BINDING(80, runtime) {
       .def_readonly("tracking_rmse_m", &FlightSummary::tracking_rmse_m)
       .def_readonly("max_tracking_error_m", &FlightSummary::max_tracking_error_m)
       .def_readonly("max_velocity_error_m_s", &FlightSummary::max_velocity_error_m_s)
+      .def_readonly("odometry_error_rms_m", &FlightSummary::odometry_error_rms_m)
+      .def_readonly("odometry_error_max_m", &FlightSummary::odometry_error_max_m)
+      .def_readonly("degenerate_time_fraction", &FlightSummary::degenerate_time_fraction)
       .def_readonly("deadline_misses", &FlightSummary::deadline_misses)
       .def_readonly("realtime_factor", &FlightSummary::realtime_factor)
       .def_readonly("flight_time_s", &FlightSummary::flight_time_s)

@@ -22,13 +22,14 @@ from typing import Any, Mapping, Optional
 import pydantic
 
 from . import config, realisations
-from ._core import (ClockMode, ConfigError, ControllerKind, FlightParams, FlightSystem, MissionKind,
-                    MissionPhase, SpeedPolicy)
+from ._core import (ClockMode, ConfigError, ControllerKind, EstimatorKind, FlightParams, FlightSystem,
+                    MissionKind, MissionPhase, SpeedPolicy)
 from .tunnels import make_world, tunnel_names
 from .vehicles import DEFAULT_VEHICLE, load_vehicle
 
 SUMMARY_KEYS = ("success", "collided", "reached_goal", "duration_s", "avg_speed_m_s", "max_speed_m_s",
-                "avg_disturbance", "min_clearance_m", "tracking_rmse_m", "deadline_misses", "realtime_factor")
+                "avg_disturbance", "min_clearance_m", "tracking_rmse_m", "odometry_error_rms_m", "odometry_error_max_m",
+                "degenerate_time_fraction", "deadline_misses", "realtime_factor")
 # DAPCF and the ablation's baselines (docs/baselines.md, "Baselines"). The baselines fly the same
 # references on the same state estimate, without INDI or the disturbance estimate. A baseline's
 # tuned gains live in configs/controllers/<name>.yaml (with the command that produced them),
@@ -41,6 +42,12 @@ LINK_MODES = ("rotor", "attitude")
 LOG_FORMATS = ("mcap", "ros2")
 POLICIES = {"adaptive": SpeedPolicy.adaptive, "fixed": SpeedPolicy.fixed}
 PHASES = {int(v): k for k, v in MissionPhase.__members__.items()}
+# --perception: the FlightParams each setting implies, unless the mission's params set them.
+# ideal: today's truth-plus-noise odometry read by the observer prediction; realistic: the
+# error-state Kalman filter on the IMU and the delayed odometry (the LiDAR and LIO models of
+# issue 18 join it here).
+PERCEPTION = {"ideal": {"estimator": EstimatorKind.observer_prediction},
+              "realistic": {"estimator": EstimatorKind.eskf}}
 
 
 class MissionFile(pydantic.BaseModel):
@@ -53,6 +60,7 @@ class MissionFile(pydantic.BaseModel):
     solver: Optional[str] = None
     speed_policy: Optional[str] = None
     v_fixed_m_s: Optional[float] = None
+    perception: Optional[str] = None
     seed: Optional[pydantic.StrictInt] = None
     realisation: Optional[str] = None
     realtime: Optional[bool] = None
@@ -72,6 +80,7 @@ class FlightConfig:
     solver: str = "rti"
     speed_policy: str = "adaptive"
     v_fixed_m_s: Optional[float] = None  # None: FlightParams.fixed_speed_m_s
+    perception: str = "ideal"
     seed: int = 0
     realisation: str = realisations.DEFAULT_REALISATION  # plant profile (configs/realisations.yaml)
     realtime: bool = False
@@ -97,6 +106,11 @@ class FlightConfig:
             raise ConfigError(f"solver: must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
         if self.speed_policy not in POLICIES:
             raise ConfigError(f"speed_policy: must be one of {', '.join(POLICIES)}, got {self.speed_policy!r}")
+        if self.perception not in PERCEPTION:
+            raise ConfigError(f"perception: must be one of {', '.join(PERCEPTION)}, got {self.perception!r}")
+        for name, value in PERCEPTION[self.perception].items():
+            if name not in self.params:
+                setattr(base, name, value)
         if not (isinstance(self.seed, int) and 0 <= self.seed < 2**63):
             raise ConfigError(f"seed: must be an integer in [0, 2^63), got {self.seed!r}")
         base.controller = CONTROLLERS[self.controller]
@@ -314,9 +328,9 @@ def effective_mission_yaml(cfg: FlightConfig) -> str:
     else:
         top["tunnel"] = cfg.tunnel or "sloped"
     flown = cfg.flight_params()
-    top.update(vehicle=str(cfg.vehicle), controller=cfg.controller, solver=cfg.solver, speed_policy=cfg.speed_policy,
-               v_fixed_m_s=float(flown.fixed_speed_m_s), seed=int(cfg.seed), realisation=cfg.realisation,
-               realtime=bool(cfg.realtime), params=params)
+    top.update(vehicle=str(cfg.vehicle), controller=cfg.controller, solver=cfg.solver, perception=cfg.perception,
+               speed_policy=cfg.speed_policy, v_fixed_m_s=float(flown.fixed_speed_m_s), seed=int(cfg.seed),
+               realisation=cfg.realisation, realtime=bool(cfg.realtime), params=params)
     head = ("# Effective mission (python -m dapcf.fly --print-config): every parameter with the value the flight\n"
             "# uses. params holds FlightParams; its controller, speed policy, speed, seed, clock and vehicle\n"
             "# come from the top-level options above it.\n")
@@ -430,6 +444,8 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
     ap.add_argument("--controller", choices=list(CONTROLLERS), help="mdnmpc-indi (full DAPCF); baselines: mdnmpc (the paper's), mdnmpc-integral, "
                     "se3-tuned, se3-integral, pid-cascade")
     ap.add_argument("--solver", choices=SOLVERS, help="MDNMPC back end")
+    ap.add_argument("--perception", choices=list(PERCEPTION), help="ideal (observer prediction of the odometry, "
+                    "default for now) or realistic (error-state Kalman filter on IMU + delayed odometry)")
     ap.add_argument("--seed", type=int, help="random seed of the simulation (and of the drawn plant)")
     ap.add_argument("--realisation", metavar="PROFILE", help="how the simulated plant differs from the vehicle file: "
                     f"a profile of configs/realisations.yaml ({', '.join(realisations.profile_names())}; "
@@ -465,7 +481,8 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
     if args.tunnel_file:
         cfg.tunnel, cfg.tunnel_file = None, args.tunnel_file
     for name, attr in (("vehicle", "vehicle"), ("speed_policy", "speed_policy"), ("v_fixed", "v_fixed_m_s"),
-                       ("controller", "controller"), ("solver", "solver"), ("seed", "seed"),
+                       ("controller", "controller"), ("solver", "solver"), ("perception", "perception"),
+                       ("seed", "seed"),
                        ("realisation", "realisation"), ("log", "log"), ("log_format", "log_format"),
                        ("plot", "plot"), ("realtime", "realtime"), ("connect", "connect"), ("key", "key"),
                        ("insecure", "insecure"), ("link_mode", "link_mode")):
@@ -479,6 +496,7 @@ def print_summary(summary: dict, result: FlightResult, out=sys.stdout) -> None:
     rows = [("result", "success" if summary["success"] else "FAILED: " + summary["reason"])]
     fmt = {"duration_s": "{:.2f} s", "avg_speed_m_s": "{:.3f} m/s", "max_speed_m_s": "{:.3f} m/s",
            "avg_disturbance": "{:.3f}", "min_clearance_m": "{:.3f} m", "tracking_rmse_m": "{:.4f} m",
+           "odometry_error_rms_m": "{:.4f} m", "odometry_error_max_m": "{:.4f} m", "degenerate_time_fraction": "{:.3f}",
            "realtime_factor": "{:.1f}x"}
     for k in SUMMARY_KEYS[1:]:
         v = summary[k]

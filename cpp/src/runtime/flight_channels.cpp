@@ -101,6 +101,8 @@ TelemetryRecord telemetryRecord(double t, const FlightChannels& ch, const Channe
   r.p_est = st.est.state.p_W;
   r.v_est = st.est.state.v_W;
   r.q_est = st.est.state.q_WB;
+  r.position_std_max_m = st.est.position_std_max_m;
+  r.degenerate_directions = st.est.degenerate_directions;
   if (d.trajectory) {
     const FlatOutput f = d.trajectory->sample(t);
     r.p_ref = f.p;

@@ -17,6 +17,7 @@
 #include "dapcf/control/indi_rate_loop.hpp"
 #include "dapcf/control/mdnmpc.hpp"
 #include "dapcf/estimation/dual_loop_observer.hpp"
+#include "dapcf/estimation/pose_history.hpp"
 #include "dapcf/estimation/state_estimator.hpp"
 #include "dapcf/model/allocation.hpp"
 #include "dapcf/planning/occupancy_map.hpp"
@@ -130,6 +131,9 @@ struct FlightChannels {
   SampleQueue<ImuSample> imu{64};
   SampleQueue<RotorSpeedSample> rpm{32};
   SampleQueue<OdometrySample> odom{16};
+  // The inner loop's estimated poses (and revisions of recent ones after a delayed odometry
+  // update) for deskewing the LiDAR frames: 500 Hz, drained at each scan (10 Hz) with margin.
+  SampleQueue<StampedPose> poses{1024};
   Mailbox<std::shared_ptr<const ScanW>> scan;
   Mailbox<TruthMsg> truth;
   Mailbox<RotorCommand> rotor_cmd;
@@ -142,7 +146,7 @@ struct FlightChannels {
   Mailbox<ActiveMsg> active;
 
   void registerAll(Executor& e) {
-    for (Committable* c : std::initializer_list<Committable*>{&imu, &rpm, &odom, &scan, &truth, &rotor_cmd, &estimate,
+    for (Committable* c : std::initializer_list<Committable*>{&imu, &rpm, &odom, &poses, &scan, &truth, &rotor_cmd, &estimate,
                                                                &state, &rate, &inner, &vmax, &planner, &active})
       e.addChannel(c);
   }
@@ -157,12 +161,16 @@ struct FlightLoopState {
   // vehicle loop
   std::shared_ptr<VehicleInterface> vehicle;
   std::array<std::shared_ptr<ScanW>, 3> scan_pool;
+  // vehicle or LiDAR loop (whichever publishes scans): the estimated poses scans are deskewed by
+  std::unique_ptr<PoseHistory> scan_poses;
   // LiDAR loop
   LidarScan lidar_scan;
   // inner loop
   std::unique_ptr<Allocation> alloc;
   std::unique_ptr<DualLoopObserver> observer;
   std::unique_ptr<StateEstimator> estimator;
+  std::unique_ptr<PoseHistory> pose_log;  // the poses sent, to revise them after a delayed update
+  double pose_revised_t = kNaN;           // the filter update they were last revised for
   std::unique_ptr<IndiRateLoop> indi;
   std::unique_ptr<IndiRateLoop> passthrough;
   std::unique_ptr<EmergencyDescent> emergency;

@@ -30,7 +30,8 @@ struct Accumulator {
 
 FlightMetrics summarize(const std::vector<TelemetryRecord>& telemetry, const MetricsWindow& w) {
   FlightMetrics out;
-  Accumulator err, speed, disturbance;
+  Accumulator err, speed, disturbance, odo;
+  std::uint64_t tracked_n = 0, degenerate_n = 0;
   double max_verr = 0.0;
   const double L = w.tunnel_length_m;
   for (const TelemetryRecord& r : telemetry) {
@@ -45,6 +46,11 @@ FlightMetrics summarize(const std::vector<TelemetryRecord>& telemetry, const Met
     if (mission_leg && std::isfinite(r.map_distance_m) && !(r.map_distance_m >= out.min_map_distance_m))
       out.min_map_distance_m = r.map_distance_m;
     const bool tracked = w.tunnel ? airborne(r.phase) : (r.t_s >= w.t0_s && r.t_s <= w.t1_s);
+    if (tracked) {
+      ++tracked_n;
+      if (r.degenerate_directions > 0) ++degenerate_n;
+      if (r.p_true.allFinite() && r.p_est.allFinite()) odo.add((r.p_est - r.p_true).norm());
+    }
     if (tracked && r.p_true.allFinite() && r.p_ref.allFinite()) {
       err.add((r.p_true - r.p_ref).norm());
       if (r.v_ref.allFinite()) max_verr = std::max(max_verr, (r.v_true - r.v_ref).norm());
@@ -70,6 +76,11 @@ FlightMetrics summarize(const std::vector<TelemetryRecord>& telemetry, const Met
     out.max_velocity_error_m_s = max_verr;
     out.tracked_samples = err.n;
   }
+  if (odo.n > 0) {
+    out.odometry_error_rms_m = std::sqrt(odo.sum2 / static_cast<double>(odo.n));
+    out.odometry_error_max_m = odo.max;
+  }
+  if (tracked_n > 0) out.degenerate_time_fraction = static_cast<double>(degenerate_n) / static_cast<double>(tracked_n);
   if (speed.n > 0) {
     out.avg_speed_m_s = speed.mean();
     out.max_speed_m_s = speed.max;
@@ -87,6 +98,9 @@ void FlightSummary::setFigures(const FlightMetrics& m) {
   tracking_rmse_m = m.tracking_rmse_m;
   max_tracking_error_m = m.max_tracking_error_m;
   max_velocity_error_m_s = m.max_velocity_error_m_s;
+  odometry_error_rms_m = m.odometry_error_rms_m;
+  odometry_error_max_m = m.odometry_error_max_m;
+  degenerate_time_fraction = m.degenerate_time_fraction;
   avg_speed_m_s = m.avg_speed_m_s;
   max_speed_m_s = m.max_speed_m_s;
   avg_disturbance = m.avg_disturbance;

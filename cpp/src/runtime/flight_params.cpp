@@ -32,6 +32,9 @@ void FlightParams::validate() const {
   validateNested("vehicle", [&] { vehicle.validate(); });
   validateNested("sim", [&] { sim.validate(); });
   validateNested("observer", [&] { observer.validate(); });
+  if (estimator != EstimatorKind::kObserverPrediction && estimator != EstimatorKind::kEskf)
+    throw ConfigError("estimator", "must be observer_prediction or eskf");
+  validateNested("eskf", [&] { eskf.validate(); });
   validateNested("indi", [&] { indi.validate(); });
   validateNested("mpc", [&] { mpc.validate(); });
   validateNested("fallback", [&] { fallback.validate(); });

@@ -99,7 +99,12 @@ void FlightSystem::build() {
 
   s_->alloc = std::make_unique<Allocation>(v);
   s_->observer = std::make_unique<DualLoopObserver>(v, p_.observer);
-  s_->estimator = std::make_unique<StateEstimator>(v);
+  s_->estimator = std::make_unique<StateEstimator>(v, p_.estimator, p_.eskf);
+  // Poses over the last 0.5 s (a 100 ms frame plus any latency, with margin: chosen); a scan's
+  // newest points may be up to 10 ms (5 inner periods) newer than the newest pose (chosen).
+  const auto pose_capacity = static_cast<std::size_t>(std::ceil(0.5 * p_.rates.inner_hz)) + 8;
+  s_->pose_log = std::make_unique<PoseHistory>(pose_capacity, 0.0);
+  s_->scan_poses = std::make_unique<PoseHistory>(pose_capacity, 0.01);
   IndiParams indi = p_.indi;
   indi.mode = RateLoopMode::kIndi;
   s_->indi = std::make_unique<IndiRateLoop>(v, indi);
@@ -200,37 +205,67 @@ void FlightSystem::lidarStep(double t) {
   if (s_->vehicle->scanAt(t, truth.state, &s_->lidar_scan) == Status::kOk) publishScan(s_->lidar_scan);
 }
 
-// Registers a body-frame scan with the estimated pose, as on the vehicle, and hands it to the
-// mapping loop through a pool buffer that nobody else holds (use_count 1: only the pool).
+// Registers a body-frame scan with the estimated poses, as on the vehicle: each point by the
+// pose at its own time (deskewing), the sensor origin and the body at the frame's end. Hands it
+// to the mapping loop through a pool buffer that nobody else holds (use_count 1: only the pool).
 void FlightSystem::publishScan(const LidarScan& scan) {
-  const StateMsg st = ch_->state.read();
-  if (!st.valid) return;
-  const VehicleState& est = st.est.state;
+  PoseHistory& poses = *s_->scan_poses;
+  ch_->poses.drain([&](const StampedPose& x) { poses.insert(x); });
+  if (!ch_->state.read().valid) return;
+  Vec3 p_end;
+  Mat3 R_end;
+  if (poses.at(scan.t_s, &p_end, &R_end) != Status::kOk) return;
   for (auto& buf : s_->scan_pool) {
     if (buf.use_count() != 1) continue;
-    const Mat3 R = rotationFromWxyz<double>(est.q_WB);
+    // The pool is sized by maxScanPoints(): a larger scan is refused (kInvalidInput), not cut.
+    if (deskewScan(scan, poses, &buf->points_W) != Status::kOk) return;
     buf->t_s = scan.t_s;
-    buf->origin_W = est.p_W + R * (scan.origin_B.allFinite() ? scan.origin_B : Vec3::Zero());
-    buf->body_W = est.p_W;
-    buf->count = std::min<int>(scan.count, static_cast<int>(buf->points_W.cols()));
-    for (int i = 0; i < buf->count; ++i) buf->points_W.col(i) = est.p_W + R * scan.points_B.col(i);
+    buf->origin_W = p_end + R_end * (scan.origin_B.allFinite() ? scan.origin_B : Vec3::Zero());
+    buf->body_W = p_end;
+    buf->count = scan.count;
     ch_->scan.write(buf);
     return;
   }
 }
 
+// The estimate's pose for deskewing; after a delayed odometry update of the filter, the poses
+// already sent since that measurement's time are re-sent as the filter now estimates them.
+void FlightSystem::publishPoses(double t, const StateEstimate& est) {
+  FlightLoopState& s = *s_;
+  StampedPose x;
+  x.t_s = t;
+  x.p_W = est.state.p_W;
+  x.q_WB = est.state.q_WB;
+  x.v_W = est.state.v_W;
+  if (s.pose_log->insert(x)) ch_->poses.push(x);
+  const ErrorStateFilter* f = s.estimator->filter();
+  if (!f || !std::isfinite(f->lastUpdateTime()) || f->lastUpdateTime() == s.pose_revised_t) return;
+  s.pose_revised_t = f->lastUpdateTime();
+  s.pose_log->reviseSince(s.pose_revised_t, t, [&](StampedPose* old) {
+    FilterState fx;
+    if (f->stateAt(old->t_s, &fx) != Status::kOk) return false;
+    old->p_W = fx.p_W;
+    old->q_WB = fx.q_WB;
+    old->v_W = fx.v_W;
+    ch_->poses.push(*old);
+    return true;
+  });
+}
+
 // --- observers + state estimate + inner INDI loop, 500 Hz ---------------------------------------
 void FlightSystem::innerStep(double t) {
   FlightLoopState& s = *s_;
+  // observer_prediction takes what the observer accepted; the filter checks its own samples.
+  const bool eskf = p_.estimator == EstimatorKind::kEskf;
   ch_->imu.drain([&](const ImuSample& m) {
-    if (s.observer->addImu(m) == Status::kOk) s.estimator->addImu(m);
+    if (s.observer->addImu(m) == Status::kOk || eskf) s.estimator->addImu(m);
   });
   ch_->rpm.drain([&](const RotorSpeedSample& m) {
     if (s.observer->addRotorSpeed(m) == Status::kOk) s.estimator->addRotorSpeed(m);
   });
   ch_->odom.drain([&](const OdometrySample& m) {
-    if (!StateEstimator::finite(m)) s.estimator->rejectOdometry();
-    else if (s.observer->addOdometry(m) == Status::kOk) s.estimator->addOdometry(m);
+    if (!s.estimator->usable(m)) s.estimator->rejectOdometry();
+    else if (s.observer->addOdometry(m) == Status::kOk || eskf) s.estimator->addOdometry(m);
   });
   ObserverOutput obs;
   const Status os = s.observer->step(t, &obs);
@@ -249,6 +284,7 @@ void FlightSystem::innerStep(double t) {
   h.odometry_nonfinite = st.est.odometry_nonfinite;
   st.valid = st.est.state.finite() && streamsHealthy(h, p_.mission);
   ch_->state.write(st);
+  if (st.est.state.finite()) publishPoses(t, st.est);
 
   const ActiveMsg active = ch_->active.read();
   RotorCommand out;

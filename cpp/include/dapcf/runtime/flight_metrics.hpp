@@ -12,7 +12,9 @@
 //              the samples inside the tunnel (true position at 0 ≤ s ≤ L), with take-off,
 //              approach and landing as a separate figure; trajectory missions over the whole
 //              flight. Also the minimum of the planner's map distance at the estimate while
-//              flying the mission (approach, traverse, exit).
+//              flying the mission (approach, traverse, exit);
+//   odometry   the state estimate's position error ‖p_est − p_true‖ over the tracked samples
+//              (RMS and maximum), and the share of them with a degenerate odometry direction.
 #include <cstdint>
 #include <vector>
 
@@ -41,6 +43,8 @@ struct FlightMetrics {
   double tracking_rmse_m = kNaN, mean_tracking_error_m = kNaN, std_tracking_error_m = kNaN;
   double max_tracking_error_m = kNaN, max_velocity_error_m_s = kNaN;
   std::uint64_t tracked_samples = 0;
+  double odometry_error_rms_m = kNaN, odometry_error_max_m = kNaN;
+  double degenerate_time_fraction = kNaN;
 };
 
 FlightMetrics summarize(const std::vector<TelemetryRecord>& telemetry, const MetricsWindow& window);
@@ -63,6 +67,9 @@ struct FlightSummary {
   double tracking_rmse_m = kNaN;
   double max_tracking_error_m = kNaN;
   double max_velocity_error_m_s = kNaN;
+  double odometry_error_rms_m = kNaN;   // state estimate vs truth, position (simulated flights)
+  double odometry_error_max_m = kNaN;
+  double degenerate_time_fraction = kNaN;  // share of the tracked samples with a degenerate direction
   std::uint64_t deadline_misses = 0;
   double realtime_factor = kNaN;   // simulated over wall seconds
   double flight_time_s = kNaN;     // simulated seconds flown

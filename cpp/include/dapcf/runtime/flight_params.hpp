@@ -3,6 +3,7 @@
 // components' parameters, the mission, the faults injected for tests. The defaults here are the
 // flown defaults; where a flight deliberately departs from a component's own default, the
 // override and its reason are next to it (the measurements behind them are in docs/).
+#include <cmath>
 #include <cstdint>
 
 #include "dapcf/control/emergency_descent.hpp"
@@ -12,6 +13,7 @@
 #include "dapcf/control/pid_cascade.hpp"
 #include "dapcf/control/position_integrator.hpp"
 #include "dapcf/estimation/dual_loop_observer.hpp"
+#include "dapcf/estimation/state_estimator.hpp"
 #include "dapcf/planning/disturbance_aware_planner.hpp"
 #include "dapcf/planning/occupancy_map.hpp"
 #include "dapcf/planning/speed_scheduler.hpp"
@@ -77,6 +79,17 @@ struct FlightParams {
   VehicleParams vehicle;
   SimulatedVehicleParams sim;
   ObserverParams observer;
+  // The state the controllers, the supervisor and the planner use (state_estimator.hpp).
+  EstimatorKind estimator = EstimatorKind::kObserverPrediction;
+  // Flight override of the filter's datasheet IMU noise: the simulated flight controller IMU's
+  // vibration-dominated white noise (sim/sensors.hpp ImuParams: 0.05 m/s² and 0.003 rad/s per
+  // sample at 1 kHz) as densities σ/√f; a real vehicle sets its own.
+  ErrorStateFilterParams eskf = [] {
+    ErrorStateFilterParams e;
+    e.accel_noise_density = 0.05 / std::sqrt(1000.0);
+    e.gyro_noise_density = 0.003 / std::sqrt(1000.0);
+    return e;
+  }();
   IndiParams indi;
   MdnmpcParams mpc;
   GeometricControllerParams fallback;
@@ -130,6 +143,8 @@ struct FlightParams {
     v.field("vehicle", &FlightParams::vehicle, "the vehicle the controllers assume (the vehicle file)");
     v.field("sim", &FlightParams::sim, "the built-in simulator");
     v.field("observer", &FlightParams::observer, "dual-loop INDI observers");
+    v.field("estimator", &FlightParams::estimator, "observer_prediction (odometry predicted over its age, observer attitude) or eskf (error-state Kalman filter, IMU + delayed odometry)");
+    v.field("eskf", &FlightParams::eskf, "error-state Kalman filter (estimator: eskf); IMU noise: the simulated flight controller IMU's");
     v.field("indi", &FlightParams::indi, "inner INDI rate loop");
     v.field("mpc", &FlightParams::mpc, "MDNMPC");
     v.field("fallback", &FlightParams::fallback, "geometric fallback controller");

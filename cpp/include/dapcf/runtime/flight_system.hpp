@@ -7,7 +7,8 @@
 //   disturbance risk       100 Hz  v_max(t) from d̂_p (or a fixed speed)
 //   supervisor             100 Hz  the Supervisor's decision applied, telemetry
 //   planner                10 Hz   plan / re-time / replan on the OctoMap distance field
-//   LiDAR (simulated)      10 Hz   ray casts from the true pose, off the 1 kHz physics loop
+//   LiDAR (simulated)      10 Hz   ray casts from the true pose, off the 1 kHz physics loop;
+//                                  each point deskewed by the estimated pose at its own time
 //   mapping                LiDAR rate  scans → OctoMap + dynamicEDT3D
 // The runtime and the link above it are the only layers with threads and clocks (executor.hpp);
 // components get time as an argument. Lockstep runs are bit-reproducible for a seed.
@@ -81,6 +82,7 @@ class FlightSystem {
   void mappingStep(double t);
   void lidarStep(double t);
   void publishScan(const LidarScan& scan);
+  void publishPoses(double t, const StateEstimate& est);
   ChannelContext channelContext() const;
   FlightSummary summarize(const std::string& failure);
 

@@ -25,6 +25,8 @@ struct TelemetryRecord {
   // Estimates and references.
   Vec3 p_est = nanVec3(), v_est = nanVec3();
   Vec4 q_est = nanVec4();
+  double position_std_max_m = kNaN;   // the estimator's largest position 1σ (eskf)
+  int degenerate_directions = 0;      // position directions the odometry did not constrain
   Vec3 p_ref = nanVec3(), v_ref = nanVec3(), a_ref = nanVec3();
   Vec3 f_hat_W = nanVec3(), tau_hat_B = nanVec3();
   double intensity = kNaN, peak_intensity = kNaN, v_max_m_s = kNaN;
