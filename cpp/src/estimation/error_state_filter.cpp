@@ -286,6 +286,19 @@ Status ErrorStateFilter::addOdometry(const OdometrySample& m) noexcept {
 
 Status ErrorStateFilter::apply(const OdometrySample& m) noexcept {
   const std::ptrdiff_t jj = lastNodeAtOrBefore(m.t_s);
+  if (jj < 0 && !initialized_ && size_ > 0) {
+    // The first odometry, older than the first IMU sample: start there and hold that sample.
+    FilterState x;
+    Mat15 P;
+    initialize(m, &x, &P);
+    initialized_ = true;
+    last_update_t_ = m.t_s;
+    Node& n0 = node(0);
+    propagate(x, P, n0.imu, n0.imu, n0.imu.t_s - m.t_s, &n0.x, &n0.P);
+    n0.x.t_s = n0.imu.t_s;
+    replay(0, true, n0.imu, n0.x, n0.P);
+    return Status::kOk;
+  }
   // Older than the history, or in the IMU interval of the last update (whose node j still holds
   // the state from before that update): refused.
   if (jj < 0 || (initialized_ && node(static_cast<std::size_t>(jj)).imu.t_s < last_update_t_)) {

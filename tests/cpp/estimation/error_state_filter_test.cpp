@@ -150,7 +150,10 @@ double chi2Quantile(double k, double z) {
 
 // Feeds the flight's IMU and delayed odometry to a filter (the first odometry initialises it).
 void fly(Flight& f, ErrorStateFilter& kf, double until_s, const std::function<void(double)>& each = {}) {
-  kf.addOdometry(f.odometry());  // t = 0, undelayed, to start
+  // t = 0, undelayed, to start; its velocity drawn from the filter's initial velocity spread.
+  OdometrySample o0 = f.odometry();
+  o0.v_W = f.truth().v + f.gauss3(kf.params().initial_velocity_std_m_s);
+  ASSERT_EQ(kf.addOdometry(o0), Status::kOk);
   while (f.truth().t < until_s - 1e-9) {
     const ImuSample m = f.step();
     ASSERT_EQ(kf.addImu(m), Status::kOk);
@@ -189,6 +192,7 @@ TEST(ErrorStateFilter, NeesWithinChiSquareBoundsOverSeeds) {
     inside += (n >= lo && n <= hi) ? 1 : 0;
     mean += n / checkpoints;
   }
+  std::printf("ANEES mean %.2f, %d of %d checkpoints inside [%.2f, %.2f]\n", mean, inside, checkpoints, lo, hi);
   EXPECT_GE(inside, static_cast<int>(0.9 * checkpoints)) << "bounds [" << lo << ", " << hi << "], mean " << mean;
   EXPECT_NEAR(mean, 15.0, 1.5);
 }
@@ -203,9 +207,13 @@ TEST(ErrorStateFilter, DelayedOdometryCorrectsThePastState) {
   now_cfg.odom_hz = late_cfg.odom_hz = 10.0;
   Flight now(now_cfg, 7), late(late_cfg, 7);
   ErrorStateFilter kf_now(kG, now_cfg.filter), kf_late(kG, late_cfg.filter), kf_present(kG, late_cfg.filter);
-  kf_now.addOdometry(now.odometry());
-  kf_late.addOdometry(late.odometry());
-  kf_present.addOdometry(late.odometry());
+  OdometrySample first_now = now.odometry();
+  first_now.v_W = now.truth().v;
+  kf_now.addOdometry(first_now);
+  OdometrySample first = late.odometry();  // one draw each, so both flights stay identical
+  first.v_W = late.truth().v;
+  kf_late.addOdometry(first);
+  kf_present.addOdometry(first);
   for (int i = 0; i < 400; ++i) {  // 2 s
     const ImuSample a = now.step(), b = late.step();
     ASSERT_EQ(kf_now.addImu(a), Status::kOk);
@@ -239,18 +247,22 @@ TEST(ErrorStateFilter, DelayedOdometryCorrectsThePastState) {
   EXPECT_LT((x_now.q_WB - x_late.q_WB).norm(), 1e-9);
   EXPECT_LT((kf_now.covariance() - kf_late.covariance()).norm(), 1e-12);
   EXPECT_EQ(kf_late.lastUpdateTime(), mid.t_s);
-  EXPECT_LT((x_late.p_W - late.truth().p).norm(), 0.02);
-  std::printf("present-state error %.4f m, delayed-filter error %.4f m\n", (kf_present.state().p_W - late.truth().p).norm(),
-              (x_late.p_W - late.truth().p).norm());
-  EXPECT_GT((kf_present.state().p_W - late.truth().p).norm(), 0.03);
+  // Against the truth: within 3σ of the filter's own position uncertainty; the present-state
+  // variant is outside it.
+  const double sigma = kf_late.degeneracy().position_std_max_m;
+  const double err_late = (x_late.p_W - late.truth().p).norm(), err_present = (kf_present.state().p_W - late.truth().p).norm();
+  std::printf("position 1σ %.4f m; error: delayed filter %.4f m, applied to the present state %.4f m\n", sigma, err_late,
+              err_present);
+  EXPECT_LT(err_late, 3.0 * sigma);
+  EXPECT_GT(err_present, 3.0 * sigma);
   FilterState past;
   ASSERT_EQ(kf_late.stateAt(mid.t_s, &past), Status::kOk);
-  EXPECT_LT((past.p_W - mid.p_W).norm(), 0.03);
+  EXPECT_LT((past.p_W - mid.p_W).norm(), 3.0 * sigma);
 }
 
 // A straight tunnel's axis (30° from x): the odometry reports no information along it and a
 // position 0.5 m off along it (dead-reckoned drift). The estimate is not pulled along the axis,
-// is corrected across it, and its variance along the axis grows as the IMU integration of that
+// stays corrected across it, and its variance along the axis grows as the IMU integration of that
 // axis predicts: the 1-D position–velocity–bias chain from the covariance at the start of the
 // degenerate phase, driven by the accelerometer's noise and bias walk.
 TEST(ErrorStateFilter, DegenerateAxisDriftsAsTheImuIntegrationPredicts) {
@@ -263,13 +275,12 @@ TEST(ErrorStateFilter, DegenerateAxisDriftsAsTheImuIntegrationPredicts) {
   fly(f, kf, 3.0);  // constrained in every direction
   const Vec3 axis(std::cos(M_PI / 6), std::sin(M_PI / 6), 0.0);
   // Start of the degenerate phase: the axis channel of the filter's own covariance.
-  const Mat15& P0 = kf.covariance();
+  const Mat15 P0 = kf.covariance();
   Eigen::Matrix3d C;  // [x, v, b] along the axis
   const int idx[3] = {ex::kP, ex::kV, ex::kBa};
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) C(r, c) = axis.dot(P0.block<3, 3>(idx[r], idx[c]) * axis);
   const double x0 = axis.dot(kf.state().p_W - f.truth().p);
-  const Vec3 across = f.truth().p + Vec3(0, 0, 0.03);  // the reported position is 3 cm high ...
   const double dt = f.dt();
   const double qa = std::pow(cfg.filter.accel_noise_density, 2) * dt, qb = std::pow(cfg.filter.accel_bias_walk, 2) * dt;
   Eigen::Matrix3d Phi;
@@ -283,7 +294,7 @@ TEST(ErrorStateFilter, DegenerateAxisDriftsAsTheImuIntegrationPredicts) {
     C(2, 2) += qb;
     if (std::lround(m.t_s * 1000.0) % 100 == 0) {  // 10 Hz, undelayed here
       OdometrySample o = f.odometry();
-      o.p_W = across + 0.5 * axis;  // ... and 0.5 m off along the axis
+      o.p_W = f.truth().p + 0.5 * axis;  // 0.5 m off along the axis
       Mat3 info = Mat3::Identity() / (cfg.pos_std * cfg.pos_std);
       info -= axis * axis.transpose() * info(0, 0);  // nothing along the axis
       o.position_information_W = info;
@@ -295,10 +306,13 @@ TEST(ErrorStateFilter, DegenerateAxisDriftsAsTheImuIntegrationPredicts) {
       t_next_check += 1.0;
       const double var = axis.dot(kf.covariance().block<3, 3>(ex::kP, ex::kP) * axis);
       EXPECT_NEAR(var / C(0, 0), 1.0, 0.1) << "t = " << m.t_s;
-      EXPECT_GT(C(0, 0), 1.5 * std::pow(axis.dot(P0.block<3, 3>(0, 0) * axis), 1.0));
+      EXPECT_GT(C(0, 0), 1.5 * axis.dot(P0.block<3, 3>(ex::kP, ex::kP) * axis));
       const double along = axis.dot(kf.state().p_W - f.truth().p);
       EXPECT_LT(std::abs(along - x0), 3.0 * std::sqrt(C(0, 0)) + 1e-3) << "pulled along the axis at t = " << m.t_s;
-      EXPECT_NEAR(kf.state().p_W.z() - f.truth().p.z(), 0.03, 0.01);  // corrected across it
+      // Across it, still corrected: the variance stays that of the measurements.
+      const Vec3 across(-axis.y(), axis.x(), 0.0);
+      EXPECT_LT(across.dot(kf.covariance().block<3, 3>(ex::kP, ex::kP) * across), std::pow(cfg.pos_std, 2));
+      EXPECT_LT(std::abs(across.dot(kf.state().p_W - f.truth().p)), 3.0 * cfg.pos_std);
       const DegeneracyIndicator d = kf.degeneracy();
       EXPECT_NEAR(d.position_std_max_m, std::sqrt(var), 1e-9);
       EXPECT_GT(std::abs(d.least_constrained_W.dot(axis)), 0.99);

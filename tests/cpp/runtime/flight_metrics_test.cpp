@@ -57,6 +57,31 @@ TEST(FlightMetrics, TrackingOverAirborneSamplesOnly) {
   EXPECT_NEAR(m.min_clearance_outside_m, 0.1 - 0.01 * 1.0, 1e-12);
 }
 
+// The estimate 3 cm above the truth for the first 100 tracked samples, 4 cm for the next 250,
+// a degenerate odometry direction over the last 70 of them; the landed samples (with a 1 m
+// error and a degenerate flag) are not counted.
+TEST(FlightMetrics, OdometryErrorAndDegenerateTimeOverTrackedSamples) {
+  std::vector<TelemetryRecord> t = straightFlight();
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    const bool landed = i >= 350;
+    t[i].p_est = t[i].p_true + Vec3(0.0, 0.0, landed ? 1.0 : (i < 100 ? 0.03 : 0.04));
+    t[i].degenerate_directions = (i >= 280) ? 1 : 0;
+  }
+  MetricsWindow w;
+  w.tunnel_length_m = 1.0;
+  const FlightMetrics m = summarize(t, w);
+  EXPECT_NEAR(m.odometry_error_rms_m, std::sqrt((100 * 0.03 * 0.03 + 250 * 0.04 * 0.04) / 350.0), 1e-12);
+  EXPECT_NEAR(m.odometry_error_max_m, 0.04, 1e-12);
+  EXPECT_NEAR(m.degenerate_time_fraction, 70.0 / 350.0, 1e-12);
+  FlightSummary s;
+  s.setFigures(m);
+  EXPECT_EQ(s.odometry_error_rms_m, m.odometry_error_rms_m);
+  EXPECT_EQ(s.degenerate_time_fraction, m.degenerate_time_fraction);
+  // No estimate (a log without one): no error figure, but the degenerate share still counts.
+  for (auto& r : t) r.p_est = nanVec3();
+  EXPECT_TRUE(std::isnan(summarize(t, w).odometry_error_rms_m));
+}
+
 TEST(FlightMetrics, NoExitIsNoTraverse) {
   std::vector<TelemetryRecord> t = straightFlight();
   t.resize(250);  // ends at x = 0.74
