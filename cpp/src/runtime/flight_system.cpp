@@ -253,9 +253,10 @@ void FlightSystem::publishPoses(double t, const StateEstimate& est) {
 }
 
 // --- observers + state estimate + inner INDI loop, 500 Hz ---------------------------------------
-void FlightSystem::innerStep(double t) {
+// The sensor queues into the observer and the state estimator: observer_prediction takes what
+// the observer accepted; the filter (eskf) checks its own samples.
+void FlightSystem::drainSensors() {
   FlightLoopState& s = *s_;
-  // observer_prediction takes what the observer accepted; the filter checks its own samples.
   const bool eskf = p_.estimator == EstimatorKind::kEskf;
   ch_->imu.drain([&](const ImuSample& m) {
     if (s.observer->addImu(m) == Status::kOk || eskf) s.estimator->addImu(m);
@@ -267,6 +268,11 @@ void FlightSystem::innerStep(double t) {
     if (!s.estimator->usable(m)) s.estimator->rejectOdometry();
     else if (s.observer->addOdometry(m) == Status::kOk || eskf) s.estimator->addOdometry(m);
   });
+}
+
+void FlightSystem::innerStep(double t) {
+  FlightLoopState& s = *s_;
+  drainSensors();
   ObserverOutput obs;
   const Status os = s.observer->step(t, &obs);
   if (isUsable(os) || os == Status::kSaturated) ch_->estimate.write(obs.estimate);

@@ -71,6 +71,7 @@ class FlightSystem {
   void build();
   void addLoops();
   void vehicleStep(double t);
+  void drainSensors();
   void innerStep(double t);
   void mpcStep(double t);
   void buildControllers();
