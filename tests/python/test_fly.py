@@ -222,3 +222,34 @@ def test_the_risk_function_changes_the_straight_tunnel_flight():
     assert vmax.max() <= v_nom + 1e-9         # … and never above v_nom
     assert ad.summary["duration_s"] > fx.summary["duration_s"] + 0.3
     assert ad.summary["max_speed_m_s"] < fx.summary["max_speed_m_s"]
+
+
+def test_perception_selects_the_estimator_unless_the_mission_sets_it():
+    from dapcf._core import ConfigError, EstimatorKind
+
+    assert cfg().flight_params().estimator == EstimatorKind.observer_prediction  # default for now
+    assert cfg(perception="realistic").flight_params().estimator == EstimatorKind.eskf
+    p = cfg(perception="realistic", params={"estimator": "observer_prediction"}).flight_params()
+    assert p.estimator == EstimatorKind.observer_prediction
+    with pytest.raises(ConfigError, match="perception"):
+        cfg(perception="perfect").flight_params()
+
+
+@pytest.mark.parametrize("perception", ["ideal", "realistic"])
+def test_flights_report_their_odometry_error(perception, tmp_path):
+    """Both estimators: the summary's odometry figures are the estimate-vs-truth position error
+    of the flight's own telemetry (summarize_flight gives the same); only the eskf reports a
+    position uncertainty."""
+    from dapcf._core import summarize_flight
+
+    r = run_flight(cfg(tunnel="straight", seed=2, perception=perception, log=str(tmp_path / "f.mcap"),
+                       params={"mission": {"max_duration_s": 5.0}}))
+    s, tel = r.summary, r.telemetry
+    assert 0.0 < s["odometry_error_rms_m"] <= s["odometry_error_max_m"] < 0.02
+    assert s["degenerate_time_fraction"] == 0.0  # truth-plus-noise odometry has no degenerate direction
+    m = summarize_flight(tel, tunnel=True, tunnel_length_m=100.0)  # the length does not enter these figures
+    assert m["odometry_error_rms_m"] == pytest.approx(s["odometry_error_rms_m"], rel=1e-12)
+    if perception == "realistic":
+        assert np.isfinite(tel["position_std_max_m"][-1]) and tel["position_std_max_m"][-1] < 0.01
+    else:
+        assert np.isnan(tel["position_std_max_m"]).all()
