@@ -407,6 +407,7 @@ void FlightSystem::riskStep(double t) {
     SpeedContext ctx;  // the optional terms' inputs (off by default)
     ctx.clearance_m = plan.map_distance_m - p_.vehicle.collision_radius_m;
     ctx.free_ahead_m = plan.free_ahead_m;
+    ctx.degenerate = ch_->state.read().est.degenerate_directions > 0;
     if (s_->scheduler->step(t, peak, &lim, ctx) != Status::kOk) return;
   }
   ch_->vmax.write(lim);
