@@ -107,6 +107,36 @@ void BM_LidarScan(benchmark::State& st) {
 }
 BENCHMARK(BM_LidarScan)->Arg(0)->Arg(2)->Unit(benchmark::kMillisecond);
 
+// One Livox Mid-360 frame (20 000 points at the real 200 000 points/s, 10 Hz; arg 1: the
+// decimation) swept from a moving vehicle's state history, as the simulated vehicle takes it.
+void BM_Mid360Frame(benchmark::State& st) {
+  const int which = static_cast<int>(st.range(0));
+  auto w = makeWorld(which);
+  LidarParams p;
+  p.model = LidarModel::kMid360;
+  p.mid360.decimation = static_cast<int>(st.range(1));
+  Lidar lidar(w, p);
+  LidarScan scan;
+  lidar.reset(4, &scan);
+  StateHistory h(104);
+  VehicleState s = VehicleState::hover(inside(*w, which, 0.5), 2.5);
+  s.v_W = Vec3(1.0, 0.0, 0.0);
+  for (int k = 0; k <= 100; ++k) {
+    VehicleState sk = s;
+    sk.p_W += s.v_W * (k * 1e-3 - 0.1);
+    h.push(k * 1e-3, sk);
+  }
+  for (auto _ : st) {
+    lidar.scanSweep(0.1, h, &scan);
+    benchmark::DoNotOptimize(scan.count);
+  }
+  st.counters["points"] = lidar.beamCount();
+  st.counters["ns_per_point"] = benchmark::Counter(static_cast<double>(lidar.beamCount()),
+                                                   benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+  st.SetLabel(std::string(kNames[which]) + ", decimation " + std::to_string(p.mid360.decimation));
+}
+BENCHMARK(BM_Mid360Frame)->Args({0, 1})->Args({2, 1})->Args({3, 1})->Args({0, 10})->Unit(benchmark::kMillisecond);
+
 }  // namespace
 
 BENCHMARK_MAIN();

@@ -205,6 +205,9 @@ DAPCF_BINDING(80, runtime) {
       .value("land", NoPassageAction::kLand)
       .value("return", NoPassageAction::kReturn);
   bindParams<MissionParams>(m, "MissionParams");
+  py::enum_<OdometrySource>(m, "OdometrySource")
+      .value("truth_noise", OdometrySource::kTruthNoise)
+      .value("lio", OdometrySource::kLio);
   bindParams<SimulatedVehicleParams>(m, "SimulatedVehicleParams");
   bindParams<TunnelGeofenceParams>(m, "TunnelGeofenceParams");
   py::class_<TunnelGeofence>(m, "TunnelGeofence", "A tunnel mission's flight volume (signed slack, positive inside)")

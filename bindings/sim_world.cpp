@@ -7,6 +7,7 @@
 #include "dapcf/sim/aerodynamics.hpp"
 #include "dapcf/sim/collision.hpp"
 #include "dapcf/sim/lidar.hpp"
+#include "dapcf/sim/lio_odometry.hpp"
 #include "dapcf/sim/world.hpp"
 #include "params_binding.hpp"
 #include "registry.hpp"
@@ -247,7 +248,10 @@ DAPCF_BINDING(25, sim_world) {
       .def("steady_field", &steadyField, py::arg("points"), py::arg("thrust_per_rotor_N"),
            py::arg("v_W") = Vec3(Vec3::Zero()), "steady force/torque and σ_Fz for a level vehicle at each point");
 
+  py::enum_<LidarModel>(m, "LidarModel").value("spinning16", LidarModel::kSpinning16).value("mid360", LidarModel::kMid360);
+  bindParams<Mid360Params>(m, "Mid360Params");
   bindParams<LidarParams>(m, "LidarParams");
+  bindParams<LioOdometryParams>(m, "LioOdometryParams");
   py::class_<LidarScan>(m, "LidarScan")
       .def(py::init<>())
       .def_readonly("t_s", &LidarScan::t_s)

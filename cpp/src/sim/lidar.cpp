@@ -23,11 +23,117 @@ void LidarParams::validate() const {
   if (!(max_range_m > min_range_m)) throw ConfigError("max_range_m", "must exceed min_range_m");
   requireNonNegative("range_noise_m", range_noise_m);
   requireFinite("mount_position_B", mount_position_B);
+  requireFinite("mount_rpy_deg", mount_rpy_deg);
+  if (model == LidarModel::kMid360) validateNested("mid360", [&] { mid360.validate(); });
+}
+
+void Mid360Params::validate() const {
+  requirePositive("points_per_s", points_per_s);
+  requirePositive("frame_rate_hz", frame_rate_hz);
+  if (!(points_per_s / frame_rate_hz >= 1.0 && points_per_s / frame_rate_hz <= 1e6))
+    throw ConfigError("points_per_s", "a frame must hold between 1 and 10⁶ points, got " + detail::str(points_per_s / frame_rate_hz));
+  requireInRange("fov_up_deg", fov_up_deg, -90.0, 90.0);
+  requireInRange("fov_down_deg", fov_down_deg, -90.0, 90.0);
+  if (!(fov_up_deg > fov_down_deg)) throw ConfigError("fov_up_deg", "must exceed fov_down_deg");
+  requireNonNegative("min_range_m", min_range_m);
+  requirePositive("max_range_m", max_range_m);
+  if (!(max_range_m > min_range_m)) throw ConfigError("max_range_m", "must exceed min_range_m");
+  requireNonNegative("range_noise_near_m", range_noise_near_m);
+  requireNonNegative("range_noise_far_m", range_noise_far_m);
+  requireNonNegative("range_noise_near_range_m", range_noise_near_range_m);
+  if (!(range_noise_far_range_m > range_noise_near_range_m))
+    throw ConfigError("range_noise_far_range_m", "must exceed range_noise_near_range_m");
+  requireInRange("angular_noise_deg", angular_noise_deg, 0.0, 10.0);
+  if (decimation < 1 || decimation > 100000) throw ConfigError("decimation", "must be in [1, 100000], got " + detail::str(decimation));
+}
+
+double Mid360Params::rangeNoise(double r) const noexcept {
+  if (r <= range_noise_near_range_m) return range_noise_near_m;
+  if (r >= range_noise_far_range_m) return range_noise_far_m;
+  const double a = (r - range_noise_near_range_m) / (range_noise_far_range_m - range_noise_near_range_m);
+  return range_noise_near_m + a * (range_noise_far_m - range_noise_near_m);
+}
+
+namespace {
+int firedPerFrame(const Mid360Params& m) { return std::max(1, static_cast<int>(std::lround(m.points_per_s / m.frame_rate_hz))); }
+}  // namespace
+
+int Mid360Params::pointsPerFrame() const noexcept {
+  const int fired = firedPerFrame(*this);
+  const int k = std::max(decimation, 1);
+  return (fired + k - 1) / k;
+}
+
+double LidarParams::frameRateHz() const noexcept { return model == LidarModel::kMid360 ? mid360.frame_rate_hz : rate_hz; }
+
+int LidarParams::maxPoints() const noexcept {
+  return model == LidarModel::kMid360 ? mid360.pointsPerFrame() : horizontal_beams * vertical_beams;
+}
+
+Mat3 LidarParams::mountRotation() const noexcept {
+  constexpr double kDeg = 3.14159265358979323846 / 180.0;
+  const Vec3 a = mount_rpy_deg * kDeg;
+  return (Eigen::AngleAxisd(a.z(), Vec3::UnitZ()) * Eigen::AngleAxisd(a.y(), Vec3::UnitY()) *
+          Eigen::AngleAxisd(a.x(), Vec3::UnitX()))
+      .toRotationMatrix();
+}
+
+StateHistory::StateHistory(std::size_t capacity) : t_(std::max<std::size_t>(capacity, 2)), s_(t_.size()) {}
+
+void StateHistory::push(double t, const VehicleState& s) noexcept {
+  if (!std::isfinite(t) || (size_ > 0 && !(t > newestTime()))) return;
+  if (size_ == t_.size()) {
+    head_ = (head_ + 1) % t_.size();
+    --size_;
+  }
+  const std::size_t k = index(size_);
+  t_[k] = t;
+  s_[k] = s;
+  ++size_;
+}
+
+double StateHistory::oldestTime() const noexcept { return size_ ? t_[index(0)] : kNaN; }
+double StateHistory::newestTime() const noexcept { return size_ ? t_[index(size_ - 1)] : kNaN; }
+
+bool StateHistory::at(double t, VehicleState* out) const noexcept {
+  if (size_ == 0 || !std::isfinite(t)) return false;
+  if (t <= t_[index(0)]) return *out = s_[index(0)], true;
+  if (t >= t_[index(size_ - 1)]) return *out = s_[index(size_ - 1)], true;
+  std::size_t lo = 0, hi = size_ - 1;  // t_[lo] < t < t_[hi]
+  while (hi - lo > 1) {
+    const std::size_t mid = (lo + hi) / 2;
+    (t_[index(mid)] <= t ? lo : hi) = mid;
+  }
+  const VehicleState& a = s_[index(lo)];
+  const VehicleState& b = s_[index(hi)];
+  const double u = (t - t_[index(lo)]) / (t_[index(hi)] - t_[index(lo)]);
+  out->p_W = a.p_W + u * (b.p_W - a.p_W);
+  out->v_W = a.v_W + u * (b.v_W - a.v_W);
+  out->w_B = a.w_B + u * (b.w_B - a.w_B);
+  out->thrust_N = a.thrust_N + u * (b.thrust_N - a.thrust_N);
+  out->q_WB = quatToWxyz(quatFromWxyz(a.q_WB).normalized().slerp(u, quatFromWxyz(b.q_WB).normalized()));
+  return true;
+}
+
+bool StateHistory::copyWindow(const StateHistory& src, double t0, double t1) noexcept {
+  clear();
+  if (src.size_ == 0) return false;
+  std::size_t first = 0, last = src.size_ - 1;
+  while (first + 1 < src.size_ && src.t_[src.index(first + 1)] <= t0) ++first;
+  while (last > first && src.t_[src.index(last - 1)] >= t1) --last;
+  if (last - first + 1 > t_.size()) return false;
+  for (std::size_t i = first; i <= last; ++i) push(src.t_[src.index(i)], src.s_[src.index(i)]);
+  return true;
 }
 
 Lidar::Lidar(std::shared_ptr<const World> world, const LidarParams& params) : world_(std::move(world)), p_(params) {
   if (!world_) throw ConfigError("world", "a LiDAR needs a world");
   p_.validate();
+  R_BS_ = p_.mountRotation();
+  normals_W_.resize(3, p_.maxPoints());
+  sigma_m_.resize(p_.maxPoints());
+  rng_.seed(0);
+  if (p_.model == LidarModel::kMid360) return;  // directions are computed per point
   const int nh = p_.horizontal_beams, nv = p_.vertical_beams;
   dirs_B_.resize(3, nh * nv);
   az_rad_.resize(nh);
@@ -59,9 +165,10 @@ void Lidar::reset(std::uint64_t seed, LidarScan* scan) {
   next_t_ = 0.0;
   scan_index_ = 0;
   if (scan) {
-    scan->points_B.resize(3, dirs_B_.cols());
-    scan->ranges_m.resize(dirs_B_.cols());
-    scan->point_t_s.resize(dirs_B_.cols());
+    const int n = p_.maxPoints();
+    scan->points_B.resize(3, n);
+    scan->ranges_m.resize(n);
+    scan->point_t_s.resize(n);
     scan->count = 0;
     scan->t_s = kNaN;
   }
@@ -71,15 +178,28 @@ Status Lidar::step(double t, const VehicleState& s, LidarScan* scan) noexcept {
   if (!std::isfinite(t)) return Status::kInvalidInput;
   if (t + 1e-9 < next_t_) return Status::kNotReady;
   // Keep the scan clock on its grid, so a late call does not drift the following scans.
-  const double period = 1.0 / p_.rate_hz;
+  const double period = 1.0 / p_.frameRateHz();
   next_t_ = std::max(next_t_ + period, std::floor(t / period + 1e-9) * period + period);
   return scanNow(t, s, scan);
 }
 
 Status Lidar::scanNow(double t, const VehicleState& s, LidarScan* scan) noexcept {
-  if (scan == nullptr || scan->points_B.cols() < dirs_B_.cols() || scan->ranges_m.size() < dirs_B_.cols())
+  if (p_.model == LidarModel::kMid360) return mid360Frame(t, nullptr, &s, scan);
+  return gridScan(t, s, scan);
+}
+
+Status Lidar::scanSweep(double t, const StateHistory& history, LidarScan* scan) noexcept {
+  if (p_.model == LidarModel::kMid360) return mid360Frame(t, &history, nullptr, scan);
+  VehicleState s;
+  if (!history.at(t, &s)) return Status::kInvalidInput;
+  return gridScan(t, s, scan);
+}
+
+Status Lidar::gridScan(double t, const VehicleState& s, LidarScan* scan) noexcept {
+  if (scan == nullptr || scan->points_B.cols() < dirs_B_.cols() || scan->ranges_m.size() < dirs_B_.cols() ||
+      scan->point_t_s.size() < dirs_B_.cols())
     return Status::kInvalidInput;
-  if (!s.p_W.allFinite() || !s.q_WB.allFinite() || !(s.q_WB.norm() > 0.0)) return Status::kInvalidInput;
+  if (!std::isfinite(t) || !s.p_W.allFinite() || !s.q_WB.allFinite() || !(s.q_WB.norm() > 0.0)) return Status::kInvalidInput;
   const Mat3 R = rotationFromWxyz(Vec4(s.q_WB.normalized()));
   const Vec3 origin = s.p_W + R * p_.mount_position_B;
   // Pattern shift of this scan (zero for the first scan and for a repetitive sensor).
@@ -112,11 +232,14 @@ Status Lidar::scanNow(double t, const VehicleState& s, LidarScan* scan) noexcept
       const Eigen::Index v = i / nh, h = i % nh;  // beams are stored line by line
       d_B = Vec3(cos_el_(v) * cos_az_(h), cos_el_(v) * sin_az_(h), sin_el_(v));
     }
+    d_B = R_BS_ * d_B;  // sensor frame to body frame (identity for the default mount)
     const RayHit hit = world_->raycast(origin, R * d_B, p_.max_range_m);
     if (!hit.hit) {
       if (p_.report_no_return) {
         scan->points_B.col(n) = p_.mount_position_B + p_.max_range_m * d_B;
         scan->ranges_m(n) = p_.max_range_m;
+        normals_W_.col(n).setConstant(kNaN);
+        sigma_m_(n) = kNaN;
         ++n;
       }
       continue;
@@ -126,12 +249,100 @@ Status Lidar::scanNow(double t, const VehicleState& s, LidarScan* scan) noexcept
     if (r < p_.min_range_m || r > p_.max_range_m) continue;
     scan->points_B.col(n) = p_.mount_position_B + r * d_B;
     scan->ranges_m(n) = r;
+    normals_W_.col(n) = hit.normal_W;
+    sigma_m_(n) = p_.range_noise_m;
     ++n;
   }
   scan->count = n;
   scan->origin_B = p_.mount_position_B;
   scan->t_s = t;
   scan->point_t_s.head(n).setConstant(t);  // one pose for the whole scan
+  return Status::kOk;
+}
+
+// Fired point i of frame k: the head sweeps azimuth once per frame (shifted by a golden-ratio
+// fraction of one point spacing every frame); elevation follows the additive √2 sequence over
+// the points fired since the start, uniform in sin(el) (equal solid angle), so a frame covers
+// the field of view evenly and successive frames fill its gaps: the non-repetitive coverage of
+// Livox sensors. The petal shape of Livox's proprietary pattern is not modelled.
+Vec3 Lidar::mid360Direction(std::uint64_t frame, int fired) const noexcept {
+  const Mid360Params& m = p_.mid360;
+  constexpr double kPi = 3.14159265358979323846, kDeg = kPi / 180.0;
+  const int n = firedPerFrame(m);
+  const double kf = static_cast<double>(p_.non_repetitive ? frame : 0);
+  const double shift = kf * 0.6180339887498949 - std::floor(kf * 0.6180339887498949);
+  const double az = 2.0 * kPi * (fired + shift) / n;
+  const double g = p_.non_repetitive ? kf * n + fired : static_cast<double>(fired);
+  const double v = 0.5 + g * 0.4142135623730950 - std::floor(0.5 + g * 0.4142135623730950);
+  const double s_lo = std::sin(m.fov_down_deg * kDeg), s_hi = std::sin(m.fov_up_deg * kDeg);
+  const double sin_el = s_lo + (s_hi - s_lo) * v;
+  const double cos_el = std::sqrt(std::max(0.0, 1.0 - sin_el * sin_el));
+  return Vec3(cos_el * std::cos(az), cos_el * std::sin(az), sin_el);
+}
+
+bool Lidar::poseAt(double t, const StateHistory* history, const VehicleState* fixed, Mat3* R, Vec3* p) const noexcept {
+  VehicleState s;
+  if (history) {
+    if (!history->at(t, &s)) return false;
+  } else {
+    s = *fixed;
+  }
+  if (!s.p_W.allFinite() || !s.q_WB.allFinite() || !(s.q_WB.norm() > 0.0)) return false;
+  *R = rotationFromWxyz(Vec4(s.q_WB.normalized()));
+  *p = s.p_W;
+  return true;
+}
+
+// One Mid-360 frame ending at t_end: fired point i at t_end − (N − 1 − i)/rate, from the pose at
+// that time; a decimated frame keeps every k-th point counted back from the last.
+Status Lidar::mid360Frame(double t_end, const StateHistory* history, const VehicleState* fixed, LidarScan* scan) noexcept {
+  const Mid360Params& m = p_.mid360;
+  const int kept = m.pointsPerFrame(), fired = firedPerFrame(m), k = std::max(m.decimation, 1);
+  if (scan == nullptr || scan->points_B.cols() < kept || scan->ranges_m.size() < kept || scan->point_t_s.size() < kept ||
+      !std::isfinite(t_end))
+    return Status::kInvalidInput;
+  const std::uint64_t frame = scan_index_++;
+  const double dt = 1.0 / m.points_per_s, sigma_ang = m.angular_noise_deg * 3.14159265358979323846 / 180.0;
+  int n = 0;
+  Mat3 R;
+  Vec3 p;
+  for (int j = 0; j < kept; ++j) {
+    const int i = fired - 1 - (kept - 1 - j) * k;
+    const double t = t_end - (fired - 1 - i) * dt;
+    if (!poseAt(t, history, fixed, &R, &p)) return Status::kInvalidInput;
+    const Vec3 d_S = mid360Direction(frame, i);
+    const Vec3 d_B = R_BS_ * d_S;
+    const RayHit hit = world_->raycast(p + R * p_.mount_position_B, R * d_B, m.max_range_m);
+    if (!hit.hit) {
+      if (!p_.report_no_return) continue;
+      scan->points_B.col(n) = p_.mount_position_B + m.max_range_m * d_B;
+      scan->ranges_m(n) = m.max_range_m;
+      normals_W_.col(n).setConstant(kNaN);
+      sigma_m_(n) = kNaN;
+      scan->point_t_s(n++) = t;
+      continue;
+    }
+    if (hit.distance_m < m.min_range_m) continue;  // blind zone
+    const double sigma = m.rangeNoise(hit.distance_m);
+    const double r = hit.distance_m + sigma * normal_(rng_);
+    if (r < m.min_range_m || r > m.max_range_m) continue;
+    // Angular noise: the reported direction differs from the fired one by σ in each angle.
+    Vec3 d_rep = d_S;
+    if (sigma_ang > 0.0) {
+      const Vec3 h(-d_S.y(), d_S.x(), 0.0);
+      const Vec3 e_az = h.norm() > 1e-9 ? Vec3(h.normalized()) : Vec3(Vec3::UnitY());
+      const Vec3 e_el = d_S.cross(e_az);
+      d_rep = (d_S + sigma_ang * normal_(rng_) * e_az + sigma_ang * normal_(rng_) * e_el).normalized();
+    }
+    scan->points_B.col(n) = p_.mount_position_B + r * (R_BS_ * d_rep);
+    scan->ranges_m(n) = r;
+    normals_W_.col(n) = hit.normal_W;
+    sigma_m_(n) = sigma;
+    scan->point_t_s(n++) = t;
+  }
+  scan->count = n;
+  scan->origin_B = p_.mount_position_B;
+  scan->t_s = t_end;
   return Status::kOk;
 }
 

@@ -49,6 +49,8 @@ TEST(ParamsCoverage, EveryDescribedStructIsCovered) {
   DAPCF_COVERED(AeroParams);
   DAPCF_COVERED(WindParams);
   DAPCF_COVERED(LidarParams);
+  DAPCF_COVERED(Mid360Params);
+  DAPCF_COVERED(LioOdometryParams);
   DAPCF_COVERED(CollisionParams);
   DAPCF_COVERED(ObserverParams);
   DAPCF_COVERED(ButterworthParams);

@@ -4,6 +4,7 @@
 // LiDAR and collision checking against the world geometry. The one place where the runtime
 // wires the simulator (DESIGN §3): everything above it sees a VehicleInterface.
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -12,6 +13,7 @@
 #include "dapcf/sim/aerodynamics.hpp"
 #include "dapcf/sim/collision.hpp"
 #include "dapcf/sim/lidar.hpp"
+#include "dapcf/sim/lio_odometry.hpp"
 #include "dapcf/sim/simulator.hpp"
 #include "dapcf/sim/world.hpp"
 
@@ -22,6 +24,10 @@ FlightSite siteOf(const World& world);
 // Throws ConfigError(field) when the box reaches into the world's surfaces (sampled 9³).
 void requireClear(const World& world, const Eigen::AlignedBox3d& box, const std::string& field);
 
+// Where the vehicle's odometry comes from: the sensor suite's truth plus white noise
+// (SensorParams::odometry), or the LiDAR-inertial odometry model fed with the LiDAR's frames.
+enum class OdometrySource { kTruthNoise = 0, kLio = 1 };
+
 struct SimulatedVehicleParams {
   SimulatorParams simulator;
   AeroParams aero;
@@ -29,6 +35,8 @@ struct SimulatedVehicleParams {
   LidarParams lidar;
   bool lidar_enabled = true;
   CollisionParams collision;
+  OdometrySource odometry_source = OdometrySource::kTruthNoise;
+  LioOdometryParams lio;
   // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
   template <class V>
   static void describe(V& v) {
@@ -38,6 +46,8 @@ struct SimulatedVehicleParams {
     v.field("lidar", &SimulatedVehicleParams::lidar, "the simulated LiDAR");
     v.field("lidar_enabled", &SimulatedVehicleParams::lidar_enabled, "simulate the LiDAR (off: no scans, no map)");
     v.field("collision", &SimulatedVehicleParams::collision, "collision checking against the world");
+    v.field("odometry_source", &SimulatedVehicleParams::odometry_source, "truth_noise: the sensor suite's truth plus noise; lio: the LiDAR-inertial odometry model on the LiDAR's frames (needs lidar_enabled)");
+    v.field("lio", &SimulatedVehicleParams::lio, "the LiDAR-inertial odometry model (odometry_source lio)");
   }
   void validate() const;
 };
@@ -66,8 +76,13 @@ class SimulatedVehicle final : public VehicleInterface {
 
   const Simulator& simulator() const { return sim_; }
   const World& world() const { return *world_; }
+  // The LIO model (null unless odometry_source is lio); read it between steps only.
+  const LioOdometry* lio() const { return lio_.get(); }
 
  private:
+  Status takeScan(double t_s, const VehicleState& truth, LidarScan* out) noexcept;
+  void recordTruth() noexcept;
+
   std::shared_ptr<const World> world_;
   SimulatedVehicleParams p_;
   Simulator sim_;
@@ -77,6 +92,14 @@ class SimulatedVehicle final : public VehicleInterface {
   VehicleState initial_;
   LidarStepping lidar_stepping_;
   LidarScan scan_;
+  // True states per physics step over the last LiDAR frame, for the sweeping sensor: written by
+  // step(), read by scanAt() on the LiDAR loop (its own thread in real time), hence the lock;
+  // scanAt copies its frame's window out and casts its rays unlocked.
+  StateHistory history_, window_;
+  std::mutex history_m_;
+  double next_scan_s_ = 0.0;
+  std::unique_ptr<LioOdometry> lio_;
+  std::mutex lio_m_;  // frames come in on the LiDAR loop, samples go out through step()
 };
 
 }  // namespace dapcf
