@@ -27,7 +27,7 @@ struct LioOdometryParams {
   // Processing latency: frame end to availability. Mean and tail are the figures issue 18 gives
   // for FAST-LIVO2-class code (Zheng et al., "FAST-LIVO2", IEEE T-RO 2024; 25 ms mean, 75 ms
   // tail). latency_jitter off: every sample takes the mean. On: gamma-distributed with the mean
-  // and shape latency_gamma_shape (2.6: its 99th percentile is 3.0× the mean, the tail/mean
+  // and shape latency_gamma_shape (2.6: its 99th percentile is 2.97× the mean, ≈ the tail/mean
   // ratio above), cut at the tail.
   double latency_s = 0.025;
   double latency_tail_s = 0.075;
