@@ -52,8 +52,10 @@ Mat3 LioOdometry::information(const Eigen::Matrix3Xd& normals_W, const Eigen::Ve
   const int m = std::min<int>({count, static_cast<int>(normals_W.cols()), static_cast<int>(sigma_m.size())});
   for (int i = 0; i < m; ++i) {
     const Vec3 nv = normals_W.col(i);
-    const double s = sigma_m(i);
-    if (!nv.allFinite() || !(s > 0.0) || !std::isfinite(s)) continue;
+    // A noiseless return (σ = 0) is taken at 1 µm: its information is then far above the
+    // floor's, which bounds the error; a NaN σ or normal is a no-return point.
+    const double s = std::max(sigma_m(i), 1e-6);
+    if (!nv.allFinite() || !std::isfinite(sigma_m(i)) || !(sigma_m(i) >= 0.0)) continue;
     H.noalias() += nv * nv.transpose() / (s * s);
     ++n;
   }

@@ -96,7 +96,7 @@ class LioOdometry {
   const LioFrameInfo& lastFrame() const noexcept { return info_; }
   const LioOdometryParams& params() const noexcept { return p_; }
 
-  // H = Σ nᵢnᵢᵀ/σᵢ² over the finite normals with σᵢ > 0; *used = how many entered.
+  // H = Σ nᵢnᵢᵀ/σᵢ² over the finite normals and σ (σ below 1 µm taken as 1 µm); *used = how many entered.
   static Mat3 information(const Eigen::Matrix3Xd& normals_W, const Eigen::VectorXd& sigma_m, int count, int* used) noexcept;
 
  private:
