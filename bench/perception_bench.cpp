@@ -2,13 +2,17 @@
 // straight tunnel (docs/perception.md), and the cost of the LIO model per frame.
 //   build/dev/perception_bench --benchmark_filter=Degeneracy
 // Frames: the vehicle at rest on the centre line 0.3 m above the floor, every 0.1 m from 0.5 m
-// before the entry to 0.5 m past the exit (47 frames, full 200 000 points/s). Counters per ε:
-// the share of frames with ≥ 1 and with ≥ 2 degenerate directions, over all frames and over
-// those inside the tube, and the count at mid-tunnel.
+// before the entry to 0.5 m past the exit, in each paper tunnel (full 200 000 points/s).
+// Counters per ε and tunnel: the share of frames with ≥ 1 and with ≥ 2 degenerate directions,
+// the share inside the tube with ≥ 1, and the mean λ_min/λ_max inside.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
+#include <cmath>
 #include <memory>
 #include <vector>
+
+#include "dapcf/core/quaternion.hpp"
 
 #include "dapcf/sim/lidar.hpp"
 #include "dapcf/sim/lio_odometry.hpp"
@@ -19,52 +23,84 @@ using namespace dapcf;
 namespace {
 
 struct SweepFrame {
-  double x = 0.0;
+  double s = 0.0;  // along the centre line (negative: before the entry)
+  VehicleState pose;
   Eigen::Matrix3Xd normals;
   Eigen::VectorXd sigma;
   int count = 0;
 };
 
-const std::vector<SweepFrame>& straightTunnelFrames() {
-  static const std::vector<SweepFrame> frames = [] {
-    TunnelSpec t;
-    t.pieces[0].length_m = 3.6;  // configs/tunnels/straight.yaml: 3.6 × 0.6 × 0.6 m
-    auto w = std::make_shared<World>(t);
-    LidarParams p;
-    p.model = LidarModel::kMid360;
-    Lidar lidar(w, p);
-    LidarScan scan;
-    lidar.reset(11, &scan);
-    std::vector<SweepFrame> out;
-    for (int k = 0; k <= 46; ++k) {
-      const double x = -0.5 + 0.1 * k;
-      lidar.scanNow(0.1 * k, VehicleState::hover(Vec3(x, 0.0, 0.3), 2.5), &scan);
-      out.push_back({x, lidar.lastNormalsW(), lidar.lastRangeSigma(), scan.count});
-    }
-    return out;
-  }();
-  return frames;
+// The paper tunnels as configs/tunnels/{straight,sloped,curved}.yaml define them.
+std::shared_ptr<World> paperTunnel(int which) {
+  TunnelSpec t;
+  t.pieces[0].length_m = 3.6;
+  if (which == 1) {
+    ProfilePoint a, b, c;
+    b.s_m = 1.8;
+    b.height_m = 1.2;
+    c.s_m = 3.6;
+    t.profile = {a, b, c};
+  } else if (which == 2) {
+    t.pieces[0].kind = PieceKind::kArc;
+    t.pieces[0].radius_m = 2.0;
+    t.pieces[0].angle_deg = 103.13;
+  }
+  return std::make_shared<World>(t);
 }
 
+// Frames every 0.1 m along the centre line, 0.3 m above the floor, heading along the tangent,
+// from 0.5 m before the entry to 0.5 m past the exit (full-rate Mid-360, vehicle at rest).
+const std::vector<SweepFrame>& tunnelFrames(int which) {
+  static std::vector<SweepFrame> cache[3];
+  std::vector<SweepFrame>& out = cache[which];
+  if (!out.empty()) return out;
+  auto w = paperTunnel(which);
+  LidarParams p;
+  p.model = LidarModel::kMid360;
+  Lidar lidar(w, p);
+  LidarScan scan;
+  lidar.reset(11, &scan);
+  const double L = w->tunnelLength();
+  for (int k = 0;; ++k) {
+    const double s = -0.5 + 0.1 * k;
+    if (s > L + 0.5 + 1e-9) break;
+    const double sc = std::clamp(s, 0.0, L);
+    const Vec3 tan = w->centerlineTangent(sc);
+    Vec3 c = w->centerlinePoint(sc) + tan * (s - sc);
+    c.z() = 0.3;
+    VehicleState pose = VehicleState::hover(c, 2.5);
+    pose.q_WB = quatFromRotationVector(Vec3(0, 0, std::atan2(tan.y(), tan.x())));
+    lidar.scanNow(0.1 * k, pose, &scan);
+    out.push_back({s, pose, lidar.lastNormalsW(), lidar.lastRangeSigma(), scan.count});
+  }
+  return out;
+}
+
+const char* kTunnels[] = {"straight", "sloped", "curved"};
+
 void BM_LioDegeneracySweep(benchmark::State& st) {
-  const auto& frames = straightTunnelFrames();
+  const int which = static_cast<int>(st.range(1));
+  const auto& frames = tunnelFrames(which);
+  const double L = paperTunnel(which)->tunnelLength();
   LioOdometryParams p;
   p.degeneracy_ratio = st.range(0) * 1e-4;
-  int one = 0, two = 0, inside = 0, inside_one = 0, mid = -1;
+  int one = 0, two = 0, inside = 0, inside_one = 0;
+  double ratio_sum = 0.0;
   for (auto _ : st) {
     LioOdometry lio(p);
     lio.reset(1);
     one = two = inside = inside_one = 0;
+    ratio_sum = 0.0;
     for (std::size_t k = 0; k < frames.size(); ++k) {
       const SweepFrame& f = frames[k];
-      lio.addFrame(0.1 * k, f.normals, f.sigma, f.count, VehicleState::hover(Vec3(f.x, 0.0, 0.3), 2.5));
+      lio.addFrame(0.1 * k, f.normals, f.sigma, f.count, f.pose);
       const int d = lio.lastFrame().degenerate_directions;
       one += d >= 1;
       two += d >= 2;
-      const bool in = f.x > 0.0 && f.x < 3.6;
+      const bool in = f.s > 0.0 && f.s < L;
       inside += in;
       inside_one += in && d >= 1;
-      if (std::abs(f.x - 1.8) < 1e-9) mid = d;
+      if (in) ratio_sum += lio.lastFrame().eigenvalues(0) / lio.lastFrame().eigenvalues(2);
     }
   }
   const double n = static_cast<double>(frames.size());
@@ -73,20 +109,24 @@ void BM_LioDegeneracySweep(benchmark::State& st) {
   st.counters["degenerate_fraction"] = one / n;
   st.counters["two_degenerate_fraction"] = two / n;
   st.counters["inside_degenerate_fraction"] = inside ? static_cast<double>(inside_one) / inside : 0.0;
-  st.counters["mid_tunnel_degenerate_dirs"] = mid;
+  st.counters["inside_mean_ratio"] = inside ? ratio_sum / inside : 0.0;
+  st.SetLabel(kTunnels[which]);
 }
-BENCHMARK(BM_LioDegeneracySweep)->Arg(1)->Arg(10)->Arg(100)->Arg(300)->Arg(1000)->Arg(3000)->Iterations(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_LioDegeneracySweep)
+    ->ArgsProduct({{1, 10, 100, 300, 1000, 3000}, {0, 1, 2}})
+    ->Iterations(1)
+    ->Unit(benchmark::kMillisecond);
 
 // The LIO model's own cost for one full-rate Mid-360 frame (information, eigen-decomposition,
 // error draws), next to the frame's ray casts in world_bench BM_Mid360Frame.
 void BM_LioFrame(benchmark::State& st) {
-  const SweepFrame& f = straightTunnelFrames()[23];
+  const SweepFrame& f = tunnelFrames(0)[23];
   LioOdometry lio(LioOdometryParams{});
   lio.reset(2);
   double t = 0.0;
   OdometrySample o;
   for (auto _ : st) {
-    lio.addFrame(t, f.normals, f.sigma, f.count, VehicleState::hover(Vec3(f.x, 0.0, 0.3), 2.5));
+    lio.addFrame(t, f.normals, f.sigma, f.count, f.pose);
     lio.poll(t + 1.0, &o);
     t += 0.1;
   }

@@ -56,6 +56,18 @@ def test_enum_by_name_and_nested_structs():
         config.build(_core.SimulatorParams, {"sensors": {"imu": {"ratehz": 1}}}, path="simulator")
 
 
+def test_realistic_perception_is_selectable_from_yaml():
+    p = config.build(_core.SimulatedVehicleParams,
+                     yaml.safe_load("lidar: {model: mid360, mid360: {decimation: 4}}\nodometry_source: lio\n"), path="sim")
+    assert p.lidar.model == _core.LidarModel.mid360
+    assert p.lidar.mid360.decimation == 4 and p.lidar.mid360.points_per_s == 200000.0
+    assert p.odometry_source == _core.OdometrySource.lio
+    with pytest.raises(dapcf.ConfigError, match=r"odometry_source"):
+        config.build(_core.SimulatedVehicleParams, {"odometry_source": "lio", "lidar_enabled": False}, path="sim")
+    with pytest.raises(dapcf.ConfigError, match=r"sim\.lidar\.model"):
+        config.build(_core.SimulatedVehicleParams, {"lidar": {"model": "velodyne"}}, path="sim")
+
+
 def test_missing_and_malformed_files(tmp_path):
     with pytest.raises(dapcf.ConfigError, match="cannot read"):
         load_vehicle(tmp_path / "nope.yaml")

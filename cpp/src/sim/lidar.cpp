@@ -95,23 +95,37 @@ void StateHistory::push(double t, const VehicleState& s) noexcept {
 double StateHistory::oldestTime() const noexcept { return size_ ? t_[index(0)] : kNaN; }
 double StateHistory::newestTime() const noexcept { return size_ ? t_[index(size_ - 1)] : kNaN; }
 
-bool StateHistory::at(double t, VehicleState* out) const noexcept {
+bool StateHistory::bracket(double t, const VehicleState** a, const VehicleState** b, double* ta, double* tb) const noexcept {
   if (size_ == 0 || !std::isfinite(t)) return false;
-  if (t <= t_[index(0)]) return *out = s_[index(0)], true;
-  if (t >= t_[index(size_ - 1)]) return *out = s_[index(size_ - 1)], true;
-  std::size_t lo = 0, hi = size_ - 1;  // t_[lo] < t < t_[hi]
-  while (hi - lo > 1) {
-    const std::size_t mid = (lo + hi) / 2;
-    (t_[index(mid)] <= t ? lo : hi) = mid;
+  std::size_t lo = 0, hi = size_ - 1;
+  if (t <= t_[index(0)]) {
+    hi = 0;
+  } else if (t >= t_[index(size_ - 1)]) {
+    lo = hi;
+  } else {
+    while (hi - lo > 1) {  // t_[lo] < t < t_[hi]
+      const std::size_t mid = (lo + hi) / 2;
+      (t_[index(mid)] <= t ? lo : hi) = mid;
+    }
   }
-  const VehicleState& a = s_[index(lo)];
-  const VehicleState& b = s_[index(hi)];
-  const double u = (t - t_[index(lo)]) / (t_[index(hi)] - t_[index(lo)]);
-  out->p_W = a.p_W + u * (b.p_W - a.p_W);
-  out->v_W = a.v_W + u * (b.v_W - a.v_W);
-  out->w_B = a.w_B + u * (b.w_B - a.w_B);
-  out->thrust_N = a.thrust_N + u * (b.thrust_N - a.thrust_N);
-  out->q_WB = quatToWxyz(quatFromWxyz(a.q_WB).normalized().slerp(u, quatFromWxyz(b.q_WB).normalized()));
+  *a = &s_[index(lo)];
+  *b = &s_[index(hi)];
+  *ta = t_[index(lo)];
+  *tb = t_[index(hi)];
+  return true;
+}
+
+bool StateHistory::at(double t, VehicleState* out) const noexcept {
+  const VehicleState *a = nullptr, *b = nullptr;
+  double ta = 0.0, tb = 0.0;
+  if (!bracket(t, &a, &b, &ta, &tb)) return false;
+  if (a == b) return *out = *a, true;
+  const double u = (t - ta) / (tb - ta);
+  out->p_W = a->p_W + u * (b->p_W - a->p_W);
+  out->v_W = a->v_W + u * (b->v_W - a->v_W);
+  out->w_B = a->w_B + u * (b->w_B - a->w_B);
+  out->thrust_N = a->thrust_N + u * (b->thrust_N - a->thrust_N);
+  out->q_WB = quatToWxyz(quatFromWxyz(a->q_WB).normalized().slerp(u, quatFromWxyz(b->q_WB).normalized()));
   return true;
 }
 
@@ -280,16 +294,31 @@ Vec3 Lidar::mid360Direction(std::uint64_t frame, int fired) const noexcept {
   return Vec3(cos_el * std::cos(az), cos_el * std::sin(az), sin_el);
 }
 
-bool Lidar::poseAt(double t, const StateHistory* history, const VehicleState* fixed, Mat3* R, Vec3* p) const noexcept {
-  VehicleState s;
-  if (history) {
-    if (!history->at(t, &s)) return false;
-  } else {
-    s = *fixed;
+bool Lidar::poseAt(double t, const StateHistory* history, const VehicleState* fixed, PoseCursor* c, Mat3* R,
+                   Vec3* p) const noexcept {
+  if (!history) {
+    if (!fixed->p_W.allFinite() || !fixed->q_WB.allFinite() || !(fixed->q_WB.norm() > 0.0)) return false;
+    *R = rotationFromWxyz(Vec4(fixed->q_WB.normalized()));
+    *p = fixed->p_W;
+    return true;
   }
-  if (!s.p_W.allFinite() || !s.q_WB.allFinite() || !(s.q_WB.norm() > 0.0)) return false;
-  *R = rotationFromWxyz(Vec4(s.q_WB.normalized()));
-  *p = s.p_W;
+  if (!(t >= c->ta && t <= c->tb)) {
+    const VehicleState *a = nullptr, *b = nullptr;
+    if (!history->bracket(t, &a, &b, &c->ta, &c->tb)) return false;
+    if (!a->p_W.allFinite() || !b->p_W.allFinite() || !a->q_WB.allFinite() || !b->q_WB.allFinite()) return false;
+    c->pa = a->p_W;
+    c->pb = b->p_W;
+    c->qa = quatFromWxyz(a->q_WB).normalized();
+    c->qb = quatFromWxyz(b->q_WB).normalized();
+    if (c->qa.dot(c->qb) < 0.0) c->qb.coeffs() = -c->qb.coeffs();  // the short way round
+    if (a == b) c->ta = c->tb = t;  // clamped: valid for this time only
+  }
+  const double u = c->tb > c->ta ? (t - c->ta) / (c->tb - c->ta) : 0.0;
+  *p = c->pa + u * (c->pb - c->pa);
+  // Normalised linear interpolation within one physics step: it differs from the slerp by
+  // O(θ³) for the step's rotation θ (1e-10 rad at 1 rad/s and 1 ms).
+  const Quat q(Eigen::Vector4d((1.0 - u) * c->qa.coeffs() + u * c->qb.coeffs()).normalized());
+  *R = q.toRotationMatrix();
   return true;
 }
 
@@ -306,10 +335,11 @@ Status Lidar::mid360Frame(double t_end, const StateHistory* history, const Vehic
   int n = 0;
   Mat3 R;
   Vec3 p;
+  PoseCursor cursor;
   for (int j = 0; j < kept; ++j) {
     const int i = fired - 1 - (kept - 1 - j) * k;
     const double t = t_end - (fired - 1 - i) * dt;
-    if (!poseAt(t, history, fixed, &R, &p)) return Status::kInvalidInput;
+    if (!poseAt(t, history, fixed, &cursor, &R, &p)) return Status::kInvalidInput;
     const Vec3 d_S = mid360Direction(frame, i);
     const Vec3 d_B = R_BS_ * d_S;
     const RayHit hit = world_->raycast(p + R * p_.mount_position_B, R * d_B, m.max_range_m);

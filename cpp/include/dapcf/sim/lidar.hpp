@@ -134,6 +134,9 @@ class StateHistory {
   // State at t: position, velocity and rate linear, attitude slerped between the two entries
   // around t; clamped to the oldest/newest entry outside them. false when empty.
   bool at(double t_s, VehicleState* out) const noexcept;
+  // The two entries around t (both the same one when t is outside the history) and their
+  // times; false when empty.
+  bool bracket(double t_s, const VehicleState** a, const VehicleState** b, double* ta, double* tb) const noexcept;
   // Replaces this history with the entries of src that cover [t0, t1] (one beyond each end
   // when there is one). Fails (false, cleared) when they do not fit.
   bool copyWindow(const StateHistory& src, double t0_s, double t1_s) noexcept;
@@ -173,7 +176,14 @@ class Lidar {
   Status mid360Frame(double t_s, const StateHistory* history, const VehicleState* fixed, LidarScan* scan) noexcept;
   // Mid-360 direction of fired point `fired` (index within the frame) in frame `frame`, sensor frame.
   Vec3 mid360Direction(std::uint64_t frame, int fired) const noexcept;
-  bool poseAt(double t, const StateHistory* history, const VehicleState* fixed, Mat3* R, Vec3* p) const noexcept;
+  // The pose at t, from the history segment around t (cached: a frame's points come in time
+  // order, a few hundred per physics step) or from `fixed`.
+  struct PoseCursor {
+    double ta = 1.0, tb = 0.0;  // empty: ta > tb
+    Vec3 pa, pb;
+    Quat qa, qb;
+  };
+  bool poseAt(double t, const StateHistory* history, const VehicleState* fixed, PoseCursor* c, Mat3* R, Vec3* p) const noexcept;
 
   std::shared_ptr<const World> world_;
   LidarParams p_;
