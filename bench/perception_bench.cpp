@@ -4,7 +4,7 @@
 // Frames: the vehicle at rest on the centre line 0.3 m above the floor, every 0.1 m from 0.5 m
 // before the entry to 0.5 m past the exit, in each paper tunnel (full 200 000 points/s).
 // Counters per ε and tunnel: the share of frames with ≥ 1 and with ≥ 2 degenerate directions,
-// the share inside the tube with ≥ 1, and the mean λ_min/λ_max inside.
+// the share inside the tube with ≥ 1, and the mean λ_min/λ_max and λ_min (1/m²) inside.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -85,12 +85,12 @@ void BM_LioDegeneracySweep(benchmark::State& st) {
   LioOdometryParams p;
   p.degeneracy_ratio = st.range(0) * 1e-4;
   int one = 0, two = 0, inside = 0, inside_one = 0;
-  double ratio_sum = 0.0;
+  double ratio_sum = 0.0, lmin_sum = 0.0;
   for (auto _ : st) {
     LioOdometry lio(p);
     lio.reset(1);
     one = two = inside = inside_one = 0;
-    ratio_sum = 0.0;
+    ratio_sum = lmin_sum = 0.0;
     for (std::size_t k = 0; k < frames.size(); ++k) {
       const SweepFrame& f = frames[k];
       lio.addFrame(0.1 * k, f.normals, f.sigma, f.count, f.pose);
@@ -101,6 +101,7 @@ void BM_LioDegeneracySweep(benchmark::State& st) {
       inside += in;
       inside_one += in && d >= 1;
       if (in) ratio_sum += lio.lastFrame().eigenvalues(0) / lio.lastFrame().eigenvalues(2);
+      if (in) lmin_sum += lio.lastFrame().eigenvalues(0);
     }
   }
   const double n = static_cast<double>(frames.size());
@@ -110,6 +111,7 @@ void BM_LioDegeneracySweep(benchmark::State& st) {
   st.counters["two_degenerate_fraction"] = two / n;
   st.counters["inside_degenerate_fraction"] = inside ? static_cast<double>(inside_one) / inside : 0.0;
   st.counters["inside_mean_ratio"] = inside ? ratio_sum / inside : 0.0;
+  st.counters["inside_mean_lambda_min"] = inside ? lmin_sum / inside : 0.0;
   st.SetLabel(kTunnels[which]);
 }
 BENCHMARK(BM_LioDegeneracySweep)
