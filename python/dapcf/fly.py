@@ -22,7 +22,7 @@ from typing import Any, Mapping, Optional
 import pydantic
 
 from . import config, realisations
-from ._core import (ClockMode, ConfigError, ControllerKind, EstimatorKind, FlightParams, FlightSystem,
+from ._core import (ClockMode, ConfigError, ControllerKind, FlightParams, FlightSystem,
                     MissionKind, MissionPhase, SpeedPolicy)
 from .tunnels import make_world, tunnel_names
 from .vehicles import DEFAULT_VEHICLE, load_vehicle
@@ -42,12 +42,12 @@ LINK_MODES = ("rotor", "attitude")
 LOG_FORMATS = ("mcap", "ros2")
 POLICIES = {"adaptive": SpeedPolicy.adaptive, "fixed": SpeedPolicy.fixed}
 PHASES = {int(v): k for k, v in MissionPhase.__members__.items()}
-# --perception: the FlightParams each setting implies, unless the mission's params set them.
-# ideal: today's truth-plus-noise odometry read by the observer prediction; realistic: the
-# error-state Kalman filter on the IMU and the delayed odometry (the LiDAR and LIO models of
-# issue 18 join it here).
-PERCEPTION = {"ideal": {"estimator": EstimatorKind.observer_prediction},
-              "realistic": {"estimator": EstimatorKind.eskf}}
+# --perception: the FlightParams layer each setting implies (the mission's params win).
+# ideal: the 16-line instantaneous scan, truth-plus-noise odometry and the observer prediction;
+# realistic: the sweeping Livox Mid-360, the LIO odometry model (docs/perception.md) and the
+# error-state Kalman filter on the IMU and the delayed odometry.
+PERCEPTION = {"ideal": {"estimator": "observer_prediction"},
+              "realistic": {"estimator": "eskf", "sim": {"lidar": {"model": "mid360"}, "odometry_source": "lio"}}}
 
 
 class MissionFile(pydantic.BaseModel):
@@ -98,7 +98,10 @@ class FlightConfig:
             raise ConfigError(f"controller: must be one of {', '.join(CONTROLLERS)}, got {self.controller!r}")
         # Layers, later wins: the realisation profile (the plant's spreads), the controller's tuned
         # gains, then the mission's own params.
+        if self.perception not in PERCEPTION:
+            raise ConfigError(f"perception: must be one of {', '.join(PERCEPTION)}, got {self.perception!r}")
         profile = {"sim": {"simulator": {"realisation": realisations.profile_fields(self.realisation)}}}
+        profile = merge_params(profile, PERCEPTION[self.perception])
         layered = merge_params(merge_params(profile, controller_gains(self.controller)), self.params)
         base = config.build(FlightParams, layered, path="params")
         base.vehicle = load_vehicle(self.vehicle)
@@ -106,11 +109,6 @@ class FlightConfig:
             raise ConfigError(f"solver: must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
         if self.speed_policy not in POLICIES:
             raise ConfigError(f"speed_policy: must be one of {', '.join(POLICIES)}, got {self.speed_policy!r}")
-        if self.perception not in PERCEPTION:
-            raise ConfigError(f"perception: must be one of {', '.join(PERCEPTION)}, got {self.perception!r}")
-        for name, value in PERCEPTION[self.perception].items():
-            if name not in self.params:
-                setattr(base, name, value)
         if not (isinstance(self.seed, int) and 0 <= self.seed < 2**63):
             raise ConfigError(f"seed: must be an integer in [0, 2^63), got {self.seed!r}")
         base.controller = CONTROLLERS[self.controller]
@@ -444,8 +442,9 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
     ap.add_argument("--controller", choices=list(CONTROLLERS), help="mdnmpc-indi (full DAPCF); baselines: mdnmpc (the paper's), mdnmpc-integral, "
                     "se3-tuned, se3-integral, pid-cascade")
     ap.add_argument("--solver", choices=SOLVERS, help="MDNMPC back end")
-    ap.add_argument("--perception", choices=list(PERCEPTION), help="ideal (observer prediction of the odometry, "
-                    "default for now) or realistic (error-state Kalman filter on IMU + delayed odometry)")
+    ap.add_argument("--perception", choices=list(PERCEPTION), help="ideal (16-line instantaneous scan, truth-plus-noise "
+                    "odometry, observer prediction; the default for now) or realistic (Livox Mid-360, LIO odometry "
+                    "model, error-state Kalman filter; docs/perception.md)")
     ap.add_argument("--seed", type=int, help="random seed of the simulation (and of the drawn plant)")
     ap.add_argument("--realisation", metavar="PROFILE", help="how the simulated plant differs from the vehicle file: "
                     f"a profile of configs/realisations.yaml ({', '.join(realisations.profile_names())}; "
