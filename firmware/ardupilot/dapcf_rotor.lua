@@ -9,8 +9,17 @@
 --                   order (front-right, rear-left, front-left, rear-right = quad-X motors 1..4)
 --   controls[5]     sequence number 0..2^24-1, acknowledged as NAMED_VALUE_FLOAT DPC_SEQ on the
 --                   channel the command came in on
---   controls[6]     >= 0.5: motors stopped (MOT_PWM_MIN); controls[7..8] reserved, finite
+--   controls[6]     >= 0.5: motors stopped (MOT_PWM_MIN)
+--   controls[7]     the vehicle session: this boot's DPC_BOOT, announced once a second as
+--                   NAMED_VALUE_FLOAT DPC_BOOT (gcs:send_named_float, signed by ArduPilot)
+--   controls[8]     the companion session (integer 1..2^24-1, drawn when the companion starts)
 --   time_usec       not read (a companion clock past 2^32 us does not fit a Lua integer here)
+--
+-- Sessions (docs/link.md): DPC_BOOT counts the script's starts (saved at each), so a command
+-- recorded in an earlier boot carries an old number and is refused ("session"), whatever its
+-- signature and timestamp. A signed command whose companion session differs from the one in
+-- control takes over with its own sequence numbers (a restarted companion starts at 1 again);
+-- within a boot the signing timestamp, which must grow on its link, refuses replays.
 --
 -- What ArduPilot does not do for us, and this script therefore does itself:
 -- * ArduPilot hands scripts frames with a bad checksum, unsigned frames (always on USB, and on
@@ -22,7 +31,8 @@
 --     - its signing timestamp is newer than the last one accepted on its link, and for a link not
 --       seen since boot not older than DPC_SIGN_TS (the newest accepted timestamp / 2^24, saved);
 --     - it comes from system DPC_SYSID, component DPC_COMPID, and not over USB (channel 0), and
---       over channel DPC_CHAN if that is set.
+--       over channel DPC_CHAN if that is set;
+--     - it carries this boot's session.
 --   DPC_BENCH lets unsigned frames (1) and the USB channel (2) through, for bench tests only.
 -- * Overrides from set_output_pwm_chan_timeout pass the RC emergency stop, the disarmed state
 --   and every mode change; so with the E-stop on, disarmed, or in a flight mode other than
@@ -69,6 +79,7 @@ local BENCH_UNSIGNED, BENCH_USB = 1, 2
 local CANDIDATE_TRIES = 2             -- bounds the payload checks and CRCs per run
 local PARAM_REFRESH_MS = 500
 local REPORT_MS = 1000
+local ANNOUNCE_MS = 1000
 local LAND_RETRY_MS = 100
 local BATT_FILTER_RC_MS = 1000 / (2 * math.pi * 0.5)   -- Copter filters the voltage at 0.5 Hz
 local KEY_FILES = {"/APM/scripts/dapcf_mavlink.key", "./scripts/dapcf_mavlink.key"}
@@ -84,6 +95,7 @@ assert(param:add_param(PARAM_KEY, 7, "CHAN", -1), "DPC_CHAN")
 assert(param:add_param(PARAM_KEY, 8, "BENCH", 0), "DPC_BENCH")
 assert(param:add_param(PARAM_KEY, 9, "SIGN_TS", 0), "DPC_SIGN_TS")
 assert(param:add_param(PARAM_KEY, 10, "MODE", 20), "DPC_MODE")
+assert(param:add_param(PARAM_KEY, 11, "BOOT", 0), "DPC_BOOT")
 
 local byte, sub, unpack, pack, rep = string.byte, string.sub, string.unpack, string.pack, string.rep
 local floor, sqrt, ult = math.floor, math.sqrt, math.ult
@@ -105,6 +117,9 @@ local streams = {}          -- link id -> {hi16, lo32} of the last accepted sign
 local ts_floor = 0          -- oldest accepted signing timestamp >> 24 for a new link
 local ts_saved = 0
 local pending = nil         -- a command between its two verification runs
+local boot = 0              -- this boot's session (DPC_BOOT + 1, saved at load)
+local companion = nil       -- the companion session in control
+local announced_ms = nil
 local batt_filt, lift_max, batt_last_ms = 1.0, 1.0, nil
 local P = {}                -- parameters, refreshed every PARAM_REFRESH_MS
 local params_ms = nil
@@ -370,15 +385,17 @@ local function parse_command(msg, chan, len)
           and finite(c7) and finite(c8)) then
     return nil, "nonfinite"
   end
+  if c7 ~= boot then return nil, "session" end
   if c1 < 0 or c1 > 1 or c2 < 0 or c2 > 1 or c3 < 0 or c3 > 1 or c4 < 0 or c4 > 1 then return nil, "range" end
   if seqf < 0 or seqf >= SEQ_MOD or seqf % 1 ~= 0 then return nil, "range" end
-  local seq = floor(seqf)
-  if last_seq ~= nil then
+  if c8 < 1 or c8 >= SEQ_MOD or c8 % 1 ~= 0 then return nil, "range" end
+  local seq, csession = floor(seqf), floor(c8)
+  if last_seq ~= nil and csession == companion then   -- a new companion session starts afresh
     local d = (seq - last_seq) % SEQ_MOD
     if d == 0 or d >= SEQ_MOD // 2 then return nil, "stale" end
   end
   return {msg = msg, chan = chan, len = len, signed = byte(msg, 5) == SIGNED_FLAG, seq = seq,
-          thrust = {c1, c2, c3, c4}, motors_off = off >= 0.5}
+          companion = csession, thrust = {c1, c2, c3, c4}, motors_off = off >= 0.5}
 end
 
 -- The signing timestamp (48 bits, 10 us since 2015) as hi16, lo32; newer than its link's last
@@ -494,6 +511,10 @@ local function apply(cmd, now)
   write_motors(chans, pwms, P.timeout, now)
   M.state = "active"
   last_cmd_ms = now
+  if cmd.companion ~= companion then   -- verified: the new session takes over
+    if companion ~= nil then gcs:send_text(4, "DAPCF: companion session " .. cmd.companion .. " took over") end
+    companion = cmd.companion
+  end
   last_seq = cmd.seq
   accepted = accepted + 1
   if P.ack > 0 and accepted % P.ack == 0 then send_ack(cmd.chan, cmd.seq, now) end
@@ -623,6 +644,10 @@ end
 function M.update()
   local now = millis():toint()
   if params_ms == nil or now - params_ms >= PARAM_REFRESH_MS then refresh_params(now) end
+  if boot > 0 and (announced_ms == nil or now - announced_ms >= ANNOUNCE_MS) then
+    announced_ms = now
+    gcs:send_named_float("DPC_BOOT", boot)
+  end
   if P.enable == 0 then   -- overrides run out by themselves; no failsafe when enabled again
     pending = nil
     M.state, prev_mode, land_pending = "idle", nil, false
@@ -663,9 +688,15 @@ mavlink:register_rx_msgid(MSG_ID)
 if key == nil then gcs:send_text(2, "DAPCF: " .. key_problem .. ", signed commands refused") end
 local saved_ts = param:get("DPC_SIGN_TS")
 if saved_ts ~= nil then ts_floor, ts_saved = floor(saved_ts), floor(saved_ts) end
+boot = floor(param_or("DPC_BOOT", 0)) % (SEQ_MOD - 1) + 1   -- never 0, never a past boot's
+if not param:set_and_save("DPC_BOOT", boot) then
+  gcs:send_text(2, "DAPCF: DPC_BOOT not saved, commands refused")
+  boot = -1    -- no command carries it
+end
 
 if DAPCF_TEST then
   M.sha256_block, M.SHA_H0, M.frame_crc = sha256_block, SHA_H0, frame_crc
+  M.boot = boot
   return M
 end
 return M.update, 1

@@ -62,7 +62,8 @@ class Companion:
     """The companion's side: SET_ACTUATOR_CONTROL_TARGET rotor commands, signed with pymavlink."""
 
     def __init__(self, key: bytes | None = KEY, sysid: int = COMPANION[0], compid: int = COMPANION[1],
-                 link_id: int = 0, timestamp: int = TS0):
+                 link_id: int = 0, timestamp: int = TS0, boot: int = 1, session: int = 1):
+        self.boot, self.session = boot, session   # the vehicle's DPC_BOOT, the companion's session
         self.mav = mavlink.MAVLink(None, sysid, compid)
         if key is not None:
             self.mav.signing.secret_key = key
@@ -73,7 +74,7 @@ class Companion:
     def wire(self, seq: int, thrust=(0.5, 0.5, 0.5, 0.5), motors_off: bool = False, target=(1, 1),
              time_usec: int = 1_000_000, group: int = 4, controls=None) -> bytes:
         c = list(controls) if controls is not None else \
-            [*map(float, thrust), float(seq), 1.0 if motors_off else 0.0, 0.0, 0.0]
+            [*map(float, thrust), float(seq), 1.0 if motors_off else 0.0, float(self.boot), float(self.session)]
         msg = self.mav.set_actuator_control_target_encode(time_usec, group, target[0], target[1], c)
         return msg.pack(self.mav)
 
@@ -483,14 +484,17 @@ def test_channel_parameter_restricts_the_companion_link():
     assert driven(res.outputs("companion"))
 
 
-@pytest.mark.parametrize("index,value", [(6, float("nan")), (6, float("inf")), (7, float("-inf")), (7, float("nan")),
-                                          (5, float("nan")), (4, 1.5)])
+@pytest.mark.parametrize("index,value", [(i, v) for i in range(8) for v in (float("nan"), float("inf"), float("-inf"))]
+                         + [(4, 1.5), (7, 0.0), (7, 2.5), (7, float(1 << 24))])
 def test_non_finite_or_invalid_controls_are_rejected(index, value):
+    """Every one of the eight control slots is checked; the same command with valid slots flies."""
     c = Companion()
-    controls = [0.5, 0.5, 0.5, 0.5, 1.0, 0.0, 0.0, 0.0]
+    controls = [0.5, 0.5, 0.5, 0.5, 1.0, 0.0, 1.0, 1.0]
+    good = c.frame(1, controls=controls)
     controls[index] = value
-    res = flying().send(c.frame(1, controls=controls)).state("s").run()
+    res = flying().send(c.frame(1, controls=controls)).state("s").send(good).state("good").run()
     assert res.outputs("s") == ["fc"] * 4
+    assert driven(res.outputs("good"))
 
 
 # --- the motor mapping ---------------------------------------------------------------------------
@@ -737,7 +741,73 @@ def test_frames_from_the_companion_encoder_are_accepted():
     link = pytest.importorskip("dapcf.link", reason="dapcf (C++ core) not importable")
     mav = mavlink.MAVLink(None, link.COMPANION_SYSID, link.COMPANION_COMPID)
     mav.signing.secret_key, mav.signing.sign_outgoing, mav.signing.timestamp = KEY, True, TS0
-    frame = struct_bytes(link.encode_rotor_command(mav, 5, [2.0, 4.0, 6.0, 0.0], 8.0, 5000.0).pack(mav))
+    frame = struct_bytes(link.encode_rotor_command(mav, 5, [2.0, 4.0, 6.0, 0.0], 8.0, 5000.0, session=(1, 77)).pack(mav))
     res = flying().send(frame).state("s").run()
     m = Motors()
     assert res.outputs("s") == [m.pwm(0.25), m.pwm(0.5), m.pwm(0.75), m.pwm(0.0)]
+
+
+# --- sessions: replays across reboots, a restarted companion ---------------------------------------
+
+def test_boot_counter_is_saved_at_load_and_announced_every_second():
+    res = FC().param("DPC_BOOT", 41).load().advance(2500).run()
+    assert [e[2][1] for e in res.kind("SAVE") if e[2][0] == "DPC_BOOT"] == ["42"]
+    announced = [(e[0], float(e[2][1])) for e in res.kind("NVF") if e[2][0] == "DPC_BOOT"]
+    assert [v for _, v in announced] == [42.0] * 3          # at load, then once a second
+    assert all(1000 <= b[0] - a[0] <= 1002 for a, b in zip(announced, announced[1:]))
+
+
+def test_commands_recorded_in_an_earlier_boot_are_refused_after_a_reboot():
+    """The issue's attack: signed commands captured in one boot and replayed after a reboot with
+    the same key. Their signatures hold and their timestamps pass DPC_SIGN_TS (saved at a 168 s
+    granularity), but they carry the old boot's session."""
+    c = Companion(boot=1)
+    recording = [c.frame(seq, (0.3 + 0.01 * seq,) * 4) for seq in range(1, 21)]
+    fc = flying()
+    for i, f in enumerate(recording):
+        fc.send(f).state(f"live{i}")
+    first = fc.run()
+    assert all(driven(first.outputs(f"live{i}")) for i in range(len(recording)))
+    saved = {e[2][0]: e[2][1] for e in first.kind("SAVE")}
+    assert saved["DPC_BOOT"] == "1"
+
+    fc = FC().param("DPC_BOOT", saved["DPC_BOOT"]).param("DPC_SIGN_TS", saved["DPC_SIGN_TS"]).load().advance(5)
+    for i, f in enumerate(recording):
+        fc.send(f).state(f"replay{i}")
+    fc.send(Companion(boot=2, timestamp=TS0 + 100_000).frame(1, (0.45,) * 4)).state("fresh").advance(1100)
+    res = fc.run()
+    assert all(res.outputs(f"replay{i}") == ["fc"] * 4 for i in range(len(recording)))
+    sessions = [int(w[i + 1]) for w in (t.split() for t in res.texts() if t.startswith("DAPCF "))
+                for i in range(len(w) - 1) if w[i] == "session"]
+    assert sum(sessions) == len(recording)                  # each one refused for its session
+    assert res.outputs("fresh") == [Motors().pwm(0.45)] * 4   # the companion, bound to boot 2
+
+
+def test_a_restarted_companion_takes_over_and_its_old_stream_is_refused():
+    """A restarted companion: a new session, its sequence from 1 again, a later signing clock. It
+    takes over on its first verified command; the old session's frames are then refused by
+    their signing timestamps, and a forged frame with a new session changes nothing."""
+    m = Motors()
+    old = Companion(session=5)
+    fc = flying()
+    for seq in range(1, 31):
+        fc.send(old.frame(seq, (0.3,) * 4))
+    fc.state("old")
+    new = Companion(session=9, timestamp=TS0 + 1_000_000)    # 10 s later
+    fc.send(new.frame(1, (0.5,) * 4)).state("new_first")
+    fc.send(new.frame(2, (0.55,) * 4)).state("new_second")
+    fc.send(old.frame(31, (0.9,) * 4)).state("old_again")
+    fc.send(Companion(key=bytes(32), session=11, timestamp=TS0 + 2_000_000).frame(1, (0.9,) * 4)).state("forged")
+    fc.send(Companion(session=9, timestamp=TS0 + 3_000_000).frame(2, (0.9,) * 4)).state("stale_seq")
+    fc.send(new.frame(3, (0.6,) * 4)).state("new_third").advance(1100)
+    res = fc.run()
+    assert res.outputs("old") == [m.pwm(0.3)] * 4
+    assert res.outputs("new_first") == [m.pwm(0.5)] * 4
+    assert res.outputs("new_second") == [m.pwm(0.55)] * 4
+    assert res.outputs("old_again") == [m.pwm(0.55)] * 4
+    assert res.outputs("forged") == [m.pwm(0.55)] * 4
+    assert res.outputs("stale_seq") == [m.pwm(0.55)] * 4     # the forged session did not reset it
+    assert res.outputs("new_third") == [m.pwm(0.6)] * 4
+    assert any("companion session 9 took over" in t for t in res.texts())
+    reasons = res.rejected_reasons()
+    assert "replay" in reasons and "signature" in reasons and "stale" in reasons
