@@ -345,6 +345,8 @@ DAPCF_BINDING(85, link) {
         d["local_port"] = s.local_port;
         d["lidar_port"] = s.lidar_port;
         d["realtime"] = s.realtime;
+        d["vehicle_session"] = s.vehicle_session;
+        d["companion_session"] = s.companion_session;
         return d;
       });
 
@@ -365,6 +367,7 @@ DAPCF_BINDING(85, link) {
       .def("stop", &MavlinkSimVehicle::stop, py::call_guard<py::gil_scoped_release>())
       .def("wait", &MavlinkSimVehicle::wait, py::arg("timeout_s"), py::call_guard<py::gil_scoped_release>())
       .def_property_readonly("local_port", &MavlinkSimVehicle::localPort)
+      .def_property_readonly("session", &MavlinkSimVehicle::session, "this boot's session (DPC_BOOT)")
       .def("boot_s", &MavlinkSimVehicle::bootSeconds)
       .def_property_readonly("mode", [](const MavlinkSimVehicle& v) { return std::string(toString(v.mode())); })
       .def_property_readonly("command_thrust", &MavlinkSimVehicle::commandThrust)
@@ -389,6 +392,9 @@ DAPCF_BINDING(85, link) {
         d["commands_accepted"] = r.commands_accepted;
         d["commands_rejected"] = r.commands_rejected;
         d["commands_ignored"] = r.commands_ignored;
+        d["rejected_session"] = r.rejected_session;
+        d["session"] = r.session;
+        d["companion_session"] = r.companion_session;
         d["firmware"] = r.firmware == SimFirmware::kStock ? "stock" : "lua";
         d["odometry_in"] = r.odometry_in;
         d["scans_sent"] = r.scans_sent;

@@ -17,9 +17,16 @@ speaks):
   (:data:`CMD_GROUP`), ``target_system/component`` the FC, ``time_usec`` the companion's monotonic
   clock, ``controls[0..3]`` rotor thrust as a fraction of the maximum rotor thrust (0..1) in
   DESIGN §2 rotor order (= ArduPilot quad-X motors 1..4), ``controls[4]`` a 24-bit sequence
-  number (exact in a float), ``controls[5]`` 1 to stop the motors, ``controls[6..7]`` 0.
+  number (exact in a float), ``controls[5]`` 1 to stop the motors, ``controls[6]`` the vehicle's
+  session, ``controls[7]`` the companion's session (integers in [1, 2^24)).
   One message carries all four rotors; a NAMED_VALUE_FLOAT series would take four messages and
   could tear between rotors.
+* **Sessions.** The vehicle numbers its boots (DPC_BOOT, persisted) and announces the current
+  one, signed, as ``NAMED_VALUE_FLOAT`` ``DPC_BOOT`` once a second; a command counts only with
+  that number, so a recording from an earlier boot is refused. The companion draws its session
+  at random when its link starts; a signed command with another companion session takes over
+  (its sequence starts afresh), so a restarted companion regains control. Within one boot the
+  signing timestamp, which must grow on a stream, refuses replays (docs/link.md).
 * **Acknowledgement, FC → companion.** ``NAMED_VALUE_FLOAT`` name ``DPC_SEQ`` with the sequence
   of an accepted command (``gcs:send_named_float`` in Lua): command round trip and loss.
 * **Fallback for stock firmware.** ``SET_ATTITUDE_TARGET`` body rates + normalised thrust in
@@ -67,6 +74,7 @@ from ._core import TimeSync  # noqa: F401  (C++, link_protocol.hpp: the link's o
 
 CMD_GROUP = 4
 ACK_NAME = "DPC_SEQ"
+SESSION_NAME = "DPC_BOOT"
 SEQ_MOD = 1 << 24
 VEHICLE_SYSID, VEHICLE_COMPID = 1, 1
 COMPANION_SYSID, COMPANION_COMPID = 42, 191   # 191: MAV_COMP_ID_ONBOARD_COMPUTER
@@ -325,10 +333,11 @@ class Endpoint:
 
 
 def encode_rotor_command(mav, seq: int, thrust_N, thrust_max_N: float, t_mono_s: float,
-                         motors_off: bool = False, target=(VEHICLE_SYSID, VEHICLE_COMPID)):
+                         motors_off: bool = False, target=(VEHICLE_SYSID, VEHICLE_COMPID), session=(0, 1)):
+    """session: (the vehicle's DPC_BOOT, our companion session); 0 for the vehicle's is refused."""
     frac = np.clip(np.asarray(thrust_N, dtype=float) / thrust_max_N, 0.0, 1.0)
     controls = [float(frac[0]), float(frac[1]), float(frac[2]), float(frac[3]), float(seq % SEQ_MOD),
-                1.0 if motors_off else 0.0, 0.0, 0.0]
+                1.0 if motors_off else 0.0, float(session[0]), float(session[1])]
     return mav.set_actuator_control_target_encode(int(t_mono_s * 1e6), CMD_GROUP, target[0], target[1], controls)
 
 
@@ -338,11 +347,14 @@ class RotorCommandMsg:
     thrust_frac: np.ndarray
     motors_off: bool
     time_usec: int
+    vehicle_session: int = 0
+    companion_session: int = 0
 
 
 def decode_rotor_command(msg, system: int = VEHICLE_SYSID, component: int = VEHICLE_COMPID) -> Optional[RotorCommandMsg]:
-    """The script's acceptance rules: our group, addressed to us, finite fractions in [0, 1],
-    an integral sequence number. None if any fails."""
+    """The script's per-message rules: our group, addressed to us, all eight controls finite,
+    fractions in [0, 1], integral sequence number and sessions (the companion's ≥ 1; the
+    vehicle's is compared with its boot by the caller). None if any fails."""
     if msg.get_type() != "SET_ACTUATOR_CONTROL_TARGET" or msg.group_mlx != CMD_GROUP:
         return None
     if msg.target_system != system or msg.target_component not in (component, 0):
@@ -350,9 +362,10 @@ def decode_rotor_command(msg, system: int = VEHICLE_SYSID, component: int = VEHI
     c = np.asarray(msg.controls, dtype=float)
     if not np.all(np.isfinite(c)) or np.any(c[:4] < 0.0) or np.any(c[:4] > 1.0):
         return None
-    if c[4] < 0 or c[4] >= SEQ_MOD or c[4] != math.floor(c[4]):
-        return None
-    return RotorCommandMsg(int(c[4]), c[:4].copy(), bool(c[5] >= 0.5), int(msg.time_usec))
+    for i in (4, 6, 7):
+        if c[i] < (1 if i == 7 else 0) or c[i] >= SEQ_MOD or c[i] != math.floor(c[i]):
+            return None
+    return RotorCommandMsg(int(c[4]), c[:4].copy(), bool(c[5] >= 0.5), int(msg.time_usec), int(c[6]), int(c[7]))
 
 
 # ---------------------------------------------------------------------------------------------

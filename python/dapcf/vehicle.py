@@ -5,7 +5,9 @@ Speaks the protocol of :mod:`dapcf.link` as the flight controller with
 commands (unsigned or wrongly signed ones are counted and ignored), acknowledges each with
 NAMED_VALUE_FLOAT DPC_SEQ, and streams HIGHRES_IMU, ESC_TELEMETRY_1_TO_4, ATTITUDE_QUATERNION,
 ATTITUDE, LOCAL_POSITION_NED, HEARTBEAT and TIMESYNC replies, plus LiDAR scans as datagrams.
-Script semantics: no valid command for --timeout-ms (50) after the companion took over → the
+Sessions: each start is a new boot with its own session number (``--state FILE`` keeps the
+counter, as the script keeps DPC_BOOT), announced as NAMED_VALUE_FLOAT DPC_BOOT; commands bound
+to another boot are refused, a new companion session takes over. Script semantics: no valid command for --timeout-ms (50) after the companion took over → the
 failsafe: ``land`` (the FC's own level descent, LAND mode) or ``cut`` (motors to minimum); a
 valid command again hands control back. Before the first command the vehicle holds its
 position (GUIDED hold). Physics: the C++ simulator (aerodynamics, sensors, LiDAR, collisions)
@@ -59,7 +61,7 @@ class MavlinkVehicle:
 
     def __init__(self, listen: str, key: Optional[bytes], tunnel: str = "straight", tunnel_file=None, scene=None, seed: int = 0,
                  vehicle_file=None, timeout_ms: float = 50.0, failsafe: str = FS_LAND, imu_rate_hz: float = 500.0,
-                 ack_every: int = 1, allow_unsigned_ids=(), firmware: str = "lua"):
+                 ack_every: int = 1, allow_unsigned_ids=(), firmware: str = "lua", state_file=None):
         from ._core import MavlinkSimVehicle, MavlinkSimVehicleParams, SimFirmware, SimulatedVehicle, \
             SimulatedVehicleParams, VehicleFailsafe
         from .tunnels import make_world
@@ -94,6 +96,7 @@ class MavlinkVehicle:
         p.ack_every = ack_every
         p.allow_unsigned_ids = list(allow_unsigned_ids)
         p.firmware = getattr(SimFirmware, firmware)
+        p.state_file = str(state_file) if state_file else ""
         p.hold_p_W = np.asarray(self.initial.p_W, dtype=float)
         p.hold_yaw_rad = self.yaw
         p.ground_z_m = floor if scene is not None else float(self.initial.p_W[2]) - 0.3
@@ -128,6 +131,11 @@ class MavlinkVehicle:
         return self.core.record
 
     @property
+    def session(self) -> int:
+        """This boot's session (DPC_BOOT): commands must carry it."""
+        return self.core.session
+
+    @property
     def commands_accepted(self) -> int:
         return self.core.record["commands_accepted"]
 
@@ -156,6 +164,8 @@ class MavlinkVehicle:
                 "final_position_W": [float(x) for x in st.p_W], "mode": r["mode"],
                 "firmware": r["firmware"], "commands_accepted": r["commands_accepted"],
                 "commands_rejected": r["commands_rejected"], "commands_ignored": r["commands_ignored"],
+                "session": r["session"], "companion_session": r["companion_session"],
+                "rejected_session": r["rejected_session"],
                 "rejected_signature": r["rejected_signature"], "rejected_unsigned": r["rejected_unsigned"],
                 "malformed": r["malformed"], "truncated": r["truncated"], "unknown": r["unknown"],
                 "odometry_in": r["odometry_in"], "scans_sent": r["scans_sent"], "realtime": r["realtime"],
@@ -180,6 +190,9 @@ def main(argv: Optional[list[str]] = None) -> int:
     ap.add_argument("--key", metavar="FILE", help="MAVLink signing key file (default $DAPCF_MAVLINK_KEY or "
                                                    "~/.config/dapcf/mavlink.key)")
     ap.add_argument("--insecure", action="store_true", help="no MAVLink signing (accept unsigned commands)")
+    ap.add_argument("--state", metavar="FILE", help="boot counter file (the script's DPC_BOOT): each start adds one "
+                    "and uses it as its session, so commands recorded in an earlier run are refused; "
+                    "without it a random session per start")
     ap.add_argument("--timeout-ms", type=float, default=50.0, help="command silence before the failsafe")
     ap.add_argument("--failsafe", choices=(FS_LAND, FS_CUT), default=FS_LAND)
     ap.add_argument("--firmware", choices=FIRMWARES, default="lua",
@@ -198,7 +211,7 @@ def main(argv: Optional[list[str]] = None) -> int:
         v = MavlinkVehicle(args.listen, key, tunnel=args.tunnel, tunnel_file=args.tunnel_file, scene=args.scene,
                            seed=args.seed,
                            vehicle_file=args.vehicle, timeout_ms=args.timeout_ms, failsafe=args.failsafe,
-                           imu_rate_hz=args.imu_rate, firmware=args.firmware)
+                           imu_rate_hz=args.imu_rate, firmware=args.firmware, state_file=args.state)
     except (ValueError, FileNotFoundError, OSError) as e:  # ConfigError is a ValueError
         print(f"dapcf.vehicle: {e}", file=sys.stderr)
         return 2

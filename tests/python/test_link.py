@@ -387,27 +387,220 @@ def test_vehicle_applies_the_scripts_acceptance_rules(sim_vehicle, key_file):
     ep = L.Endpoint(("127.0.0.1", 0), L.load_key(key_file), 42, 191)
     to = ("127.0.0.1", port)
     mav = ep.mav
+    b, c = v.session, 3   # this boot's session, ours
+
+    def raw(group, system, component, *controls):
+        return mav.set_actuator_control_target_encode(0, group, system, component, [*controls, 0, b, c])
+
     try:
-        ep.send(L.encode_rotor_command(mav, 10, [2.0] * 4, 8.0, time.monotonic()), to)
+        ep.send(L.encode_rotor_command(mav, 10, [2.0] * 4, 8.0, time.monotonic(), session=(b, c)), to)
         assert eventually(lambda: v.commands_accepted == 1)
-        bad = [mav.set_actuator_control_target_encode(0, L.CMD_GROUP, 1, 1, [float("nan"), 0, 0, 0, 11, 0, 0, 0]),
-               mav.set_actuator_control_target_encode(0, L.CMD_GROUP, 1, 1, [1.5, 0, 0, 0, 12, 0, 0, 0]),
-               mav.set_actuator_control_target_encode(0, L.CMD_GROUP, 1, 1, [-0.1, 0, 0, 0, 13, 0, 0, 0]),
-               mav.set_actuator_control_target_encode(0, 0, 1, 1, [0.5, 0, 0, 0, 14, 0, 0, 0]),         # group
-               mav.set_actuator_control_target_encode(0, L.CMD_GROUP, 2, 1, [0.5, 0, 0, 0, 15, 0, 0, 0]),  # system
-               mav.set_actuator_control_target_encode(0, L.CMD_GROUP, 1, 5, [0.5, 0, 0, 0, 16, 0, 0, 0]),  # component
-               mav.set_actuator_control_target_encode(0, L.CMD_GROUP, 1, 1, [0.5, 0, 0, 0, 16.5, 0, 0, 0]),  # seq
-               L.encode_rotor_command(mav, 9, [7.0] * 4, 8.0, 0.0),                                      # stale
-               L.encode_rotor_command(mav, 10, [7.0] * 4, 8.0, 0.0)]                                     # same
+        bad = [raw(L.CMD_GROUP, 1, 1, float("nan"), 0, 0, 0, 11),
+               raw(L.CMD_GROUP, 1, 1, 1.5, 0, 0, 0, 12),
+               raw(L.CMD_GROUP, 1, 1, -0.1, 0, 0, 0, 13),
+               raw(0, 1, 1, 0.5, 0, 0, 0, 14),                                        # group
+               raw(L.CMD_GROUP, 2, 1, 0.5, 0, 0, 0, 15),                              # system
+               raw(L.CMD_GROUP, 1, 5, 0.5, 0, 0, 0, 16),                              # component
+               raw(L.CMD_GROUP, 1, 1, 0.5, 0, 0, 0, 16.5),                            # seq
+               L.encode_rotor_command(mav, 9, [7.0] * 4, 8.0, 0.0, session=(b, c)),   # stale
+               L.encode_rotor_command(mav, 10, [7.0] * 4, 8.0, 0.0, session=(b, c)),  # same
+               L.encode_rotor_command(mav, 17, [7.0] * 4, 8.0, 0.0, session=(b + 1, c)),  # another boot's
+               L.encode_rotor_command(mav, 18, [7.0] * 4, 8.0, 0.0, session=(b, 0))]      # no companion session
         for m in bad:
             ep.send(m, to)
         assert eventually(lambda: v.counters["commands_rejected"] == len(bad))
+        assert v.counters["rejected_session"] == 1
         assert v.commands_accepted == 1 and np.allclose(v.cmd_thrust, 2.0, atol=1e-5)
-        ep.send(L.encode_rotor_command(mav, 11, [7.0] * 4, 8.0, 0.0, motors_off=True), to)
+        ep.send(L.encode_rotor_command(mav, 11, [7.0] * 4, 8.0, 0.0, motors_off=True, session=(b, c)), to)
         assert eventually(lambda: v.commands_accepted == 2)
         assert np.allclose(v.cmd_thrust, 0.1)  # motors off: minimum thrust
     finally:
         ep.close()
+
+
+def test_every_control_slot_is_checked(sim_vehicle, key_file):
+    """NaN or an infinity in any of the eight controls is refused; the same command with the slot
+    valid is accepted (so each refusal is that slot's)."""
+    v, port, _ = sim_vehicle
+    ep = L.Endpoint(("127.0.0.1", 0), L.load_key(key_file), 42, 191)
+    to = ("127.0.0.1", port)
+    try:
+        seq = 0
+        for i in range(8):
+            for bad in (float("nan"), float("inf"), float("-inf")):
+                seq += 1
+                controls = [0.3, 0.3, 0.3, 0.3, float(seq), 0.0, float(v.session), 4.0]
+                controls[i] = bad
+                rejected = v.counters["commands_rejected"]
+                ep.send(ep.mav.set_actuator_control_target_encode(0, L.CMD_GROUP, 1, 1, controls), to)
+                assert eventually(lambda: v.counters["commands_rejected"] == rejected + 1), (i, bad)
+        accepted = v.commands_accepted
+        ep.send(L.encode_rotor_command(ep.mav, seq + 1, [2.4] * 4, 8.0, 0.0, session=(v.session, 4)), to)
+        assert eventually(lambda: v.commands_accepted == accepted + 1)
+        assert accepted == 0
+    finally:
+        ep.close()
+
+
+class Relay:
+    """A man in the middle on loopback: the companion talks to .address; the vehicle's datagrams
+    go to the companion, the companion's are recorded (and passed on while forwarding)."""
+
+    def __init__(self, vehicle_port: int):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.05)
+        self.address = self.sock.getsockname()
+        self.vehicle = ("127.0.0.1", vehicle_port)
+        self.companion = None
+        self.recorded: list[bytes] = []
+        self.forwarding = True
+        self._run = True
+        self._th = threading.Thread(target=self._loop, daemon=True)
+        self._th.start()
+
+    def _loop(self):
+        while self._run:
+            try:
+                data, addr = self.sock.recvfrom(65536)
+            except (socket.timeout, OSError):
+                continue
+            if addr == self.vehicle:
+                if self.companion:
+                    self.sock.sendto(data, self.companion)
+                continue
+            self.companion = addr
+            self.recorded.append(data)
+            if self.forwarding:
+                self.sock.sendto(data, self.vehicle)
+
+    def commands(self) -> list[bytes]:
+        return [d for d in self.recorded if len(d) > 12 and d[0] == 0xFD and d[7] | d[8] << 8 | d[9] << 16 == 139]
+
+    def close(self):
+        self._run = False
+        self._th.join(2)
+        self.sock.close()
+
+
+def _command(lk, hover, seconds: float) -> None:
+    t_end = time.monotonic() + seconds
+    while time.monotonic() < t_end:
+        lk.send_command_now(np.full(4, hover))
+        time.sleep(0.002)
+
+
+def test_peer_table_flood_does_not_block_a_signed_companion(key_file):
+    """The issue's attack: 1-byte datagrams from more ports than max_peers (8), every 0.05 s,
+    before and while the companion connects. Only senders of a signed message are recorded, so
+    the companion gets its signed heartbeat, session and odometry, and its commands fly."""
+    from dapcf.vehicles import load_vehicle
+
+    gen = _vehicle_in_thread(key_file)
+    v, port, _ = next(gen)
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(16)]
+    flooding = threading.Event()
+    flooding.set()
+
+    def flood():
+        while flooding.is_set():
+            for s_ in socks:
+                s_.sendto(b"\x00", ("127.0.0.1", port))
+            time.sleep(0.05)
+
+    th = threading.Thread(target=flood, daemon=True)
+    th.start()
+    try:
+        time.sleep(0.6)
+        vp = load_vehicle()
+        with L.VehicleLink(f"udp:127.0.0.1:{port}", L.load_key(key_file), vp) as lk:
+            _command(lk, vp.hover_thrust_per_rotor_N(), 0.5)
+            assert v.mode == "companion"
+            assert lk.acks > 100 and lk.stats["odometry_rx"] > 20
+            assert lk.stats["vehicle_session"] == v.session
+        assert v.counters["malformed"] > 100   # the flood arrived
+    finally:
+        flooding.clear()
+        th.join(2)
+        for s_ in socks:
+            s_.close()
+        next(gen, None)
+
+
+def test_restarted_vehicle_refuses_commands_replayed_from_its_last_boot(key_file, tmp_path):
+    """Signed commands recorded by a man in the middle and replayed ~1 s later to the vehicle
+    restarted with the same key and boot counter: signatures and MAVLink's one-minute window for
+    a new stream pass, the session does not; nothing moves."""
+    from dapcf.vehicles import load_vehicle
+
+    vp = load_vehicle()
+    state = tmp_path / "vehicle.boot"
+    gen = _vehicle_in_thread(key_file, state_file=state)
+    v, port, _ = next(gen)
+    relay = Relay(port)
+    try:
+        with L.VehicleLink(f"udp:127.0.0.1:{relay.address[1]}", L.load_key(key_file), vp) as lk:
+            assert lk.stats["vehicle_session"] == v.session == 1
+            _command(lk, vp.hover_thrust_per_rotor_N(), 0.3)
+            assert v.mode == "companion" and v.commands_accepted > 50
+    finally:
+        relay.close()
+        next(gen, None)
+    recorded = relay.commands()
+    assert len(recorded) > 50
+    assert state.read_text().strip() == "1"
+
+    gen = _vehicle_in_thread(key_file, state_file=state)   # the restart
+    v2, port2, _ = next(gen)
+    attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        assert v2.session == 2 and state.read_text().strip() == "2"
+        for d in recorded:
+            attacker.sendto(d, ("127.0.0.1", port2))
+            time.sleep(0.001)
+        assert eventually(lambda: v2.counters["rejected_session"] == len(recorded), 2.0)
+        c = v2.counters
+        assert c["commands_accepted"] == 0 and c["rejected_signature"] == 0 and v2.mode == "hold"
+        assert not any("took control" in text for _, text in v2.events)
+    finally:
+        attacker.close()
+        next(gen, None)
+
+
+def test_restarted_companion_regains_control_after_the_handshake(sim_vehicle, key_file):
+    """A restarted companion (a new link: sequence from 1, a new session) waits for the vehicle's
+    signed session announcement and takes over with its first command; the old companion's
+    recorded stream is refused afterwards (its signing timestamps are older)."""
+    from dapcf.vehicles import load_vehicle
+
+    v, port, _ = sim_vehicle
+    vp = load_vehicle()
+    hover = vp.hover_thrust_per_rotor_N()
+    relay = Relay(port)
+    try:
+        with L.VehicleLink(f"udp:127.0.0.1:{relay.address[1]}", L.load_key(key_file), vp) as first:
+            _command(first, hover, 0.2)
+            old_session = first.stats["companion_session"]
+        assert v.counters["companion_session"] == old_session
+    finally:
+        relay.close()
+    accepted = v.commands_accepted
+    with L.VehicleLink(f"udp:127.0.0.1:{port}", L.load_key(key_file), vp) as second:
+        assert second.stats["companion_session"] != old_session
+        assert second.send_command_now(np.full(4, hover)) == 1     # its sequence starts again
+        _command(second, hover, 0.3)
+        assert v.commands_accepted > accepted + 100 and second.acks > 100
+        assert v.mode == "companion" and v.counters["companion_session"] == second.stats["companion_session"]
+        assert any("took over from" in text for _, text in v.events)
+        # The first companion's stream, replayed:
+        attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        rejected = v.counters["rejected_signature"]
+        n = v.commands_accepted
+        for d in relay.commands():
+            attacker.sendto(d, ("127.0.0.1", port))
+        attacker.close()
+        assert eventually(lambda: v.counters["rejected_signature"] >= rejected + len(relay.commands()))
+        assert v.commands_accepted == n
 
 
 @pytest.fixture

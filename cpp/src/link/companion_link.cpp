@@ -14,6 +14,7 @@
 #include <cstring>
 #include <limits>
 #include <mutex>
+#include <random>
 #include <thread>
 
 #include "dapcf/core/error.hpp"
@@ -88,6 +89,8 @@ struct CompanionLink::Impl {
     scan_pts.resize(3, 8192);
     rtts.reserve(static_cast<std::size_t>(p.round_trip_capacity));
     for (auto& s : sent) s.seq = std::numeric_limits<std::uint32_t>::max();
+    std::random_device rd;  // a new session per link: the vehicle lets it take over
+    companion_session = 1 + static_cast<std::uint32_t>(rd() % (link::kSeqMod - 1));
   }
   ~Impl() {
     if (lidar_fd >= 0) ::close(lidar_fd);
@@ -157,7 +160,7 @@ struct CompanionLink::Impl {
       case MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4: return onEscTelemetry(m, now);
       case MAVLINK_MSG_ID_ATTITUDE_QUATERNION: return onAttitude(m, now);
       case MAVLINK_MSG_ID_LOCAL_POSITION_NED: return onPosition(m, now);
-      case MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: return onAck(m, now);
+      case MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: return onNamedFloat(m, now);
       case MAVLINK_MSG_ID_TIMESYNC: return onTimesync(m, now);
       case MAVLINK_MSG_ID_HEARTBEAT: return onHeartbeat(now);
       default: return;
@@ -241,10 +244,35 @@ struct CompanionLink::Impl {
     pend_pos[next_pos++ % pend_pos.size()] = q;
   }
 
-  void onAck(const mavlink_message_t& m, std::int64_t now) {
+  void onNamedFloat(const mavlink_message_t& m, std::int64_t now) {
     mavlink_named_value_float_t x;
     mavlink_msg_named_value_float_decode(&m, &x);
-    if (!nameIs(x.name, link::kAckName) || !(x.value >= 0.0f) || x.value >= static_cast<float>(link::kSeqMod)) return;
+    if (nameIs(x.name, link::kSessionName)) return onSession(x.value, now);
+    if (nameIs(x.name, link::kAckName)) return onAck(x, now);
+  }
+
+  // The vehicle's boot session (signed like all telemetry when we have a key): a new number
+  // means the vehicle restarted; commands carry the newest.
+  void onSession(float value, std::int64_t now) {
+    if (!(value >= 1.0f) || value >= static_cast<float>(link::kSeqMod) || value != std::floor(value)) return;
+    const auto s = static_cast<std::uint32_t>(value);
+    std::uint32_t before;
+    {
+      std::lock_guard<std::mutex> lock(hb_m);
+      before = vehicle_session.exchange(s);
+    }
+    if (before == s) return;
+    hb_cv.notify_all();
+    char text[96];
+    if (before == 0)
+      std::snprintf(text, sizeof text, "vehicle session %u (companion session %u)", s, companion_session);
+    else
+      std::snprintf(text, sizeof text, "vehicle session %u -> %u: the vehicle restarted", before, s);
+    event(now, text);
+  }
+
+  void onAck(const mavlink_named_value_float_t& x, std::int64_t now) {
+    if (!(x.value >= 0.0f) || x.value >= static_cast<float>(link::kSeqMod)) return;
     const auto seq = static_cast<std::uint32_t>(x.value);
     std::int64_t sent_ns = kNever;
     {
@@ -379,7 +407,9 @@ struct CompanionLink::Impl {
       const double tmax = vp.rotor_thrust_max_N;
       for (int i = 0; i < 4; ++i) controls[i] = static_cast<float>(std::clamp(thrust_N(i) / tmax, 0.0, 1.0));
       controls[4] = static_cast<float>(s_now);
-      controls[5] = controls[6] = controls[7] = 0.0f;
+      controls[5] = 0.0f;
+      controls[6] = static_cast<float>(vehicle_session.load());  // 0 before the announcement: refused
+      controls[7] = static_cast<float>(companion_session);
       ep.send(peer, [&](std::uint8_t s, std::uint8_t c, mavlink_status_t* st, mavlink_message_t* m) {
         mavlink_msg_set_actuator_control_target_pack_status(s, c, st, m, static_cast<std::uint64_t>(now / 1000),
                                                             link::kCommandGroup, link::kVehicleSysid,
@@ -460,6 +490,8 @@ struct CompanionLink::Impl {
   mutable std::mutex hb_m;
   mutable std::condition_variable hb_cv;
   bool hb_seen = false;
+  std::atomic<std::uint32_t> vehicle_session{0};  // written under hb_m
+  std::uint32_t companion_session = 0;            // set once, at construction
   std::atomic<std::uint64_t> telemetry_rx{0}, imu_rx{0}, rotor_speed_rx{0}, odometry_rx{0}, heartbeats_rx{0},
       commands_sent{0}, acks{0}, scans_rx{0}, scans_rejected{0};
 };
@@ -485,7 +517,10 @@ void CompanionLink::stop() {
 bool CompanionLink::waitHeartbeat(double timeout_s) const {
   std::unique_lock<std::mutex> lock(impl_->hb_m);
   return impl_->hb_cv.wait_for(lock, std::chrono::duration<double>(std::max(0.0, timeout_s)),
-                               [&] { return impl_->hb_seen; });
+                               [&] {
+                                 return impl_->hb_seen &&
+                                        (impl_->p.mode != LinkCommandMode::kRotor || impl_->vehicle_session.load() != 0);
+                               });
 }
 
 std::uint32_t CompanionLink::sendCommandNow(const Vec4& thrust_N) {
@@ -546,6 +581,8 @@ CompanionLinkStats CompanionLink::stats() const {
   s.local_port = i.ep.localPort();
   s.lidar_port = i.lidar_port;
   s.realtime = i.rt_threads.load() == 2;
+  s.vehicle_session = i.vehicle_session.load();
+  s.companion_session = i.companion_session;
   return s;
 }
 

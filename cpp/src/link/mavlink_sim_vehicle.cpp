@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <cstring>
 #include <mutex>
+#include <random>
 #include <thread>
 
 #include "dapcf/core/error.hpp"
@@ -202,6 +203,33 @@ struct Peer {
   std::int64_t seen_ns = 0;
 };
 
+// This boot's session (the script's DPC_BOOT): with a state file the previous boot's number + 1
+// (wrapping to 1 after 2^24 - 1), written back (fsync, rename) before the vehicle serves
+// anything, so no two boots share a number; without one a random number.
+std::uint32_t bootSession(const std::string& path) {
+  constexpr std::uint32_t kMax = link::kSeqMod - 1;
+  if (path.empty()) {
+    std::random_device rd;
+    return 1 + static_cast<std::uint32_t>(rd() % kMax);
+  }
+  unsigned long long prev = 0;
+  if (std::FILE* f = std::fopen(path.c_str(), "r")) {
+    const int n = std::fscanf(f, "%llu", &prev);
+    std::fclose(f);
+    if (n != 1 || prev > kMax) throw ConfigError("state_file", path + ": not a boot counter (0.." + std::to_string(kMax) + ")");
+  } else if (errno != ENOENT) {
+    throw ConfigError("state_file", path + ": " + std::strerror(errno));
+  }
+  const auto next = static_cast<std::uint32_t>(prev % kMax + 1);
+  const std::string tmp = path + ".tmp";
+  std::FILE* f = std::fopen(tmp.c_str(), "w");
+  bool ok = f != nullptr && std::fprintf(f, "%u\n", next) > 0 && std::fflush(f) == 0 && ::fsync(::fileno(f)) == 0;
+  if (f != nullptr) ok = std::fclose(f) == 0 && ok;
+  if (!ok || std::rename(tmp.c_str(), path.c_str()) != 0)
+    throw ConfigError("state_file", path + ": cannot write the boot counter: " + std::strerror(errno));
+  return next;
+}
+
 }  // namespace
 
 struct MavlinkSimVehicle::Impl {
@@ -213,7 +241,8 @@ struct MavlinkSimVehicle::Impl {
         rate_loop(p, vp, s ? s->simulator().dt() : 1e-3),
         key(k),
         sim(std::move(s)),
-        ep(endpointParams(params, k)) {
+        ep(endpointParams(params, k)),
+        session(bootSession(params.state_file)) {
     if (!sim) throw ConfigError("sim", "must not be null");
     sim->reset(seed);
     state = sim->simulator().state();
@@ -265,7 +294,7 @@ struct MavlinkSimVehicle::Impl {
 
   template <typename Pack>
   void broadcast(std::int64_t now, Pack&& pack) {
-    wire::Address to[64];
+    wire::Address to[65];
     int n = 0;
     {
       std::lock_guard<std::mutex> lock(peers_m);
@@ -275,9 +304,23 @@ struct MavlinkSimVehicle::Impl {
                                    return now - q.seen_ns > timeout && !(companion && q.addr == *companion);
                                  }),
                   peers.end());
-      for (const Peer& q : peers) to[n++] = q.addr;
+      bool companion_listed = false;
+      for (const Peer& q : peers) {
+        to[n++] = q.addr;
+        companion_listed = companion_listed || (companion && q.addr == *companion);
+      }
+      if (companion && !companion_listed) to[n++] = *companion;  // a full table never drops it
     }
     for (int i = 0; i < n; ++i) ep.send(to[i], pack);
+  }
+
+  auto sessionPack() {
+    return [this](std::uint8_t s, std::uint8_t c, mavlink_status_t* st, mavlink_message_t* msg) {
+      char name[10] = {};  // the library copies all 10 bytes of the field
+      std::strncpy(name, link::kSessionName, sizeof name);
+      const auto t_ms = static_cast<std::uint32_t>((monotonicNs() - t0_ns) / 1000000);
+      mavlink_msg_named_value_float_pack_status(s, c, st, msg, t_ms, name, static_cast<float>(session));
+    };
   }
 
   auto heartbeatPack() {
@@ -307,14 +350,18 @@ struct MavlinkSimVehicle::Impl {
       std::size_t n;
       while ((n = ep.receive(rx_buf.data(), rx_buf.size(), &from)) > 0) {
         const std::int64_t now = monotonicNs();
-        notePeer(from, now);
-        ep.decode(rx_buf.data(), n, [&](const mavlink_message_t& m) { handle(m, from, now); });
+        ep.decode(rx_buf.data(), n, [&](const mavlink_message_t& m) {
+          notePeer(from, now);
+          handle(m, from, now);
+        });
       }
     }
   }
 
-  // Every sender becomes a telemetry peer, as ArduPilot's UDP link answers whoever talks to it;
-  // only accepted (signed) messages act.
+  // The sender of an accepted (with a key: signed) message becomes a telemetry peer, as
+  // ArduPilot's UDP link answers whoever talks to it; junk, unsigned or wrongly signed datagrams
+  // never take a place in the table (eight of them would otherwise fill it and starve the
+  // companion).
   void notePeer(const wire::Address& from, std::int64_t now) {
     bool is_new = false;
     {
@@ -327,7 +374,10 @@ struct MavlinkSimVehicle::Impl {
         is_new = true;
       }
     }
-    if (is_new) ep.send(from, heartbeatPack());
+    if (is_new) {
+      ep.send(from, heartbeatPack());
+      ep.send(from, sessionPack());
+    }
   }
 
   void handle(const mavlink_message_t& m, const wire::Address& from, std::int64_t now) {
@@ -390,23 +440,36 @@ struct MavlinkSimVehicle::Impl {
     }
   }
 
-  // The script's acceptance rules (dapcf_rotor.lua): from the companion (DPC_SYSID/COMPID),
-  // our group, addressed to us, all eight controls finite, fractions in [0, 1], an integral
-  // sequence number newer than the last (mod 2^24).
-  void command(const mavlink_set_actuator_control_target_t& x, std::uint8_t sysid, std::uint8_t compid,
-               const wire::Address& from, std::int64_t now) {
+  // The checks of one message on its own: sender, group, target, all eight controls finite,
+  // fractions in [0, 1], integral sequence number and companion session (≥ 1).
+  static bool wellFormed(const mavlink_set_actuator_control_target_t& x, std::uint8_t sysid, std::uint8_t compid) {
     bool ok = sysid == link::kCompanionSysid && compid == link::kCompanionCompid &&
               x.group_mlx == link::kCommandGroup && x.target_system == link::kVehicleSysid &&
               (x.target_component == link::kVehicleCompid || x.target_component == 0);
     for (int i = 0; i < 8 && ok; ++i) ok = std::isfinite(x.controls[i]);
     for (int i = 0; i < 4 && ok; ++i) ok = x.controls[i] >= 0.0f && x.controls[i] <= 1.0f;
-    const float sf = x.controls[4];
-    ok = ok && sf >= 0.0f && sf < static_cast<float>(link::kSeqMod) && sf == std::floor(sf);
-    const auto seq = ok ? static_cast<std::uint32_t>(sf) : 0u;
+    const auto integral = [](float v) { return v >= 0.0f && v < static_cast<float>(link::kSeqMod) && v == std::floor(v); };
+    return ok && integral(x.controls[4]) && integral(x.controls[7]) && x.controls[7] >= 1.0f;
+  }
+
+  // The script's acceptance rules (dapcf_rotor.lua): from the companion (DPC_SYSID/COMPID),
+  // our group, addressed to us, all eight controls finite, fractions in [0, 1], an integral
+  // sequence number, bound to this boot's session, and a companion session: the current one with
+  // a sequence newer than the last (mod 2^24), or a new one, which takes over.
+  void command(const mavlink_set_actuator_control_target_t& x, std::uint8_t sysid, std::uint8_t compid,
+               const wire::Address& from, std::int64_t now) {
+    bool ok = wellFormed(x, sysid, compid);
+    const bool this_boot = ok && x.controls[6] == static_cast<float>(session);
+    const auto seq = ok ? static_cast<std::uint32_t>(x.controls[4]) : 0u;
+    const auto csession = ok ? static_cast<std::uint32_t>(x.controls[7]) : 0u;
     std::uint64_t accepted = 0;
+    std::string takeover;
     {
       std::lock_guard<std::mutex> lock(cmd_m);
-      if (ok && last_seq >= 0) {
+      if (ok && !this_boot) ++rejected_session;
+      ok = ok && this_boot;
+      const bool new_companion = csession != companion_session;
+      if (ok && last_seq >= 0 && !new_companion) {
         const std::uint32_t d = (seq - static_cast<std::uint32_t>(last_seq)) % link::kSeqMod;
         ok = d != 0 && d < link::kSeqMod / 2;
       }
@@ -416,6 +479,9 @@ struct MavlinkSimVehicle::Impl {
         ++commands_rejected;
         return;
       }
+      if (new_companion && companion_session != 0)
+        takeover = "companion session " + std::to_string(csession) + " took over from " + std::to_string(companion_session);
+      companion_session = csession;
       last_seq = seq;
       accepted = ++commands_accepted;
       last_cmd_ns = now;
@@ -423,6 +489,7 @@ struct MavlinkSimVehicle::Impl {
       if (x.controls[5] >= 0.5f) cmd_thrust.setConstant(vp.rotor_thrust_min_N);
       takeControl();
     }
+    if (!takeover.empty()) event(now, takeover);
     if (!pending_event.empty()) {
       event(now, pending_event);
       pending_event.clear();
@@ -594,6 +661,7 @@ struct MavlinkSimVehicle::Impl {
       if (t >= next_hb) {
         next_hb = t + 1.0 / p.heartbeat_rate_hz;
         broadcast(now, heartbeatPack());
+        broadcast(now, sessionPack());
       }
     }
     {
@@ -702,6 +770,9 @@ struct MavlinkSimVehicle::Impl {
   Vec4 cmd_thrust;
   std::int64_t last_cmd_ns = 0;
   std::int64_t last_seq = -1;
+  const std::uint32_t session;          // this boot's (DPC_BOOT)
+  std::uint32_t companion_session = 0;  // in control; 0 = none yet
+  std::uint64_t rejected_session = 0;
   Vec3 hold_p;
   std::uint64_t commands_accepted = 0, commands_rejected = 0, commands_ignored = 0;
   Vec3 att_w_B = Vec3::Zero();     // stock: rate setpoint FLU
@@ -754,6 +825,8 @@ bool MavlinkSimVehicle::wait(double timeout_s) {
 
 int MavlinkSimVehicle::localPort() const { return impl_->ep.localPort(); }
 
+std::uint32_t MavlinkSimVehicle::session() const { return impl_->session; }
+
 double MavlinkSimVehicle::bootSeconds() const { return impl_->boot(monotonicNs()); }
 
 MavlinkSimVehicleRecord MavlinkSimVehicle::record() const {
@@ -777,7 +850,10 @@ MavlinkSimVehicleRecord MavlinkSimVehicle::record() const {
     r.commands_accepted = i.commands_accepted;
     r.commands_rejected = i.commands_rejected;
     r.commands_ignored = i.commands_ignored;
+    r.rejected_session = i.rejected_session;
+    r.companion_session = i.companion_session;
   }
+  r.session = i.session;
   r.firmware = i.p.firmware;
   r.overruns = i.overruns.load();
   r.odometry_in = i.odometry_in.load();

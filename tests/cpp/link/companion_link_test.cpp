@@ -15,6 +15,7 @@ using test::CompanionEnd;
 using test::eventually;
 using test::keyOf;
 using test::RawSocket;
+using test::UdpRelay;
 using test::SimVehicleEnd;
 using test::sleepS;
 
@@ -90,7 +91,8 @@ TEST(CompanionLink, WrongKeyOrNoKeyChangesNothingOnEitherSide) {
     forger.link->start();
     EXPECT_FALSE(forger.link->waitHeartbeat(0.3));  // the vehicle's telemetry is not ours either
     commandFor(*forger.external, 0.3, attack);
-    EXPECT_GT(forger.link->stats().mavlink.rejected_signature, 50u);
+    // The vehicle does not answer a sender it could not authenticate (not a telemetry peer).
+    EXPECT_EQ(forger.link->stats().mavlink.rx_datagrams, 0u);
     EXPECT_EQ(forger.link->stats().imu_rx, 0u);
   }
   {
@@ -126,17 +128,26 @@ TEST(CompanionLink, UnsignedTelemetryOnlyWhenAllowed) {
 
 TEST(CompanionLink, MalformedTruncatedAndReplayedPacketsAreCountedAndDropped) {
   const SigningKey key = keyOf(5);
-  // A genuine signed command, captured by a fake vehicle.
-  RawSocket capture;
-  CompanionEnd comp(capture.port(), key);
-  comp.link->sendCommandNow(Vec4::Constant(8.0));
-  const std::vector<std::uint8_t> good = capture.receiveMessage(kSetActuatorControlTarget);
-  ASSERT_GT(good.size(), 20u);
-  EXPECT_EQ(good[2] & 0x01, 0x01);  // signed
-
   SimVehicleEnd veh(key);
   veh.vehicle->start(30.0);
   const int port = veh.vehicle->localPort();
+  // A genuine signed command bound to the vehicle's session, captured by a relay that does not
+  // pass it on.
+  std::vector<std::uint8_t> good;
+  {
+    UdpRelay relay(port);
+    CompanionEnd comp(relay.port(), key);
+    ASSERT_TRUE(comp.bind());
+    relay.setForwarding(false);
+    comp.link->sendCommandNow(Vec4::Constant(8.0));
+    ASSERT_TRUE(eventually(1.0, [&] {
+      for (const auto& d : relay.recorded())
+        if (d.size() > 12 && d[0] == 0xFD && (d[7] | (d[8] << 8) | (d[9] << 16)) == kSetActuatorControlTarget) good = d;
+      return !good.empty();
+    }));
+  }
+  ASSERT_GT(good.size(), 20u);
+  EXPECT_EQ(good[2] & 0x01, 0x01);  // signed
   RawSocket attacker;
   const Vec4 before = veh.vehicle->commandThrust();
   std::vector<std::uint8_t> truncated(good.begin(), good.begin() + static_cast<long>(good.size() / 2));

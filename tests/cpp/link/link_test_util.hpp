@@ -6,8 +6,12 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <poll.h>
+
+#include <atomic>
 #include <chrono>
 #include <functional>
+#include <mutex>
 #include <memory>
 #include <optional>
 #include <string>
@@ -61,6 +65,12 @@ struct CompanionEnd {
     external = std::make_shared<ExternalVehicle>();
     link = std::make_unique<CompanionLink>(p, VehicleParams{}, key, external);
   }
+  // Starts the link and waits for the vehicle's signed heartbeat and session (DPC_BOOT): only
+  // then do its rotor commands carry the vehicle's session.
+  bool bind(double timeout_s = 3.0) {
+    link->start();
+    return link->waitHeartbeat(timeout_s);
+  }
   std::shared_ptr<ExternalVehicle> external;
   std::unique_ptr<CompanionLink> link;
 };
@@ -82,6 +92,7 @@ class RawSocket {
   }
   ~RawSocket() { ::close(fd_); }
   int port() const { return port_; }
+  int fd() const { return fd_; }
   void sendTo(int port, const std::vector<std::uint8_t>& data) const {
     sockaddr_in a{};
     a.sin_family = AF_INET;
@@ -104,6 +115,54 @@ class RawSocket {
  private:
   int fd_ = -1;
   int port_ = 0;
+};
+
+// A man in the middle on loopback: the companion talks to port(), which passes the vehicle's
+// datagrams to the companion and records (and, while forwarding, passes on) the companion's.
+class UdpRelay {
+ public:
+  explicit UdpRelay(int vehicle_port) : vehicle_port_(vehicle_port) {
+    th_ = std::thread([this] { loop(); });
+  }
+  ~UdpRelay() {
+    running_ = false;
+    th_.join();
+  }
+  int port() const { return sock_.port(); }
+  void setForwarding(bool on) { forward_ = on; }
+  std::vector<std::vector<std::uint8_t>> recorded() const {
+    std::lock_guard<std::mutex> lock(m_);
+    return recorded_;
+  }
+
+ private:
+  void loop() {
+    std::vector<std::uint8_t> buf(65536);
+    while (running_) {
+      sockaddr_in from{};
+      socklen_t len = sizeof from;
+      const ssize_t n = ::recvfrom(sock_.fd(), buf.data(), buf.size(), 0, reinterpret_cast<sockaddr*>(&from), &len);
+      if (n <= 0) continue;
+      const std::vector<std::uint8_t> d(buf.begin(), buf.begin() + n);
+      const int src = ntohs(from.sin_port);
+      if (src == vehicle_port_) {
+        if (companion_port_ > 0) sock_.sendTo(companion_port_, d);
+        continue;
+      }
+      companion_port_ = src;
+      {
+        std::lock_guard<std::mutex> lock(m_);
+        recorded_.push_back(d);
+      }
+      if (forward_) sock_.sendTo(vehicle_port_, d);
+    }
+  }
+  RawSocket sock_;
+  int vehicle_port_, companion_port_ = 0;
+  std::atomic<bool> running_{true}, forward_{true};
+  mutable std::mutex m_;
+  std::vector<std::vector<std::uint8_t>> recorded_;
+  std::thread th_;
 };
 
 }  // namespace dapcf::test

@@ -4,8 +4,14 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
+#include <atomic>
 #include <cstdio>
+#include <cstdlib>
 #include <functional>
+#include <memory>
+#include <thread>
 
 #include "dapcf/core/quaternion.hpp"
 #include "dapcf/runtime/clock.hpp"
@@ -17,8 +23,10 @@ namespace {
 using test::CompanionEnd;
 using test::eventually;
 using test::keyOf;
+using test::RawSocket;
 using test::SimVehicleEnd;
 using test::sleepS;
+using test::UdpRelay;
 
 void commandFor(CompanionLink& link, double seconds, const Vec4& thrust) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -47,6 +55,7 @@ TEST(MavlinkSimVehicle, HoldsUntilCommandedThenLandsOnSilenceAndRecovers) {
   EXPECT_LT(veh.vehicle->state().v_W.norm(), 0.2);
 
   CompanionEnd comp(veh.vehicle->localPort(), key);
+  ASSERT_TRUE(comp.bind());
   const double hover = VehicleParams{}.hoverThrustPerRotorN();
   setThreadRealtimePriority(30);  // this thread plays the flight loop (where permitted)
   commandFor(*comp.link, 0.2, Vec4::Constant(hover));
@@ -83,6 +92,7 @@ TEST(MavlinkSimVehicle, CutFailsafeStopsTheMotors) {
   SimVehicleEnd veh(key, p);
   veh.vehicle->start(30.0);
   CompanionEnd comp(veh.vehicle->localPort(), key);
+  ASSERT_TRUE(comp.bind());
   commandFor(*comp.link, 0.1, Vec4::Constant(VehicleParams{}.hoverThrustPerRotorN()));
   ASSERT_TRUE(eventually(0.3, [&] { return veh.vehicle->mode() == SimVehicleMode::kFailsafeCut; }));
   sleepS(0.2);
@@ -245,6 +255,146 @@ TEST(MavlinkSimVehicle, StockFirmwareTimesOutToItsFailsafeAndRecovers) {
   rateTargetFor(*comp.link, 0.05, Vec3::Zero(), hoverFraction());
   EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
   EXPECT_TRUE(std::isfinite(lastEvent(*veh.vehicle, "commands back").t_mono_s));
+}
+
+// Datagrams from more ports than the peer table holds (1-byte ones, as the attack, and
+// MAVLink 2 headers with a bad checksum) before and while the companion connects: none takes a place in the table,
+// so the signed companion gets its heartbeat, session and odometry and its commands fly.
+TEST(MavlinkSimVehicle, PeerTableFloodDoesNotBlockASignedCompanion) {
+  const SigningKey key = keyOf(14);
+  MavlinkSimVehicleParams p;
+  p.max_peers = 8;
+  SimVehicleEnd veh(key, p);
+  veh.vehicle->start(30.0);
+  const int port = veh.vehicle->localPort();
+  std::atomic<bool> flooding{true};
+  std::thread flood([&] {
+    std::vector<std::unique_ptr<RawSocket>> socks;
+    for (int i = 0; i < 16; ++i) socks.push_back(std::make_unique<RawSocket>());
+    const std::vector<std::uint8_t> hb = {0xFD, 9, 0, 0, 0, 42, 191, 0, 0, 0, 0, 0, 0, 0, 18, 8, 0, 0, 3, 0, 0};
+    while (flooding.load()) {
+      for (auto& s : socks) {
+        s->sendTo(port, {0x00});
+        s->sendTo(port, hb);
+      }
+      sleepS(0.05);
+    }
+  });
+  sleepS(0.3);  // the table would be full by now
+  CompanionEnd comp(port, key);
+  const bool bound = comp.bind();
+  const double hover = VehicleParams{}.hoverThrustPerRotorN();
+  if (bound) commandFor(*comp.link, 0.3, Vec4::Constant(hover));
+  flooding = false;
+  flood.join();
+  ASSERT_TRUE(bound) << "no signed heartbeat and session under the flood";
+  EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
+  EXPECT_GT(comp.link->stats().odometry_rx, 10u);
+  EXPECT_GT(comp.link->stats().acks, 50u);
+  EXPECT_GT(veh.vehicle->record().mavlink.rx_datagrams, 200u);  // the flood did arrive
+}
+
+// Commands recorded in one boot and replayed to the next (same key, same boot counter file): the
+// signatures still hold and the timestamps are within MAVLink's one-minute window for a new
+// stream, but the session is the old boot's, so none is applied.
+TEST(MavlinkSimVehicle, RestartedVehicleRefusesCommandsReplayedFromTheLastBoot) {
+  const SigningKey key = keyOf(15);
+  char dir[] = "/tmp/dapcf_session_XXXXXX";
+  ASSERT_NE(::mkdtemp(dir), nullptr);
+  MavlinkSimVehicleParams p;
+  p.state_file = std::string(dir) + "/boot";
+  std::vector<std::vector<std::uint8_t>> recorded;
+  std::uint32_t first_session = 0;
+  {
+    SimVehicleEnd veh(key, p);
+    first_session = veh.vehicle->session();
+    EXPECT_EQ(first_session, 1u);  // a fresh counter
+    veh.vehicle->start(30.0);
+    UdpRelay relay(veh.vehicle->localPort());
+    CompanionEnd comp(relay.port(), key);
+    ASSERT_TRUE(comp.bind());
+    EXPECT_EQ(comp.link->stats().vehicle_session, first_session);
+    commandFor(*comp.link, 0.2, Vec4::Constant(VehicleParams{}.hoverThrustPerRotorN()));
+    EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
+    EXPECT_GT(veh.vehicle->record().commands_accepted, 50u);
+    recorded = relay.recorded();
+  }
+  SimVehicleEnd veh(key, p);  // the reboot
+  EXPECT_EQ(veh.vehicle->session(), first_session + 1);
+  veh.vehicle->start(30.0);
+  RawSocket attacker;
+  std::size_t commands = 0;
+  for (const auto& d : recorded) {
+    if (d.size() > 12 && d[0] == 0xFD && (d[7] | (d[8] << 8) | (d[9] << 16)) == 139) ++commands;
+    attacker.sendTo(veh.vehicle->localPort(), d);
+    sleepS(0.0005);
+  }
+  ASSERT_GT(commands, 50u);
+  ASSERT_TRUE(eventually(1.0, [&] { return veh.vehicle->record().rejected_session >= commands; }));
+  const MavlinkSimVehicleRecord r = veh.vehicle->record();
+  EXPECT_EQ(r.commands_accepted, 0u);
+  EXPECT_EQ(r.mavlink.rejected_signature, 0u);  // MAVLink signing alone would have let them in
+  EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kHold);
+  std::remove(p.state_file.c_str());
+  ::rmdir(dir);
+}
+
+// A restarted companion (its sequence from 1 again, a new session) takes over once it has the
+// vehicle's session; the old companion's recorded commands are refused afterwards.
+TEST(MavlinkSimVehicle, RestartedCompanionRegainsControlAndTheOldStreamIsRefused) {
+  const SigningKey key = keyOf(16);
+  SimVehicleEnd veh(key);
+  veh.vehicle->start(30.0);
+  const double hover = VehicleParams{}.hoverThrustPerRotorN();
+  std::vector<std::vector<std::uint8_t>> old;
+  std::uint32_t old_session = 0;
+  {
+    UdpRelay relay(veh.vehicle->localPort());
+    CompanionEnd first(relay.port(), key);
+    ASSERT_TRUE(first.bind());
+    old_session = first.link->stats().companion_session;
+    commandFor(*first.link, 0.2, Vec4::Constant(hover));
+    EXPECT_EQ(veh.vehicle->record().companion_session, old_session);
+    old = relay.recorded();
+  }
+  const std::uint64_t before = veh.vehicle->record().commands_accepted;
+  CompanionEnd second(veh.vehicle->localPort(), key);
+  ASSERT_TRUE(second.bind());
+  ASSERT_NE(second.link->stats().companion_session, old_session);
+  commandFor(*second.link, 0.2, Vec4(hover, hover + 0.2, hover, hover + 0.2));
+  const MavlinkSimVehicleRecord r = veh.vehicle->record();
+  EXPECT_GT(r.commands_accepted, before + 50);
+  EXPECT_EQ(r.companion_session, second.link->stats().companion_session);
+  EXPECT_GT(second.link->stats().acks, 50u);
+  EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
+  EXPECT_TRUE(std::isfinite(lastEvent(*veh.vehicle, "took over from").t_mono_s));
+  // The first companion's stream replayed: its signing timestamps are older than the second's.
+  RawSocket attacker;
+  const std::uint64_t sig_before = veh.vehicle->record().mavlink.rejected_signature;
+  for (const auto& d : old) attacker.sendTo(veh.vehicle->localPort(), d);
+  ASSERT_TRUE(eventually(1.0, [&] { return veh.vehicle->record().mavlink.rejected_signature > sig_before + 50; }));
+  EXPECT_EQ(veh.vehicle->record().commands_accepted, r.commands_accepted);
+  EXPECT_EQ(veh.vehicle->record().companion_session, second.link->stats().companion_session);
+}
+
+TEST(MavlinkSimVehicle, BootCounterFileNamesItsProblem) {
+  char dir[] = "/tmp/dapcf_session_XXXXXX";
+  ASSERT_NE(::mkdtemp(dir), nullptr);
+  const std::string path = std::string(dir) + "/boot";
+  if (std::FILE* f = std::fopen(path.c_str(), "w")) {
+    std::fputs("not a number\n", f);
+    std::fclose(f);
+  }
+  MavlinkSimVehicleParams p;
+  p.state_file = path;
+  try {
+    SimVehicleEnd veh(std::nullopt, p);
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.field(), "state_file");
+  }
+  std::remove(path.c_str());
+  ::rmdir(dir);
 }
 
 TEST(MavlinkSimVehicle, StopsAtItsDuration) {

@@ -10,6 +10,9 @@
 //    command_rate_hz) as the signed SET_ACTUATOR_CONTROL_TARGET of link_protocol.hpp, or in
 //    attitude mode (stock firmware) as SET_ATTITUDE_TARGET body rates + thrust; TIMESYNC
 //    requests, HEARTBEAT and the LiDAR port announcement; link-loss detection.
+// Sessions (link_protocol.hpp): each rotor command carries the vehicle's session (the signed
+// DPC_BOOT announcement; a new one, after the vehicle restarted, is adopted and logged) and our
+// own, drawn at random here, so a restarted companion takes over with a sequence from 1.
 // Telemetry silence > telemetry_timeout_s is logged as "telemetry lost"; the FlightSystem's
 // stream watchdogs see the stale samples and run its hover/land fallback.
 #include <cstdint>
@@ -74,6 +77,8 @@ struct CompanionLinkStats {
   double timesync_rtt_s = kNaN, timesync_offset_s = kNaN;  // vehicle − host
   int local_port = 0, lidar_port = 0;
   bool realtime = false;                   // both threads run under SCHED_FIFO
+  std::uint32_t vehicle_session = 0;       // the vehicle's announced boot session (0: not yet)
+  std::uint32_t companion_session = 0;     // ours, drawn at random when the link is made
 };
 
 struct LinkEvent {
@@ -92,7 +97,8 @@ class CompanionLink {
 
   void start();
   void stop();
-  // Blocks until an accepted HEARTBEAT came from the vehicle or timeout_s passed.
+  // Blocks until an accepted HEARTBEAT came from the vehicle (in rotor mode also its session
+  // announcement, DPC_BOOT, which commands must carry) or timeout_s passed.
   bool waitHeartbeat(double timeout_s) const;
 
   // Sends one rotor command at once, outside the transmit thread (bench, tests); its sequence.

@@ -6,7 +6,15 @@
 // - Rotor command, companion → FC: SET_ACTUATOR_CONTROL_TARGET (#139), group_mlx = kCommandGroup,
 //   controls[0..3] rotor thrust / rotor_thrust_max_N (0..1, DESIGN §2 rotor order = quad-X
 //   motors 1..4), controls[4] sequence number (0..2^24-1, exact in a float), controls[5] ≥ 0.5
-//   stops the motors, controls[6..7] = 0; time_usec = companion monotonic clock.
+//   stops the motors, controls[6] the vehicle's session, controls[7] the companion's session
+//   (both integers in [1, 2^24)); time_usec = companion monotonic clock.
+// - Sessions (docs/link.md, "Sessions and replays"): the vehicle numbers its boots (a counter it
+//   persists, DPC_BOOT) and announces the current one, signed, as NAMED_VALUE_FLOAT "DPC_BOOT"
+//   once a second; a command counts only with that number, so a recording from an earlier boot
+//   is refused. The companion draws its session at random when it starts; a signed command with
+//   a companion session other than the current one takes over (its sequence starts afresh), so
+//   a restarted companion regains control; within one boot, replays are refused by the signing
+//   timestamp, which only grows on a stream.
 // - Acknowledgement, FC → companion: NAMED_VALUE_FLOAT "DPC_SEQ" = sequence of an accepted command.
 // - Telemetry, FC → companion: HIGHRES_IMU (FRD), ESC_TELEMETRY_1_TO_4 (rpm), ATTITUDE_QUATERNION
 //   + LOCAL_POSITION_NED sharing one time_boot_ms (one odometry sample), HEARTBEAT, TIMESYNC.
@@ -32,6 +40,7 @@ namespace link {
 inline constexpr int kCommandGroup = 4;
 inline constexpr std::uint32_t kSeqMod = 1u << 24;
 inline constexpr const char* kAckName = "DPC_SEQ";
+inline constexpr const char* kSessionName = "DPC_BOOT";  // the vehicle's session announcement
 inline constexpr const char* kLidarPortName = "DPC_LIDAR";
 inline constexpr int kVehicleSysid = 1, kVehicleCompid = 1;
 inline constexpr int kCompanionSysid = 42, kCompanionCompid = 191;  // MAV_COMP_ID_ONBOARD_COMPUTER

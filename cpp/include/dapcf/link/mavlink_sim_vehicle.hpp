@@ -9,6 +9,9 @@
 //  - receive: signed SET_ACTUATOR_CONTROL_TARGET rotor commands (the script's acceptance
 //    rules; unsigned or wrongly signed ones counted and ignored), each acknowledged with
 //    NAMED_VALUE_FLOAT DPC_SEQ; TIMESYNC replies; DPC_LIDAR port; ODOMETRY counted.
+// Sessions (link_protocol.hpp): a boot number announced as DPC_BOOT with every HEARTBEAT;
+// commands for another boot are refused, a new companion session takes over. Only senders of
+// an accepted (signed) message become telemetry peers.
 // Script semantics: before the first command the vehicle holds its position (GUIDED hold, its
 // own position/attitude loop); no valid command for command_timeout_s after the companion took
 // over → failsafe: land (its own level descent, LAND) or cut (motors to minimum); a valid
@@ -102,6 +105,10 @@ struct MavlinkSimVehicleParams {
   // SCHED_FIFO priority of both threads where permitted (a flight controller's loop runs
   // above everything on its board); 0 = default scheduler.
   int realtime_priority = 40;
+  // Where the boot counter lives (the script's DPC_BOOT): each start reads it, adds one, writes
+  // it back (before serving) and uses it as its session; "" = a random session per start
+  // (repeats with probability 2^-24).
+  std::string state_file;
   // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
   template <class V>
   static void describe(V& v) {
@@ -126,6 +133,7 @@ struct MavlinkSimVehicleParams {
     v.field("rate_yaw", &MavlinkSimVehicleParams::rate_yaw, "stock rate loop, yaw axis");
     v.field("max_body_rate_rad_s", &MavlinkSimVehicleParams::max_body_rate_rad_s, "commanded body rates clamped to this");
     v.field("realtime_priority", &MavlinkSimVehicleParams::realtime_priority, "SCHED_FIFO priority of both threads where permitted (a flight controller's loop runs above everything on its board); 0 = default scheduler.");
+    v.field("state_file", &MavlinkSimVehicleParams::state_file, "boot counter file (DPC_BOOT of the script): each start adds one and uses it as its session; empty = a random session per start");
   }
   void validate() const;
 };
@@ -144,6 +152,11 @@ struct MavlinkSimVehicleRecord {
   double min_clearance_m = kNaN;
   SimVehicleMode mode = SimVehicleMode::kHold;
   std::uint64_t commands_accepted = 0, commands_rejected = 0, odometry_in = 0, scans_sent = 0;
+  // Rejected commands bound to another vehicle session (recorded in an earlier boot, or sent
+  // before the companion learnt this one); included in commands_rejected.
+  std::uint64_t rejected_session = 0;
+  std::uint32_t session = 0;        // this boot's session (DPC_BOOT)
+  std::uint32_t companion_session = 0;  // the companion session in control (0: none yet)
   // Signed command messages the firmware does not act on: SET_ATTITUDE_TARGET with the Lua
   // script, SET_ACTUATOR_CONTROL_TARGET on stock firmware.
   std::uint64_t commands_ignored = 0;
@@ -168,6 +181,7 @@ class MavlinkSimVehicle {
   bool wait(double timeout_s);
 
   int localPort() const;
+  std::uint32_t session() const;  // this boot's session, announced as DPC_BOOT
   double bootSeconds() const;  // vehicle clock (0 at start)
   MavlinkSimVehicleRecord record() const;
   SimVehicleMode mode() const;
