@@ -355,8 +355,10 @@ def test_attacker_without_key_does_not_change_the_motor_output(sim_vehicle, key_
         try:
             t_end = time.monotonic() + 1.0
             seq = 100
+            sent = v.commands_accepted
             while time.monotonic() < t_end:
                 lk.send_command_now(np.full(4, hover))
+                sent += 1
                 for ep in (attacker, forger):
                     seq += 1
                     ep.send(L.encode_rotor_command(ep.mav, seq, [8.0, 0.1, 8.0, 0.1], 8.0, time.monotonic()),
@@ -372,7 +374,7 @@ def test_attacker_without_key_does_not_change_the_motor_output(sim_vehicle, key_
             s = v.counters
             assert s["rejected_unsigned"] > 50 and s["rejected_signature"] > 50
             assert s["truncated"] > 50 and s["malformed"] > 50
-            assert v.commands_accepted > 100
+            assert sent > 50 and eventually(lambda: v.commands_accepted == sent)  # every real one
         finally:
             signer.close()
             attacker.close()
@@ -514,9 +516,10 @@ def test_peer_table_flood_does_not_block_a_signed_companion(key_file):
         time.sleep(0.6)
         vp = load_vehicle()
         with L.VehicleLink(f"udp:127.0.0.1:{port}", L.load_key(key_file), vp) as lk:
-            _command(lk, vp.hover_thrust_per_rotor_N(), 0.5)
+            _command(lk, vp.hover_thrust_per_rotor_N(), 1.0)
             assert v.mode == "companion"
-            assert lk.acks > 100 and lk.stats["odometry_rx"] > 20
+            assert eventually(lambda: lk.acks == lk.commands_sent) and lk.commands_sent > 50
+            assert lk.stats["odometry_rx"] > 20
             assert lk.stats["vehicle_session"] == v.session
         assert v.counters["malformed"] > 100   # the flood arrived
     finally:
@@ -726,13 +729,20 @@ def test_companion_sees_telemetry_loss_and_its_return(sim_vehicle, key_file):
 
 # --- MAVProxy, a ground station we did not write ---------------------------------------------------
 
-def test_mavproxy_sees_heartbeat_and_attitude(sim_vehicle, tmp_path):
+def test_mavproxy_sees_heartbeat_and_attitude(tmp_path):
+    """MAVProxy with the key (its signing module, the passphrase → SHA-256 key both sides derive)
+    is answered: only a sender of a signed message becomes a telemetry peer."""
     exe = shutil.which("mavproxy.py") or str(Path(sys.executable).parent / "mavproxy.py")
     if not Path(exe).exists():
         pytest.skip("MAVProxy not installed (pip install MAVProxy)")
-    v, port, _ = sim_vehicle
+    passphrase = "dapcf-mavproxy-test"  # one word: MAVProxy takes the first argument
+    key_file = tmp_path / "passphrase.key"
+    key_file.write_text(passphrase + "\n")
+    gen = _vehicle_in_thread(key_file)
+    v, port, _ = next(gen)
     proc = subprocess.Popen([sys.executable, exe, f"--master=udpout:127.0.0.1:{port}", "--daemon", "--non-interactive",
-                             f"--state-basedir={tmp_path}", "--logfile=mav.tlog", "--default-modules=", "--nowait"],
+                             f"--state-basedir={tmp_path}", "--logfile=mav.tlog", "--default-modules=", "--nowait",
+                             "--cmd", f"module load signing; signing key {passphrase}"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=tmp_path)
     try:
         time.sleep(6.0)
@@ -742,6 +752,7 @@ def test_mavproxy_sees_heartbeat_and_attitude(sim_vehicle, tmp_path):
             proc.wait(10)
         except subprocess.TimeoutExpired:
             proc.kill()
+        next(gen, None)
     logs = list(tmp_path.rglob("mav.tlog"))
     assert logs, proc.stdout.read().decode(errors="replace")[-2000:]
     from pymavlink import mavutil
