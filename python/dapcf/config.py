@@ -4,13 +4,19 @@ Every params struct bound from C++ (``VehicleParams``, ``SimulatorParams``, ...)
 to pydantic by its own defaults, so the C++ struct stays the one definition of each field.
 Unknown keys and values of the wrong type are errors naming the field; missing keys keep their
 defaults; the struct's ``validate()`` then checks bounds and names the field and the bound.
+Before a value is assigned it is checked against its plausible range in the one bounds table
+(``configs/parameter_bounds.yaml``, :func:`bounds`) and, for integers, against the C++ field's
+type; files are read through :mod:`dapcf.limits` (size, depth, aliases, encoding, special files).
 Every failure is a :class:`dapcf.ConfigError` (a ``ValueError``) with the field path.
 """
 from __future__ import annotations
 
 import enum
 import functools
+import math
 import os
+import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, Mapping, Optional, Tuple, Union
 
@@ -19,7 +25,9 @@ import pydantic
 import yaml
 from pydantic import ConfigDict, StrictBool, StrictFloat, StrictInt, StrictStr
 
+from . import limits
 from ._core import ConfigError
+from .limits import shown
 
 Number = Union[StrictInt, StrictFloat]
 
@@ -105,7 +113,9 @@ def _assign(obj: Any, data: Mapping[str, Any], path: str) -> None:
             sub = current
             _assign(sub, value, field)
             setattr(obj, name, sub)
-        elif isinstance(current, list) and current and _is_params_struct(current[0]):
+            continue
+        check_value(type(obj), name, value, field)
+        if isinstance(current, list) and current and _is_params_struct(current[0]):
             items = []
             for i, item in enumerate(value):
                 sub = type(current[0])()
@@ -134,16 +144,16 @@ def build(cls: type, data: Optional[Mapping[str, Any]] = None, path: str = "") -
         raise ConfigError(f"{path or cls.__name__}: expected a mapping of fields, got {type(data).__name__}")
     bad = [k for k in data if not isinstance(k, str)]
     if bad:
-        raise ConfigError(f"{path or cls.__name__}: field names must be strings, got {bad[0]!r}")
+        raise ConfigError(f"{path or cls.__name__}: field names must be strings, got {shown(bad[0])}")
     try:
         checked = _schema(cls).model_validate(dict(data))
     except pydantic.ValidationError as e:
         err = e.errors()[0]
-        loc = _loc(path, tuple(err["loc"]))
+        loc = limits.clip(_loc(path, tuple(err["loc"])), 200)
         kind = err["type"]
         if kind == "extra_forbidden":
             raise ConfigError(f"{loc}: unknown field") from None
-        raise ConfigError(f"{loc}: {err['msg'].lower()} (got {err.get('input')!r})") from None
+        raise ConfigError(f"{loc}: {limits.clip(err['msg'].lower(), 120)} (got {shown(err.get('input'))})") from None
     _assign(obj, checked.model_dump(exclude_none=True), path)
     try:
         obj.validate()
@@ -153,23 +163,26 @@ def build(cls: type, data: Optional[Mapping[str, Any]] = None, path: str = "") -
 
 
 def load_yaml(file: Union[str, os.PathLike]) -> Mapping[str, Any]:
-    """Read a YAML mapping; a missing, unreadable or malformed file is a ConfigError."""
-    p = Path(file)
-    try:
-        text = p.read_text()
-    except OSError as e:
-        raise ConfigError(f"{p}: cannot read file ({e.strerror or e})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{p}: not valid YAML{where}") from None
+    """Read a YAML mapping within the input limits (:mod:`dapcf.limits`); a missing, unreadable,
+    special, oversized, binary, malformed or empty file is a ConfigError naming it."""
+    name = limits.path_text(file)
+    data = limits.parse_yaml(limits.read_text(file), name)
     if data is None:
-        return {}
+        raise ConfigError(f"{name}: empty file (no fields; write {{}} for all defaults)")
     if not isinstance(data, Mapping):
-        raise ConfigError(f"{p}: top level must be a mapping of fields, got {type(data).__name__}")
+        raise ConfigError(f"{name}: top level must be a mapping of fields, got {type(data).__name__}")
     return data
+
+
+def in_file(file: Union[str, os.PathLike], load, *args, **kwargs):
+    """``load(*args, **kwargs)`` with the file's name in front of any ConfigError that does not
+    already start with it (a field error then names both: ``v.yaml: vehicle.mass_kg: ...``)."""
+    name = limits.path_text(file)
+    try:
+        return load(*args, **kwargs)
+    except ConfigError as e:
+        text = str(e)
+        raise ConfigError(text if text.startswith(name + ":") else f"{name}: {text}") from None
 
 
 def to_dict(obj: Any) -> dict[str, Any]:
@@ -198,6 +211,96 @@ def _config_dir() -> Path:
 
 
 CONFIG_DIR = _config_dir()
+BOUNDS_FILE = CONFIG_DIR / "parameter_bounds.yaml"
+
+
+# ---- plausible ranges (configs/parameter_bounds.yaml) -----------------------------------------
+
+@dataclass(frozen=True)
+class Bound:
+    """One entry of the bounds table: a closed range for numbers (each element of an array),
+    a maximum item count for lists, a maximum length for strings, and why."""
+    why: str
+    lo: Optional[float] = None
+    hi: Optional[float] = None
+    items: Optional[int] = None
+    chars: Optional[int] = None
+
+    def text(self) -> str:
+        parts = []
+        if self.lo is not None:
+            parts.append(f"[{_num(self.lo)}, {_num(self.hi)}]")
+        if self.items is not None:
+            parts.append(f"≤ {self.items} items")
+        if self.chars is not None:
+            parts.append(f"≤ {self.chars} characters")
+        return ", ".join(parts)
+
+
+def _num(x: float) -> str:
+    if isinstance(x, int) and abs(x) > 10**6 and (x + 1) & x == 0:
+        return f"2^{x.bit_length()}−1"
+    return "inf" if x == math.inf else "−inf" if x == -math.inf else f"{x:g}"
+
+
+@functools.lru_cache(maxsize=None)
+def bounds() -> dict[str, dict[str, Bound]]:
+    """The bounds table: ``{struct name: {field: Bound}}``."""
+    raw = yaml.safe_load(BOUNDS_FILE.read_text(encoding="utf-8"))
+    table: dict[str, dict[str, Bound]] = {}
+    for struct, fields in raw.items():
+        entries = {}
+        for name, e in fields.items():
+            if isinstance(e, list):
+                lo, hi, why = e
+                entries[name] = Bound(why=why, lo=lo, hi=hi)
+            else:
+                lo, hi = e.get("range", (None, None))
+                entries[name] = Bound(why=e["why"], lo=lo, hi=hi, items=e.get("items"), chars=e.get("chars"))
+            b = entries[name]
+            if b.lo is not None and not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in (b.lo, b.hi)):
+                raise ValueError(f"{BOUNDS_FILE}: {struct}.{name}: bounds must be numbers (YAML 1.1 writes 1.0e+8)")
+        table[struct] = entries
+    return table
+
+
+def bound_of(cls: type, name: str) -> Optional[Bound]:
+    return bounds().get(cls.__name__, {}).get(name)
+
+
+def _check_number(x: Any, b: Optional[Bound], ints: Optional[tuple], field: str) -> None:
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return
+    if isinstance(x, float):
+        if math.isnan(x):
+            raise ConfigError(f"{field}: must be a number, got nan")
+        if math.isinf(x) and not (b is not None and (x == b.hi or x == b.lo)):
+            raise ConfigError(f"{field}: must be finite, got {x}")
+        if x != 0.0 and abs(x) < sys.float_info.min:
+            raise ConfigError(f"{field}: subnormal number {x!r} (|x| < {sys.float_info.min:.3g}); use 0 or a normal value")
+    if ints is not None and not ints[0] <= x <= ints[1]:
+        raise ConfigError(f"{field}: {shown(x)} does not fit the field's integer type [{ints[0]}, {ints[1]}]")
+    if b is not None and b.lo is not None and not b.lo <= x <= b.hi:
+        raise ConfigError(f"{field}: must be in [{_num(b.lo)}, {_num(b.hi)}], got {shown(x)} "
+                          f"({limits.clip(b.why, 160)})")
+
+
+def check_value(cls: type, name: str, value: Any, field: str) -> None:
+    """Refuse ``value`` for ``cls.name`` if it is outside the field's bound (its range, item count
+    or length) or its C++ integer type; ``field`` names it in the error."""
+    b = bound_of(cls, name)
+    ints = getattr(cls, "__dapcf_int_ranges__", {}).get(name)
+    if isinstance(value, str):
+        if b is not None and b.chars is not None and len(value) > b.chars:
+            raise ConfigError(f"{field}: a string of {len(value)} characters (limit {b.chars}: {b.why})")
+        return
+    if isinstance(value, (list, tuple)):
+        if b is not None and b.items is not None and len(value) > b.items:
+            raise ConfigError(f"{field}: {len(value)} items (limit {b.items}: {limits.clip(b.why, 160)})")
+        for i, x in enumerate(value):
+            _check_number(x, b, ints, f"{field}[{i}]")
+        return
+    _check_number(value, b, ints, field)
 
 
 # ---- parameter reference (docs/parameters.md) -------------------------------------------------
@@ -263,19 +366,24 @@ def parameter_reference() -> str:
              "Generated by `python -m dapcf.config docs --out docs/parameters.md` from each struct's one",
              "description (`describe()`, cpp/include/dapcf/core/params.hpp); do not edit by hand. A mission",
              "file's `params` holds `FlightParams`; tunnel and scene files hold `TunnelSpec` and `RoomSpec`.",
-             "Field names are the YAML keys; bounds are checked by each struct's `validate()`, whose error",
-             "names the field.", ""]
+             "Field names are the YAML keys. The bound column is the field's plausible range (or item",
+             "count or length) from the one bounds table `configs/parameter_bounds.yaml`, with the reason;",
+             "values outside it are refused before they reach C++ (docs/inputs.md). Booleans, choices and",
+             "nested structs are bounded by their type. Each struct's `validate()` then checks the relations",
+             "between fields; every error names the file and the field.", ""]
     for cls, path in order:
         described = dict(getattr(cls, "__dapcf_fields__", ()))
         default = cls()
-        lines += [f"## {cls.__name__}", "", f"YAML path: `{path}`", "", "| field | type | default | meaning |",
-                  "|---|---|---|---|"]
+        lines += [f"## {cls.__name__}", "", f"YAML path: `{path}`", "", "| field | type | default | bound | meaning |",
+                  "|---|---|---|---|---|"]
         for name in _fields(cls):
             v = getattr(default, name)
             doc = described.get(name, "").replace("|", "\\|")
             kind = "nested" if _is_params_struct(v) else _type_name(v)
-            shown = "" if _is_params_struct(v) else _default_text(v).replace("|", "\\|")
-            lines.append(f"| `{name}` | {kind} | {shown} | {doc} |")
+            dflt = "" if _is_params_struct(v) else _default_text(v).replace("|", "\\|")
+            b = bound_of(cls, name)
+            bound = f"{b.text()}: {b.why}".replace("|", "\\|") if b is not None else ""
+            lines.append(f"| `{name}` | {kind} | {dflt} | {bound} | {doc} |")
         lines.append("")
     return "\n".join(lines)
 

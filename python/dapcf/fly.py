@@ -17,11 +17,11 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Optional
+from typing import Annotated, Any, Mapping, Optional
 
 import pydantic
 
-from . import config, realisations
+from . import config, limits, realisations
 from ._core import (ClockMode, ConfigError, ControllerKind, FlightParams, FlightSystem, MissionKind,
                     MissionPhase, SpeedPolicy)
 from .tunnels import make_world, tunnel_names
@@ -43,23 +43,47 @@ POLICIES = {"adaptive": SpeedPolicy.adaptive, "fixed": SpeedPolicy.fixed}
 PHASES = {int(v): k for k, v in MissionPhase.__members__.items()}
 
 
+Text = Annotated[str, pydantic.StringConstraints(max_length=limits.MAX_PATH_CHARS)]
+
+
 class MissionFile(pydantic.BaseModel):
     """Top level of a mission file; ``params`` holds any FlightParams field (nested)."""
     model_config = pydantic.ConfigDict(extra="forbid")
-    tunnel: Optional[str] = None
-    tunnel_file: Optional[str] = None
-    vehicle: Optional[str] = None
-    controller: Optional[str] = None
-    solver: Optional[str] = None
-    speed_policy: Optional[str] = None
-    v_fixed_m_s: Optional[float] = None
+    tunnel: Optional[Text] = None
+    tunnel_file: Optional[Text] = None
+    vehicle: Optional[Text] = None
+    controller: Optional[Text] = None
+    solver: Optional[Text] = None
+    speed_policy: Optional[Text] = None
+    v_fixed_m_s: Optional[pydantic.StrictFloat | pydantic.StrictInt] = None
     seed: Optional[pydantic.StrictInt] = None
-    realisation: Optional[str] = None
-    realtime: Optional[bool] = None
-    log: Optional[str] = None
-    log_format: Optional[str] = None
-    plot: Optional[str] = None
+    realisation: Optional[Text] = None
+    realtime: Optional[pydantic.StrictBool] = None
+    log: Optional[Text] = None
+    log_format: Optional[Text] = None
+    plot: Optional[Text] = None
     params: Optional[dict[str, Any]] = None
+
+
+def check_options(cfg: "FlightConfig", names: Optional[Mapping[str, str]] = None) -> None:
+    """The top-level options of a flight (from a mission file or the command line), checked
+    before anything is built; ``names`` maps an option to how the error names it (``--seed``)."""
+    names = names or {}
+    label = lambda k: names.get(k, k)  # noqa: E731
+    for key, allowed in (("controller", CONTROLLERS), ("solver", SOLVERS), ("speed_policy", POLICIES),
+                         ("link_mode", LINK_MODES)):
+        v = getattr(cfg, key)
+        if v not in allowed:
+            raise ConfigError(f"{label(key)}: must be one of {', '.join(allowed)}, got {limits.shown(v)}")
+    if isinstance(cfg.seed, bool) or not isinstance(cfg.seed, int):
+        raise ConfigError(f"{label('seed')}: must be an integer, got {limits.shown(cfg.seed)}")
+    config.check_value(FlightParams, "seed", cfg.seed, label("seed"))
+    if cfg.v_fixed_m_s is not None:
+        config.check_value(FlightParams, "fixed_speed_m_s", cfg.v_fixed_m_s, label("v_fixed_m_s"))
+    realisations.profile_fields(cfg.realisation)  # an unknown profile name is refused here
+    for key in ("tunnel_file", "vehicle", "log", "plot", "key"):
+        if getattr(cfg, key) is not None:
+            limits.check_path(getattr(cfg, key), label(key))
 
 
 @dataclass
@@ -97,8 +121,7 @@ class FlightConfig:
             raise ConfigError(f"solver: must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
         if self.speed_policy not in POLICIES:
             raise ConfigError(f"speed_policy: must be one of {', '.join(POLICIES)}, got {self.speed_policy!r}")
-        if not (isinstance(self.seed, int) and 0 <= self.seed < 2**63):
-            raise ConfigError(f"seed: must be an integer in [0, 2^63), got {self.seed!r}")
+        check_options(self)
         base.controller = CONTROLLERS[self.controller]
         mpc = base.mpc
         mpc.solver = self.solver
@@ -406,20 +429,37 @@ def open_log(log_format: str, path: Path):
 
 
 def load_mission_file(path: str) -> dict:
-    data = config.load_yaml(path)
-    try:
-        return MissionFile.model_validate(dict(data)).model_dump(exclude_none=True)
-    except pydantic.ValidationError as e:
-        err = e.errors()[0]
-        loc = ".".join(str(x) for x in err["loc"])
-        if err["type"] == "extra_forbidden":
-            raise ConfigError(f"{path}: {loc}: unknown field") from None
-        raise ConfigError(f"{path}: {loc}: {err['msg'].lower()}") from None
+    """A mission file's options, each checked (its ``params`` built as FlightParams), every error
+    naming the file and the field."""
+    limits.check_path(path, "--mission")
+
+    def load() -> dict:
+        data = config.load_yaml(path)
+        try:
+            m = MissionFile.model_validate(dict(data)).model_dump(exclude_none=True)
+        except pydantic.ValidationError as e:
+            err = e.errors()[0]
+            loc = limits.clip(".".join(str(x) for x in err["loc"]), 200)
+            if err["type"] == "extra_forbidden":
+                raise ConfigError(f"{loc}: unknown field") from None
+            raise ConfigError(f"{loc}: {limits.clip(err['msg'].lower(), 120)}") from None
+        probe = FlightConfig(**{k: v for k, v in m.items() if k != "params"})
+        check_options(probe)
+        from .tunnels import TUNNEL_DIR, _resolve
+        for key in ("tunnel", "tunnel_file"):
+            if key in m:
+                _resolve(m[key], TUNNEL_DIR, key)
+        if "vehicle" in m:
+            from .vehicles import vehicle_file
+            vehicle_file(m["vehicle"])
+        config.build(FlightParams, m.get("params"), path="params")
+        return m
+    return config.in_file(path, load)
 
 
 def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
-    ap = argparse.ArgumentParser(prog="python -m dapcf.fly", description=__doc__.split("\n\n")[0],
-                                 epilog=__doc__.split("\n\n", 1)[1])
+    ap = limits.ArgumentParser(prog="python -m dapcf.fly", description=__doc__.split("\n\n")[0],
+                               epilog=__doc__.split("\n\n", 1)[1])
     where = ap.add_mutually_exclusive_group()
     where.add_argument("--tunnel", choices=tunnel_names(), help="paper tunnel preset (default sloped)")
     where.add_argument("--tunnel-file", metavar="FILE", help="tunnel YAML file (see configs/tunnels)")
@@ -472,6 +512,10 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
         v = getattr(args, name)
         if v is not None:
             setattr(cfg, attr, v)
+    check_options(cfg, {"v_fixed_m_s": "--v-fixed", "seed": "--seed", "tunnel_file": "tunnel_file (--tunnel-file)",
+                        "vehicle": "vehicle (--vehicle)", "log": "--log", "plot": "--plot", "key": "--key"})
+    if args.report is not None:
+        limits.check_path(args.report, "--report")
     return args, cfg
 
 
@@ -512,7 +556,11 @@ def main(argv: Optional[list[str]] = None) -> int:
         if args.report:  # failed flights too: the page shows why
             fly_report(cfg, result, args.report)
     except ConfigError as e:
-        print(f"dapcf.fly: {e}", file=sys.stderr)
+        print(limits.one_line(f"dapcf.fly: {e}"), file=sys.stderr)
+        return 2
+    except OSError as e:  # a log, figure or report that cannot be written
+        where = limits.path_text(e.filename) if e.filename else "file"
+        print(limits.one_line(f"dapcf.fly: {where}: {e.strerror or e}"), file=sys.stderr)
         return 2
     s = result.summary
     if args.json:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from . import config
+from . import config, limits
 from ._core import ConfigError, RealisationProfile, VehicleParams, draw_realisation
 
 DEFAULT_REALISATION = "typical"
@@ -28,7 +28,7 @@ def profile_fields(name: str) -> dict:
     """The profile's fields as written in the file (unknown names are a ConfigError)."""
     profiles = _profiles()
     if name not in profiles:
-        raise ConfigError(f"realisation: unknown profile {name!r} (profiles in {PROFILES_FILE.name}: "
+        raise ConfigError(f"realisation: unknown profile {limits.shown(name)} (profiles in {PROFILES_FILE.name}: "
                           f"{', '.join(profiles)})")
     data = profiles[name] or {}
     config.build(RealisationProfile, data, path=f"realisation.{name}")  # validates

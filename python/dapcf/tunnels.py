@@ -13,7 +13,7 @@ import os
 from pathlib import Path
 from typing import Any, Mapping, Optional, Union
 
-from . import config
+from . import config, limits
 from ._core import (
     BoxSpec,
     ConfigError,
@@ -47,16 +47,23 @@ def scene_names() -> list[str]:
     return sorted(p.stem for p in SCENE_DIR.glob("*.yaml"))
 
 
+# The longest mission (MissionParams.max_duration_s ≤ 3600 s) at the fastest fixed speed
+# (FlightParams.fixed_speed_m_s ≤ 10 m/s) covers 36 km; a longer centre line cannot be flown, and
+# the log and the figures sample the centre line every few centimetres.
+MAX_CENTRE_LINE_M = 36_000.0
+
+
 def _resolve(name_or_file: PathLike, folder: Path, what: str) -> Path:
+    limits.check_path(name_or_file, what)
     p = Path(name_or_file)
     if p.suffix in (".yaml", ".yml") or p.exists():
-        if not p.exists():
-            raise ConfigError(f"{what}: no such file '{p}'")
+        if not p.exists() and not p.is_symlink():
+            raise ConfigError(f"{what}: no such file '{limits.path_text(p)}'")
         return p
     preset = folder / f"{name_or_file}.yaml"
-    if not preset.exists():
+    if "/" in str(name_or_file) or not preset.exists():
         names = sorted(f.stem for f in folder.glob("*.yaml"))
-        raise ConfigError(f"{what}: unknown preset '{name_or_file}' (presets: {', '.join(names)})")
+        raise ConfigError(f"{what}: unknown preset {limits.shown(str(name_or_file))} (presets: {', '.join(names)})")
     return preset
 
 
@@ -72,6 +79,7 @@ def _build(cls: type, lists: Mapping[str, type], data: Mapping[str, Any], path: 
         items = data[name]
         if not isinstance(items, list):
             raise ConfigError(f"{path}.{name}: expected a list, got {type(items).__name__}")
+        config.check_value(cls, name, items, f"{path}.{name}")
         setattr(spec, name, [config.build(item_cls, item, f"{path}.{name}[{i}]") for i, item in enumerate(items)])
     try:
         spec.validate()
@@ -80,8 +88,33 @@ def _build(cls: type, lists: Mapping[str, type], data: Mapping[str, Any], path: 
     return spec
 
 
+def _centre_line_m(spec: Any) -> float:
+    import math
+
+    from ._core import PieceKind
+
+    return sum(p.radius_m * math.radians(p.angle_deg) if p.kind == PieceKind.arc else p.length_m for p in spec.pieces)
+
+
+def _check_length(spec: Any, path: str) -> Any:
+    length = _centre_line_m(spec)
+    if length > MAX_CENTRE_LINE_M:
+        raise ConfigError(f"{path}.pieces: centre line of {length:.4g} m (limit {MAX_CENTRE_LINE_M:g} m: the longest "
+                          f"mission, 3600 s at 10 m/s)")
+    return spec
+
+
+def _tunnel_file_data(path: Path) -> Mapping[str, Any]:
+    """A tunnel file's mapping; it must list its pieces (an empty or piece-less file is refused
+    rather than silently becoming the default tunnel)."""
+    data = config.load_yaml(path)
+    if data.get("pieces") is None:
+        raise ConfigError("tunnel.pieces: required (a tunnel file lists its centre line's pieces)")
+    return data
+
+
 def tunnel_from_mapping(data: Mapping[str, Any], path: str = "tunnel") -> TunnelSpec:
-    return _build(TunnelSpec, _TUNNEL_LISTS, data, path)
+    return _check_length(_build(TunnelSpec, _TUNNEL_LISTS, data, path), path)
 
 
 def room_from_mapping(data: Mapping[str, Any], path: str = "scene") -> RoomSpec:
@@ -91,7 +124,7 @@ def room_from_mapping(data: Mapping[str, Any], path: str = "scene") -> RoomSpec:
 def load_tunnel(name_or_file: PathLike) -> TunnelSpec:
     """A validated ``TunnelSpec`` from a preset name (``straight``, ``sloped``, ``curved``) or a file."""
     path = _resolve(name_or_file, TUNNEL_DIR, "tunnel")
-    return tunnel_from_mapping(config.load_yaml(path), "tunnel")
+    return config.in_file(path, lambda: tunnel_from_mapping(_tunnel_file_data(path), "tunnel"))
 
 
 def load_corridor(name_or_file: PathLike) -> Corridor:
@@ -102,17 +135,20 @@ def load_corridor(name_or_file: PathLike) -> Corridor:
     for a tunnel, and any other key is an error (``tunnel.bogus: unknown field``).
     """
     path = _resolve(name_or_file, TUNNEL_DIR, "tunnel")
-    data = config.load_yaml(path)
-    world_only = set(config._fields(TunnelSpec)) - set(config._fields(CorridorSpec))
-    corridor = {k: v for k, v in data.items() if k not in world_only}
-    spec = _build(CorridorSpec, {"pieces": TunnelPiece, "profile": ProfilePoint}, corridor, "tunnel")
-    return Corridor(spec)
+
+    def load() -> Corridor:
+        data = _tunnel_file_data(path)
+        world_only = set(config._fields(TunnelSpec)) - set(config._fields(CorridorSpec))
+        corridor = {k: v for k, v in data.items() if k not in world_only}
+        spec = _build(CorridorSpec, {"pieces": TunnelPiece, "profile": ProfilePoint}, corridor, "tunnel")
+        return Corridor(_check_length(spec, "tunnel"))
+    return config.in_file(path, load)
 
 
 def load_scene(name_or_file: PathLike) -> RoomSpec:
     """A validated ``RoomSpec`` from a scene preset (``wall-room``, ``circle-room``, ...) or a file."""
     path = _resolve(name_or_file, SCENE_DIR, "scene")
-    return room_from_mapping(config.load_yaml(path), "scene")
+    return config.in_file(path, lambda: room_from_mapping(config.load_yaml(path), "scene"))
 
 
 def make_world(tunnel: Optional[PathLike] = None, tunnel_file: Optional[PathLike] = None,

@@ -5,7 +5,7 @@ import os
 from pathlib import Path
 from typing import Union
 
-from . import config
+from . import config, limits
 from ._core import ConfigError, VehicleParams
 
 DEFAULT_VEHICLE = "dapcf-250"
@@ -13,17 +13,18 @@ DEFAULT_VEHICLE = "dapcf-250"
 
 def vehicle_file(name_or_file: Union[str, os.PathLike]) -> Path:
     """Resolve a preset name (``dapcf-250``) or a path to a vehicle YAML file."""
+    limits.check_path(name_or_file, "vehicle")
     p = Path(name_or_file)
     if p.suffix in (".yaml", ".yml") or p.exists():
         return p
     preset = config.CONFIG_DIR / "vehicles" / f"{name_or_file}.yaml"
-    if not preset.exists():
+    if "/" in str(name_or_file) or not preset.exists():
         names = sorted(f.stem for f in (config.CONFIG_DIR / "vehicles").glob("*.yaml"))
-        raise ConfigError(f"vehicle: unknown preset '{name_or_file}' (presets: {', '.join(names)})")
+        raise ConfigError(f"vehicle: unknown preset {limits.shown(str(name_or_file))} (presets: {', '.join(names)})")
     return preset
 
 
 def load_vehicle(name_or_file: Union[str, os.PathLike] = DEFAULT_VEHICLE) -> VehicleParams:
     """Validated vehicle parameters from a preset name or a YAML file."""
     path = vehicle_file(name_or_file)
-    return config.build(VehicleParams, config.load_yaml(path), path="vehicle")
+    return config.in_file(path, lambda: config.build(VehicleParams, config.load_yaml(path), path="vehicle"))

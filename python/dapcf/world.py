@@ -22,7 +22,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from . import tunnels
+from . import limits, tunnels
 from ._core import AerodynamicEffect, AeroParams, ConfigError, VehicleState, World
 
 LOWPASS_S = 0.05
@@ -35,7 +35,7 @@ def _parse_point(text: str) -> np.ndarray:
     except ValueError:
         vals = []
     if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
-        raise ConfigError(f"--at: expected X,Y,Z (three numbers), got '{text}'")
+        raise ConfigError(f"--at: expected X,Y,Z (three numbers), got {limits.shown(text)}")
     return np.array(vals)
 
 
@@ -264,7 +264,7 @@ def _parse_seed(text: Optional[str]) -> int:
     try:
         seed = int(text)
     except ValueError:
-        raise ConfigError(f"--seed: expected an integer >= 0, got '{text}'") from None
+        raise ConfigError(f"--seed: expected an integer >= 0, got {limits.shown(text)}") from None
     if not 0 <= seed < 2 ** 63:
         raise ConfigError(f"--seed: must be in [0, 2^63), got {seed}")
     return seed
@@ -288,7 +288,7 @@ def generate_main(args: argparse.Namespace) -> int:
         except OSError as e:
             raise ConfigError(f"--out: cannot write '{args.out}': {e.strerror or e}") from None
     except (ConfigError, ValueError) as e:
-        print(f"dapcf.world: {e}", file=sys.stderr)
+        print(limits.one_line(f"dapcf.world: {e}"), file=sys.stderr)
         return 2
     lab = gen.label
     if args.json:
@@ -303,7 +303,7 @@ def generate_main(args: argparse.Namespace) -> int:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m dapcf.world", description=__doc__.split("\n")[0])
+    ap = limits.ArgumentParser(prog="python -m dapcf.world", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     sp = sub.add_parser("show", help="draw a tunnel or room with its disturbance field to PNG")
     _add_world_args(sp)
@@ -343,7 +343,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             res = show(world, args.out, args.speed, vp)
             print(json.dumps(res) if args.json else f"wrote {res['png']}")
     except (ConfigError, ValueError, OSError) as e:
-        print(f"dapcf.world: {e}", file=sys.stderr)
+        print(limits.one_line(f"dapcf.world: {e}"), file=sys.stderr)
         return 2
     return 0
 

@@ -27,8 +27,11 @@ def test_unknown_key_is_named(tmp_path):
 
 def test_bad_value_names_field_and_bound(tmp_path):
     f = tmp_path / "v.yaml"
-    f.write_text("motor_time_constant_s: -0.1\n")
-    with pytest.raises(dapcf.ConfigError, match=r"vehicle\.motor_time_constant_s: must be > 0"):
+    f.write_text("motor_time_constant_s: -0.1\n")  # the bounds table (configs/parameter_bounds.yaml)
+    with pytest.raises(dapcf.ConfigError, match=r"v\.yaml: vehicle\.motor_time_constant_s: must be in \[0\.001, 1\]"):
+        load_vehicle(f)
+    f.write_text("rotor_thrust_min_N: 9.0\n")  # a relation between fields: the struct's validate()
+    with pytest.raises(dapcf.ConfigError, match=r"v\.yaml: vehicle\.rotor_thrust_max_N: must be > rotor_thrust_min_N"):
         load_vehicle(f)
 
 
