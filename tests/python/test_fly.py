@@ -168,23 +168,36 @@ def test_print_config_flies_the_same_flight(tmp_path):
     assert runs[0] == runs[1]
 
 
-def test_a_simulator_that_cannot_step_ends_the_flight(tmp_path):
+def test_a_simulator_that_cannot_step_ends_the_flight(tmp_path, monkeypatch):
     # Non-finite physics (a drag so large that the step is rejected) used to hang the vehicle loop
-    # at full CPU: the step's status now reaches the supervisor, which ends the flight.
+    # at full CPU: the step's status now reaches the supervisor, which ends the flight. A file can
+    # no longer ask for such a drag (configs/parameter_bounds.yaml: at most 10 kg/s), so the
+    # vehicle is set through the binding, past the bounds, to keep the C++ path covered.
+    import numpy as np
+
+    from dapcf import fly
+    from dapcf.vehicles import load_vehicle
+
+    def heavy_drag(name):
+        v = load_vehicle(name)
+        v.rotor_drag_kg_s = np.full(3, 1.0e9)
+        return v
+    monkeypatch.setattr(fly, "load_vehicle", heavy_drag)
+    res = run_flight(cfg(tunnel="straight", log=str(tmp_path / "f.mcap")))
+    s = res.summary
+    assert s["reason"].startswith("vehicle cannot step") and not s["collided"] and not s["success"]
+    assert (tmp_path / "f.mcap").stat().st_size > 0  # the failed flight still wrote its log
+    # and the file route refuses the value with a one-line error naming the file and the field
     import yaml
 
-    from dapcf import config
-
-    vehicle = yaml.safe_load((config.CONFIG_DIR / "vehicles" / "dapcf-250.yaml").read_text())
+    vehicle = yaml.safe_load((fly.config.CONFIG_DIR / "vehicles" / "dapcf-250.yaml").read_text())
     vehicle["rotor_drag_kg_s"] = [1.0e9, 1.0e9, 1.0e9]
     f = tmp_path / "heavy-drag.yaml"
     f.write_text(yaml.safe_dump(vehicle))
     out = subprocess.run([sys.executable, "-m", "dapcf.fly", "--tunnel", "straight", "--vehicle", str(f), "--json",
-                          "--log", str(tmp_path / "f.mcap")], capture_output=True, text=True, timeout=120)
-    assert out.returncode == 1
-    s = json.loads(out.stdout)
-    assert s["reason"].startswith("vehicle cannot step") and not s["collided"]
-    assert (tmp_path / "f.mcap").stat().st_size > 0  # the failed flight still wrote its log
+                          "--log", str(tmp_path / "g.mcap")], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and out.stderr.count("\n") == 1
+    assert f"{f}: vehicle.rotor_drag_kg_s[0]: must be in [0, 10]" in out.stderr
 
 
 def test_the_log_records_how_the_flight_was_made(tmp_path):

@@ -167,7 +167,7 @@ def test_list_lengths_and_tunnel_length_are_capped_before_building(tmp_path):
     assert time.perf_counter() - t0 < 5.0  # refused before 20 000 pieces are built and validated
     long = "pieces:\n" + "  - {kind: straight, length_m: 1000}\n" * 40
     _refused(tunnels.load_tunnel, _write(tmp_path, long, "t.yaml"), "centre line of 4e+04 m")
-    _refused(tunnels.load_tunnel, _write(tmp_path, "pieces: [{kind: straight, length_m: 1.0e12}]\n", "t.yaml"),
+    _refused(tunnels.load_tunnel, _write(tmp_path, "pieces: [{kind: straight, length_m: 1.0e+12}]\n", "t.yaml"),
              "tunnel.pieces[0].length_m: must be in [0.01, 1000]")
 
 

@@ -388,6 +388,8 @@ def worker(memory_mb: int) -> None:
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     out = sys.stdout
     sys.stdout = sys.stderr  # nothing a case prints can corrupt the protocol
+    out.write("ready\n")
+    out.flush()
     for line in sys.stdin:
         res = _run_case(json.loads(line))
         out.write(json.dumps(res) + "\n")
@@ -403,6 +405,11 @@ class Worker:
         code = f"from dapcf.bench.fuzz import worker; worker({int(self.memory_mb)})"
         self.proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                      stderr=subprocess.DEVNULL, env=dict(os.environ), text=True, bufsize=1)
+        # The imports (numpy, pydantic, the C++ core) are not part of any case's time budget.
+        ready, _, _ = select.select([self.proc.stdout], [], [], 300.0)
+        if not ready or self.proc.stdout.readline().strip() != "ready":
+            self.stop()
+            raise RuntimeError("dapcf.bench fuzz: the worker process did not start")
 
     def stop(self) -> None:
         if self.proc is not None:
