@@ -278,11 +278,11 @@ def _check_number(x: Any, b: Optional[Bound], ints: Optional[tuple], field: str)
             raise ConfigError(f"{field}: must be finite, got {x}")
         if x != 0.0 and abs(x) < sys.float_info.min:
             raise ConfigError(f"{field}: subnormal number {x!r} (|x| < {sys.float_info.min:.3g}); use 0 or a normal value")
-    if ints is not None and not ints[0] <= x <= ints[1]:
-        raise ConfigError(f"{field}: {shown(x)} does not fit the field's integer type [{ints[0]}, {ints[1]}]")
     if b is not None and b.lo is not None and not b.lo <= x <= b.hi:
         raise ConfigError(f"{field}: must be in [{_num(b.lo)}, {_num(b.hi)}], got {shown(x)} "
                           f"({limits.clip(b.why, 160)})")
+    if ints is not None and not ints[0] <= x <= ints[1]:  # the table's bound fits the type (a test checks)
+        raise ConfigError(f"{field}: {shown(x)} does not fit the field's integer type [{ints[0]}, {ints[1]}]")
 
 
 def check_value(cls: type, name: str, value: Any, field: str) -> None:
