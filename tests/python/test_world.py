@@ -52,8 +52,8 @@ def test_contraction_tunnel_from_a_user_file(tmp_path):
     "text, field",
     [
         ("pieces:\n  - {kind: straight, length_m: 3.0, colour: red}\n", "tunnel.pieces[0].colour"),
-        ("bogus: 1\n", "tunnel.bogus"),
-        ("width_m: -0.6\n", "tunnel.width_m"),
+        ("pieces: [{kind: straight, length_m: 3.0}]\nbogus: 1\n", "tunnel.bogus"),
+        ("pieces: [{kind: straight, length_m: 3.0}]\nwidth_m: -0.6\n", "tunnel.width_m"),
         ("pieces:\n  - {kind: arc, radius_m: 0.2, angle_deg: 90}\n", "tunnel.pieces[0].radius_m"),
         ("pieces:\n  - {kind: twisty}\n", "tunnel.pieces[0].kind"),
         ("pieces:\n  - {kind: straight, length_m: 3}\n  - {kind: arc, radius_m: 1, angle_deg: 270}\n"
@@ -65,7 +65,7 @@ def test_bad_tunnel_files_name_the_field(tmp_path, text, field):
     f.write_text(text)
     with pytest.raises(ConfigError) as e:
         tunnels.load_tunnel(f)
-    assert str(e.value).startswith(field + ":"), str(e.value)
+    assert str(e.value).startswith(f"{f}: {field}:"), str(e.value)  # the file, then the field
 
 
 def test_unknown_preset_lists_the_presets():
@@ -201,18 +201,19 @@ def test_load_corridor_leaves_out_the_simulated_world(tmp_path):
     t = c.project(np.array([1.5 + 1.0, 3.5 + 0.1, 0.3]))  # beyond the exit, 0.1 m to the left
     assert t.s_m == pytest.approx(c.length + 1.0) and t.lateral_m == pytest.approx(0.1)
     assert t.height_m == pytest.approx(0.3)
-    with pytest.raises(ConfigError, match=r"^tunnel\.openings\[0\]\.s_end_m"):
+    with pytest.raises(ConfigError, match=r"\.yaml: tunnel\.openings\[0\]\.s_end_m"):
         tunnels.load_tunnel(f)  # the world does check it
 
 
 @pytest.mark.parametrize(
     "text, field",
     [
-        ("bogus: 1\n", "tunnel.bogus"),
+        ("pieces: [{kind: straight, length_m: 3.0}]\nbogus: 1\n", "tunnel.bogus"),
         ("pieces:\n  - {kind: arc, radius_m: 0.2, angle_deg: 90}\n", "tunnel.pieces[0].radius_m"),
         ("pieces:\n  - {kind: straight, length_m: 3, colour: red}\n", "tunnel.pieces[0].colour"),
-        ("profile:\n  - {s_m: 1.0}\n  - {s_m: 0.5}\n", "tunnel.profile[1].s_m"),
-        ("height_m: 0\n", "tunnel.height_m"),
+        ("pieces: [{kind: straight, length_m: 3.0}]\nprofile:\n  - {s_m: 1.0}\n  - {s_m: 0.5}\n", "tunnel.profile[1].s_m"),
+        ("pieces: [{kind: straight, length_m: 3.0}]\nheight_m: 0\n", "tunnel.height_m"),
+        ("width_m: 0.8\n", "tunnel.pieces"),  # a tunnel file without pieces is not the default tunnel
     ],
 )
 def test_load_corridor_names_the_bad_field(tmp_path, text, field):
@@ -220,7 +221,7 @@ def test_load_corridor_names_the_bad_field(tmp_path, text, field):
     f.write_text(text)
     with pytest.raises(ConfigError) as e:
         tunnels.load_corridor(f)
-    assert str(e.value).startswith(field + ":"), str(e.value)
+    assert str(e.value).startswith(f"{f}: {field}:"), str(e.value)  # the file, then the field
 
 
 def test_world_and_tunnel_spec_give_their_corridor():
