@@ -34,7 +34,7 @@ def _parse_point(text: str) -> np.ndarray:
         vals = [float(p) for p in parts]
     except ValueError:
         vals = []
-    if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
+    if len(vals) != 3 or not all(math.isfinite(v) and abs(v) <= 1e4 for v in vals):  # the 10 km site
         raise ConfigError(f"--at: expected X,Y,Z (three numbers), got {limits.shown(text)}")
     return np.array(vals)
 
@@ -57,8 +57,9 @@ def _vehicle(name: Optional[str]):
 def probe(world: World, at: np.ndarray, seconds: float = 10.0, seed: int = 0, vehicle=None,
           aero: Optional[AeroParams] = None, dt: float = 1e-3) -> dict:
     """The hover probe; returns the JSON mapping."""
-    if not (seconds > 0.0 and math.isfinite(seconds)):
-        raise ConfigError(f"--seconds: must be > 0, got {seconds}")
+    # At most an hour: the probe records every 1 ms step (3.6e6 samples, ~200 MB of wrenches).
+    if not (0.0 < seconds <= 3600.0):
+        raise ConfigError(f"--seconds: must be in (0, 3600], got {limits.shown(seconds)}")
     vp = vehicle if vehicle is not None else _vehicle(None)
     fx = AerodynamicEffect(world, vp, aero if aero is not None else AeroParams())
     fx.reset(int(seed))
@@ -340,6 +341,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 print("  mean torque [N·m]: " + " ".join(f"{x:+.5f}" for x in res["torque_mean_Nm"]))
                 print(f"  mean |torque| (50 ms low-pass): {res['mean_norm_torque_Nm']:.4f} N·m")
         else:
+            if not 0.0 <= args.speed <= 50.0:  # SpeedSchedulerParams.v_nom_m_s's range
+                raise ConfigError(f"--speed: must be in [0, 50] m/s, got {limits.shown(args.speed)}")
             res = show(world, args.out, args.speed, vp)
             print(json.dumps(res) if args.json else f"wrote {res['png']}")
     except (ConfigError, ValueError, OSError) as e:
