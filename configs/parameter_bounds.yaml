@@ -94,6 +94,37 @@ ImuParams:
   gyro_noise_rad_s: [0, 10, "white noise per sample; 10 rad/s is a broken gyro"]
   accel_bias_m_s2: [0, 5, "MEMS accelerometer biases are < 0.5 m/s^2; 5 is ten times that"]
   gyro_bias_rad_s: [0, 1, "MEMS gyro biases are < 0.1 rad/s; 1 is ten times that"]
+ImuErrorParams:
+  accel_scale_factor_std: [0, 0.5, "relative scale-factor spread; MEMS datasheets give ~0.5 % (ICM-42688-P), 50 % is a broken sensor"]
+  gyro_scale_factor_std: [0, 0.5, "relative scale-factor spread; MEMS datasheets give ~0.5 %, 50 % is a broken sensor"]
+  accel_cross_axis_std: [0, 0.5, "relative cross-axis term; datasheets give ~1-2 %"]
+  gyro_cross_axis_std: [0, 0.5, "relative cross-axis term; datasheets give ~1-2 % (ICM-42688-P: 1.25 %)"]
+  accel_bias_temp_coeff_m_s2_K: [0, 0.1, "bias drift per kelvin; datasheets give ~1.5e-3 m/s^2/K, 0.1 is 70 times that"]
+  gyro_bias_temp_coeff_rad_s_K: [0, 0.01, "bias drift per kelvin; datasheets give ~1e-4 rad/s/K, 0.01 is 100 times that"]
+  scale_temp_coeff_per_K: [0, 0.01, "relative scale drift per kelvin; datasheets give ~5e-5, 0.01 is 200 times that"]
+  temperature_change_std_K: [0, 100, "temperature change since calibration; electronics run within ~100 K of their calibration"]
+  accel_noise_density_m_s2_rtHz: [0, 0.1, "white-noise density; MEMS parts give ~7e-4 (m/s^2)/rtHz, 0.1 is a broken sensor"]
+  gyro_noise_density_rad_s_rtHz: [0, 0.01, "white-noise density; MEMS parts give ~5e-5 (rad/s)/rtHz, 0.01 is a broken sensor"]
+BatteryProfile:
+  cells_series: [1, 24, "LiPo packs of drones run 1S to 24S (a 100 V heavy-lift pack)"]
+  capacity_Ah: [0.01, 100, "a 10 mAh micro cell to a 100 Ah heavy-lift pack"]
+  cell_resistance_ohm: [0, 1, "internal resistance per cell: 2-50 mOhm for LiPo cells; 1 Ohm is a dead cell"]
+  cell_resistance_rel_std: [0, 1, "a relative spread, at most 100 %"]
+  initial_soc_min: [0, 1, "a state of charge is a fraction"]
+  initial_soc_max: [0, 1, "a state of charge is a fraction"]
+  hover_power_W: [0.1, 100000, "hover power: ~1 W for a 20 g micro quad to ~20 kW for a 50 kg lifter"]
+  reference_cell_voltage_V: [2.5, 4.5, "a loaded lithium cell lies between its 2.5 V cut-off and 4.5 V (HV LiPo at full charge)"]
+RealisationProfile:
+  mass_rel_std: [0, 0.5, "a relative spread of the mass; beyond 50 % it is another vehicle (drawn within +-3 sigma)"]
+  inertia_rel_std: [0, 0.5, "a relative spread of each inertia; beyond 50 % it is another vehicle"]
+  com_offset_std_m: [0, 0.5, "centre-of-mass offset spread; beyond 0.5 m it lies outside the 3 m frame's centre half"]
+  thrust_coeff_rel_std: [0, 0.5, "propeller spread of k_n; beyond 50 % it is a broken propeller"]
+  motor_gain_rel_std: [0, 0.5, "motor and ESC spread; beyond 50 % it is a failing motor"]
+  motor_time_constant_rel_std: [0, 0.5, "spread of sigma; 3 sigma of 50 % would reach a non-positive time constant"]
+  yaw_torque_coeff_rel_std: [0, 0.5, "spread of k_t, as the propeller spread"]
+  arm_position_std_m: [0, 0.1, "rotor position spread; 10 cm is a bent arm on a large frame"]
+  rotor_tilt_std_rad: [0, 0.5, "rotor-axis tilt spread; 0.5 rad (29 degrees) is a broken mount"]
+  rotor_drag_rel_std: [0, 0.5, "spread of each entry of Gamma; beyond 50 % it is another vehicle"]
 RotorSpeedParams:
   rate_hz: [1, 100000, "ESC telemetry (bidirectional DShot ~ 1-8 kHz)"]
   noise_rpm: [0, 10000, "white noise std; 10 000 rpm is the whole range of a small motor"]
@@ -276,6 +307,11 @@ SpeedSchedulerParams:
   v_nom_m_s: [0.01, 50, "speed limit without disturbance; 50 m/s is a racing quad's top speed"]
   v_min_m_s: [0.01, 50, "the lowest speed limit (<= v_nom_m_s, validate())"]
   alpha_v: [0, 100, "m/s per unit of disturbance intensity"]
+  clearance_low_m: [0, 10, "c_lo of the clearance term: 3 cm by default, at most 10 m"]
+  clearance_high_m: [0, 10, "c_hi of the clearance term: 15 cm by default, at most 10 m"]
+  reaction_latency_s: [0, 10, "tau: odometry latency + a mapping frame + a planner period (0.2 s), at most 10 s"]
+  brake_decel_m_s2: [0.01, 100, "a_b of the perception term (1 m/s^2), 10 g at most"]
+  degenerate_v_max_m_s: [0, 50, "speed limit while the estimator is degenerate (0.5 m/s), within the 50 m/s speed range"]
   change_threshold_m_s: [0, 50, "|delta v_max| that re-times, at most the 50 m/s speed range"]
 PlannerParams:
   retime_threshold_m_s: [0, 50, "a v_max change larger than this re-times"]
@@ -283,6 +319,7 @@ PlannerParams:
   min_piece_duration_s: [0.001, 60, "shortest trajectory piece, 1 ms to 60 s"]
   max_attempts: [1, 100, "back-end attempts per plan, each a full optimisation"]
   goal_tolerance_m: [0.001, 100, "a plan ending this near the goal reaches it"]
+  extend_partial_within_s: [0, .inf, "remaining time of a partial plan that triggers its extension; inf: on every map change (its doc)"]
 
 # ---- the flight --------------------------------------------------------------------------------
 FlightParams:

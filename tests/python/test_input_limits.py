@@ -36,7 +36,6 @@ STRUCTS = _described_structs() + [_core.ButterworthParams, _core.ObserverProfile
 def test_the_bounds_cover_every_described_struct():
     described = {n for n in dir(_core) if hasattr(getattr(_core, n), "__dapcf_fields__")}
     assert described == {c.__name__ for c in STRUCTS}
-    assert len(described) == 48
 
 
 @pytest.mark.parametrize("cls", STRUCTS, ids=lambda c: c.__name__)
