@@ -88,6 +88,15 @@ def test_every_shipped_config_lies_inside_the_bounds(path):
         load_vehicle(path)
 
 
+def test_shipped_controller_tunings_and_realisation_profiles_lie_inside_the_bounds():
+    from dapcf import realisations
+
+    for f in sorted((config.CONFIG_DIR / "controllers").glob("*.yaml")):
+        config.build(_core.FlightParams, config.load_yaml(f).get("params"), path=f"{f.name}: params")
+    for name in realisations.profile_names():
+        realisations.load_profile(name)
+
+
 def test_generated_tunnels_lie_inside_the_bounds(tmp_path):
     from dapcf import tunnel_generator as tg
 
