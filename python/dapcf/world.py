@@ -22,7 +22,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from . import tunnels
+from . import limits, tunnels
 from ._core import AerodynamicEffect, AeroParams, ConfigError, VehicleState, World
 
 LOWPASS_S = 0.05
@@ -34,8 +34,8 @@ def _parse_point(text: str) -> np.ndarray:
         vals = [float(p) for p in parts]
     except ValueError:
         vals = []
-    if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
-        raise ConfigError(f"--at: expected X,Y,Z (three numbers), got '{text}'")
+    if len(vals) != 3 or not all(math.isfinite(v) and abs(v) <= 1e4 for v in vals):  # the 10 km site
+        raise ConfigError(f"--at: expected X,Y,Z (three numbers), got {limits.shown(text)}")
     return np.array(vals)
 
 
@@ -57,8 +57,9 @@ def _vehicle(name: Optional[str]):
 def probe(world: World, at: np.ndarray, seconds: float = 10.0, seed: int = 0, vehicle=None,
           aero: Optional[AeroParams] = None, dt: float = 1e-3) -> dict:
     """The hover probe; returns the JSON mapping."""
-    if not (seconds > 0.0 and math.isfinite(seconds)):
-        raise ConfigError(f"--seconds: must be > 0, got {seconds}")
+    # At most an hour: the probe records every 1 ms step (3.6e6 samples, ~200 MB of wrenches).
+    if not (0.0 < seconds <= 3600.0):
+        raise ConfigError(f"--seconds: must be in (0, 3600], got {limits.shown(seconds)}")
     vp = vehicle if vehicle is not None else _vehicle(None)
     fx = AerodynamicEffect(world, vp, aero if aero is not None else AeroParams())
     fx.reset(int(seed))
@@ -264,7 +265,7 @@ def _parse_seed(text: Optional[str]) -> int:
     try:
         seed = int(text)
     except ValueError:
-        raise ConfigError(f"--seed: expected an integer >= 0, got '{text}'") from None
+        raise ConfigError(f"--seed: expected an integer >= 0, got {limits.shown(text)}") from None
     if not 0 <= seed < 2 ** 63:
         raise ConfigError(f"--seed: must be in [0, 2^63), got {seed}")
     return seed
@@ -288,7 +289,7 @@ def generate_main(args: argparse.Namespace) -> int:
         except OSError as e:
             raise ConfigError(f"--out: cannot write '{args.out}': {e.strerror or e}") from None
     except (ConfigError, ValueError) as e:
-        print(f"dapcf.world: {e}", file=sys.stderr)
+        print(limits.one_line(f"dapcf.world: {e}"), file=sys.stderr)
         return 2
     lab = gen.label
     if args.json:
@@ -303,7 +304,7 @@ def generate_main(args: argparse.Namespace) -> int:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m dapcf.world", description=__doc__.split("\n")[0])
+    ap = limits.ArgumentParser(prog="python -m dapcf.world", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     sp = sub.add_parser("show", help="draw a tunnel or room with its disturbance field to PNG")
     _add_world_args(sp)
@@ -340,10 +341,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 print("  mean torque [N·m]: " + " ".join(f"{x:+.5f}" for x in res["torque_mean_Nm"]))
                 print(f"  mean |torque| (50 ms low-pass): {res['mean_norm_torque_Nm']:.4f} N·m")
         else:
+            if not 0.0 <= args.speed <= 50.0:  # SpeedSchedulerParams.v_nom_m_s's range
+                raise ConfigError(f"--speed: must be in [0, 50] m/s, got {limits.shown(args.speed)}")
             res = show(world, args.out, args.speed, vp)
             print(json.dumps(res) if args.json else f"wrote {res['png']}")
     except (ConfigError, ValueError, OSError) as e:
-        print(f"dapcf.world: {e}", file=sys.stderr)
+        print(limits.one_line(f"dapcf.world: {e}"), file=sys.stderr)
         return 2
     return 0
 
