@@ -456,6 +456,7 @@ CompanionLinkParams:
 MavlinkSimVehicleParams:
   host: {chars: 253, why: "a host name is at most 253 characters (RFC 1035)"}
   port: [0, 65535, "a UDP port number (0: any free port)"]
+  state_file: {chars: 4096, why: "the boot counter's file path, at most Linux's PATH_MAX"}
   command_timeout_s: [0.001, 10, "DPC_TIMEOUT_MS of the script, 1 ms to 10 s (validate())"]
   imu_rate_hz: [1, 1000, "HIGHRES_IMU 1 Hz-1 kHz (validate()), at most the simulated IMU's rate"]
   attitude_rate_hz: [0.1, 100, "ATTITUDE 0.1-100 Hz (validate())"]

@@ -45,9 +45,11 @@ PHASES = {int(v): k for k, v in MissionPhase.__members__.items()}
 # --perception: the FlightParams layer each setting implies (the mission's params win).
 # ideal: the 16-line instantaneous scan, truth-plus-noise odometry and the observer prediction;
 # realistic: the sweeping Livox Mid-360, the LIO odometry model (docs/perception.md) and the
-# error-state Kalman filter on the IMU and the delayed odometry.
+# error-state Kalman filter on the IMU and the delayed odometry. LIO odometry comes once per
+# 10 Hz frame, 25-75 ms after it: its watchdog allows one missed frame (0.1 + 0.1 + 0.075 s, to 0.3).
 PERCEPTION = {"ideal": {"estimator": "observer_prediction"},
-              "realistic": {"estimator": "eskf", "sim": {"lidar": {"model": "mid360"}, "odometry_source": "lio"}}}
+              "realistic": {"estimator": "eskf", "sim": {"lidar": {"model": "mid360"}, "odometry_source": "lio"},
+                            "mission": {"odometry_timeout_s": 0.3}}}
 
 
 Text = Annotated[str, pydantic.StringConstraints(max_length=limits.MAX_PATH_CHARS)]

@@ -248,21 +248,36 @@ def test_perception_selects_the_estimator_unless_the_mission_sets_it():
         cfg(perception="perfect").flight_params()
 
 
-@pytest.mark.parametrize("perception", ["ideal", "realistic"])
-def test_flights_report_their_odometry_error(perception, tmp_path):
-    """Both estimators: the summary's odometry figures are the estimate-vs-truth position error
-    of the flight's own telemetry (summarize_flight gives the same); only the eskf reports a
-    position uncertainty."""
+@pytest.mark.parametrize("estimator", ["observer_prediction", "eskf"])
+def test_flights_report_their_odometry_error(estimator, tmp_path):
+    """Both estimators on truth-plus-noise odometry: the summary's odometry figures are the
+    estimate-vs-truth position error of the flight's own telemetry (summarize_flight gives the
+    same); only the eskf reports a position uncertainty."""
     from dapcf._core import summarize_flight
 
-    r = run_flight(cfg(tunnel="straight", seed=2, perception=perception, log=str(tmp_path / "f.mcap"),
-                       params={"mission": {"max_duration_s": 5.0}}))
+    r = run_flight(cfg(tunnel="straight", seed=2, log=str(tmp_path / "f.mcap"),
+                       params={"estimator": estimator, "mission": {"max_duration_s": 5.0}}))
     s, tel = r.summary, r.telemetry
     assert 0.0 < s["odometry_error_rms_m"] <= s["odometry_error_max_m"] < 0.02
     assert s["degenerate_time_fraction"] == 0.0  # truth-plus-noise odometry has no degenerate direction
     m = summarize_flight(tel, tunnel=True, tunnel_length_m=100.0)  # the length does not enter these figures
     assert m["odometry_error_rms_m"] == pytest.approx(s["odometry_error_rms_m"], rel=1e-12)
-    if perception == "realistic":
+    if estimator == "eskf":
         assert np.isfinite(tel["position_std_max_m"][-1]) and tel["position_std_max_m"][-1] < 0.01
     else:
         assert np.isnan(tel["position_std_max_m"]).all()
+
+
+def test_realistic_perception_selects_the_sensor_models_and_the_filter():
+    """--perception realistic is the Mid-360, the LIO odometry model and the eskf (with the LIO's
+    watchdog), ideal today's stack; a mission's own params still win over the layer."""
+    from dapcf._core import EstimatorKind, LidarModel, OdometrySource
+    real = cfg(tunnel="straight", perception="realistic").flight_params()
+    assert real.estimator == EstimatorKind.eskf
+    assert real.sim.lidar.model == LidarModel.mid360 and real.sim.odometry_source == OdometrySource.lio
+    assert real.mission.odometry_timeout_s == pytest.approx(0.3)
+    ideal = cfg(tunnel="straight", perception="ideal").flight_params()
+    assert ideal.estimator == EstimatorKind.observer_prediction
+    assert ideal.sim.lidar.model == LidarModel.spinning16 and ideal.sim.odometry_source == OdometrySource.truth_noise
+    mixed = cfg(tunnel="straight", perception="realistic", params={"sim": {"odometry_source": "truth_noise"}})
+    assert mixed.flight_params().sim.odometry_source == OdometrySource.truth_noise

@@ -152,7 +152,10 @@ void Supervisor::checkEnd(const SupervisorInputs& in) {
 
 // A stale or non-finite stream means the estimate cannot be trusted: emergency descent.
 void Supervisor::checkWatchdogs(const SupervisorInputs& in) {
-  if (d_.done || t_ <= 0.1 || d_.phase == MissionPhase::kEmergency) return;
+  // The streams get until their slowest timeout to deliver a first sample (LIO odometry comes
+  // once per 10 Hz frame, its first one after a frame and its latency).
+  const double grace_s = std::max({0.1, p_.odometry_timeout_s, p_.imu_timeout_s, p_.rotor_speed_timeout_s});
+  if (d_.done || t_ <= grace_s || d_.phase == MissionPhase::kEmergency) return;
   const StreamHealth& s = in.streams;
   const char* why = nullptr;
   if (s.odometry_nonfinite) why = "odometry non-finite";

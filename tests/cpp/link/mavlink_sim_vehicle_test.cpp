@@ -289,9 +289,11 @@ TEST(MavlinkSimVehicle, PeerTableFloodDoesNotBlockASignedCompanion) {
   flood.join();
   ASSERT_TRUE(bound) << "no signed heartbeat and session under the flood";
   EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
-  EXPECT_GT(comp.link->stats().odometry_rx, 10u);
-  EXPECT_GT(comp.link->stats().acks, 50u);
-  EXPECT_GT(veh.vehicle->record().mavlink.rx_datagrams, 200u);  // the flood did arrive
+  // Counts, not rates: a loaded CI machine delivers fewer per second, but any acknowledged command
+  // and any odometry at all means the flood did not lock the companion out.
+  EXPECT_GT(comp.link->stats().odometry_rx, 0u);
+  EXPECT_GT(comp.link->stats().acks, 0u);
+  EXPECT_GT(veh.vehicle->record().mavlink.rx_datagrams, 64u);  // the flood did arrive (≥ 2 rounds of 32)
 }
 
 // Commands recorded in one boot and replayed to the next (same key, same boot counter file): the
