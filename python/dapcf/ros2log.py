@@ -77,6 +77,9 @@ float64 clearance_m
 float64 tracking_error_m
 float64 tunnel_s_m
 float64 map_distance_m
+float64 odometry_error_m
+float64 position_std_max_m
+int32 degenerate_directions
 """
 
 TOPICS = {"/tf": "tf2_msgs/msg/TFMessage", "/vehicle/pose": "geometry_msgs/msg/PoseStamped",
@@ -194,6 +197,9 @@ class Ros2Log:
     def _telemetry(self, tel, a, i: int, t: float, truth: bool):
         v = a["v_true"][i] if truth else a["v_est"][i]
         err = float(np.linalg.norm(a["p_true"][i] - a["p_ref"][i])) if truth else math.nan
+        odo = float(np.linalg.norm(a["p_true"][i] - a["p_est"][i])) if truth else math.nan  # estimate vs truth
+        std = float(a["position_std_max_m"][i, 0]) if "position_std_max_m" in a else math.nan
+        degen = int(a["degenerate_directions"][i, 0]) if "degenerate_directions" in a else 0
         s = {k: float(a[k][i, 0]) for k in ("v_max_m_s", "intensity", "peak_intensity", "collective_N",
                                             "mpc_solve_ms", "clearance_m", "tunnel_s_m", "map_distance_m")}
         return self._T[TELEMETRY_TYPE](
@@ -207,7 +213,8 @@ class Ros2Log:
             collective_n=s["collective_N"], mpc_solve_ms=s["mpc_solve_ms"],
             mpc_status=int(a["mpc_status"][i, 0]), mpc_iterations=int(a["mpc_iterations"][i, 0]),
             fallback_controller=bool(a["controller"][i, 0]), clearance_m=s["clearance_m"], tracking_error_m=err,
-            tunnel_s_m=s["tunnel_s_m"], map_distance_m=s["map_distance_m"])
+            tunnel_s_m=s["tunnel_s_m"], map_distance_m=s["map_distance_m"], odometry_error_m=odo,
+            position_std_max_m=std, degenerate_directions=degen)
 
     def write_events(self, events) -> None:
         Log = self._T["rcl_interfaces/msg/Log"]

@@ -94,6 +94,10 @@ def test_telemetry_message_carries_the_recorded_values(flight):
     assert m.tracking_error_m == pytest.approx(np.linalg.norm(tel["p_true"][i] - tel["p_ref"][i]), abs=1e-15)
     assert m.speed_m_s == pytest.approx(np.linalg.norm(tel["v_true"][i]), abs=1e-15)
     assert m.fallback_controller == bool(tel["controller"][i])
+    # perception (issue 18): the estimate's error against the truth and the estimator's figures
+    assert m.odometry_error_m == pytest.approx(np.linalg.norm(tel["p_true"][i] - tel["p_est"][i]), abs=1e-15)
+    assert m.degenerate_directions == int(tel["degenerate_directions"][i])
+    assert np.isnan(m.position_std_max_m) == np.isnan(tel["position_std_max_m"][i])
     phases = {msg.phase for _, msg in msgs["/telemetry"]}
     assert {"takeoff", "traverse"} <= phases, phases
 
