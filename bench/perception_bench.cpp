@@ -17,6 +17,7 @@
 #include "dapcf/sim/lidar.hpp"
 #include "dapcf/sim/lio_odometry.hpp"
 #include "dapcf/sim/world.hpp"
+#include "paper_tunnels.hpp"
 
 using namespace dapcf;
 
@@ -30,23 +31,7 @@ struct SweepFrame {
   int count = 0;
 };
 
-// The paper tunnels as configs/tunnels/{straight,sloped,curved}.yaml define them.
-std::shared_ptr<World> paperTunnel(int which) {
-  TunnelSpec t;
-  t.pieces[0].length_m = 3.6;
-  if (which == 1) {
-    ProfilePoint a, b, c;
-    b.s_m = 1.8;
-    b.height_m = 1.2;
-    c.s_m = 3.6;
-    t.profile = {a, b, c};
-  } else if (which == 2) {
-    t.pieces[0].kind = PieceKind::kArc;
-    t.pieces[0].radius_m = 2.0;
-    t.pieces[0].angle_deg = 103.13;
-  }
-  return std::make_shared<World>(t);
-}
+using dapcf::bench::paperTunnel;
 
 // Frames every 0.1 m along the centre line, 0.3 m above the floor, heading along the tangent,
 // from 0.5 m before the entry to 0.5 m past the exit (full-rate Mid-360, vehicle at rest).

@@ -8,6 +8,7 @@
 #include "dapcf/sim/aerodynamics.hpp"
 #include "dapcf/sim/lidar.hpp"
 #include "dapcf/sim/world.hpp"
+#include "paper_tunnels.hpp"
 
 using namespace dapcf;
 
@@ -21,19 +22,7 @@ std::shared_ptr<World> makeWorld(int which) {
     r.walls.push_back(WallSpec{});
     return std::make_shared<World>(r);
   }
-  TunnelSpec t;
-  if (which == 1) {
-    ProfilePoint a, b, c;
-    b.s_m = 1.8;
-    b.height_m = 1.2;
-    c.s_m = 3.6;
-    t.profile = {a, b, c};
-  } else if (which == 2) {
-    t.pieces[0].kind = PieceKind::kArc;
-    t.pieces[0].radius_m = 2.0;
-    t.pieces[0].angle_deg = 103.13;
-  }
-  return std::make_shared<World>(t);
+  return bench::paperTunnel(which);
 }
 
 const char* kNames[] = {"straight", "sloped", "curved", "wall-room"};
