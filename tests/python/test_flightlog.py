@@ -137,7 +137,9 @@ def test_a_killed_flight_loses_at_most_half_a_second_on_every_topic(reference, t
         lost_s = (front - missing[0]) * 1e-9 if missing else 0.0
         print(f"{topic}: {len(expected) - len(missing)}/{len(expected)} messages, lost {lost_s:.2f} s")
         assert lost_s <= 0.5, (topic, lost_s)
-    assert lag < 0.5, lag
+    # Wall time is not the test's business (a loaded CI machine stretches a 0.25 s drain period);
+    # the per-topic loss above, in flight time, is. This only catches a log that stopped draining.
+    assert lag < 2.0, lag
 
     counts = read_topics(cut)
     info = recover(cut, tmp_path / "recovered.mcap")
