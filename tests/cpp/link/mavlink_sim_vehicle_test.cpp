@@ -284,11 +284,17 @@ TEST(MavlinkSimVehicle, PeerTableFloodDoesNotBlockASignedCompanion) {
   CompanionEnd comp(port, key);
   const bool bound = comp.bind();
   const double hover = VehicleParams{}.hoverThrustPerRotorN();
-  if (bound) commandFor(*comp.link, 0.3, Vec4::Constant(hover));
+  // The mode is read while the commands still flow: once they stop, the vehicle's command
+  // timeout hands the motors back, sooner than a loaded machine joins the flood thread.
+  SimVehicleMode mode = SimVehicleMode::kHold;
+  if (bound) {
+    commandFor(*comp.link, 0.3, Vec4::Constant(hover));
+    mode = veh.vehicle->mode();
+  }
   flooding = false;
   flood.join();
   ASSERT_TRUE(bound) << "no signed heartbeat and session under the flood";
-  EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
+  EXPECT_EQ(mode, SimVehicleMode::kCompanion);
   // Counts, not rates: a loaded CI machine delivers fewer per second, but any acknowledged command
   // and any odometry at all means the flood did not lock the companion out.
   EXPECT_GT(comp.link->stats().odometry_rx, 0u);
