@@ -80,7 +80,7 @@ TEST(Collision, SkippingFarPatchesGivesTheNearestSampleExactly) {
   // Random poses near walls, box edges and the tunnel and far from them, any attitude:
   // clearance() equals the minimum over every body sample although it evaluates only the
   // patches that can hold it. Far from every surface too: a centre-distance-minus-bound figure
-  // underestimates a level body's clearance by up to its half-diagonal (issue 20).
+  // underestimates a level body's clearance by up to its half-diagonal.
   VehicleParams vp;
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(-1.0, 1.0);

@@ -15,11 +15,11 @@
 // upper bound taken with the paper's v_max, never below v_min:
 //   clearance   v_c = v_min + (v_nom − v_min)·clamp((c − c_lo)/(c_hi − c_lo), 0, 1), c the
 //               clearance at the estimate (map distance − collision radius): narrower passages
-//               are flown slower (issue 21); unknown clearance gives v_min;
+//               are flown slower; unknown clearance gives v_min;
 //   perception  the vehicle must stop inside the free space it knows although it reacts only
 //               after a latency τ (odometry, mapping, planning): v τ + v²/(2 a_b) ≤ L_free, so
 //               v_p = a_b (√(τ² + 2 L_free/a_b) − τ); and v ≤ v_degenerate while the state
-//               estimator reports a degenerate direction (issue 18).
+//               estimator reports a degenerate direction.
 #include "dapcf/core/status.hpp"
 #include "dapcf/core/types.hpp"
 
