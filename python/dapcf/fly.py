@@ -280,12 +280,15 @@ def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float 
     def drain():
         tel = fs.drain_telemetry()
         if log is not None:
-            log.write_telemetry(tel)
+            # The sparse topics go first: a process killed while the (long) telemetry write runs
+            # then loses only the tail of this drain's telemetry, not a map or plan stamped
+            # before the telemetry that did reach the file.
             log.write_events(fs.drain_events())
             log.write_plans(fs.drain_plans())
             log.write_maps(fs.drain_maps())
             if vlink is not None:
                 log.write_link(*vlink.drain_stats(), epoch_s=vlink.vehicle.stats.epoch_monotonic_s)
+            log.write_telemetry(tel)
             log.flush()
         if bar is not None and len(tel["t_s"]):
             bar.n = round(float(tel["t_s"][-1]), 1)
