@@ -138,6 +138,11 @@ py::dict metricsDict(const FlightMetrics& m) {
   d["std_tracking_error_m"] = opt(m.std_tracking_error_m);
   d["max_tracking_error_m"] = opt(m.max_tracking_error_m);
   d["max_velocity_error_m_s"] = opt(m.max_velocity_error_m_s);
+  d["lateral_error_rms_m"] = opt(m.lateral_error_rms_m);
+  d["lateral_error_max_m"] = opt(m.lateral_error_max_m);
+  d["vertical_error_rms_m"] = opt(m.vertical_error_rms_m);
+  d["vertical_error_max_m"] = opt(m.vertical_error_max_m);
+  d["time_to_exit_s"] = opt(m.time_to_exit_s);
   d["tracked_samples"] = m.tracked_samples;
   d["odometry_error_rms_m"] = opt(m.odometry_error_rms_m);
   d["odometry_error_max_m"] = opt(m.odometry_error_max_m);
@@ -279,6 +284,11 @@ DAPCF_BINDING(80, runtime) {
       .def_readonly("tracking_rmse_m", &FlightSummary::tracking_rmse_m)
       .def_readonly("max_tracking_error_m", &FlightSummary::max_tracking_error_m)
       .def_readonly("max_velocity_error_m_s", &FlightSummary::max_velocity_error_m_s)
+      .def_readonly("lateral_error_rms_m", &FlightSummary::lateral_error_rms_m)
+      .def_readonly("lateral_error_max_m", &FlightSummary::lateral_error_max_m)
+      .def_readonly("vertical_error_rms_m", &FlightSummary::vertical_error_rms_m)
+      .def_readonly("vertical_error_max_m", &FlightSummary::vertical_error_max_m)
+      .def_readonly("time_to_exit_s", &FlightSummary::time_to_exit_s)
       .def_readonly("odometry_error_rms_m", &FlightSummary::odometry_error_rms_m)
       .def_readonly("odometry_error_max_m", &FlightSummary::odometry_error_max_m)
       .def_readonly("degenerate_time_fraction", &FlightSummary::degenerate_time_fraction)

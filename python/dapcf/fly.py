@@ -28,7 +28,8 @@ from .tunnels import make_world, tunnel_names
 from .vehicles import DEFAULT_VEHICLE, load_vehicle
 
 SUMMARY_KEYS = ("success", "collided", "reached_goal", "duration_s", "avg_speed_m_s", "max_speed_m_s",
-                "avg_disturbance", "min_clearance_m", "tracking_rmse_m", "odometry_error_rms_m", "odometry_error_max_m",
+                "avg_disturbance", "min_clearance_m", "tracking_rmse_m", "lateral_error_rms_m", "lateral_error_max_m",
+                "vertical_error_rms_m", "vertical_error_max_m", "time_to_exit_s", "odometry_error_rms_m", "odometry_error_max_m",
                 "degenerate_time_fraction", "deadline_misses", "realtime_factor")
 # DAPCF and the ablation's baselines (docs/baselines.md, "Baselines"). The baselines fly the same
 # references on the same state estimate, without INDI or the disturbance estimate. A baseline's

@@ -207,7 +207,9 @@ def test_json_keys_of_every_experiment():
     for v in js["tunnels"].values():
         assert set(v) == {"success_rate", "success_ci95", "avg_disturbance", "avg_disturbance_ci95", "avg_speed_m_s",
                           "avg_speed_ci95", "max_speed_m_s", "duration_s", "duration_ci95",
-                          "min_clearance_in_tunnel_m", "trials"}
+                          "min_clearance_in_tunnel_m", "lateral_error_max_m", "lateral_error_max_ci95",
+                          "vertical_error_max_m", "vertical_error_max_ci95", "time_to_exit_s", "time_to_exit_ci95",
+                          "trials"}
         assert v["success_rate"] == pytest.approx(0.5)    # seeds 0, 1: one success
         lo, hi = v["success_ci95"]
         assert 0.0 < lo < 0.5 < hi < 1.0                  # Wilson: one of two is far from certain
@@ -220,7 +222,8 @@ def test_json_keys_of_every_experiment():
                                                           "se3-integral", "pid-cascade"}
         for v in per.values():
             assert set(v) == {"controller", "success_rate", "success_ci95", "collision_rate", "collision_ci95",
-                              "duration_s", "duration_ci95", "min_clearance_in_tunnel_m", "tracking_rmse_m", "trials"}
+                              "duration_s", "duration_ci95", "min_clearance_in_tunnel_m", "tracking_rmse_m",
+                              "lateral_error_max_m", "vertical_error_max_m", "time_to_exit_s", "trials"}
             assert v["collision_rate"] == pytest.approx(0.5)
     # The SE3 baseline flies the adaptive flights' references: one per tunnel and seed.
     se3 = [r for r in res["ablation"] if r["spec"]["kind"] == "se3"]
@@ -313,3 +316,62 @@ def test_report_is_written_whole_from_the_run():
     res["ablation"][0]["metrics"]["duration_s"] = 9.0
     again = report.findings({"ablation": batches.SUMMARIZE["ablation"](res["ablation"])})
     assert again != [f for f in found if f.startswith("Ablation")]
+
+
+class _TwoPlants:
+    """A runner whose hovers are worse, and INDI's gain smaller, with the `typical` plant:
+    exact MDNMPC 0.04 → INDI 0.01 m (−75 %), typical 0.05 → 0.025 m (−50 %)."""
+
+    def __init__(self, *args, **kwargs):
+        self.workers = 1
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def run(self, specs, desc=""):
+        out = _fake_results(specs)
+        for r in out:
+            typical = r["spec"].get("realisation") == "typical"
+            indi = r["spec"].get("controller") == "mdnmpc-indi"
+            err = {(False, False): 0.04, (False, True): 0.01, (True, False): 0.05, (True, True): 0.025}[(typical, indi)]
+            r["metrics"].update({"mean_error_m": err, "std_error_m": 0.001, "max_error_m": 2 * err,
+                                 "mean_f_hat_z_N": 1.0, "mean_tau_hat_Nm": 0.01, "mean_f_true_z_N": 1.0,
+                                 "lateral_error_max_m": 3 * err, "vertical_error_max_m": err, "time_to_exit_s": 9.0})
+        return out
+
+
+def test_a_second_plant_is_reported_beside_the_first(tmp_path, capsys, monkeypatch):
+    """--compare-realisation flies the same batch with the other profile: its figures stand beside
+    the main ones in results.md, the JSON and the CSVs, and the findings say how much of INDI's
+    hover gain each plant keeps against the paper's range."""
+    monkeypatch.setattr(cli, "Runner", _TwoPlants)
+    rc = cli.main(["all", "--trials", "2", "--realisation", "typical", "--compare-realisation", "exact",
+                   "--out", str(tmp_path), "--json", "--no-progress"])
+    assert rc == 0
+    js = json.loads(capsys.readouterr().out)
+    assert js["comparison"]["realisation"] == "exact"
+    assert js["hover"]["0.2"]["indi_error_m"] == pytest.approx(0.025)
+    assert js["comparison"]["hover"]["0.2"]["indi_error_m"] == pytest.approx(0.01)
+    assert js["tunnels"]["straight"]["lateral_error_max_m"] == pytest.approx(0.03 * 2.5)
+    rows = list(csv.DictReader(open(tmp_path / "hover-exact.csv")))
+    assert {r["realisation"] for r in rows} == {"exact"}
+    md = (tmp_path / "results.md").read_text()
+    assert "## The plant: `typical` beside `exact`" in md
+    assert "| height | MDNMPC (typical) | MDNMPC (exact) |" in md
+    found = [f for f in report.findings({"hover": batches.SUMMARIZE["hover"](_TwoPlants().run(
+        batches.hover_specs(2, 0)))}) if f.startswith("INDI")]
+    assert not found  # without a second plant there is no comparison finding
+    line = next(l for l in md.splitlines() if l.startswith("- INDI's hover error reduction"))
+    assert "50 %, 50 %, 50 % with the `typical` plant, 75 %, 75 %, 75 % with the `exact` plant" in line
+    assert "3/3 (typical) and 0/3 (exact)" in line
+
+
+def test_compare_realisation_errors_name_the_option(capsys):
+    assert cli.main(["hover", "--compare-realisation", "nonesuch"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("dapcf.experiments: --compare-realisation:") and err.count("\n") == 1
+    assert cli.main(["hover", "--realisation", "exact", "--compare-realisation", "exact"]) == 2
+    assert "the same profile" in capsys.readouterr().err

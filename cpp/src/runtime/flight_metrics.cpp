@@ -24,13 +24,31 @@ struct Accumulator {
     ++n;
   }
   double mean() const { return n > 0 ? sum / static_cast<double>(n) : kNaN; }
+  double rms() const { return n > 0 ? std::sqrt(sum2 / static_cast<double>(n)) : kNaN; }
 };
+
+// Below this horizontal reference speed the direction of travel is undefined (hover, turn on
+// the spot): the whole horizontal error counts as lateral.
+constexpr double kTravelSpeedMin = 0.05;
+
+// |e_z| and the horizontal error across the reference's horizontal direction of travel.
+void splitError(const Vec3& e, const Vec3& v_ref, double* lateral, double* vertical) {
+  *vertical = std::abs(e.z());
+  const Eigen::Vector2d eh = e.head<2>(), vh = v_ref.head<2>();
+  const double speed = vh.norm();
+  if (!(speed >= kTravelSpeedMin)) {
+    *lateral = eh.norm();
+    return;
+  }
+  const Eigen::Vector2d t = vh / speed;
+  *lateral = std::abs(t.x() * eh.y() - t.y() * eh.x());
+}
 
 }  // namespace
 
 FlightMetrics summarize(const std::vector<TelemetryRecord>& telemetry, const MetricsWindow& w) {
   FlightMetrics out;
-  Accumulator err, speed, disturbance, odo;
+  Accumulator err, lateral, vertical, speed, disturbance, odo;
   std::uint64_t tracked_n = 0, degenerate_n = 0;
   double max_verr = 0.0;
   const double L = w.tunnel_length_m;
@@ -52,7 +70,12 @@ FlightMetrics summarize(const std::vector<TelemetryRecord>& telemetry, const Met
       if (r.p_true.allFinite() && r.p_est.allFinite()) odo.add((r.p_est - r.p_true).norm());
     }
     if (tracked && r.p_true.allFinite() && r.p_ref.allFinite()) {
-      err.add((r.p_true - r.p_ref).norm());
+      const Vec3 e = r.p_true - r.p_ref;
+      err.add(e.norm());
+      double lat = 0.0, vert = 0.0;
+      splitError(e, r.v_ref.allFinite() ? r.v_ref : Vec3::Zero(), &lat, &vert);
+      lateral.add(lat);
+      vertical.add(vert);
       if (r.v_ref.allFinite()) max_verr = std::max(max_verr, (r.v_true - r.v_ref).norm());
     }
     const bool s_known = std::isfinite(r.tunnel_s_m);
@@ -75,6 +98,10 @@ FlightMetrics summarize(const std::vector<TelemetryRecord>& telemetry, const Met
     out.max_tracking_error_m = err.max;
     out.max_velocity_error_m_s = max_verr;
     out.tracked_samples = err.n;
+    out.lateral_error_rms_m = lateral.rms();
+    out.lateral_error_max_m = lateral.max;
+    out.vertical_error_rms_m = vertical.rms();
+    out.vertical_error_max_m = vertical.max;
   }
   if (odo.n > 0) {
     out.odometry_error_rms_m = std::sqrt(odo.sum2 / static_cast<double>(odo.n));
@@ -87,6 +114,7 @@ FlightMetrics summarize(const std::vector<TelemetryRecord>& telemetry, const Met
     out.avg_disturbance = disturbance.mean();
   }
   out.traversed = std::isfinite(out.t_exit_s);
+  out.time_to_exit_s = out.t_exit_s;
   out.duration_s = w.tunnel ? (out.traversed ? out.t_exit_s - out.t_entry_s : kNaN) : (w.t1_s - w.t0_s);
   return out;
 }
@@ -98,6 +126,11 @@ void FlightSummary::setFigures(const FlightMetrics& m) {
   tracking_rmse_m = m.tracking_rmse_m;
   max_tracking_error_m = m.max_tracking_error_m;
   max_velocity_error_m_s = m.max_velocity_error_m_s;
+  lateral_error_rms_m = m.lateral_error_rms_m;
+  lateral_error_max_m = m.lateral_error_max_m;
+  vertical_error_rms_m = m.vertical_error_rms_m;
+  vertical_error_max_m = m.vertical_error_max_m;
+  time_to_exit_s = m.time_to_exit_s;
   odometry_error_rms_m = m.odometry_error_rms_m;
   odometry_error_max_m = m.odometry_error_max_m;
   degenerate_time_fraction = m.degenerate_time_fraction;

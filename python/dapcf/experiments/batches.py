@@ -208,6 +208,13 @@ def _success_stats(rs: Sequence[Mapping]) -> dict:
             "avg_speed_m_s": _mean(m["avg_speed_m_s"] for m in ok),
             "avg_speed_ci95": bootstrap_ci(m["avg_speed_m_s"] for m in ok),
             "max_speed_m_s": _mean(m["max_speed_m_s"] for m in ok),
+            # the error split (across the direction of travel / vertical), the largest of each flight
+            "lateral_error_max_m": _mean(m.get("lateral_error_max_m") for m in ok),
+            "lateral_error_max_ci95": bootstrap_ci(m.get("lateral_error_max_m") for m in ok),
+            "vertical_error_max_m": _mean(m.get("vertical_error_max_m") for m in ok),
+            "vertical_error_max_ci95": bootstrap_ci(m.get("vertical_error_max_m") for m in ok),
+            "time_to_exit_s": _mean(m.get("time_to_exit_s") for m in ok),
+            "time_to_exit_ci95": bootstrap_ci(m.get("time_to_exit_s") for m in ok),
             # exact clearance inside the tunnel (the summary's min_clearance_m), over every flight
             "min_clearance_in_tunnel_m": min(clear, default=None),
             "trials": n, "successes": len(ok)}
@@ -224,7 +231,9 @@ def summarize_tunnels(results: Sequence[Mapping]) -> dict:
         st["min_clearance_m"] = st["min_clearance_in_tunnel_m"]
         js[tn] = {k: st[k] for k in ("success_rate", "success_ci95", "avg_disturbance", "avg_disturbance_ci95",
                                      "avg_speed_m_s", "avg_speed_ci95", "max_speed_m_s", "duration_s",
-                                     "duration_ci95", "min_clearance_in_tunnel_m", "trials")}
+                                     "duration_ci95", "min_clearance_in_tunnel_m", "lateral_error_max_m",
+                                     "lateral_error_max_ci95", "vertical_error_max_m", "vertical_error_max_ci95",
+                                     "time_to_exit_s", "time_to_exit_ci95", "trials")}
         reasons = sorted({_reason(m["reason"]) for m in rs if not m["success"]})
         table.append({"tunnel": tn, **st, "failures": "; ".join(reasons)})
     return {"json": js, "table": table}
@@ -242,7 +251,8 @@ def summarize_ablation(results: Sequence[Mapping]) -> dict:
             st["max_tracking_error_m"] = _mean(m.get("max_tracking_error_m") for m in rs if m["success"])
             js[tn][pol] = {k: st[k] for k in ("controller", "success_rate", "success_ci95", "collision_rate",
                                               "collision_ci95", "duration_s", "duration_ci95",
-                                              "min_clearance_in_tunnel_m", "tracking_rmse_m", "trials")}
+                                              "min_clearance_in_tunnel_m", "tracking_rmse_m", "lateral_error_max_m",
+                                              "vertical_error_max_m", "time_to_exit_s", "trials")}
             reasons = sorted({_reason(m["reason"]) for m in rs if not m["success"]})
             table.append({"tunnel": tn, "policy": pol, **st, "failures": "; ".join(reasons)})
     return {"json": js, "table": table}

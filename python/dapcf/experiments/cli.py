@@ -76,6 +76,10 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     ap.add_argument("--realisation", metavar="PROFILE", default=DEFAULT_REALISATION,
                     help="how the simulated plant differs from the vehicle file: a profile of "
                          f"configs/realisations.yaml ({', '.join(profile_names())}; default {DEFAULT_REALISATION})")
+    ap.add_argument("--compare-realisation", metavar="PROFILE", default=None,
+                    help="also fly the same batch (same seeds) with plants drawn from this profile, and put its key "
+                         "figures beside the main ones (results.md section \"The plant\"; JSON key \"comparison\"; "
+                         "CSV files <experiment>-PROFILE.csv)")
     ap.add_argument("--json", action="store_true", help="print one JSON object with the results on stdout")
     ap.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
     ap.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask distributed scheduler instead")
@@ -91,10 +95,15 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
             check_out_path(a.report, "--report")
         except ReportError as e:
             raise UsageError(str(e)) from None
-    try:
-        profile_fields(a.realisation)
-    except ConfigError as e:  # unknown or invalid profile
-        raise UsageError(str(e)) from None
+    for opt, profile in (("--realisation", a.realisation), ("--compare-realisation", a.compare_realisation)):
+        if profile is None:
+            continue
+        try:
+            profile_fields(profile)
+        except ConfigError as e:  # unknown or invalid profile
+            raise UsageError(f"{opt}: {e}") from None
+    if a.compare_realisation == a.realisation:
+        raise UsageError(f"--compare-realisation: the same profile as --realisation ({a.realisation!r})")
     if a.trials < 1:
         raise UsageError(f"--trials: must be ≥ 1, got {a.trials}")
     if not (0 <= a.seed < 2**63 - 2**20):
@@ -150,11 +159,14 @@ def _jsonable(x):
     return x
 
 
-def write_outputs(names: list[str], results: dict, summaries: dict, out: Path, meta: dict) -> dict:
+def write_outputs(names: list[str], results: dict, summaries: dict, out: Path, meta: dict,
+                  comparison_results: Optional[dict] = None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     figs = {}
     for n in names:
         report.write_csv(out / f"{n}.csv", batches.rows(results[n]))
+        if comparison_results is not None:
+            report.write_csv(out / f"{n}-{meta['comparison']['realisation']}.csv", batches.rows(comparison_results[n]))
         p = report.write_figures(n, results[n], summaries[n], out / "figures")
         if p is not None:
             figs[n] = report.relpath(p, out)
@@ -172,26 +184,38 @@ def main(argv: Optional[list[str]] = None) -> int:
     names = list(batches.EXPERIMENTS) if a.experiment == "all" else [a.experiment]
     runner = Runner(workers=a.workers, scheduler=a.scheduler, progress=not a.no_progress)
     start = time.perf_counter()
+    cmp_results = None
     try:
         with runner:
             results = run_batch(names, a.trials, a.seed, runner, a.hover_seconds, a.realisation)
+            if a.compare_realisation:
+                cmp_results = run_batch(names, a.trials, a.seed, runner, a.hover_seconds, a.compare_realisation)
     except OSError as e:
         print(f"dapcf.experiments: {e}", file=sys.stderr)
         return 2
     wall = time.perf_counter() - start
     summaries = {n: batches.SUMMARIZE[n](results[n]) for n in names}
+    comparison = None
+    if cmp_results is not None:
+        comparison = {"primary": a.realisation, "realisation": a.compare_realisation,
+                      "summaries": {n: batches.SUMMARIZE[n](cmp_results[n]) for n in names}}
     meta = {"command": "python -m dapcf.experiments " + " ".join(shlex.quote(x) for x in argv),
             "trials": a.trials, "seed": a.seed, "realisation": a.realisation, "wall_s": wall, **report.provenance(),
-            "flights": sum(len(results[n]) for n in names),
+            "flights": sum(len(results[n]) + len((cmp_results or {}).get(n, [])) for n in names),
+            "comparison": comparison,
             "runner": f"Dask scheduler {a.scheduler}" if a.scheduler else f"{runner.workers} local worker(s)",
             "hover_s": a.hover_seconds, "notes": NOTES}
-    write_outputs(names, results, summaries, Path(a.out), meta)
+    write_outputs(names, results, summaries, Path(a.out), meta, cmp_results)
     if a.report:
         from ..report import write_batch_report
         write_batch_report(a.report, names, results, summaries, meta)
     if a.json:
         js = {n: summaries[n]["json"] for n in names}
-        print(json.dumps(_jsonable(js if a.experiment == "all" else js[a.experiment])))
+        out_js = dict(js if a.experiment == "all" else js[a.experiment])
+        if comparison is not None:
+            out_js["comparison"] = {"realisation": comparison["realisation"],
+                                    **{n: comparison["summaries"][n]["json"] for n in names}}
+        print(json.dumps(_jsonable(out_js)))
     else:
         print(f"dapcf.experiments: {meta['flights']} flights in {wall:.0f} s; wrote {Path(a.out) / 'results.md'}",
               file=sys.stderr)

@@ -10,7 +10,8 @@ from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
-from .batches import CONTROLLERS, FIGURE_TUNNEL, HOVER_HEIGHTS_M, POLICIES, TUNNELS
+from .batches import BASELINE_CONTROLLERS, CONTROLLERS, FIGURE_TUNNEL, HOVER_HEIGHTS_M, POLICIES, TUNNELS
+from .stats import wilson_ci
 
 # The paper's numbers (real flights, DESIGN §8 / paper §IV and Table III), for comparison only.
 PAPER = {
@@ -113,9 +114,13 @@ def md_tunnels(s: Mapping) -> str:
                      f"{_fmt(r['avg_speed_m_s'], 2)} ({p['avg_speed_m_s']:.2f})",
                      f"{_fmt(r['max_speed_m_s'], 2)} ({p['max_speed_m_s']:.2f})",
                      f"{_fmt(r['duration_s'], 2)}{_ci_text(r.get('duration_ci95'), 2)} ({p['duration_s']:.2f})",
+                     _fmt(r.get("time_to_exit_s"), 2) + _ci_text(r.get("time_to_exit_ci95"), 2),
+                     _fmt(r.get("lateral_error_max_m"), 3) + _ci_text(r.get("lateral_error_max_ci95")),
+                     _fmt(r.get("vertical_error_max_m"), 3) + _ci_text(r.get("vertical_error_max_ci95")),
                      _fmt(r["min_clearance_m"], 3), r["failures"] or "—"])
     return _table(["tunnel", "success", "avg disturbance (paper)", "avg speed [m/s] (paper)", "max speed [m/s] (paper)",
-                   "duration [s] [95 % CI] (paper)", "min clearance in the tunnel [m]", "failure reasons"], body)
+                   "duration [s] [95 % CI] (paper)", "time to exit [s]", "max lateral error [m]",
+                   "max vertical error [m]", "min clearance in the tunnel [m]", "failure reasons"], body)
 
 
 def md_ablation(s: Mapping) -> str:
@@ -125,11 +130,84 @@ def md_ablation(s: Mapping) -> str:
                      f"{r['successes']}/{r['trials']}{_ci_text(r.get('success_ci95'), pct=True)}",
                      _pct(r["collision_rate"]), _fmt(r["duration_s"], 2) + _ci_text(r.get("duration_ci95"), 2),
                      _fmt(r["avg_speed_m_s"], 2), _fmt(r["max_speed_m_s"], 2), _fmt(r.get("tracking_rmse_m"), 3),
-                     _fmt(r.get("max_tracking_error_m"), 3), _fmt(r.get("min_clearance_in_tunnel_m"), 3),
+                     _fmt(r.get("max_tracking_error_m"), 3), _fmt(r.get("lateral_error_max_m"), 3),
+                     _fmt(r.get("vertical_error_max_m"), 3), _fmt(r.get("min_clearance_in_tunnel_m"), 3),
                      r["failures"] or "—"])
     return _table(["tunnel", "policy", "controller", "success [95 % CI]", "collisions", "duration [s] [95 % CI]",
                    "avg speed [m/s]", "max speed [m/s]", "tracking RMSE [m]", "max tracking error [m]",
-                   "min clearance in the tunnel [m]", "failure reasons"], body)
+                   "max lateral error [m]", "max vertical error [m]", "min clearance in the tunnel [m]",
+                   "failure reasons"], body)
+
+
+# --- the same batch with another plant ------------------------------------------------------------
+
+def _hover_gain(t: Mapping, h: float) -> Optional[float]:
+    a, b = t[(h, "mdnmpc")]["mean_error_m"], t[(h, "mdnmpc-indi")]["mean_error_m"]
+    return None if a is None or b is None or a <= 0 else (a - b) / a
+
+
+def md_realisations(primary: str, summaries: Mapping[str, Mapping], other: str, others: Mapping[str, Mapping]) -> str:
+    """The batch's key figures with the plant drawn from ``primary`` beside the same flights
+    (same seeds) with the plant drawn from ``other``."""
+    head = lambda what: [f"{what} ({primary})", f"{what} ({other})"]  # noqa: E731
+    parts = []
+    if "hover" in summaries and "hover" in others:
+        ta = {(r["height_m"], r["controller"]): r for r in summaries["hover"]["table"]}
+        tb = {(r["height_m"], r["controller"]): r for r in others["hover"]["table"]}
+        body = []
+        for h in HOVER_HEIGHTS_M:
+            row = [f"{h:.1f} m"]
+            for c in CONTROLLERS:
+                for t in (ta, tb):
+                    x = t[(h, c)]
+                    row.append(f"{_fmt(x['mean_error_m'])}{_ci_text(x.get('mean_error_ci95'))} "
+                               f"({x['trials'] - x.get('held', x['trials'])} failed)")
+            row += [_pct(_hover_gain(ta, h)), _pct(_hover_gain(tb, h))]
+            body.append(row)
+        parts += ["Hover beside the wall, mean error [m] over the hovers that held [95 % CI]:", "",
+                  _table(["height"] + head("MDNMPC") + head("MDNMPC+INDI") + head("INDI's reduction"), body), ""]
+    rows = []
+    for name in ("circle", "lemniscate"):
+        if name in summaries and name in others:
+            ta = {r["controller"]: r for r in summaries[name]["table"]}
+            tb = {r["controller"]: r for r in others[name]["table"]}
+            row = [name]
+            for c in CONTROLLERS:
+                for t in (ta, tb):
+                    row.append(f"{_fmt(t[c]['rmse_m'])}{_ci_text(t[c].get('rmse_ci95'))}")
+            row += [_reduction(ta["mdnmpc"]["rmse_m"], ta["mdnmpc-indi"]["rmse_m"]),
+                    _reduction(tb["mdnmpc"]["rmse_m"], tb["mdnmpc-indi"]["rmse_m"])]
+            rows.append(row)
+    if rows:
+        parts += ["Tracking RMSE [m] [95 % CI]:", "",
+                  _table(["trajectory"] + head("MDNMPC") + head("MDNMPC+INDI") + head("change"), rows), ""]
+    if "tunnels" in summaries and "tunnels" in others:
+        ta = {r["tunnel"]: r for r in summaries["tunnels"]["table"]}
+        tb = {r["tunnel"]: r for r in others["tunnels"]["table"]}
+        body = []
+        for tn in TUNNELS:
+            a, b = ta[tn], tb[tn]
+            body.append([tn] + [f"{x['successes']}/{x['trials']}{_ci_text(x.get('success_ci95'), pct=True)}" for x in (a, b)]
+                        + [_fmt(x["duration_s"], 2) + _ci_text(x.get("duration_ci95"), 2) for x in (a, b)]
+                        + [_fmt(x.get("lateral_error_max_m"), 3) for x in (a, b)]
+                        + [_fmt(x["min_clearance_m"], 3) for x in (a, b)])
+        parts += ["Tunnels, full DAPCF:", "",
+                  _table(["tunnel"] + head("success") + head("duration [s]") + head("max lateral error [m]")
+                         + head("min clearance [m]"), body), ""]
+    if "ablation" in summaries and "ablation" in others:
+        ta = {(r["tunnel"], r["policy"]): r for r in summaries["ablation"]["table"]}
+        tb = {(r["tunnel"], r["policy"]): r for r in others["ablation"]["table"]}
+        body = []
+        for pol in POLICIES:
+            row = [pol]
+            for t in (ta, tb):
+                n = sum(t[(tn, pol)]["trials"] for tn in TUNNELS if (tn, pol) in t)
+                k = sum(t[(tn, pol)]["successes"] for tn in TUNNELS if (tn, pol) in t)
+                row.append(f"{k}/{n}{_ci_text(wilson_ci(k, n), pct=True)}")
+            body.append(row)
+        parts += ["Ablation, successes over the three tunnels [95 % CI]:", "",
+                  _table(["policy"] + head("success"), body), ""]
+    return "\n".join(parts)
 
 
 def provenance() -> dict:
@@ -151,11 +229,27 @@ def _ci_text(ci: Optional[Sequence[float]], nd: int = 3, pct: bool = False) -> s
     return f" [{ci[0]:.{nd}f}, {ci[1]:.{nd}f}]"
 
 
-def findings(summaries: Mapping[str, Mapping]) -> list:
+def findings(summaries: Mapping[str, Mapping], comparison: Optional[Mapping] = None) -> list:
     """The notes that carry numbers, written from this run's own summaries (nothing measured
-    by hand): INDI against the MDNMPC baseline, the adaptive policy against fixed limits, and
-    the speed actually flown under the fastest fixed limit."""
+    by hand): INDI against the MDNMPC baseline (and, with a ``comparison`` batch of another
+    plant, how much of INDI's hover gain each plant keeps against the paper's), the adaptive
+    policy against fixed limits, and the speed actually flown under the fastest fixed limit."""
     out = []
+    if comparison and "hover" in summaries and "hover" in comparison["summaries"]:
+        ta = {(r["height_m"], r["controller"]): r for r in summaries["hover"]["table"]}
+        tb = {(r["height_m"], r["controller"]): r for r in comparison["summaries"]["hover"]["table"]}
+        paper = [(PAPER["hover"][f"{h:.1f}"]["mdnmpc"] - PAPER["hover"][f"{h:.1f}"]["indi"])
+                 / PAPER["hover"][f"{h:.1f}"]["mdnmpc"] for h in HOVER_HEIGHTS_M]
+        gains = lambda t: [_hover_gain(t, h) for h in HOVER_HEIGHTS_M]  # noqa: E731
+        text = lambda g: ", ".join(_pct(x) for x in g)  # noqa: E731
+        ga, gb = gains(ta), gains(tb)
+        inside = lambda g: sum(1 for x in g if x is not None and min(paper) <= x <= max(paper))  # noqa: E731
+        out.append(f"INDI's hover error reduction at {', '.join(f'{h:.1f}' for h in HOVER_HEIGHTS_M)} m: "
+                   f"{text(ga)} with the `{comparison['primary']}` plant, {text(gb)} with the "
+                   f"`{comparison['realisation']}` plant; the paper's real flights {text(paper)}. "
+                   f"{inside(ga)}/{len(ga)} ({comparison['primary']}) and {inside(gb)}/{len(gb)} "
+                   f"({comparison['realisation']}) of the heights fall inside the paper's range "
+                   f"({_pct(min(paper))} … {_pct(max(paper))}).")
     if "hover" in summaries:
         t = {(r["height_m"], r["controller"]): r for r in summaries["hover"]["table"]}
         parts = []
@@ -191,6 +285,18 @@ def findings(summaries: Mapping[str, Mapping]) -> list:
                 parts.append(f"{pol} {r['successes']}/{r['trials']}{_ci_text(r.get('success_ci95'), pct=True)}, "
                              f"{_fmt(r['duration_s'], 2)}{_ci_text(r.get('duration_ci95'), 2)} s, max speed flown "
                              f"{_fmt(r['max_speed_m_s'], 2)} m/s")
+            base = []
+            for pol in ("no-indi",) + BASELINE_CONTROLLERS + ("se3-baseline",):
+                r = t.get((tn, pol))
+                if r is None:
+                    continue
+                base.append(f"{pol} {r['successes']}/{r['trials']}{_ci_text(r.get('success_ci95'), pct=True)}, "
+                            f"RMSE {_fmt(r.get('tracking_rmse_m'))}, max lateral {_fmt(r.get('lateral_error_max_m'))} m")
+            if base:
+                out.append(f"Controllers, {tn} (adaptive speed; success [95 % CI], tracking over the successful "
+                           f"flights): DAPCF (MDNMPC+INDI) {ad['successes']}/{ad['trials']}"
+                           f"{_ci_text(ad.get('success_ci95'), pct=True)}, RMSE {_fmt(ad.get('tracking_rmse_m'))}, "
+                           f"max lateral {_fmt(ad.get('lateral_error_max_m'))} m; " + "; ".join(base) + ".")
             out.append(f"Ablation, {tn}: adaptive {ad['successes']}/{ad['trials']}"
                        f"{_ci_text(ad.get('success_ci95'), pct=True)}, {_fmt(ad['duration_s'], 2)}"
                        f"{_ci_text(ad.get('duration_ci95'), 2)} s; " + "; ".join(parts) + ".")
@@ -243,7 +349,14 @@ def markdown(summaries: Mapping[str, Mapping], meta: Mapping[str, Any], figures:
                 "controller (default gains, true state) flying the adaptive flight's reference in our simulator. "
                 "Duration and speed over the successful flights.", "",
                 md_ablation(summaries["ablation"]), ""] + fig("ablation", "ablation")
-    found = findings(summaries)
+    cmp = meta.get("comparison")
+    if cmp:
+        out += [f"## The plant: `{meta.get('realisation', '')}` beside `{cmp['realisation']}`", "",
+                f"Every table above flies plants drawn from the `{meta.get('realisation', '')}` profile of "
+                f"configs/realisations.yaml (docs/vehicle.md); the same flights (same seeds and commands) with the "
+                f"`{cmp['realisation']}` profile give:", "",
+                md_realisations(meta.get("realisation", ""), summaries, cmp["realisation"], cmp["summaries"])]
+    found = findings(summaries, cmp)
     if found:
         out += ["## Findings (from this run's numbers)", ""] + [f"- {n}" for n in found] + [""]
     if meta.get("notes"):

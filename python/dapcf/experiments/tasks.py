@@ -106,7 +106,9 @@ def _flight_config(spec: Mapping[str, Any], tunnel: Optional[str] = None):
 
 def _summary_metrics(s: Mapping[str, Any]) -> dict:
     keys = ("success", "collided", "reached_goal", "duration_s", "avg_speed_m_s", "max_speed_m_s", "avg_disturbance",
-            "min_clearance_m", "tracking_rmse_m", "max_tracking_error_m", "max_velocity_error_m_s", "deadline_misses",
+            "min_clearance_m", "tracking_rmse_m", "max_tracking_error_m", "max_velocity_error_m_s",
+            "lateral_error_rms_m", "lateral_error_max_m", "vertical_error_rms_m", "vertical_error_max_m",
+            "time_to_exit_s", "deadline_misses",
             "realtime_factor", "flight_time_s", "replans", "reason")
     return {k: s.get(k) for k in keys}
 

@@ -82,6 +82,38 @@ TEST(FlightMetrics, OdometryErrorAndDegenerateTimeOverTrackedSamples) {
   EXPECT_TRUE(std::isnan(summarize(t, w).odometry_error_rms_m));
 }
 
+// An error of (0.01, 0.03, −0.02) m against a reference moving along +x: 3 cm lateral (across
+// the direction of travel, the along-track 1 cm does not count) and 2 cm vertical; moving along
+// +y instead, the lateral part is the 1 cm in x. A hovering reference counts the whole
+// horizontal error. Time to exit is from the flight's start.
+TEST(FlightMetrics, ErrorSplitIntoLateralAndVerticalAcrossTheDirectionOfTravel) {
+  auto flight = [](const Vec3& v_ref) {
+    std::vector<TelemetryRecord> t = straightFlight();
+    for (auto& r : t) {
+      r.p_true = r.p_ref + Vec3(0.01, 0.03, -0.02);
+      r.v_ref = v_ref;
+    }
+    return t;
+  };
+  MetricsWindow w;
+  w.tunnel_length_m = 1.0;
+  const FlightMetrics along_x = summarize(flight(Vec3(0.5, 0.0, 0.0)), w);
+  EXPECT_NEAR(along_x.lateral_error_rms_m, 0.03, 1e-12);
+  EXPECT_NEAR(along_x.lateral_error_max_m, 0.03, 1e-12);
+  EXPECT_NEAR(along_x.vertical_error_rms_m, 0.02, 1e-12);
+  EXPECT_NEAR(along_x.vertical_error_max_m, 0.02, 1e-12);
+  const FlightMetrics along_y = summarize(flight(Vec3(0.0, -0.4, 0.3)), w);
+  EXPECT_NEAR(along_y.lateral_error_rms_m, 0.01, 1e-12);
+  const FlightMetrics hover = summarize(flight(Vec3(0.0, 0.0, 0.2)), w);
+  EXPECT_NEAR(hover.lateral_error_rms_m, std::hypot(0.01, 0.03), 1e-12);
+  EXPECT_NEAR(along_x.time_to_exit_s, 3.0, 1e-9);
+  FlightSummary s;
+  s.setFigures(along_x);
+  EXPECT_EQ(s.lateral_error_max_m, along_x.lateral_error_max_m);
+  EXPECT_EQ(s.vertical_error_rms_m, along_x.vertical_error_rms_m);
+  EXPECT_EQ(s.time_to_exit_s, along_x.time_to_exit_s);
+}
+
 TEST(FlightMetrics, NoExitIsNoTraverse) {
   std::vector<TelemetryRecord> t = straightFlight();
   t.resize(250);  // ends at x = 0.74
@@ -90,6 +122,7 @@ TEST(FlightMetrics, NoExitIsNoTraverse) {
   const FlightMetrics m = summarize(t, w);
   EXPECT_FALSE(m.traversed);
   EXPECT_TRUE(std::isnan(m.duration_s));
+  EXPECT_TRUE(std::isnan(m.time_to_exit_s));
 }
 
 TEST(FlightMetrics, TrajectoryWindow) {

@@ -13,6 +13,13 @@
 //              approach and landing as a separate figure; trajectory missions over the whole
 //              flight. Also the minimum of the planner's map distance at the estimate while
 //              flying the mission (approach, traverse, exit);
+//   split      the tracking error split into its vertical part |e_z| and its lateral part: the
+//              horizontal error across the reference's horizontal direction of travel (the
+//              whole horizontal error where the reference moves slower than 5 cm/s
+//              horizontally, e.g. in a hover); RMS and maximum of each. In a tunnel the lateral
+//              part is what brings the vehicle towards the side walls, the vertical part
+//              towards the floor or the ceiling;
+//   exit       tunnel missions: the time from the flight's start (t = 0) to the tunnel exit;
 //   odometry   the state estimate's position error ‖p_est − p_true‖ over the tracked samples
 //              (RMS and maximum), and the share of them with a degenerate odometry direction.
 #include <cstdint>
@@ -42,6 +49,9 @@ struct FlightMetrics {
   double min_map_distance_m = kNaN;
   double tracking_rmse_m = kNaN, mean_tracking_error_m = kNaN, std_tracking_error_m = kNaN;
   double max_tracking_error_m = kNaN, max_velocity_error_m_s = kNaN;
+  double lateral_error_rms_m = kNaN, lateral_error_max_m = kNaN;
+  double vertical_error_rms_m = kNaN, vertical_error_max_m = kNaN;
+  double time_to_exit_s = kNaN;    // tunnel: flight start → exit
   std::uint64_t tracked_samples = 0;
   double odometry_error_rms_m = kNaN, odometry_error_max_m = kNaN;
   double degenerate_time_fraction = kNaN;
@@ -67,6 +77,9 @@ struct FlightSummary {
   double tracking_rmse_m = kNaN;
   double max_tracking_error_m = kNaN;
   double max_velocity_error_m_s = kNaN;
+  double lateral_error_rms_m = kNaN, lateral_error_max_m = kNaN;    // across the direction of travel
+  double vertical_error_rms_m = kNaN, vertical_error_max_m = kNaN;
+  double time_to_exit_s = kNaN;    // tunnel missions: flight start → tunnel exit
   double odometry_error_rms_m = kNaN;   // state estimate vs truth, position (simulated flights)
   double odometry_error_max_m = kNaN;
   double degenerate_time_fraction = kNaN;  // share of the tracked samples with a degenerate direction
