@@ -404,6 +404,7 @@ MissionParams:
   takeoff_speed_m_s: [0.01, 20, "mean climb speed, 1 cm/s to 20 m/s"]
   initial_free_half_width_m: [0, 5, "0-5 m declared clear around the take-off (validate())"]
   hover_time_s: [0, 3600, "hover at the goal, at most the 3600 s longest mission"]
+  level_trim_s: [0, 30, "level-trim hover after the take-off, 0 = off; 30 s: a long ground-calibration-style hold"]
   land_speed_m_s: [0.01, 20, "peak descent speed, 1 cm/s to 20 m/s"]
   touchdown_speed_m_s: [0.01, 20, "floor contact slower than this is the touchdown (ArduPilot's LAND_SPEED is 0.5 m/s)"]
   goal_tolerance_m: [0.001, 100, "the goal is reached within this"]

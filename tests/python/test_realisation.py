@@ -93,3 +93,40 @@ def test_flights_with_exact_and_typical_differ_and_record_the_plant(tmp_path):
     assert rb["drawn"] == drawn(load_vehicle(), load_profile("typical"), 7)
     meta = read_flight(tmp_path / "b.mcap").metadata["dapcf.provenance"]
     assert json.loads(meta["realisation"]) == json.loads(json.dumps(rb))
+
+
+def _tunnel_lateral(res):
+    """Mean lateral error e_y and mean phantom force f̂_y − f_y inside the straight tunnel."""
+    t = res.telemetry
+    s = t["tunnel_s_m"]
+    m = np.isfinite(t["p_true"][:, 0]) & np.isfinite(t["p_ref"][:, 0]) & (s >= 0.0) & (s <= 3.6)
+    e_y = (t["p_true"] - t["p_ref"])[m, 1]
+    phantom = np.nanmean(t["f_hat_W"][m, 1]) - np.nanmean(t["f_true_W"][m, 1])
+    return float(np.mean(e_y)), float(phantom)
+
+
+def test_level_trim_takes_the_accelerometer_misalignment_out_of_the_force_estimate():
+    """With the typical plant (seed 0) the accelerometer's cross-axis error reads as a lateral
+    force the vehicle does not feel; the MDNMPC compensates it and flies off-centre. The take-off's
+    level trim (mission.level_trim_s) removes most of it, and the flight keeps closer to the centre."""
+    off = run_flight(FlightConfig(tunnel="straight", seed=0), write_log=False)
+    on = run_flight(FlightConfig(tunnel="straight", seed=0, params={"mission": {"level_trim_s": 1.0}}),
+                    write_log=False)
+    assert off.summary["success"] and on.summary["success"]
+    e_off, phantom_off = _tunnel_lateral(off)
+    e_on, phantom_on = _tunnel_lateral(on)
+    assert abs(phantom_off) > 0.15                 # 0.31 N measured
+    assert abs(phantom_on) < 0.5 * abs(phantom_off)
+    assert abs(e_on) < 0.6 * abs(e_off)            # 3.3 cm off-centre without the trim, 1.7 cm with it
+    assert on.summary["min_clearance_m"] > off.summary["min_clearance_m"] + 0.01   # 0.018 → 0.035 m
+    assert any("level trim" in text for _, _, text in on.events)
+    # It hovers the trim at the start: the take-off ends about level_trim_s later.
+    ph_off, ph_on = (np.asarray(r.telemetry["phase"]) for r in (off, on))
+    t_off = off.telemetry["t_s"][np.argmax(ph_off != 0)]
+    t_on = on.telemetry["t_s"][np.argmax(ph_on != 0)]
+    assert t_on - t_off == pytest.approx(1.0, abs=0.15)
+
+
+def test_level_trim_shorter_than_the_observer_window_is_refused():
+    with pytest.raises(ConfigError, match="level_trim_s"):
+        FlightConfig(tunnel="straight", params={"mission": {"level_trim_s": 0.5}}).flight_params()

@@ -129,8 +129,9 @@ Status DualLoopObserver::addOdometry(const OdometrySample& s) noexcept {
   return Status::kOk;
 }
 
-void DualLoopObserver::startCalibration() noexcept {
+void DualLoopObserver::startCalibration(CalibrationScope scope) noexcept {
   calibrating_ = true;
+  cal_scope_ = scope;
   cal_start_ = kNaN;  // set by the next valid step
   cal_f_sum_.setZero();
   cal_tau_sum_.setZero();
@@ -198,8 +199,13 @@ Status DualLoopObserver::step(double t_s, ObserverOutput* out) noexcept {
     cal_tau_sum_ += to.tau_ext_raw_B;
     ++cal_count_;
     if (t_s - cal_start_ >= p_.calibration_duration_s - 0.5 / p_.step_rate_hz) {
-      force_.setOffsetB(cal_f_sum_ / cal_count_);
-      torque_.setOffsetB(cal_tau_sum_ / cal_count_);
+      Vec3 f = force_.offsetB(), tau = torque_.offsetB();
+      const Vec3 f_mean = cal_f_sum_ / cal_count_;
+      if (cal_scope_.force_xy) f.head<2>() = f_mean.head<2>();
+      if (cal_scope_.force_z) f.z() = f_mean.z();
+      if (cal_scope_.torque) tau = cal_tau_sum_ / cal_count_;
+      force_.setOffsetB(f);
+      torque_.setOffsetB(tau);
       calibrating_ = false;
       calibrated_ = true;
     }

@@ -81,6 +81,7 @@ struct ActiveMsg {
   bool use_fallback = false;
   bool emergency = false;
   bool motors_off = false;
+  bool level_trim = false;
 };
 
 struct ScanW {
@@ -124,6 +125,7 @@ inline ActiveMsg activeFrom(const SupervisorDecision& d) {
   a.use_fallback = d.use_fallback;
   a.emergency = d.emergency;
   a.motors_off = d.motors_off;
+  a.level_trim = d.level_trim;
   return a;
 }
 
@@ -168,6 +170,7 @@ struct FlightLoopState {
   // inner loop
   std::unique_ptr<Allocation> alloc;
   std::unique_ptr<DualLoopObserver> observer;
+  bool level_trim_started = false;  // the observer's level trim was started (once per flight)
   std::unique_ptr<StateEstimator> estimator;
   std::unique_ptr<PoseHistory> pose_log;  // the poses sent, to revise them after a delayed update
   double pose_revised_t = kNaN;           // the filter update they were last revised for

@@ -48,6 +48,9 @@ void FlightParams::validate() const {
   requireInRange("map_margin_m", map_margin_m, 0.0, 10.0);
   validateNested("geofence", [&] { geofence.validate(); });
   validateNested("mission", [&] { mission.validate(); });
+  // The trim hover must cover the observer's averaging window, or the approach starts mid-average.
+  if (mission.level_trim_s > 0.0 && mission.level_trim_s < observer.calibration_duration_s)
+    throw ConfigError("mission.level_trim_s", "must be 0 or at least observer.calibration_duration_s");
   validateNested("faults", [&] { faults.validate(); });
   if (std::abs(sim.simulator.physics_rate_hz - rates.vehicle_hz) > 1e-9)
     throw ConfigError("rates.vehicle_hz", "must equal sim.simulator.physics_rate_hz (one physics step per IO period)");

@@ -273,6 +273,10 @@ void FlightSystem::drainSensors() {
 void FlightSystem::innerStep(double t) {
   FlightLoopState& s = *s_;
   drainSensors();
+  if (ch_->active.read().level_trim && !s.level_trim_started) {
+    s.observer->startCalibration(CalibrationScope::levelTrim());
+    s.level_trim_started = true;
+  }
   ObserverOutput obs;
   const Status os = s.observer->step(t, &obs);
   if (isUsable(os) || os == Status::kSaturated) ch_->estimate.write(obs.estimate);

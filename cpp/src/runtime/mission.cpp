@@ -36,6 +36,7 @@ void MissionParams::validate() const {
   requireNonNegative("goal_beyond_exit_m", goal_beyond_exit_m);
   requirePositive("takeoff_height_m", takeoff_height_m);
   requirePositive("takeoff_speed_m_s", takeoff_speed_m_s);
+  requireInRange("level_trim_s", level_trim_s, 0.0, 30.0);
   requireInRange("initial_free_half_width_m", initial_free_half_width_m, 0.0, 5.0);
   requireNonNegative("hover_time_s", hover_time_s);
   requirePositive("land_speed_m_s", land_speed_m_s);

@@ -52,6 +52,7 @@ void Supervisor::reset(std::shared_ptr<const PolynomialTrajectory> first, Missio
   mpc_fail_count_ = adopted_ = 0;
   plan_seen_ = 0;
   no_path_since_ = kNaN;
+  level_trim_since_ = kNaN;
   refusing_ = returning_ = false;
   refusal_.clear();
   crumbs_.clear();
@@ -116,7 +117,7 @@ const SupervisorDecision& Supervisor::update(const SupervisorInputs& in) {
   }
   d_.changed = d_.trajectory != before.trajectory || d_.phase != before.phase || d_.planning != before.planning ||
                d_.use_fallback != before.use_fallback || d_.emergency != before.emergency ||
-               d_.motors_off != before.motors_off;
+               d_.motors_off != before.motors_off || d_.level_trim != before.level_trim;
   return d_;
 }
 
@@ -212,10 +213,29 @@ void Supervisor::landAt(const Vec3& p, const std::string& reason) {
   setPhase(MissionPhase::kLand, reason);
 }
 
+// The level-trim hover at the take-off's end point (mission.level_trim_s; the reference already
+// holds there): true once it is over or when it is off.
+bool Supervisor::levelTrimDone() {
+  if (p_.level_trim_s <= 0.0) return true;
+  if (std::isnan(level_trim_since_)) {
+    level_trim_since_ = t_;
+    d_.level_trim = true;
+    char text[64];
+    std::snprintf(text, sizeof text, "level trim: hovering %.2f s at the take-off point", p_.level_trim_s);
+    event(text);
+    return false;
+  }
+  if (!d_.level_trim) return true;
+  if (t_ - level_trim_since_ < p_.level_trim_s) return false;
+  d_.level_trim = false;
+  return true;
+}
+
 void Supervisor::stepPhase(const SupervisorInputs& in) {
   switch (d_.phase) {
     case MissionPhase::kTakeoff:
       if (in.state_valid && t_ >= d_.trajectory->endTime() && (in.p_W - g_.start_W).norm() < p_.settle_tolerance_m) {
+        if (!levelTrimDone()) break;
         setPhase(MissionPhase::kApproach, "take-off complete");
         d_.planning = true;  // keep the take-off end point as reference until the first plan
         follow(holdAt(g_.start_W, t_, kHoldForever_s, g_.yaw_rad));

@@ -1,4 +1,4 @@
-"""python -m dapcf.bench {sim,observer,mpc,planner,loop,link,replan,fuzz} [options]
+"""python -m dapcf.bench {sim,observer,mpc,planner,loop,link,replan,trim,fuzz} [options]
 
 Each benchmark lives in dapcf.bench.<name> with a main(argv) -> int.
 """
@@ -15,6 +15,7 @@ BENCHMARKS = {
     "loop": "the full flying system in lockstep: real-time factor and deadline misses",
     "link": "MAVLink command round trip over loopback",
     "replan": "the planner's replanning rule in the paper tunnels: replans, durations, run-to-run noise",
+    "trim": "the IMU's phantom force and the lateral error in the paper tunnels, with and without the level trim",
     "fuzz": "malformed tunnel, vehicle, mission files and fly arguments: tracebacks, hangs, message sizes",
 }
 

@@ -119,6 +119,27 @@ TEST(DualLoopObserver, HoverCalibrationRemovesTheAccelerometerBias) {
   EXPECT_GT((out.estimate.f_ext_W - f.f_ext).norm(), 0.05);
 }
 
+// The level trim takes only the body-x/y force offsets: the accelerometer bias's horizontal
+// part is removed, its vertical part (indistinguishable at hover from a thrust error, which the
+// controller must keep compensating) stays in the estimate.
+TEST(DualLoopObserver, LevelTrimRemovesOnlyTheHorizontalForceOffset) {
+  Feed f;
+  f.accel_bias = Vec3(0.05, -0.03, 0.08);
+  ObserverParams p = noPropagation();
+  p.calibration_duration_s = 0.5;
+  DualLoopObserver obs(f.vp, p);
+  ObserverOutput out;
+  int k = 0;
+  for (; k < 50; ++k) f.run(obs, &out, k);
+  obs.startCalibration(CalibrationScope::levelTrim());
+  for (; obs.calibrating(); ++k) f.run(obs, &out, k);
+  f.run(obs, &out, k++);
+  EXPECT_NEAR(out.estimate.f_ext_W.x(), 0.0, 1e-9);
+  EXPECT_NEAR(out.estimate.f_ext_W.y(), 0.0, 1e-9);
+  EXPECT_NEAR(out.estimate.f_ext_W.z(), f.vp.mass_kg * 0.08, 1e-9);
+  EXPECT_NEAR(obs.forceOffsetB().z(), 0.0, 1e-12);
+}
+
 TEST(DualLoopObserver, RejectsNonFiniteAndOutOfOrderSamples) {
   Feed f;
   DualLoopObserver obs(f.vp, ObserverParams{});

@@ -20,6 +20,10 @@
 // Hover-offset calibration (optional): startCalibration() averages the raw body-frame
 // estimates over calibration_duration_s while the vehicle hovers in free air and subtracts the
 // means from then on (removes accelerometer bias, thrust-coefficient and CoM-offset errors).
+// The scope picks the components: the level trim (body-x/y force only) removes what the
+// accelerometer's bias and misalignment put into f̂ at hover — a force the vehicle does not feel
+// — and keeps the thrust error along body z and the CoM torque, which are real and which the
+// MDNMPC and the INDI loop must go on compensating.
 //
 // Real-time contract: add*() and step() are noexcept and allocate nothing; non-finite or
 // out-of-order samples are rejected with kInvalidInput and leave the state untouched.
@@ -57,6 +61,13 @@ struct ObserverParams {
   void validate() const;
 };
 
+struct CalibrationScope {
+  bool force_xy = true;   // body-x/y force offsets
+  bool force_z = true;    // body-z force offset (thrust-coefficient and mass errors)
+  bool torque = true;     // torque offsets (CoM offset)
+  static CalibrationScope levelTrim() { return {true, false, false}; }
+};
+
 struct ObserverOutput {
   DisturbanceEstimate estimate;
   FilteredSignals filtered;
@@ -91,7 +102,8 @@ class DualLoopObserver final : public DisturbanceObserver {
   Status step(double t_s, ObserverOutput* out) noexcept override;
 
   // Hover-offset calibration starting at the next step; finishes after calibration_duration_s.
-  void startCalibration() noexcept;
+  // Components outside the scope keep their offsets.
+  void startCalibration(CalibrationScope scope = CalibrationScope{}) noexcept;
   void clearCalibration() noexcept;
   // Restores offsets from an earlier calibration (e.g. a previous flight with the same IMU);
   // non-finite offsets are rejected.
@@ -129,6 +141,7 @@ class DualLoopObserver final : public DisturbanceObserver {
   ObserverOutput last_;
 
   bool calibrating_ = false, calibrated_ = false;
+  CalibrationScope cal_scope_;
   double cal_start_ = kNaN;
   Vec3 cal_f_sum_ = Vec3::Zero(), cal_tau_sum_ = Vec3::Zero();
   int cal_count_ = 0;

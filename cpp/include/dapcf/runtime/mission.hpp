@@ -40,6 +40,11 @@ struct MissionParams {
   // map starts with it free, since the LiDAR cannot see its own surroundings below ±30°.
   double initial_free_half_width_m = 0.4;
   double hover_time_s = 1.5;          // hover at the goal before landing
+  // Level trim: after the take-off, hover this long at its end point while the force observer
+  // averages its body-x/y offset (what the accelerometer's bias and misalignment make of a
+  // hover), as a flight controller's level calibration does; 0 = off. At least the observer's
+  // calibration_duration_s.
+  double level_trim_s = 0.0;
   double land_speed_m_s = 0.3;
   // Floor contact during the landing at up to this speed is the touchdown, not a collision
   // (ArduPilot's final-descent LAND_SPEED default is 0.5 m/s).
@@ -78,6 +83,7 @@ struct MissionParams {
     v.field("goal_beyond_exit_m", &MissionParams::goal_beyond_exit_m, "goal this far beyond the exit");
     v.field("takeoff_height_m", &MissionParams::takeoff_height_m, "CoM height above the ground at the start");
     v.field("takeoff_speed_m_s", &MissionParams::takeoff_speed_m_s, "mean climb speed of the take-off");
+    v.field("level_trim_s", &MissionParams::level_trim_s, "level trim: hover this long after the take-off while the force observer averages its body-x/y offset (the accelerometer's bias and misalignment at hover); 0 = off, else ≥ observer.calibration_duration_s");
     v.field("initial_free_half_width_m", &MissionParams::initial_free_half_width_m, "Half-width of the volume around the take-off point that the operator declares clear: the map starts with it free, since the LiDAR cannot see its own surroundings below ±30°.");
     v.field("hover_time_s", &MissionParams::hover_time_s, "hover at the goal before landing");
     v.field("land_speed_m_s", &MissionParams::land_speed_m_s, "peak descent speed of the landing, m/s");

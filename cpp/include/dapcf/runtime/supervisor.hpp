@@ -92,6 +92,7 @@ struct SupervisorDecision {
   bool use_fallback = false;   // MDNMPC replaced by the geometric controller
   bool emergency = false;      // no odometry: level attitude, slow descent
   bool motors_off = false;
+  bool level_trim = false;     // the take-off's level-trim hover: the observer averages now
   bool changed = false;        // any of the above changed in this update
   bool done = false;           // the flight is over
   bool aborted = false;
@@ -142,6 +143,7 @@ class Supervisor {
   void checkRateLoop(const SupervisorInputs& in);
   void adoptPlan(const SupervisorInputs& in);
   void stepPhase(const SupervisorInputs& in);
+  bool levelTrimDone();
   void stepFlying(const SupervisorInputs& in);
   void stepHold(const SupervisorInputs& in);
   void checkImminentCollision(const SupervisorInputs& in);
@@ -163,6 +165,7 @@ class Supervisor {
   std::uint64_t plan_seen_ = 0;
   double no_path_since_ = kNaN;
   double indi_fallback_since_ = kNaN;
+  double level_trim_since_ = kNaN;  // start of the take-off's level-trim hover
   bool refusing_ = false;     // holding behind a passage the planner rejected
   bool returning_ = false;    // flying back along the crumbs
   std::string refusal_;       // why (widths), for the end reason
