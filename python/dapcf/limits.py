@@ -95,8 +95,8 @@ def check_path(value: Any, what: str) -> str:
     return value
 
 
-def read_text(path: PathLike) -> str:
-    """The UTF-8 text of a regular file of at most ``MAX_FILE_BYTES``.
+def read_bytes(path: PathLike, limit: int = MAX_FILE_BYTES) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes.
 
     Opened non-blocking (a FIFO neither blocks nor is read) and checked with ``fstat`` on the open
     descriptor, so a file swapped after a check is still the one examined.
@@ -110,17 +110,17 @@ def read_text(path: PathLike) -> str:
     try:
         st = os.fstat(fd)
         if stat.S_ISDIR(st.st_mode):
-            raise ConfigError(f"{name}: is a directory, not a YAML file")
+            raise ConfigError(f"{name}: is a directory, not a regular file")
         if not stat.S_ISREG(st.st_mode):
             kind = ("a FIFO" if stat.S_ISFIFO(st.st_mode) else "a device" if stat.S_ISCHR(st.st_mode)
                     or stat.S_ISBLK(st.st_mode) else "a socket" if stat.S_ISSOCK(st.st_mode) else "a special file")
             raise ConfigError(f"{name}: is {kind}, not a regular file")
-        if st.st_size > MAX_FILE_BYTES:
-            raise ConfigError(f"{name}: file of {st.st_size} bytes (limit {MAX_FILE_BYTES})")
+        if st.st_size > limit:
+            raise ConfigError(f"{name}: file of {st.st_size} bytes (limit {limit})")
         os.set_blocking(fd, True)
         chunks, total = [], 0
-        while total <= MAX_FILE_BYTES:  # /proc files report size 0: the read itself is capped
-            chunk = os.read(fd, MAX_FILE_BYTES + 1 - total)
+        while total <= limit:  # /proc files report size 0: the read itself is capped
+            chunk = os.read(fd, limit + 1 - total)
             if not chunk:
                 break
             chunks.append(chunk)
@@ -130,8 +130,15 @@ def read_text(path: PathLike) -> str:
         raise ConfigError(f"{name}: cannot read file ({e.strerror or e})") from None
     finally:
         os.close(fd)
-    if len(data) > MAX_FILE_BYTES:
-        raise ConfigError(f"{name}: file of more than {MAX_FILE_BYTES} bytes")
+    if len(data) > limit:
+        raise ConfigError(f"{name}: file of more than {limit} bytes")
+    return data
+
+
+def read_text(path: PathLike) -> str:
+    """The UTF-8 text of a regular file of at most ``MAX_FILE_BYTES`` (:func:`read_bytes`)."""
+    name = path_text(path)
+    data = read_bytes(path)
     if b"\0" in data:
         raise ConfigError(f"{name}: binary file (NUL byte at offset {data.index(0)}), not YAML text")
     try:

@@ -136,10 +136,17 @@ def euler_zyx(q_wxyz) -> tuple[float, float, float]:
 # Keys and signing
 
 
+MAX_KEY_FILE_BYTES = 4096  # 64 hex digits, 32 bytes, or a passphrase: never more than a page
+
+
 def load_key(path: os.PathLike | str) -> bytes:
     """A signing key file: 64 hex digits, 32 raw bytes, or a passphrase (SHA-256 of its text,
-    as MAVProxy's ``signing setup`` derives it)."""
-    data = Path(path).read_bytes()
+    as MAVProxy's ``signing setup`` derives it). Read as a regular file of at most
+    ``MAX_KEY_FILE_BYTES`` (:func:`dapcf.limits.read_bytes`: a directory, FIFO or device such as
+    /dev/zero is a ConfigError naming the file, never a hang)."""
+    from .limits import read_bytes
+
+    data = read_bytes(path, MAX_KEY_FILE_BYTES)
     text = data.strip()
     if len(text) == 64:
         try:
@@ -167,6 +174,8 @@ def write_key(path: os.PathLike | str, key: Optional[bytes] = None) -> bytes:
 class _MAVLink(mavlink.MAVLink):
     """pymavlink's parser with the signature checked before the replay timestamp is stored."""
 
+    follow_peer_timestamps = True  # our outgoing stamps jump to a newer accepted one (pymavlink's rule)
+
     def check_signature(self, msgbuf, srcSystem, srcComponent):  # noqa: N802 (pymavlink API)
         h = hashlib.sha256()
         h.update(self.signing.secret_key)
@@ -182,7 +191,8 @@ class _MAVLink(mavlink.MAVLink):
         if last is None and timestamp + 6000 * 1000 < self.signing.timestamp:
             return False
         self.signing.stream_timestamps[key] = timestamp
-        self.signing.timestamp = max(self.signing.timestamp, timestamp)
+        if self.follow_peer_timestamps:
+            self.signing.timestamp = max(self.signing.timestamp, timestamp)
         return True
 
 
@@ -232,13 +242,15 @@ class Endpoint:
     so a truncated or corrupt datagram is counted and dropped without desynchronising the next."""
 
     def __init__(self, bind: tuple[str, int], key: Optional[bytes], src_system: int, src_component: int,
-                 allow_unsigned: bool = False, allow_unsigned_ids: tuple[int, ...] = ()):
+                 allow_unsigned: bool = False, allow_unsigned_ids: tuple[int, ...] = (),
+                 follow_peer_timestamps: bool = True):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         self.sock.bind(bind)
         self.address = self.sock.getsockname()
         self.mav = _MAVLink(None, srcSystem=src_system, srcComponent=src_component)
         self.mav.robust_parsing = False
+        self.mav.follow_peer_timestamps = follow_peer_timestamps
         self.stats = EndpointStats()
         self._tx_lock = threading.Lock()
         self.signed = key is not None
@@ -258,6 +270,9 @@ class Endpoint:
 
     def send(self, msg, addr) -> None:
         with self._tx_lock:
+            if self.signed:  # never behind the wall clock (as the C++ endpoint): a receiver that
+                # was given its key since refuses new streams older than its key's timestamp
+                self.mav.signing.timestamp = max(self.mav.signing.timestamp, signing_timestamp_now())
             try:
                 buf = msg.pack(self.mav)
                 self.mav.seq = (self.mav.seq + 1) % 256
