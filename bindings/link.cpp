@@ -355,6 +355,8 @@ DAPCF_BINDING(85, link) {
   py::enum_<SimFirmware>(m, "SimFirmware").value("lua", SimFirmware::kLuaScript).value("stock", SimFirmware::kStock);
   bindParams<RatePidParams>(m, "RatePidParams", "One axis of the stock rate loop (ArduPilot ATC_RAT_* units)");
   bindParams<MavlinkSimVehicleParams>(m, "MavlinkSimVehicleParams");
+  m.def("ardupilot_param_type", [](const std::string& name) { return static_cast<int>(arduPilotParamType(name)); },
+        py::arg("name"), "MAV_PARAM_TYPE of the parameter as ArduPilot Copter declares it (REAL32 if not listed)");
 
   py::class_<MavlinkSimVehicle>(m, "MavlinkSimVehicle",
                                 "A SimulatedVehicle served as a MAVLink vehicle (physics and receive threads in C++)")
@@ -375,6 +377,14 @@ DAPCF_BINDING(85, link) {
       .def_property_readonly("state", &MavlinkSimVehicle::state)
       .def_property_readonly("events", [](const MavlinkSimVehicle& v) { return eventList(v.events()); })
       .def("set_transmit_enabled", &MavlinkSimVehicle::setTransmitEnabled, py::arg("on"))
+      .def("set_parameters", &MavlinkSimVehicle::setParameters, py::arg("values"),
+           "the parameter table served over PARAM_*: [(NAME, value), ...] in index order")
+      .def_property_readonly("parameters", [](const MavlinkSimVehicle& v) {
+        py::list out;  // (name, value, MAV_PARAM_TYPE) in index order
+        for (const SimParam& q : v.parameters())
+          out.append(py::make_tuple(q.name, q.value, static_cast<int>(q.type)));
+        return out;
+      })
       .def_property_readonly("record", [](const MavlinkSimVehicle& v) {
         const MavlinkSimVehicleRecord r = v.record();
         py::dict d = countersDict(r.mavlink);
@@ -399,6 +409,9 @@ DAPCF_BINDING(85, link) {
         d["odometry_in"] = r.odometry_in;
         d["scans_sent"] = r.scans_sent;
         d["realtime"] = r.realtime;
+        d["signing"] = r.signing;
+        d["setup_signing"] = r.setup_signing;
+        d["param_sets"] = r.param_sets;
         return d;
       });
 }

@@ -469,5 +469,6 @@ MavlinkSimVehicleParams:
   hold_yaw_rad: [-7, 7, "a heading within about one turn either way (+-7 rad)"]
   ground_z_m: [-1000, 1000, "within 1 km of the origin's height"]
   max_catchup_steps: [1, 100000, "1 to 1e5 physics ticks after a stall (validate())"]
+  param_list_skip_every: [0, 1000, "0 (none) to one PARAM_VALUE in 1000 left out (validate())"]
   max_body_rate_rad_s: [0.1, 50, "0.1-50 rad/s commanded body rate (validate())"]
   realtime_priority: [0, 99, "the kernel's SCHED_FIFO range (validate())"]

@@ -47,19 +47,37 @@ Endpoint::Endpoint(const EndpointParams& p) : p_(p) {
 
   rx_.self = this;
   rx_.status.parse_state = MAVLINK_PARSE_STATE_IDLE;
-  if (p_.key) {
-    for (auto* s : {&rx_signing_, &tx_signing_}) {
-      std::memcpy(s->secret_key, p_.key->data(), 32);
+  setKey(p_.key, signingTimestampNow());
+}
+
+void Endpoint::setKey(const std::optional<SigningKey>& key, std::uint64_t timestamp) {
+  if (key) {
+    for (auto* s : {&rx_signing_}) {
+      std::memcpy(s->secret_key, key->data(), 32);
       s->link_id = 0;
-      s->timestamp = signingTimestampNow();
+      s->timestamp = timestamp;
       s->accept_unsigned_callback = &Endpoint::acceptUnsigned;
     }
-    tx_signing_.flags = MAVLINK_SIGNING_FLAG_SIGN_OUTGOING;
     rx_.status.signing = &rx_signing_;
     rx_.status.signing_streams = &rx_streams_;
-    tx_status_.signing = &tx_signing_;
-    tx_.signing = true;
+  } else {
+    rx_.status.signing = nullptr;
+    rx_.status.signing_streams = nullptr;
   }
+  std::lock_guard<std::mutex> lock(tx_m_);
+  p_.key = key;
+  if (key) {
+    std::memcpy(tx_signing_.secret_key, key->data(), 32);
+    tx_signing_.link_id = 0;
+    tx_signing_.timestamp = timestamp;
+    tx_signing_.accept_unsigned_callback = &Endpoint::acceptUnsigned;
+    tx_signing_.flags = MAVLINK_SIGNING_FLAG_SIGN_OUTGOING;
+    tx_status_.signing = &tx_signing_;
+  } else {
+    tx_status_.signing = nullptr;
+  }
+  tx_.signing = key.has_value();
+  signing_on_.store(key.has_value());
 }
 
 Endpoint::~Endpoint() {

@@ -48,7 +48,14 @@ class Endpoint {
 
   int fd() const { return fd_; }
   int localPort() const { return local_.port(); }
-  bool signing() const { return p_.key.has_value(); }
+  bool signing() const { return signing_on_.load(); }
+
+  // Installs a new signing key (none: signing off), as ArduPilot's load_signing_key does after
+  // SETUP_SIGNING: incoming frames are checked with it from the next packet on, outgoing ones
+  // signed with it, starting at `timestamp` (10 µs since 2015). The rx side is only touched by
+  // the receive thread, so it must be called from there (between packets, e.g. from decode's
+  // callback) or before the receive thread starts.
+  void setKey(const std::optional<SigningKey>& key, std::uint64_t timestamp);
 
   // One datagram, non-blocking: its size (0: nothing waiting).
   std::size_t receive(std::uint8_t* buf, std::size_t cap, Address* from);
@@ -134,6 +141,7 @@ class Endpoint {
   mavlink_status_t tx_status_{};
   mavlink_signing_t tx_signing_{};
   std::atomic<bool> tx_enabled_{true};
+  std::atomic<bool> signing_on_{false};
 
   struct Counters {
     std::atomic<std::uint64_t> rx_datagrams{0}, rx_packets{0}, malformed{0}, truncated{0}, rejected_signature{0},

@@ -65,6 +65,58 @@ void MavlinkSimVehicleParams::validate() const {
   rate_pitch.validate("rate_pitch");
   rate_yaw.validate("rate_yaw");
   requireInRange("max_body_rate_rad_s", max_body_rate_rad_s, 0.1, 50.0);
+  requireInRange("param_list_skip_every", param_list_skip_every, 0, 1000);
+}
+
+static_assert(static_cast<int>(SimParamType::kInt8) == MAV_PARAM_TYPE_INT8 &&
+                  static_cast<int>(SimParamType::kInt16) == MAV_PARAM_TYPE_INT16 &&
+                  static_cast<int>(SimParamType::kInt32) == MAV_PARAM_TYPE_INT32 &&
+                  static_cast<int>(SimParamType::kReal32) == MAV_PARAM_TYPE_REAL32,
+              "SimParamType numbers its types as MAV_PARAM_TYPE");
+
+namespace {
+
+// `name` is prefix + one or two digits + suffix (SERVO12_FUNCTION, SERIAL1_BAUD).
+bool numbered(const std::string& name, const char* prefix, const char* suffix) {
+  const std::size_t np = std::strlen(prefix), ns = std::strlen(suffix);
+  if (name.size() < np + ns + 1 || name.size() > np + ns + 2) return false;
+  if (name.compare(0, np, prefix) != 0 || name.compare(name.size() - ns, ns, suffix) != 0) return false;
+  for (std::size_t i = np; i < name.size() - ns; ++i)
+    if (name[i] < '0' || name[i] > '9') return false;
+  return true;
+}
+
+}  // namespace
+
+SimParamType arduPilotParamType(const std::string& name) {
+  using T = SimParamType;
+  // Declarations in ArduPilot Copter 4.5 (Parameters.h, AP_Motors, AP_Scripting, AP_Scheduler,
+  // AP_SerialManager, AP_BattMonitor, SRV_Channel, RC_Channel, AP_BoardConfig).
+  static const std::pair<const char*, T> kExact[] = {
+      {"FRAME_CLASS", T::kInt8},     {"FRAME_TYPE", T::kInt8},      {"MOT_PWM_TYPE", T::kInt8},
+      {"MOT_PWM_MIN", T::kInt16},    {"MOT_PWM_MAX", T::kInt16},    {"MOT_SAFE_DISARM", T::kInt8},
+      {"MOT_BAT_IDX", T::kInt8},     {"MOT_OPTIONS", T::kInt16},    {"BATT_MONITOR", T::kInt8},
+      {"SCR_ENABLE", T::kInt8},      {"SCR_VM_I_COUNT", T::kInt32}, {"SCR_HEAP_SIZE", T::kInt32},
+      {"SYSID_THISMAV", T::kInt16},  {"SYSID_MYGCS", T::kInt16},    {"FS_CRASH_CHECK", T::kInt8},
+      {"SCHED_LOOP_RATE", T::kInt16}, {"FS_THR_ENABLE", T::kInt8},  {"FS_GCS_ENABLE", T::kInt8},
+      {"RCMAP_THROTTLE", T::kInt8},
+  };
+  for (const auto& e : kExact)
+    if (name == e.first) return e.second;
+  if (numbered(name, "SERVO", "_FUNCTION") || numbered(name, "RC", "_OPTION")) return T::kInt16;
+  if (numbered(name, "SERIAL", "_PROTOCOL") || numbered(name, "BRD_SER", "_RTSCTS")) return T::kInt8;
+  if (numbered(name, "SERIAL", "_BAUD")) return T::kInt32;
+  return T::kReal32;
+}
+
+float arduPilotStoredValue(SimParamType type, float value) {
+  if (type == SimParamType::kReal32) return value;
+  // AP_Param::set_float: 0.01 away from zero before truncation, so 2.9999 is stored as 3.
+  const float v = value + (value < 0.0f ? -0.01f : 0.01f);
+  double lo = -128.0, hi = 127.0;
+  if (type == SimParamType::kInt16) lo = -32768.0, hi = 32767.0;
+  if (type == SimParamType::kInt32) lo = -2147483648.0, hi = 2147483647.0;
+  return static_cast<float>(std::trunc(std::clamp(static_cast<double>(v), lo, hi)));
 }
 
 namespace {
@@ -435,9 +487,140 @@ struct MavlinkSimVehicle::Impl {
       case MAVLINK_MSG_ID_ODOMETRY:
         ++odometry_in;
         break;
+      case MAVLINK_MSG_ID_PARAM_REQUEST_LIST: {
+        mavlink_param_request_list_t x;
+        mavlink_msg_param_request_list_decode(&m, &x);
+        if (forUs(x.target_system)) sendParameterList(from);
+        break;
+      }
+      case MAVLINK_MSG_ID_PARAM_REQUEST_READ: {
+        mavlink_param_request_read_t x;
+        mavlink_msg_param_request_read_decode(&m, &x);
+        if (forUs(x.target_system)) readParameter(x, from);
+        break;
+      }
+      case MAVLINK_MSG_ID_PARAM_SET: {
+        mavlink_param_set_t x;
+        mavlink_msg_param_set_decode(&m, &x);
+        if (forUs(x.target_system)) setParameter(x, now);
+        break;
+      }
+      case MAVLINK_MSG_ID_SETUP_SIGNING: {
+        mavlink_setup_signing_t x;
+        mavlink_msg_setup_signing_decode(&m, &x);
+        if (forUs(x.target_system)) setupSigning(x, now);
+        break;
+      }
       default:
         break;
     }
+  }
+
+  // ArduPilot's routing handles a message locally when it is addressed to it or broadcast.
+  static bool forUs(std::uint8_t target_system) {
+    return target_system == 0 || target_system == link::kVehicleSysid;
+  }
+
+  // ---- parameters (GCS_Param.cpp) ---------------------------------------------------------
+  void sendParamValue(const wire::Address& to, const SimParam& q, std::uint16_t count, std::uint16_t index) {
+    char id[16] = {};  // NUL-padded, no terminator at 16 characters (the library copies 16)
+    std::memcpy(id, q.name.data(), std::min<std::size_t>(q.name.size(), sizeof id));
+    ep.send(to, [&](std::uint8_t s, std::uint8_t c, mavlink_status_t* st, mavlink_message_t* msg) {
+      mavlink_msg_param_value_pack_status(s, c, st, msg, id, q.value, static_cast<std::uint8_t>(q.type), count, index);
+    });
+  }
+
+  void sendParameterList(const wire::Address& to) {
+    std::vector<SimParam> table;
+    {
+      std::lock_guard<std::mutex> lock(param_m);
+      table = params;
+    }
+    const auto count = static_cast<std::uint16_t>(table.size());
+    const int skip = p.param_list_skip_every;
+    for (std::size_t i = 0; i < table.size(); ++i) {
+      if (skip > 0 && static_cast<int>(i % static_cast<std::size_t>(skip)) == skip - 1) continue;
+      sendParamValue(to, table[i], count, static_cast<std::uint16_t>(i));
+    }
+  }
+
+  // Index of the parameter named by a 16-character, possibly unterminated field; -1 if none.
+  int findParameter(const char (&id)[16]) const {
+    const std::string name(id, strnlen(id, sizeof id));
+    for (std::size_t i = 0; i < params.size(); ++i)
+      if (params[i].name == name) return static_cast<int>(i);
+    return -1;
+  }
+
+  void readParameter(const mavlink_param_request_read_t& x, const wire::Address& to) {
+    SimParam q;
+    std::uint16_t count = 0, index = 0;
+    {
+      std::lock_guard<std::mutex> lock(param_m);
+      count = static_cast<std::uint16_t>(params.size());
+      int i = -1;
+      if (x.param_index != -1) {
+        i = x.param_index >= 0 && x.param_index < static_cast<int>(params.size()) ? x.param_index : -1;
+        index = static_cast<std::uint16_t>(x.param_index);
+      } else {
+        i = findParameter(x.param_id);
+        index = 0xFFFF;  // the request's -1, as ArduPilot echoes it
+      }
+      if (i < 0) return;  // unknown: no reply
+      q = params[static_cast<std::size_t>(i)];
+    }
+    sendParamValue(to, q, count, index);
+  }
+
+  void setParameter(const mavlink_param_set_t& x, std::int64_t now) {
+    if (!std::isfinite(x.param_value)) return;
+    SimParam q;
+    std::uint16_t count = 0;
+    bool changed = false;
+    {
+      std::lock_guard<std::mutex> lock(param_m);
+      const int i = findParameter(x.param_id);
+      if (i < 0) return;
+      SimParam& stored = params[static_cast<std::size_t>(i)];
+      const float v = arduPilotStoredValue(stored.type, x.param_value);
+      changed = v != stored.value;
+      stored.value = v;
+      q = stored;
+      count = static_cast<std::uint16_t>(params.size());
+      if (changed) ++param_sets;
+    }
+    if (changed) {
+      char text[96];
+      std::snprintf(text, sizeof text, "parameter %s set to %g", q.name.c_str(), static_cast<double>(q.value));
+      event(now, text);
+    }
+    broadcast(now, [&](std::uint8_t s, std::uint8_t c, mavlink_status_t* st, mavlink_message_t* msg) {
+      char id[16] = {};
+      std::memcpy(id, q.name.data(), std::min<std::size_t>(q.name.size(), sizeof id));
+      mavlink_msg_param_value_pack_status(s, c, st, msg, id, q.value, static_cast<std::uint8_t>(q.type), count, 0xFFFF);
+    });
+  }
+
+  // ---- SETUP_SIGNING (GCS_Signing.cpp) ----------------------------------------------------
+  void setupSigning(const mavlink_setup_signing_t& x, std::int64_t now) {
+    bool all_zero = x.initial_timestamp == 0;
+    for (std::uint8_t b : x.secret_key) all_zero = all_zero && b == 0;
+    std::optional<SigningKey> k;
+    if (!all_zero) {
+      SigningKey nk;
+      std::memcpy(nk.data(), x.secret_key, 32);
+      k = nk;
+    }
+    // load_signing_key: one minute past the stored timestamp, so frames signed before the
+    // key's last save cannot be replayed.
+    constexpr std::uint64_t kOneMinute = 60ULL * 100ULL * 1000ULL;  // 10 µs units
+    ep.setKey(k, x.initial_timestamp + kOneMinute);
+    {
+      std::lock_guard<std::mutex> lock(key_m);
+      key = k;
+      ++setup_signing;
+    }
+    event(now, all_zero ? "SETUP_SIGNING: signing off" : "SETUP_SIGNING: new signing key");
   }
 
   // The checks of one message on its own: sender, group, target, all eight controls finite,
@@ -732,7 +915,12 @@ struct MavlinkSimVehicle::Impl {
       }
       const LidarScan& sc = sim->lastScan();
       if (!tx_enabled.load()) return;
-      if (packScan(key, ++*scan_seq, sc.t_s, sc.points_B.leftCols(sc.count), &scan_buf) &&
+      std::optional<SigningKey> k;
+      {
+        std::lock_guard<std::mutex> lock(key_m);
+        k = key;
+      }
+      if (packScan(k, ++*scan_seq, sc.t_s, sc.points_B.leftCols(sc.count), &scan_buf) &&
           ::sendto(lidar_fd, scan_buf.data(), scan_buf.size(), 0, reinterpret_cast<const sockaddr*>(&to.sa),
                    sizeof(to.sa)) == static_cast<ssize_t>(scan_buf.size()))
         ++scans_sent;
@@ -793,6 +981,13 @@ struct MavlinkSimVehicle::Impl {
   Vec3 contact = nanVec3();
 
   std::atomic<std::uint64_t> overruns{0}, odometry_in{0}, scans_sent{0};
+
+  mutable std::mutex param_m;
+  std::vector<SimParam> params;
+  std::uint64_t param_sets = 0;
+
+  mutable std::mutex key_m;  // `key` (the LiDAR tags use it; SETUP_SIGNING replaces it)
+  std::uint64_t setup_signing = 0;
 };
 
 MavlinkSimVehicle::MavlinkSimVehicle(const MavlinkSimVehicleParams& params, const VehicleParams& vehicle,
@@ -860,6 +1055,15 @@ MavlinkSimVehicleRecord MavlinkSimVehicle::record() const {
   r.scans_sent = i.scans_sent.load();
   r.mavlink = i.ep.counters();
   r.realtime = i.rt_threads.load() == 2;
+  r.signing = i.ep.signing();
+  {
+    std::lock_guard<std::mutex> lock(i.key_m);
+    r.setup_signing = i.setup_signing;
+  }
+  {
+    std::lock_guard<std::mutex> lock(i.param_m);
+    r.param_sets = i.param_sets;
+  }
   return r;
 }
 
@@ -894,6 +1098,34 @@ std::vector<LinkEvent> MavlinkSimVehicle::events() const {
 void MavlinkSimVehicle::setTransmitEnabled(bool on) {
   impl_->tx_enabled.store(on);
   impl_->ep.setTransmitEnabled(on);
+}
+
+void MavlinkSimVehicle::setParameters(const std::vector<std::pair<std::string, double>>& values) {
+  std::vector<SimParam> table;
+  table.reserve(values.size());
+  if (values.size() > 0xFFFF) throw ConfigError("parameters", "more than 65535 parameters");
+  for (const auto& [name, value] : values) {
+    const std::string field = "parameters." + name.substr(0, 40);
+    if (name.empty() || name.size() > 16) throw ConfigError(field, "a parameter name has 1 to 16 characters");
+    for (char ch : name)
+      if (!((ch >= 'A' && ch <= 'Z') || (ch >= '0' && ch <= '9') || ch == '_'))
+        throw ConfigError(field, "a parameter name is made of A-Z, 0-9 and _");
+    if (!std::isfinite(value)) throw ConfigError(field, "must be finite");
+    for (const SimParam& q : table)
+      if (q.name == name) throw ConfigError(field, "given twice");
+    SimParam q;
+    q.name = name;
+    q.type = arduPilotParamType(name);
+    q.value = arduPilotStoredValue(q.type, static_cast<float>(value));
+    table.push_back(q);
+  }
+  std::lock_guard<std::mutex> lock(impl_->param_m);
+  impl_->params = std::move(table);
+}
+
+std::vector<SimParam> MavlinkSimVehicle::parameters() const {
+  std::lock_guard<std::mutex> lock(impl_->param_m);
+  return impl_->params;
 }
 
 }  // namespace dapcf

@@ -439,5 +439,77 @@ TEST(MavlinkSimVehicle, RateLoopParamsNameTheField) {
   }
 }
 
+
+// The parameter table (the wire side is tested with pymavlink in test_vehicle_check.py).
+TEST(MavlinkSimVehicleParamTable, TypesAsArduPilotDeclaresThem) {
+  EXPECT_EQ(arduPilotParamType("SCR_ENABLE"), SimParamType::kInt8);
+  EXPECT_EQ(arduPilotParamType("FRAME_CLASS"), SimParamType::kInt8);
+  EXPECT_EQ(arduPilotParamType("SERIAL1_PROTOCOL"), SimParamType::kInt8);
+  EXPECT_EQ(arduPilotParamType("BRD_SER2_RTSCTS"), SimParamType::kInt8);
+  EXPECT_EQ(arduPilotParamType("SERVO4_FUNCTION"), SimParamType::kInt16);
+  EXPECT_EQ(arduPilotParamType("SERVO16_FUNCTION"), SimParamType::kInt16);
+  EXPECT_EQ(arduPilotParamType("RC7_OPTION"), SimParamType::kInt16);
+  EXPECT_EQ(arduPilotParamType("SYSID_THISMAV"), SimParamType::kInt16);
+  EXPECT_EQ(arduPilotParamType("SERIAL1_BAUD"), SimParamType::kInt32);
+  EXPECT_EQ(arduPilotParamType("SCR_VM_I_COUNT"), SimParamType::kInt32);
+  EXPECT_EQ(arduPilotParamType("MOT_SPIN_MIN"), SimParamType::kReal32);
+  EXPECT_EQ(arduPilotParamType("DPC_TIMEOUT_MS"), SimParamType::kReal32);  // a script's parameter
+  // Only the numbered families match, not names that merely share a prefix or suffix.
+  EXPECT_EQ(arduPilotParamType("SERVO_FUNCTION"), SimParamType::kReal32);
+  EXPECT_EQ(arduPilotParamType("SERVO123_FUNCTION"), SimParamType::kReal32);
+  EXPECT_EQ(arduPilotParamType("SERVOX_FUNCTION"), SimParamType::kReal32);
+}
+
+TEST(MavlinkSimVehicleParamTable, StoredAsSetFloatStoresIt) {
+  EXPECT_EQ(arduPilotStoredValue(SimParamType::kInt16, 2.999f), 3.0f);
+  EXPECT_EQ(arduPilotStoredValue(SimParamType::kInt16, 2.98f), 2.0f);
+  EXPECT_EQ(arduPilotStoredValue(SimParamType::kInt16, -2.999f), -3.0f);
+  EXPECT_EQ(arduPilotStoredValue(SimParamType::kInt8, 300.0f), 127.0f);
+  EXPECT_EQ(arduPilotStoredValue(SimParamType::kInt8, -300.0f), -128.0f);
+  EXPECT_EQ(arduPilotStoredValue(SimParamType::kInt16, 1e6f), 32767.0f);
+  EXPECT_EQ(arduPilotStoredValue(SimParamType::kInt32, 921.0f), 921.0f);
+  EXPECT_EQ(arduPilotStoredValue(SimParamType::kReal32, 0.15f), 0.15f);
+}
+
+TEST(MavlinkSimVehicleParamTable, ServesTheTableItWasGivenAndNamesABadEntry) {
+  SimVehicleEnd veh(std::nullopt);
+  veh.vehicle->setParameters({{"SCR_ENABLE", 1.0}, {"MOT_SPIN_MIN", 0.15}, {"SCHED_LOOP_RATE", 399.999}});
+  const std::vector<SimParam> t = veh.vehicle->parameters();
+  ASSERT_EQ(t.size(), 3u);
+  EXPECT_EQ(t[0].name, "SCR_ENABLE");
+  EXPECT_EQ(t[0].type, SimParamType::kInt8);
+  EXPECT_EQ(t[1].value, 0.15f);
+  EXPECT_EQ(t[2].value, 400.0f);
+  const std::vector<std::pair<std::vector<std::pair<std::string, double>>, std::string>> bad = {
+      {{{"", 1.0}}, "parameters."},
+      {{{"A_NAME_OF_17_CHRS", 1.0}}, "parameters.A_NAME_OF_17_CHRS"},
+      {{{"lower", 1.0}}, "parameters.lower"},
+      {{{"X", kNaN}}, "parameters.X"},
+      {{{"X", 1.0}, {"X", 2.0}}, "parameters.X"},
+  };
+  for (const auto& [values, field] : bad) {
+    try {
+      veh.vehicle->setParameters(values);
+      FAIL() << field;
+    } catch (const ConfigError& e) {
+      EXPECT_EQ(e.field(), field);
+    }
+  }
+  EXPECT_EQ(veh.vehicle->parameters().size(), 3u);  // a refused table changes nothing
+}
+
+TEST(MavlinkSimVehicleParamTable, SkipEveryIsBounded) {
+  MavlinkSimVehicleParams p;
+  p.hold_p_W = Vec3::Zero();
+  p.ground_z_m = 0.0;
+  p.param_list_skip_every = -1;
+  try {
+    p.validate();
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.field(), "param_list_skip_every");
+  }
+}
+
 }  // namespace
 }  // namespace dapcf

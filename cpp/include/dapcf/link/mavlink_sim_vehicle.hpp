@@ -29,6 +29,22 @@
 // then yaw, then collective. No acknowledgement (stock firmware sends none). The command
 // timeout and its failsafe are the same as with the script. With kLuaScript,
 // SET_ATTITUDE_TARGET is ignored (counted), as the script does not handle it.
+//
+// Parameters and signing set-up, as ArduPilot's GCS_Param.cpp and GCS_Signing.cpp handle them
+// (what `python -m dapcf.vehicle check` and `provision-key` talk to):
+//  - PARAM_REQUEST_LIST: every parameter as PARAM_VALUE (value cast to float, MAV_PARAM_TYPE of
+//    its ArduPilot declaration, param_count, param_index 0..count-1), name padded with NULs to 16
+//    characters and not terminated at 16; PARAM_REQUEST_READ by index (that index in the reply)
+//    or, with index -1, by name (index 65535 in the reply); unknown ones get no reply.
+//  - PARAM_SET: an existing name with a finite value is stored (integer types rounded as
+//    AP_Param::set_float does: ±0.01, truncated, clamped to the type) and echoed to every peer as
+//    PARAM_VALUE with index 65535; an unknown name or NaN gets no reply.
+//  - SETUP_SIGNING for this system (or 0): the key is installed on the link at once; incoming
+//    frames must then be signed with it, outgoing ones are. The signing timestamp starts one
+//    minute past the message's initial_timestamp (load_signing_key). An all-zero key with
+//    initial_timestamp 0 turns signing off. Like every message it passes the signature check
+//    first: once a key is set, only a SETUP_SIGNING signed with it is accepted (this link is a
+//    telemetry port, not ArduPilot's USB channel 0, which accepts unsigned frames always).
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -74,6 +90,24 @@ struct RatePidParams {
   void validate(const std::string& prefix) const;
 };
 
+// ArduPilot's parameter storage types, numbered as MAV_PARAM_TYPE.
+enum class SimParamType : std::uint8_t { kInt8 = 2, kInt16 = 4, kInt32 = 6, kReal32 = 9 };
+
+// One flight-controller parameter as PARAM_VALUE reports it.
+struct SimParam {
+  std::string name;  // 1..16 characters of [A-Z0-9_] (AP_MAX_NAME_SIZE)
+  float value = 0.0f;
+  SimParamType type = SimParamType::kReal32;
+};
+
+// The storage type ArduPilot Copter declares for `name` (AP_Int8/16/32 of the vehicle and
+// library parameters the set-up uses); anything else is AP_Float, as every parameter a Lua
+// script adds (DPC_*) is.
+SimParamType arduPilotParamType(const std::string& name);
+
+// `value` stored in a parameter of `type` as AP_Param::set_float stores it.
+float arduPilotStoredValue(SimParamType type, float value);
+
 struct MavlinkSimVehicleParams {
   std::string host = "127.0.0.1";  // listen address
   int port = 14560;
@@ -109,6 +143,9 @@ struct MavlinkSimVehicleParams {
   // it back (before serving) and uses it as its session; "" = a random session per start
   // (repeats with probability 2^-24).
   std::string state_file;
+  // Tests of a lossy link: every Nth PARAM_VALUE of a parameter list is not sent (0 = none), as
+  // a radio drops them; a reader must fetch those by PARAM_REQUEST_READ.
+  int param_list_skip_every = 0;
   // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
   template <class V>
   static void describe(V& v) {
@@ -134,6 +171,7 @@ struct MavlinkSimVehicleParams {
     v.field("max_body_rate_rad_s", &MavlinkSimVehicleParams::max_body_rate_rad_s, "commanded body rates clamped to this");
     v.field("realtime_priority", &MavlinkSimVehicleParams::realtime_priority, "SCHED_FIFO priority of both threads where permitted (a flight controller's loop runs above everything on its board); 0 = default scheduler.");
     v.field("state_file", &MavlinkSimVehicleParams::state_file, "boot counter file (DPC_BOOT of the script): each start adds one and uses it as its session; empty = a random session per start");
+    v.field("param_list_skip_every", &MavlinkSimVehicleParams::param_list_skip_every, "tests of a lossy link: every Nth PARAM_VALUE of a parameter list is not sent (0 = none)");
   }
   void validate() const;
 };
@@ -163,6 +201,9 @@ struct MavlinkSimVehicleRecord {
   SimFirmware firmware = SimFirmware::kLuaScript;
   LinkCounters mavlink;
   bool realtime = false;            // both threads run under SCHED_FIFO
+  bool signing = false;             // a signing key is installed (at start or by SETUP_SIGNING)
+  std::uint64_t setup_signing = 0;  // SETUP_SIGNING messages accepted
+  std::uint64_t param_sets = 0;     // PARAM_SET messages that changed a stored parameter's value
 };
 
 class MavlinkSimVehicle {
@@ -192,6 +233,12 @@ class MavlinkSimVehicle {
   std::vector<LinkEvent> events() const;  // stamps: vehicle boot seconds
   // Tests: stop all transmissions (telemetry, acknowledgements) while false.
   void setTransmitEnabled(bool on);
+
+  // The parameter table served over PARAM_* (replaces the whole table; the type of each comes
+  // from arduPilotParamType, the value is stored as that type stores it). Throws ConfigError
+  // naming the parameter for a bad or repeated name or a non-finite value. Any time.
+  void setParameters(const std::vector<std::pair<std::string, double>>& values);
+  std::vector<SimParam> parameters() const;
 
  private:
   struct Impl;
