@@ -20,11 +20,21 @@ drive the FC's own rate loop (an ArduPilot-style PID per axis at 1 kHz, then the
 same command timeout and failsafe. With the default ``--firmware lua`` SET_ATTITUDE_TARGET is
 ignored (counted).
 
+Parameters and signing set-up as ArduPilot serves them (PARAM_REQUEST_LIST / _READ / PARAM_SET,
+SETUP_SIGNING; mavlink_sim_vehicle.hpp): the table of ``--params FILE`` (ArduPilot's .parm format,
+default ``configs/ardupilot/sim_vehicle.parm``, a correctly set-up vehicle) with DPC_TIMEOUT_MS,
+DPC_FS_ACT, DPC_ACK and DPC_BOOT replaced by what this vehicle does. ``--insecure`` starts it
+without a key, as a new flight controller; SETUP_SIGNING then installs one.
+
+Subcommands for a real flight controller (or this one), :mod:`dapcf.vehicle_setup`:
+``python -m dapcf.vehicle check --connect URL [--json]`` checks its parameters against
+``configs/ardupilot/requirements.yaml``; ``python -m dapcf.vehicle provision-key --connect URL
+--key FILE --trusted`` gives it the signing key.
+
 Prints one JSON object with the vehicle's own record (ground truth) when it exits.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import signal
@@ -61,10 +71,12 @@ class MavlinkVehicle:
 
     def __init__(self, listen: str, key: Optional[bytes], tunnel: str = "straight", tunnel_file=None, scene=None, seed: int = 0,
                  vehicle_file=None, timeout_ms: float = 50.0, failsafe: str = FS_LAND, imu_rate_hz: float = 500.0,
-                 ack_every: int = 1, allow_unsigned_ids=(), firmware: str = "lua", state_file=None):
+                 ack_every: int = 1, allow_unsigned_ids=(), firmware: str = "lua", state_file=None,
+                 params_file=None, param_list_skip_every: int = 0):
         from ._core import MavlinkSimVehicle, MavlinkSimVehicleParams, SimFirmware, SimulatedVehicle, \
             SimulatedVehicleParams, VehicleFailsafe
         from .tunnels import make_world
+        from .vehicle_setup import read_parm, sim_params_file
         from .vehicles import DEFAULT_VEHICLE, load_vehicle
 
         host, port = L.parse_address(listen)
@@ -97,10 +109,16 @@ class MavlinkVehicle:
         p.allow_unsigned_ids = list(allow_unsigned_ids)
         p.firmware = getattr(SimFirmware, firmware)
         p.state_file = str(state_file) if state_file else ""
+        p.param_list_skip_every = param_list_skip_every
         p.hold_p_W = np.asarray(self.initial.p_W, dtype=float)
         p.hold_yaw_rad = self.yaw
         p.ground_z_m = floor if scene is not None else float(self.initial.p_W[2]) - 0.3
+        table = read_parm(params_file or sim_params_file())
         self.core = MavlinkSimVehicle(p, self.vp, key, self.sim, seed)
+        # The script's parameters say what this vehicle does (where the table has them at all).
+        own = {"DPC_TIMEOUT_MS": timeout_ms, "DPC_FS_ACT": 0 if failsafe == FS_LAND else 1, "DPC_ACK": ack_every,
+               "DPC_BOOT": self.core.session}
+        self.core.set_parameters([(n, float(own.get(n, v))) for n, v in table])
         self.address = (host, self.core.local_port)
         self._stop = threading.Event()
 
@@ -145,6 +163,11 @@ class MavlinkVehicle:
     def set_transmit_enabled(self, on: bool) -> None:
         self.core.set_transmit_enabled(on)
 
+    @property
+    def parameters(self) -> dict[str, tuple[float, int]]:
+        """The parameter table served now: name → (value, MAV_PARAM_TYPE)."""
+        return {n: (v, t) for n, v, t in self.core.parameters}
+
     # -- the run ---------------------------------------------------------------------------
     def run(self, duration_s: float = math.inf) -> dict:
         """Runs until duration_s (vehicle boot time) or stop(); returns the vehicle's record."""
@@ -169,6 +192,7 @@ class MavlinkVehicle:
                 "rejected_signature": r["rejected_signature"], "rejected_unsigned": r["rejected_unsigned"],
                 "malformed": r["malformed"], "truncated": r["truncated"], "unknown": r["unknown"],
                 "odometry_in": r["odometry_in"], "scans_sent": r["scans_sent"], "realtime": r["realtime"],
+                "signing": r["signing"], "setup_signing": r["setup_signing"], "param_sets": r["param_sets"],
                 "events": [(round(t, 4), text) for t, text in self.core.events]}
 
     def stop(self, *_a) -> None:
@@ -176,9 +200,17 @@ class MavlinkVehicle:
 
 
 def main(argv: Optional[list[str]] = None) -> int:
+    from .limits import ArgumentParser, one_line
     from .tunnels import tunnel_names
 
-    ap = argparse.ArgumentParser(prog="python -m dapcf.vehicle", description=__doc__.split("\n\n")[0])
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in ("check", "provision-key"):
+        from . import vehicle_setup
+
+        return (vehicle_setup.main_check if argv[0] == "check" else vehicle_setup.main_provision)(argv[1:])
+    ap = ArgumentParser(prog="python -m dapcf.vehicle", description=__doc__.split("\n\n")[0],
+                        epilog="subcommands: check --connect URL [--json] | provision-key --connect URL "
+                               "--key FILE --trusted (python -m dapcf.vehicle check --help)")
     ap.add_argument("--listen", default="udp:127.0.0.1:14560", help="udp:127.0.0.1:PORT (loopback only)")
     where = ap.add_mutually_exclusive_group()
     where.add_argument("--tunnel", choices=tunnel_names(), default="straight")
@@ -199,11 +231,23 @@ def main(argv: Optional[list[str]] = None) -> int:
                     help="lua: ArduPilot + dapcf_rotor.lua (rotor commands); stock: stock ArduPilot "
                          "(SET_ATTITUDE_TARGET body rates + thrust, its own rate loop)")
     ap.add_argument("--imu-rate", type=float, default=500.0, help="HIGHRES_IMU rate [Hz] (≤ 1000)")
+    ap.add_argument("--params", metavar="FILE", help="the parameter table it serves, ArduPilot's .parm format "
+                    "(default configs/ardupilot/sim_vehicle.parm: a correctly set-up vehicle)")
     ap.add_argument("--duration", type=float, default=math.inf, help="exit after this many seconds")
     ap.add_argument("--json", action="store_true", help="print the vehicle record as one JSON object at exit")
     args = ap.parse_args(argv)
     try:
-        key = L.resolve_key(args.key, args.insecure)
+        from .vehicle_setup import read_parm
+
+        try:
+            key = L.resolve_key(args.key, args.insecure)
+        except ValueError as e:
+            raise ValueError(f"--key: {e}") from None
+        if args.params:
+            try:
+                read_parm(args.params)
+            except ValueError as e:
+                raise ValueError(f"--params: {e}") from None
         if not 1.0 <= args.timeout_ms <= 10000.0:
             raise ValueError("--timeout-ms must be in [1, 10000]")
         if not 1.0 <= args.imu_rate <= 1000.0:
@@ -211,9 +255,10 @@ def main(argv: Optional[list[str]] = None) -> int:
         v = MavlinkVehicle(args.listen, key, tunnel=args.tunnel, tunnel_file=args.tunnel_file, scene=args.scene,
                            seed=args.seed,
                            vehicle_file=args.vehicle, timeout_ms=args.timeout_ms, failsafe=args.failsafe,
-                           imu_rate_hz=args.imu_rate, firmware=args.firmware, state_file=args.state)
+                           imu_rate_hz=args.imu_rate, firmware=args.firmware, state_file=args.state,
+                           params_file=args.params)
     except (ValueError, FileNotFoundError, OSError) as e:  # ConfigError is a ValueError
-        print(f"dapcf.vehicle: {e}", file=sys.stderr)
+        print(one_line(f"dapcf.vehicle: {e}"), file=sys.stderr)
         return 2
     signal.signal(signal.SIGTERM, v.stop)
     signal.signal(signal.SIGINT, v.stop)
