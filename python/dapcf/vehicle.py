@@ -24,7 +24,9 @@ Parameters and signing set-up as ArduPilot serves them (PARAM_REQUEST_LIST / _RE
 SETUP_SIGNING; mavlink_sim_vehicle.hpp): the table of ``--params FILE`` (ArduPilot's .parm format,
 default ``configs/ardupilot/sim_vehicle.parm``, a correctly set-up vehicle) with DPC_TIMEOUT_MS,
 DPC_FS_ACT, DPC_ACK and DPC_BOOT replaced by what this vehicle does. ``--insecure`` starts it
-without a key, as a new flight controller; SETUP_SIGNING then installs one.
+without a key, as a new flight controller; SETUP_SIGNING then installs one. ``--usb`` makes the
+link ArduPilot's USB port (channel 0): unsigned frames accepted whatever the key, no rotor
+commands.
 
 Subcommands for a real flight controller (or this one), :mod:`dapcf.vehicle_setup`:
 ``python -m dapcf.vehicle check --connect URL [--json]`` checks its parameters against
@@ -72,7 +74,7 @@ class MavlinkVehicle:
     def __init__(self, listen: str, key: Optional[bytes], tunnel: str = "straight", tunnel_file=None, scene=None, seed: int = 0,
                  vehicle_file=None, timeout_ms: float = 50.0, failsafe: str = FS_LAND, imu_rate_hz: float = 500.0,
                  ack_every: int = 1, allow_unsigned_ids=(), firmware: str = "lua", state_file=None,
-                 params_file=None, param_list_skip_every: int = 0):
+                 params_file=None, param_list_skip_every: int = 0, usb: bool = False):
         from ._core import MavlinkSimVehicle, MavlinkSimVehicleParams, SimFirmware, SimulatedVehicle, \
             SimulatedVehicleParams, VehicleFailsafe
         from .tunnels import make_world
@@ -110,6 +112,7 @@ class MavlinkVehicle:
         p.firmware = getattr(SimFirmware, firmware)
         p.state_file = str(state_file) if state_file else ""
         p.param_list_skip_every = param_list_skip_every
+        p.usb_channel = usb
         p.hold_p_W = np.asarray(self.initial.p_W, dtype=float)
         p.hold_yaw_rad = self.yaw
         p.ground_z_m = floor if scene is not None else float(self.initial.p_W[2]) - 0.3
@@ -231,6 +234,8 @@ def main(argv: Optional[list[str]] = None) -> int:
                     help="lua: ArduPilot + dapcf_rotor.lua (rotor commands); stock: stock ArduPilot "
                          "(SET_ATTITUDE_TARGET body rates + thrust, its own rate loop)")
     ap.add_argument("--imu-rate", type=float, default=500.0, help="HIGHRES_IMU rate [Hz] (≤ 1000)")
+    ap.add_argument("--usb", action="store_true", help="serve as ArduPilot's USB port (channel 0): unsigned frames "
+                    "accepted whatever the key (SETUP_SIGNING too), rotor commands refused as the script does")
     ap.add_argument("--params", metavar="FILE", help="the parameter table it serves, ArduPilot's .parm format "
                     "(default configs/ardupilot/sim_vehicle.parm: a correctly set-up vehicle)")
     ap.add_argument("--duration", type=float, default=math.inf, help="exit after this many seconds")
@@ -256,7 +261,7 @@ def main(argv: Optional[list[str]] = None) -> int:
                            seed=args.seed,
                            vehicle_file=args.vehicle, timeout_ms=args.timeout_ms, failsafe=args.failsafe,
                            imu_rate_hz=args.imu_rate, firmware=args.firmware, state_file=args.state,
-                           params_file=args.params)
+                           params_file=args.params, usb=args.usb)
     except (ValueError, FileNotFoundError, OSError) as e:  # ConfigError is a ValueError
         print(one_line(f"dapcf.vehicle: {e}"), file=sys.stderr)
         return 2

@@ -332,6 +332,17 @@ class FcClient:
                         out.retried += len(out.indices) - before
         return out
 
+    def read_names(self, out: ParamRead, names, quiet_s: float = 0.5) -> None:
+        """PARAM_REQUEST_READ by name for each of names (one round), into out."""
+        mav = self.ep.mav
+        for n in names:
+            self.send(mav.param_request_read_encode(self.target[0], self.target[1], n.encode(), -1))
+        t_end = time.monotonic() + quiet_s
+        while time.monotonic() < t_end and not set(names) <= set(out.values):
+            for m in self.receive(0.05):
+                if m.get_type() == "PARAM_VALUE":
+                    self._note(out, m)
+
     def _note(self, out: ParamRead, m) -> None:
         name = _param_id(m)
         if not name:
@@ -388,6 +399,11 @@ def check(url: str, key: Optional[bytes], requirements=None, timeout_s: float = 
     fc = FcClient(url, key)
     try:
         read = fc.read_all(timeout_s=timeout_s)
+        complete = read.count is not None and len(read.indices) >= read.count
+        if not complete:  # the list stayed incomplete: ask for the required ones by name
+            wanted = sorted({n for r in reqs for n in r.names} - set(read.values))
+            if wanted:
+                fc.read_names(read, wanted)
     finally:
         fc.close()
     rows = evaluate(reqs, read.values)
@@ -406,7 +422,7 @@ def check(url: str, key: Optional[bytes], requirements=None, timeout_s: float = 
     ok = all(r["status"] == "ok" for r in rows) and (signing is None or signing["status"] == "ok")
     counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
     return {"ok": ok, "connect": url, "parameters_read": len(read.values), "param_count": read.count,
-            "retried": read.retried, "counts": counts, "signing": signing, "requirements": rows}
+            "list_complete": complete, "retried": read.retried, "counts": counts, "signing": signing, "requirements": rows}
 
 
 def provision_key(url: str, key: bytes, current_key: Optional[bytes] = None, timeout_s: float = 3.0) -> dict:

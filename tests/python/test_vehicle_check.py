@@ -252,6 +252,10 @@ def test_parameter_read_by_name_and_by_index(running, key_file):
         fc.send(fc.ep.mav.param_request_read_encode(1, 1, b"", len(table)))
         fc.send(fc.ep.mav.param_request_read_encode(7, 1, b"SERIAL1_BAUD", -1))
         assert _values(fc, 0.5) == []
+        # What check asks for by name when a list stays incomplete.
+        got = S.ParamRead()
+        fc.read_names(got, ["SCR_ENABLE", "DPC_BOOT", "NO_SUCH_PARAM"])
+        assert got.values == {"SCR_ENABLE": 1.0, "DPC_BOOT": float(r.v.session)} and got.indices == set()
     finally:
         fc.close()
 
@@ -338,6 +342,7 @@ def test_check_fetches_the_values_a_lossy_link_dropped(running, key_file, capsys
     rc, rep = run_check(capsys, r.url, "--key", str(key_file))
     n = len(sim_table())
     assert rc == 0 and rep["parameters_read"] == n and rep["retried"] == (n + 1) // 7  # indices 6, 13, ...
+    assert rep["list_complete"]
 
 
 def test_check_reports_a_flight_controller_that_does_not_sign(running, key_file, capsys):
@@ -460,6 +465,31 @@ def test_provision_key_over_a_signed_link_needs_the_current_key(running, key_fil
     capsys.readouterr()
     rc, rep = run_check(capsys, r.url, "--key", str(new))
     assert rc == 0
+
+
+def test_on_the_usb_port_an_unsigned_setup_signing_rekeys_and_commands_are_refused(running, key_file, tmp_path,
+                                                                                   capsys):
+    from dapcf.vehicles import load_vehicle
+
+    r = running(L.load_key(key_file), usb=True)
+    # ArduPilot accepts unsigned frames on channel 0 whatever the key: the check answers unsigned.
+    rc, rep = run_check(capsys, r.url, "--insecure")
+    assert rc == 0
+    new = tmp_path / "new.key"
+    L.write_key(new)
+    rc = V.main(["provision-key", "--connect", r.url, "--key", str(new), "--trusted", "--json"])
+    rep = json.loads(capsys.readouterr().out)
+    assert rc == 0 and rep["unsigned_still_answered"] is True
+    rc, rep = run_check(capsys, r.url, "--key", str(new))
+    assert rc == 0 and rep["signing"]["status"] == "ok"
+    # The script refuses rotor commands from USB, signed ones too.
+    vp = load_vehicle()
+    with L.VehicleLink(r.url, L.load_key(new), vp) as lk:
+        for _ in range(10):
+            lk.send_command_now(np.full(4, vp.hover_thrust_per_rotor_N()))
+            time.sleep(0.005)
+        time.sleep(0.05)
+    assert r.v.commands_accepted == 0 and r.v.counters["commands_rejected"] >= 10 and r.v.mode == "hold"
 
 
 # --- bad input -----------------------------------------------------------------------------------

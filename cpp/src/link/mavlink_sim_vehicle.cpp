@@ -322,6 +322,7 @@ struct MavlinkSimVehicle::Impl {
     e.sysid = link::kVehicleSysid;
     e.compid = link::kVehicleCompid;
     e.unsigned_ids = p.allow_unsigned_ids;
+    e.accept_unsigned = p.usb_channel;  // ArduPilot's accept_unsigned_callback on channel 0
     return e;
   }
 
@@ -641,7 +642,7 @@ struct MavlinkSimVehicle::Impl {
   // a sequence newer than the last (mod 2^24), or a new one, which takes over.
   void command(const mavlink_set_actuator_control_target_t& x, std::uint8_t sysid, std::uint8_t compid,
                const wire::Address& from, std::int64_t now) {
-    bool ok = wellFormed(x, sysid, compid);
+    bool ok = wellFormed(x, sysid, compid) && !p.usb_channel;  // the script refuses channel 0
     const bool this_boot = ok && x.controls[6] == static_cast<float>(session);
     const auto seq = ok ? static_cast<std::uint32_t>(x.controls[4]) : 0u;
     const auto csession = ok ? static_cast<std::uint32_t>(x.controls[7]) : 0u;

@@ -43,8 +43,10 @@
 //    frames must then be signed with it, outgoing ones are. The signing timestamp starts one
 //    minute past the message's initial_timestamp (load_signing_key). An all-zero key with
 //    initial_timestamp 0 turns signing off. Like every message it passes the signature check
-//    first: once a key is set, only a SETUP_SIGNING signed with it is accepted (this link is a
-//    telemetry port, not ArduPilot's USB channel 0, which accepts unsigned frames always).
+//    first: once a key is set, only a SETUP_SIGNING signed with it is accepted on a telemetry
+//    port. With usb_channel the link is ArduPilot's USB port (channel 0), whose
+//    accept_unsigned_callback takes unsigned frames whatever the key, and where the script
+//    refuses rotor commands (DPC_BENCH unset).
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -146,6 +148,10 @@ struct MavlinkSimVehicleParams {
   // Tests of a lossy link: every Nth PARAM_VALUE of a parameter list is not sent (0 = none), as
   // a radio drops them; a reader must fetch those by PARAM_REQUEST_READ.
   int param_list_skip_every = 0;
+  // The link is ArduPilot's USB port (MAVLink channel 0) instead of a telemetry UART: unsigned
+  // frames are accepted whatever the key (GCS_Signing.cpp), and rotor commands are refused (the
+  // script never takes commands from channel 0 unless DPC_BENCH allows it).
+  bool usb_channel = false;
   // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
   template <class V>
   static void describe(V& v) {
@@ -172,6 +178,7 @@ struct MavlinkSimVehicleParams {
     v.field("realtime_priority", &MavlinkSimVehicleParams::realtime_priority, "SCHED_FIFO priority of both threads where permitted (a flight controller's loop runs above everything on its board); 0 = default scheduler.");
     v.field("state_file", &MavlinkSimVehicleParams::state_file, "boot counter file (DPC_BOOT of the script): each start adds one and uses it as its session; empty = a random session per start");
     v.field("param_list_skip_every", &MavlinkSimVehicleParams::param_list_skip_every, "tests of a lossy link: every Nth PARAM_VALUE of a parameter list is not sent (0 = none)");
+    v.field("usb_channel", &MavlinkSimVehicleParams::usb_channel, "the link is ArduPilot's USB port (channel 0): unsigned frames accepted whatever the key, rotor commands refused by the script");
   }
   void validate() const;
 };
