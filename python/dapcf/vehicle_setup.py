@@ -16,7 +16,6 @@ simulated vehicle's C++ parameter server it is tested against.
 """
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import re
