@@ -31,6 +31,9 @@ from .limits import ConfigError
 GCS_SYSID, GCS_COMPID = 255, 190        # a ground station (MAV_COMP_ID_MISSIONPLANNER)
 PARAM_NAME_RE = re.compile(r"^[A-Z0-9_]{1,16}$")
 STATUSES = ("ok", "wrong", "missing")
+# PARAM_REQUEST_READs in flight at once: ArduPilot queues at most 20 (GCS_Param.cpp's
+# param_requests) and drops the rest.
+REQUEST_BATCH = 10
 
 
 def _config_dir() -> Path:
@@ -320,27 +323,32 @@ class FcClient:
             missing = sorted(set(range(out.count)) - out.indices) if out.count else []
             if not missing:
                 break
-            for i in missing:
-                self.send(mav.param_request_read_encode(self.target[0], self.target[1], b"", i))
-            t_round = time.monotonic() + quiet_s
-            while time.monotonic() < t_round and (set(range(out.count)) - out.indices):
-                for m in self.receive(0.05):
-                    if m.get_type() == "PARAM_VALUE":
-                        before = len(out.indices)
-                        self._note(out, m)
-                        out.retried += len(out.indices) - before
+            for k in range(0, len(missing), REQUEST_BATCH):
+                batch = set(missing[k:k + REQUEST_BATCH])
+                for i in sorted(batch):
+                    self.send(mav.param_request_read_encode(self.target[0], self.target[1], b"", i))
+                t_batch = time.monotonic() + quiet_s
+                while time.monotonic() < t_batch and batch - out.indices:
+                    for m in self.receive(0.05):
+                        if m.get_type() == "PARAM_VALUE":
+                            before = len(out.indices)
+                            self._note(out, m)
+                            out.retried += len(out.indices) - before
         return out
 
     def read_names(self, out: ParamRead, names, quiet_s: float = 0.5) -> None:
         """PARAM_REQUEST_READ by name for each of names (one round), into out."""
         mav = self.ep.mav
-        for n in names:
-            self.send(mav.param_request_read_encode(self.target[0], self.target[1], n.encode(), -1))
-        t_end = time.monotonic() + quiet_s
-        while time.monotonic() < t_end and not set(names) <= set(out.values):
-            for m in self.receive(0.05):
-                if m.get_type() == "PARAM_VALUE":
-                    self._note(out, m)
+        names = list(names)
+        for k in range(0, len(names), REQUEST_BATCH):
+            batch = names[k:k + REQUEST_BATCH]
+            for n in batch:
+                self.send(mav.param_request_read_encode(self.target[0], self.target[1], n.encode(), -1))
+            t_end = time.monotonic() + quiet_s
+            while time.monotonic() < t_end and not set(batch) <= set(out.values):
+                for m in self.receive(0.05):
+                    if m.get_type() == "PARAM_VALUE":
+                        self._note(out, m)
 
     def _note(self, out: ParamRead, m) -> None:
         name = _param_id(m)

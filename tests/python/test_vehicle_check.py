@@ -338,10 +338,11 @@ def test_check_names_a_missing_parameter(running, key_file, tmp_path, capsys):
 
 
 def test_check_fetches_the_values_a_lossy_link_dropped(running, key_file, capsys):
-    r = running(L.load_key(key_file), param_list_skip_every=7)
+    r = running(L.load_key(key_file), param_list_skip_every=3)
     rc, rep = run_check(capsys, r.url, "--key", str(key_file))
     n = len(sim_table())
-    assert rc == 0 and rep["parameters_read"] == n and rep["retried"] == (n + 1) // 7  # indices 6, 13, ...
+    assert (n + 1) // 3 > S.REQUEST_BATCH  # more than one batch of PARAM_REQUEST_READ
+    assert rc == 0 and rep["parameters_read"] == n and rep["retried"] == (n + 1) // 3  # indices 2, 5, ...
     assert rep["list_complete"]
 
 
