@@ -214,6 +214,8 @@ DAPCF_BINDING(85, link) {
             if (fb.has_scan) {
               const LidarScan& sc = v.lastScan();
               d["scan"] = py::make_tuple(sc.t_s, Eigen::Matrix3Xd(sc.points_B.leftCols(sc.count)));
+              d["scan_point_t_s"] = Eigen::VectorXd(sc.point_t_s.head(sc.count));
+              d["scan_origin_B"] = sc.origin_B;
             } else {
               d["scan"] = py::none();
             }
@@ -296,6 +298,10 @@ DAPCF_BINDING(85, link) {
   py::enum_<LinkCommandMode>(m, "LinkCommandMode")
       .value("rotor", LinkCommandMode::kRotor)
       .value("attitude", LinkCommandMode::kAttitude);
+  py::enum_<LidarInput>(m, "LidarInput")
+      .value("datagram", LidarInput::kDatagram)
+      .value("livox_sdk2", LidarInput::kLivoxSdk2);
+  bindParams<LivoxSdk2Params>(m, "LivoxSdk2Params", "Livox SDK2 input: the Mid-360's mount and frame assembly");
   bindParams<CompanionLinkParams>(m, "CompanionLinkParams");
 
   py::class_<CompanionLink>(m, "CompanionLink",
@@ -337,6 +343,27 @@ DAPCF_BINDING(85, link) {
         d["acks"] = s.acks;
         d["scans_rx"] = s.scans_rx;
         d["scans_rejected"] = s.scans_rejected;
+        d["lidar_foreign"] = s.lidar_foreign;
+        const LivoxSdk2Stats& x = s.livox;
+        py::dict lv;
+        lv["packets"] = x.packets;
+        lv["accepted"] = x.accepted;
+        lv["truncated"] = x.truncated;
+        lv["bad_length"] = x.bad_length;
+        lv["bad_header"] = x.bad_header;
+        lv["bad_crc"] = x.bad_crc;
+        lv["imu"] = x.imu;
+        lv["unsupported"] = x.unsupported;
+        lv["out_of_order"] = x.out_of_order;
+        lv["lost_packets"] = x.lost_packets;
+        lv["no_return"] = x.no_return;
+        lv["points"] = x.points;
+        lv["points_dropped"] = x.points_dropped;
+        lv["frames"] = x.frames;
+        lv["frames_dropped"] = x.frames_dropped;
+        lv["clock_resets"] = x.clock_resets;
+        lv["clock_offset_s"] = std::isfinite(x.clock_offset_s) ? py::object(py::float_(x.clock_offset_s)) : py::none();
+        d["livox"] = lv;
         d["max_gap_s"] = s.max_gap_s;
         d["last_telemetry_mono_s"] = s.last_telemetry_mono_s;
         d["link_lost"] = s.link_lost;
@@ -353,6 +380,9 @@ DAPCF_BINDING(85, link) {
   // ---- vehicle side --------------------------------------------------------------------------
   py::enum_<VehicleFailsafe>(m, "VehicleFailsafe").value("land", VehicleFailsafe::kLand).value("cut", VehicleFailsafe::kCut);
   py::enum_<SimFirmware>(m, "SimFirmware").value("lua", SimFirmware::kLuaScript).value("stock", SimFirmware::kStock);
+  py::enum_<SimLidarFormat>(m, "SimLidarFormat")
+      .value("datagram", SimLidarFormat::kDatagram)
+      .value("livox_sdk2", SimLidarFormat::kLivoxSdk2);
   bindParams<RatePidParams>(m, "RatePidParams", "One axis of the stock rate loop (ArduPilot ATC_RAT_* units)");
   bindParams<MavlinkSimVehicleParams>(m, "MavlinkSimVehicleParams");
 
@@ -398,6 +428,7 @@ DAPCF_BINDING(85, link) {
         d["firmware"] = r.firmware == SimFirmware::kStock ? "stock" : "lua";
         d["odometry_in"] = r.odometry_in;
         d["scans_sent"] = r.scans_sent;
+        d["lidar_packets_sent"] = r.lidar_packets_sent;
         d["realtime"] = r.realtime;
         return d;
       });

@@ -453,10 +453,21 @@ CompanionLinkParams:
   attitude_rate_time_constant_s: [0.001, 1, "the FC rate loop's time constant, 1 ms to 1 s (validate())"]
   round_trip_capacity: [16, 4194304, "round trips kept, 16 to 2^22 (validate())"]
   realtime_priority: [0, 99, "the kernel's SCHED_FIFO range (validate())"]
+  lidar_host: {chars: 253, why: "a host name is at most 253 characters (RFC 1035)"}
+  lidar_port: [0, 65535, "a UDP port number (0: any free port)"]
+  lidar_source_host: {chars: 253, why: "a host name is at most 253 characters (RFC 1035)"}
+LivoxSdk2Params:
+  mount_position_B: [-5, 5, "on the body, within 5 m of its origin (validate())"]
+  mount_rpy_deg: [-360, 360, "one turn either way (validate())"]
+  frame_rate_hz: [1, 100, "the Mid-360 offers 10-25 Hz frames; 1-100 Hz (validate())"]
+  max_frame_points: [1, 1048576, "points of one frame: 1 to 2^20 (validate()); a Mid-360 frame at 10 Hz is 20 000"]
+  max_clock_drift: [0, 0.01, "0 to 1 % of clock rate difference (validate()); crystals are ~1e-4"]
+  clock_jump_s: [0.001, 3600, "1 ms to an hour of delay change before the mapping restarts (validate())"]
 MavlinkSimVehicleParams:
   host: {chars: 253, why: "a host name is at most 253 characters (RFC 1035)"}
   port: [0, 65535, "a UDP port number (0: any free port)"]
   state_file: {chars: 4096, why: "the boot counter's file path, at most Linux's PATH_MAX"}
+  livox_data_type: [1, 2, "the SDK2 Cartesian point types, 1 (32 bit) and 2 (16 bit) (validate())"]
   command_timeout_s: [0.001, 10, "DPC_TIMEOUT_MS of the script, 1 ms to 10 s (validate())"]
   imu_rate_hz: [1, 1000, "HIGHRES_IMU 1 Hz-1 kHz (validate()), at most the simulated IMU's rate"]
   attitude_rate_hz: [0.1, 100, "ATTITUDE 0.1-100 Hz (validate())"]

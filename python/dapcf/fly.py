@@ -40,6 +40,7 @@ CONTROLLERS = {"mdnmpc-indi": ControllerKind.mdnmpc_indi, "mdnmpc": ControllerKi
                "se3-integral": ControllerKind.se3_integral, "pid-cascade": ControllerKind.pid_cascade}
 SOLVERS = ("rti", "ipopt")
 LINK_MODES = ("rotor", "attitude")
+LIDAR_INPUTS = ("datagram", "livox-sdk2")  # dapcf.link.LIDAR_INPUTS (not imported: it needs pymavlink)
 LOG_FORMATS = ("mcap", "ros2")
 POLICIES = {"adaptive": SpeedPolicy.adaptive, "fixed": SpeedPolicy.fixed}
 PHASES = {int(v): k for k, v in MissionPhase.__members__.items()}
@@ -82,7 +83,7 @@ def check_options(cfg: "FlightConfig", names: Optional[Mapping[str, str]] = None
     names = names or {}
     label = lambda k: names.get(k, k)  # noqa: E731
     for key, allowed in (("controller", CONTROLLERS), ("solver", SOLVERS), ("speed_policy", POLICIES),
-                         ("perception", PERCEPTION), ("link_mode", LINK_MODES)):
+                         ("perception", PERCEPTION), ("link_mode", LINK_MODES), ("lidar_input", LIDAR_INPUTS)):
         v = getattr(cfg, key)
         if v not in allowed:
             raise ConfigError(f"{label(key)}: must be one of {', '.join(allowed)}, got {limits.shown(v)}")
@@ -119,6 +120,9 @@ class FlightConfig:
     key: Optional[str] = None         # MAVLink signing key file
     insecure: bool = False            # no MAVLink signing
     link_mode: str = "rotor"          # --connect: rotor (Lua script) or attitude (stock firmware)
+    lidar_input: str = "datagram"     # --connect: our HMAC scan datagrams or a Livox Mid-360's SDK2 packets
+    lidar_listen: Optional[str] = None  # --connect: HOST:PORT of the LiDAR socket (a Mid-360: 192.168.1.50:56301)
+    lidar_source: Optional[str] = None  # --connect: accept LiDAR packets from this address only
 
     def flight_params(self) -> FlightParams:
         if self.controller not in CONTROLLERS:
@@ -242,7 +246,14 @@ def run_flight(cfg: FlightConfig, progress: bool = False, drain_period_s: float 
         params.mission = mission
         try:
             key = resolve_key(cfg.key, cfg.insecure)
-            vlink = VehicleLink(cfg.connect, key, params.vehicle, params=LinkParams(mode=cfg.link_mode))
+            # The LiDAR's mount is the one the mission describes (params.sim.lidar): a Mid-360's
+            # points arrive in its own frame.
+            lidar = params.sim.lidar
+            lp = LinkParams(mode=cfg.link_mode, lidar_input=cfg.lidar_input, lidar_listen=cfg.lidar_listen,
+                            lidar_source=cfg.lidar_source,
+                            lidar_mount_position_B=tuple(float(x) for x in lidar.mount_position_B),
+                            lidar_mount_rpy_deg=tuple(float(x) for x in lidar.mount_rpy_deg))
+            vlink = VehicleLink(cfg.connect, key, params.vehicle, params=lp)
             vlink.start()
         except (ValueError, OSError, TimeoutError) as e:
             raise ConfigError(f"connect: {e}") from None
@@ -508,6 +519,13 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
     ap.add_argument("--link-mode", choices=LINK_MODES, help="--connect: rotor (per-rotor commands to "
                     "firmware/ardupilot/dapcf_rotor.lua, default) or attitude (SET_ATTITUDE_TARGET body rates + "
                     "thrust for stock ArduPilot)")
+    ap.add_argument("--lidar-input", choices=LIDAR_INPUTS, help="--connect: datagram (our HMAC-tagged scans, "
+                    "default) or livox-sdk2 (a Livox Mid-360's SDK2 point packets, parsed in C++; the mount is "
+                    "params.sim.lidar.mount_position_B / mount_rpy_deg; docs/link.md)")
+    ap.add_argument("--lidar-listen", metavar="HOST:PORT", help="--connect: the LiDAR socket (default: the "
+                    "MAVLink host, any port, announced to the vehicle); a Mid-360 sends to 192.168.1.50:56301")
+    ap.add_argument("--lidar-source", metavar="HOST", help="--connect: accept LiDAR packets from this IPv4 "
+                    "address only (the Mid-360's own, 192.168.1.1XX)")
     ap.add_argument("--json", action="store_true", help="print one JSON object with the summary")
     ap.add_argument("--print-config", action="store_true",
                     help="print the effective mission (every parameter, merged) as a mission YAML file and exit")
@@ -530,7 +548,8 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
                        ("seed", "seed"),
                        ("realisation", "realisation"), ("log", "log"), ("log_format", "log_format"),
                        ("plot", "plot"), ("realtime", "realtime"), ("connect", "connect"), ("key", "key"),
-                       ("insecure", "insecure"), ("link_mode", "link_mode")):
+                       ("insecure", "insecure"), ("link_mode", "link_mode"), ("lidar_input", "lidar_input"),
+                       ("lidar_listen", "lidar_listen"), ("lidar_source", "lidar_source")):
         v = getattr(args, name)
         if v is not None:
             setattr(cfg, attr, v)

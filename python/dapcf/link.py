@@ -42,7 +42,10 @@ speaks):
 * **LiDAR.** Not a flight-controller stream: the sensor talks to the companion directly (a
   Livox sends UDP). The simulated vehicle sends its scans as :func:`pack_scan` datagrams to the
   port the companion announces (NAMED_VALUE_INT ``DPC_LIDAR``), authenticated with an
-  HMAC-SHA256 tag under the same key.
+  HMAC-SHA256 tag under the same key; or, as an emulated Livox Mid-360, the sensor's own SDK2
+  point packets, which the companion assembles into frames with per-point times in C++
+  (``LinkParams(lidar_input="livox-sdk2")``, ``cpp/include/dapcf/link/livox_sdk2.hpp``; a real
+  Mid-360 sends them to 192.168.1.50:56301 by default, docs/link.md).
 
 Security: MAVLink 2 signing on by default with a 32-byte key from a file (:func:`load_key`).
 Signatures are checked before the replay timestamp is accepted (the C library does; pymavlink
@@ -206,6 +209,21 @@ class EndpointStats:
     unknown: int = 0          # message id not in the dialect
     tx_packets: int = 0
     tx_errors: int = 0
+
+
+LIDAR_INPUTS = ("datagram", "livox-sdk2")
+
+
+def parse_host_port(text: str, what: str) -> tuple[str, int]:
+    """``HOST:PORT`` (IPv4, any interface: a Mid-360 is on the vehicle's Ethernet) → (host, port)."""
+    host, sep, port = str(text).rpartition(":")
+    try:
+        port_n = int(port)
+    except ValueError:
+        port_n = -1
+    if not sep or not host or not 0 <= port_n < 65536:
+        raise ValueError(f"{what}: expected HOST:PORT (e.g. 192.168.1.50:56301), got {text!r}")
+    return host, port_n
 
 
 def parse_address(url: str) -> tuple[str, int]:
@@ -414,15 +432,22 @@ class LinkParams:
     allow_unsigned_telemetry: bool = False
     mode: str = "rotor"                 # "rotor" (Lua script) or "attitude" (SET_ATTITUDE_TARGET)
     attitude_rate_time_constant_s: float = 0.05  # attitude mode: the FC rate loop's time constant
+    lidar_input: str = "datagram"       # "datagram" (our HMAC scans) or "livox-sdk2" (a Mid-360's packets)
+    lidar_listen: Optional[str] = None  # HOST:PORT of the LiDAR socket (None: the MAVLink host, any port)
+    lidar_source: Optional[str] = None  # accept LiDAR packets from this IPv4 address only
+    lidar_mount_position_B: tuple = (0.0, 0.0, 0.05)  # livox-sdk2: the sensor in the body frame [m]
+    lidar_mount_rpy_deg: tuple = (0.0, 0.0, 0.0)      # livox-sdk2: its roll, pitch, yaw (z-y-x) [deg]
 
     def validate(self) -> None:
         self.to_core(("127.0.0.1", 1)).validate()
 
     def to_core(self, peer: tuple[str, int], bind_port: int = 0):
-        from ._core import CompanionLinkParams, ConfigError, LinkCommandMode
+        from ._core import CompanionLinkParams, ConfigError, LidarInput, LinkCommandMode
 
         if self.mode not in ("rotor", "attitude"):
             raise ConfigError("link.mode: must be rotor or attitude")
+        if self.lidar_input not in LIDAR_INPUTS:
+            raise ConfigError(f"lidar_input: must be one of {', '.join(LIDAR_INPUTS)}, got {self.lidar_input!r}")
         p = CompanionLinkParams()
         p.vehicle_host, p.vehicle_port = peer
         p.bind_port = bind_port
@@ -430,6 +455,14 @@ class LinkParams:
         for name in ("command_rate_hz", "telemetry_timeout_s", "timesync_rate_hz", "heartbeat_rate_hz",
                      "allow_unsigned_telemetry", "attitude_rate_time_constant_s"):
             setattr(p, name, getattr(self, name))
+        p.lidar_input = getattr(LidarInput, self.lidar_input.replace("-", "_"))
+        if self.lidar_listen:
+            p.lidar_host, p.lidar_port = parse_host_port(self.lidar_listen, "lidar_listen")
+        p.lidar_source_host = self.lidar_source or ""
+        lv = p.livox
+        lv.mount_position_B = np.asarray(self.lidar_mount_position_B, dtype=float)
+        lv.mount_rpy_deg = np.asarray(self.lidar_mount_rpy_deg, dtype=float)
+        p.livox = lv
         return p
 
 
@@ -450,7 +483,13 @@ class VehicleLink:
         self.peer = parse_address(url)
         self.key = key
         self.vehicle_params = vehicle
-        self.vehicle = ExternalVehicle(external_params or ExternalVehicleParams())
+        if external_params is None:
+            external_params = ExternalVehicleParams()
+            if self.params.lidar_input == "livox-sdk2":
+                # A Mid-360 frame at the full rate is 20 000 points (10 Hz); the mount is the sensor's.
+                external_params.max_scan_points = int(self.params.to_core(self.peer).livox.max_frame_points)
+                external_params.lidar_mount_position_B = np.asarray(self.params.lidar_mount_position_B, dtype=float)
+        self.vehicle = ExternalVehicle(external_params)
         self.core = CompanionLink(self.params.to_core(self.peer, bind_port), vehicle, key, self.vehicle)
         self.stats_records: list[dict] = []
         self._last = (time.monotonic(), self.core.stats)
@@ -530,6 +569,10 @@ class VehicleLink:
                "malformed": s["malformed"], "truncated": s["truncated"],
                "rejected_signature": s["rejected_signature"], "rejected_unsigned": s["rejected_unsigned"],
                "scans": s["scans_rx"], "realtime": s["realtime"]}
+        if self.params.lidar_input == "livox-sdk2":
+            lv = s["livox"]
+            rec["livox"] = {k: lv[k] for k in ("packets", "accepted", "bad_crc", "bad_length", "truncated", "bad_header",
+                                               "lost_packets", "out_of_order", "frames", "clock_resets")}
         self._last = (now, s)
         self.stats_records.append(rec)
         return [rec], self.core.take_events()

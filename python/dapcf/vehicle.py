@@ -14,6 +14,12 @@ position (GUIDED hold). Physics: the C++ simulator (aerodynamics, sensors, LiDAR
 stepped at 1 kHz to absolute deadlines on a C++ thread (``dapcf._core.MavlinkSimVehicle``);
 this module only sets it up and reports.
 
+LiDAR: the simulated sensor's frames go to the port the companion announces (NAMED_VALUE_INT
+DPC_LIDAR), as our HMAC-tagged datagrams (``--lidar-format datagram``, the default) or, with
+``--lidar-format livox-sdk2`` and the Mid-360 model (``--lidar-model mid360``), as the Livox SDK2
+point packets a real Mid-360 sends (the companion's ``dapcf.fly --lidar-input livox-sdk2``):
+96 equally spaced points per packet, no-return beams as (0, 0, 0), the sensor's own clock.
+
 ``--firmware stock`` is stock ArduPilot instead (the companion's ``--link-mode attitude``): no
 script, so rotor commands are ignored (counted); signed SET_ATTITUDE_TARGET body rates + thrust
 drive the FC's own rate loop (an ArduPilot-style PID per axis at 1 kHz, then the mixer); the
@@ -38,6 +44,8 @@ from . import link as L
 
 FS_LAND, FS_CUT = "land", "cut"
 FIRMWARES = ("lua", "stock")
+LIDAR_FORMATS = ("datagram", "livox-sdk2")
+LIDAR_MODELS = ("spinning16", "mid360")
 SCENE_START_HEIGHT_M = 1.0
 
 
@@ -61,9 +69,11 @@ class MavlinkVehicle:
 
     def __init__(self, listen: str, key: Optional[bytes], tunnel: str = "straight", tunnel_file=None, scene=None, seed: int = 0,
                  vehicle_file=None, timeout_ms: float = 50.0, failsafe: str = FS_LAND, imu_rate_hz: float = 500.0,
-                 ack_every: int = 1, allow_unsigned_ids=(), firmware: str = "lua", state_file=None):
-        from ._core import MavlinkSimVehicle, MavlinkSimVehicleParams, SimFirmware, SimulatedVehicle, \
-            SimulatedVehicleParams, VehicleFailsafe
+                 ack_every: int = 1, allow_unsigned_ids=(), firmware: str = "lua", state_file=None,
+                 lidar_format: str = "datagram", lidar_model: Optional[str] = None,
+                 lidar_decimation: Optional[int] = None, livox_data_type: int = 1, sim_params=None):
+        from ._core import LidarModel, MavlinkSimVehicle, MavlinkSimVehicleParams, SimFirmware, SimLidarFormat, \
+            SimulatedVehicle, SimulatedVehicleParams, VehicleFailsafe
         from .tunnels import make_world
         from .vehicles import DEFAULT_VEHICLE, load_vehicle
 
@@ -72,6 +82,13 @@ class MavlinkVehicle:
             raise ValueError(f"failsafe must be {FS_LAND} or {FS_CUT}, got {failsafe!r}")
         if firmware not in FIRMWARES:
             raise ValueError(f"firmware must be lua or stock, got {firmware!r}")
+        if lidar_format not in LIDAR_FORMATS:
+            raise ValueError(f"lidar_format must be one of {', '.join(LIDAR_FORMATS)}, got {lidar_format!r}")
+        sim_params = dict(sim_params or {})  # SimulatedVehicleParams fields, as a mission's params.sim
+        file_lidar = sim_params.get("lidar") if isinstance(sim_params.get("lidar"), dict) else {}
+        lidar_model = lidar_model or file_lidar.get("model") or ("mid360" if lidar_format == "livox-sdk2" else "spinning16")
+        if lidar_model not in LIDAR_MODELS:
+            raise ValueError(f"lidar_model must be one of {', '.join(LIDAR_MODELS)}, got {lidar_model!r}")
         self.firmware = firmware
         self.key = key
         if scene is not None:  # a scene without a tunnel: start SCENE_START_HEIGHT_M above its floor at x = y = 0
@@ -87,7 +104,17 @@ class MavlinkVehicle:
             self.initial, self.yaw = initial_state(self.world)
         self.vp = load_vehicle(vehicle_file or DEFAULT_VEHICLE)
         self.initial.thrust_N = np.full(4, float(self.vp.hover_thrust_per_rotor_N()))
-        self.sim = SimulatedVehicle(self.world, self.vp, SimulatedVehicleParams(), self.initial)
+        from . import config
+
+        sp = config.build(SimulatedVehicleParams, sim_params, path="sim")
+        lp = sp.lidar
+        lp.model = getattr(LidarModel, lidar_model)
+        if lidar_decimation is not None:
+            m = lp.mid360
+            m.decimation = int(lidar_decimation)
+            lp.mid360 = m
+        sp.lidar = lp
+        self.sim = SimulatedVehicle(self.world, self.vp, sp, self.initial)
         p = MavlinkSimVehicleParams()
         p.host, p.port = host, port
         p.command_timeout_s = timeout_ms * 1e-3
@@ -97,6 +124,8 @@ class MavlinkVehicle:
         p.allow_unsigned_ids = list(allow_unsigned_ids)
         p.firmware = getattr(SimFirmware, firmware)
         p.state_file = str(state_file) if state_file else ""
+        p.lidar_format = getattr(SimLidarFormat, lidar_format.replace("-", "_"))
+        p.livox_data_type = int(livox_data_type)
         p.hold_p_W = np.asarray(self.initial.p_W, dtype=float)
         p.hold_yaw_rad = self.yaw
         p.ground_z_m = floor if scene is not None else float(self.initial.p_W[2]) - 0.3
@@ -168,7 +197,8 @@ class MavlinkVehicle:
                 "rejected_session": r["rejected_session"],
                 "rejected_signature": r["rejected_signature"], "rejected_unsigned": r["rejected_unsigned"],
                 "malformed": r["malformed"], "truncated": r["truncated"], "unknown": r["unknown"],
-                "odometry_in": r["odometry_in"], "scans_sent": r["scans_sent"], "realtime": r["realtime"],
+                "odometry_in": r["odometry_in"], "scans_sent": r["scans_sent"],
+                "lidar_packets_sent": r["lidar_packets_sent"], "realtime": r["realtime"],
                 "events": [(round(t, 4), text) for t, text in self.core.events]}
 
     def stop(self, *_a) -> None:
@@ -199,6 +229,17 @@ def main(argv: Optional[list[str]] = None) -> int:
                     help="lua: ArduPilot + dapcf_rotor.lua (rotor commands); stock: stock ArduPilot "
                          "(SET_ATTITUDE_TARGET body rates + thrust, its own rate loop)")
     ap.add_argument("--imu-rate", type=float, default=500.0, help="HIGHRES_IMU rate [Hz] (≤ 1000)")
+    ap.add_argument("--lidar-format", choices=LIDAR_FORMATS, default="datagram",
+                    help="datagram: our HMAC-tagged scans; livox-sdk2: an emulated Livox Mid-360's SDK2 point packets "
+                         "(for dapcf.fly --lidar-input livox-sdk2)")
+    ap.add_argument("--lidar-model", choices=LIDAR_MODELS, help="simulated LiDAR (default spinning16; mid360 with "
+                    "--lidar-format livox-sdk2, which needs it)")
+    ap.add_argument("--lidar-decimation", type=int, metavar="K",
+                    help="Mid-360: keep every K-th fired point (default 1: the real 200 000 points/s)")
+    ap.add_argument("--sim-params", metavar="FILE", help="YAML of the simulated vehicle's fields, as a mission's "
+                    "params.sim (e.g. lidar: {model: mid360, mount_rpy_deg: [0, 20, 0]}); the options above override it")
+    ap.add_argument("--livox-data-type", type=int, choices=(1, 2), default=1,
+                    help="livox-sdk2 point format: 1 Cartesian 32 bit (mm), 2 Cartesian 16 bit (cm)")
     ap.add_argument("--duration", type=float, default=math.inf, help="exit after this many seconds")
     ap.add_argument("--json", action="store_true", help="print the vehicle record as one JSON object at exit")
     args = ap.parse_args(argv)
@@ -208,10 +249,20 @@ def main(argv: Optional[list[str]] = None) -> int:
             raise ValueError("--timeout-ms must be in [1, 10000]")
         if not 1.0 <= args.imu_rate <= 1000.0:
             raise ValueError("--imu-rate must be in [1, 1000]")
+        if args.lidar_decimation is not None and not 1 <= args.lidar_decimation <= 100000:
+            raise ValueError("--lidar-decimation must be in [1, 100000]")
+        sim_params = None
+        if args.sim_params:
+            from . import config
+
+            sim_params = config.load_yaml(args.sim_params)
         v = MavlinkVehicle(args.listen, key, tunnel=args.tunnel, tunnel_file=args.tunnel_file, scene=args.scene,
                            seed=args.seed,
                            vehicle_file=args.vehicle, timeout_ms=args.timeout_ms, failsafe=args.failsafe,
-                           imu_rate_hz=args.imu_rate, firmware=args.firmware, state_file=args.state)
+                           imu_rate_hz=args.imu_rate, firmware=args.firmware, state_file=args.state,
+                           lidar_format=args.lidar_format, lidar_model=args.lidar_model,
+                           lidar_decimation=args.lidar_decimation, livox_data_type=args.livox_data_type,
+                           sim_params=sim_params)
     except (ValueError, FileNotFoundError, OSError) as e:  # ConfigError is a ValueError
         print(f"dapcf.vehicle: {e}", file=sys.stderr)
         return 2
@@ -219,7 +270,8 @@ def main(argv: Optional[list[str]] = None) -> int:
     signal.signal(signal.SIGINT, v.stop)
     print(f"dapcf.vehicle: listening on {v.address[0]}:{v.address[1]} "
           f"({'signed' if key else 'UNSIGNED'}), {args.firmware} firmware, "
-          f"{'scene ' + args.scene if args.scene else 'tunnel ' + (args.tunnel_file or args.tunnel)}",
+          f"{'scene ' + args.scene if args.scene else 'tunnel ' + (args.tunnel_file or args.tunnel)}"
+          f"{', LiDAR as Livox SDK2 packets' if args.lidar_format == 'livox-sdk2' else ''}",
           file=sys.stderr, flush=True)
     rec = v.run(args.duration)
     if args.json:

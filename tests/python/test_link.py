@@ -341,6 +341,62 @@ def test_link_delivers_telemetry_and_commands(sim_vehicle, key_file):
         assert 7.0 < fb["imu"][1][2] < 12.5
 
 
+def test_emulated_mid360_packets_arrive_as_frames_with_their_point_times(key_file):
+    """The vehicle's simulated Mid-360 as Livox SDK2 packets (every 10th point, 2000 per 10 Hz
+    frame, 21 packets): the companion's C++ parser refuses none, assembles whole frames whose
+    points carry their own times over the 0.1 s sweep, in the body frame: put into the world
+    by the vehicle's true pose they lie on the tunnel's surfaces (a flipped axis moves them off
+    by > 10×; the mount's own signs are the gtest's, livox_sdk2_test.cpp)."""
+    from dapcf.vehicles import load_vehicle
+
+    gen = _vehicle_in_thread(key_file, lidar_format="livox-sdk2", lidar_decimation=10)
+    v, port, _ = next(gen)
+    try:
+        vp = load_vehicle()
+        lp = L.LinkParams(lidar_input="livox-sdk2")
+        with L.VehicleLink(f"udp:127.0.0.1:{port}", L.load_key(key_file), vp, params=lp) as lk:
+            ev = lk.vehicle
+            ev.step(0.0)
+            e0 = ev.stats.epoch_monotonic_s
+            scan = None
+            t_end = time.monotonic() + 5.0
+            while time.monotonic() < t_end and (scan is None or lk.stats["livox"]["frames"] < 8):
+                time.sleep(0.02)
+                fb = ev.step(time.monotonic() - e0)
+                if fb["scan"] is not None:
+                    scan, times, truth = fb["scan"], np.asarray(fb["scan_point_t_s"]), v.state
+            lv = lk.stats["livox"]
+    finally:
+        next(gen, None)
+    assert lv["frames"] >= 8, lv
+    assert lv["accepted"] >= 20 * lv["frames"]
+    for k in ("truncated", "bad_length", "bad_header", "bad_crc", "imu", "unsupported", "out_of_order",
+              "lost_packets", "clock_resets"):
+        assert lv[k] == 0, (k, lv)
+    assert scan is not None
+    t_s, pts = scan
+    pts = np.asarray(pts)
+    assert pts.shape[1] > 1000 and len(times) == pts.shape[1]
+    # Each point at its own time over the sweep, the frame stamped at its last slot.
+    assert 0.09 < times.max() - times.min() < 0.1 and times.max() <= t_s + 1e-9
+    assert np.all(np.diff(times) > 0)
+    # The vehicle hovers: its pose at the end of the frame holds for the whole frame (to mm).
+    R = L._rotation(np.asarray(truth.q_WB))
+    p_W = np.asarray(truth.p_W)[:, None] + R @ pts
+
+    def off_surface(shift_B=np.zeros(3), flip=np.ones(3)) -> float:
+        q = np.asarray(truth.p_W)[:, None] + R @ (pts * flip[:, None] + shift_B[:, None])
+        return float(np.median(np.abs([v.world.signed_distance(q[:, i]) for i in range(0, q.shape[1], 4)])))
+
+    good = off_surface()
+    wrong = {"z flipped": off_surface(flip=np.array([1.0, 1.0, -1.0])),
+             "x flipped": off_surface(flip=np.array([-1.0, 1.0, 1.0]))}
+    print(f"median distance to the surfaces {good:.4f} m; wrong: {wrong}")
+    assert good < 0.02, good
+    for what, d in wrong.items():
+        assert d > 5.0 * good, (what, d, good)
+
+
 def test_attacker_without_key_does_not_change_the_motor_output(sim_vehicle, key_file):
     from dapcf.vehicles import load_vehicle
 
@@ -661,6 +717,29 @@ def test_cli_firmware_and_link_mode_options():
     assert parse_args(["--connect", "udp:127.0.0.1:1", "--link-mode", "attitude"])[1].link_mode == "attitude"
 
 
+def test_cli_lidar_input_options(key_file):
+    """Bad LiDAR options: one line naming the option or field, exit status 2."""
+    env = dict(os.environ)
+    for cmd, what in ((["dapcf.vehicle", "--lidar-format", "livox-sdk2", "--lidar-model", "spinning16", "--key",
+                        str(key_file), "--listen", f"udp:127.0.0.1:{free_port()}"], "lidar_format"),
+                      (["dapcf.vehicle", "--lidar-decimation", "0", "--key", str(key_file)], "--lidar-decimation"),
+                      (["dapcf.fly", "--tunnel", "straight", "--connect", f"udp:127.0.0.1:{free_port()}", "--key",
+                        str(key_file), "--lidar-input", "livox-sdk2", "--lidar-listen", "192.168.1.50"], "lidar_listen"),
+                      (["dapcf.fly", "--tunnel", "straight", "--connect", f"udp:127.0.0.1:{free_port()}", "--key",
+                        str(key_file), "--lidar-input", "livox-sdk2", "--lidar-source", "sensor"], "lidar_source_host")):
+        r = subprocess.run([sys.executable, "-m", *cmd], capture_output=True, text=True, env=env, timeout=60)
+        assert r.returncode == 2 and what in r.stderr and len(r.stderr.strip().splitlines()) == 1, (cmd, r.stderr)
+    from dapcf.fly import parse_args
+
+    cfg = parse_args(["--connect", "udp:127.0.0.1:1", "--lidar-input", "livox-sdk2", "--lidar-listen",
+                      "192.168.1.50:56301"])[1]
+    assert (cfg.lidar_input, cfg.lidar_listen) == ("livox-sdk2", "192.168.1.50:56301")
+    core = L.LinkParams(lidar_input="livox-sdk2", lidar_listen="192.168.1.50:56301",
+                        lidar_mount_rpy_deg=(0.0, 0.0, 90.0)).to_core(("127.0.0.1", 14560))
+    assert (core.lidar_host, core.lidar_port) == ("192.168.1.50", 56301)
+    assert np.allclose(core.livox.mount_rpy_deg, [0.0, 0.0, 90.0])
+
+
 def eventually(cond, timeout_s: float = 1.0) -> bool:
     t_end = time.monotonic() + timeout_s
     while time.monotonic() < t_end:
@@ -777,20 +856,23 @@ def _realtime_scheduling_permitted() -> bool:
     return subprocess.run([sys.executable, "-c", code], capture_output=True).returncode == 0
 
 
-def _tunnel_flight_over_link(key_file, tmp_path, firmware: str, link_mode: str) -> list:
-    """One real-time straight-tunnel flight over the signed link; the list of what went wrong."""
+def _tunnel_flight_over_link(key_file, tmp_path, firmware: str, link_mode: str, vehicle_args=(), fly_args=(),
+                             check_log=None) -> list:
+    """One real-time straight-tunnel flight over the signed link; the list of what went wrong
+    (check_log(log_path) adds its own)."""
     tmp_path.mkdir(parents=True, exist_ok=True)
     port = free_port()
     env = dict(os.environ)
     veh = subprocess.Popen([sys.executable, "-m", "dapcf.vehicle", "--listen", f"udp:127.0.0.1:{port}", "--key",
-                            str(key_file), "--tunnel", "straight", "--duration", "55", "--json", "--firmware", firmware],
+                            str(key_file), "--tunnel", "straight", "--duration", "55", "--json", "--firmware", firmware,
+                            *vehicle_args],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
     try:
         time.sleep(1.5)
         log = tmp_path / "flight.mcap"
         fly = subprocess.run([sys.executable, "-m", "dapcf.fly", "--tunnel", "straight", "--connect",
                               f"udp:127.0.0.1:{port}", "--key", str(key_file), "--json", "--link-mode", link_mode,
-                              "--log", str(log)], capture_output=True, text=True, env=env, timeout=58)
+                              "--log", str(log), *fly_args], capture_output=True, text=True, env=env, timeout=58)
     finally:
         veh.terminate()
         vout, _ = veh.communicate(timeout=10)
@@ -815,6 +897,8 @@ def _tunnel_flight_over_link(key_file, tmp_path, firmware: str, link_mode: str) 
     timeouts = [t for t, s in record["events"] if "command timeout" in s]
     if len(timeouts) > 1:
         problems.append(f"vehicle failsafe during the flight: {record['events']}")
+    if check_log is not None:
+        problems += check_log(log, record)
     return problems
 
 
@@ -848,6 +932,40 @@ def test_end_to_end_tunnel_flight_over_mavlink(key_file, tmp_path, firmware, lin
     one of the two must pass every check."""
     _passes_once_in_two(lambda i: _tunnel_flight_over_link(key_file, tmp_path / f"attempt{i}", firmware, link_mode),
                         "flights")
+
+
+def _livox_frames_checked(log, record) -> list:
+    """What the companion's Livox SDK2 parser saw, from the flight log's last link record."""
+    from dapcf.flightlog import read_log
+
+    contents = read_log(log)
+    stats = [json.loads(m.data) for m in contents.messages if contents.topic(m) == "/link/stats"]
+    lv = stats[-1].get("livox") if stats else None
+    if lv is None:
+        return ["no Livox counters in the link records"]
+    problems = []
+    # 10 Hz frames of 2000 points in 21 packets over a flight of ≥ 4 s
+    if not (lv["frames"] >= 40 and lv["accepted"] >= 20 * lv["frames"]):
+        problems.append(f"Livox frames {lv}")
+    if lv["bad_crc"] or lv["bad_length"] or lv["truncated"] or lv["bad_header"] or lv["out_of_order"]:
+        problems.append(f"Livox packets refused: {lv}")
+    if not record["lidar_packets_sent"] >= lv["accepted"]:
+        problems.append(f"vehicle sent {record['lidar_packets_sent']} packets, companion accepted {lv['accepted']}")
+    return problems
+
+
+@realtime_link_flight
+def test_end_to_end_tunnel_flight_with_the_lidar_as_livox_sdk2_packets(key_file, tmp_path):
+    """REAL TIME (~18 s): the straight tunnel over the signed link (Lua script) with the LiDAR an
+    emulated Livox Mid-360: the vehicle sends its simulated Mid-360 frames (every 10th point,
+    2000 per frame) as SDK2 point packets, the companion parses them in C++ into frames with
+    per-point times (`--lidar-input livox-sdk2`) and maps the tunnel from them. The flight must
+    pass every check of the datagram flight, and no packet may be refused. As there, a failed
+    flight (a VM stall tripping a watchdog) is flown once more."""
+    vehicle = ("--lidar-format", "livox-sdk2", "--lidar-model", "mid360", "--lidar-decimation", "10")
+    _passes_once_in_two(lambda i: _tunnel_flight_over_link(key_file, tmp_path / f"attempt{i}", "lua", "rotor",
+                                                           vehicle_args=vehicle, fly_args=("--lidar-input", "livox-sdk2"),
+                                                           check_log=_livox_frames_checked), "flights")
 
 
 def _hover_over_link(key_file, firmware: str, link_mode: str) -> list:

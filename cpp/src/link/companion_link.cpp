@@ -35,6 +35,10 @@ void CompanionLinkParams::validate() const {
   requireInRange("attitude_rate_time_constant_s", attitude_rate_time_constant_s, 0.001, 1.0);
   requireInRange("round_trip_capacity", round_trip_capacity, 16, 1 << 22);
   requireInRange("realtime_priority", realtime_priority, 0, 99);
+  requireInRange("lidar_port", lidar_port, 0, 65535);
+  wire::makeAddress("lidar_host", lidar_host.empty() ? bind_host : lidar_host, lidar_port);
+  if (!lidar_source_host.empty()) wire::makeAddress("lidar_source_host", lidar_source_host, 0);
+  validateNested("livox", [&] { livox.validate(); });
 }
 
 namespace {
@@ -74,12 +78,19 @@ struct CompanionLink::Impl {
         ep(endpointParams(params, k)),
         peer(wire::makeAddress("vehicle_host", params.vehicle_host, params.vehicle_port)) {
     if (!ev) throw ConfigError("external", "must not be null");
-    const wire::Address lb = wire::makeAddress("bind_host", params.bind_host, 0);
+    const std::string lidar_host = params.lidar_host.empty() ? params.bind_host : params.lidar_host;
+    const wire::Address lb = wire::makeAddress("lidar_host", lidar_host, params.lidar_port);
+    if (!params.lidar_source_host.empty()) {
+      lidar_source = wire::makeAddress("lidar_source_host", params.lidar_source_host, 0).sa.sin_addr.s_addr;
+      filter_source = true;
+    }
+    if (params.lidar_input == LidarInput::kLivoxSdk2) livox = std::make_unique<LivoxSdk2Receiver>(params.livox);
     lidar_fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
     const int rcvbuf = 1 << 22;
     ::setsockopt(lidar_fd, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof(rcvbuf));
     if (lidar_fd < 0 || ::bind(lidar_fd, reinterpret_cast<const sockaddr*>(&lb.sa), sizeof(lb.sa)) != 0)
-      throw ConfigError("bind_host", std::string("LiDAR socket: ") + std::strerror(errno));
+      throw ConfigError(params.lidar_host.empty() ? "bind_host" : "lidar_host",
+                        "LiDAR socket " + lidar_host + ":" + std::to_string(params.lidar_port) + ": " + std::strerror(errno));
     wire::Address la;
     socklen_t len = sizeof(la.sa);
     ::getsockname(lidar_fd, reinterpret_cast<sockaddr*>(&la.sa), &len);
@@ -128,8 +139,20 @@ struct CompanionLink::Impl {
         }
       }
       if (fds[1].revents & POLLIN) {
+        sockaddr_in from{};
+        socklen_t len = sizeof(from);
         ssize_t n;
-        while ((n = ::recv(lidar_fd, scan_buf.data(), scan_buf.size(), 0)) > 0) handleScan(static_cast<std::size_t>(n));
+        while ((n = ::recvfrom(lidar_fd, scan_buf.data(), scan_buf.size(), 0, reinterpret_cast<sockaddr*>(&from), &len)) >= 0) {
+          len = sizeof(from);
+          if (filter_source && from.sin_addr.s_addr != lidar_source) {
+            ++lidar_foreign;
+            continue;
+          }
+          if (livox)
+            handleLivox(static_cast<std::size_t>(n));
+          else
+            handleScan(static_cast<std::size_t>(n));
+        }
       }
     }
   }
@@ -146,6 +169,17 @@ struct CompanionLink::Impl {
     const double t = timeToHost(static_cast<std::int64_t>(std::llround(h.t_boot_s * 1e9)), monotonicNs());
     ev->pushScan(t, scan_pts.leftCols(h.count));
     ++scans_rx;
+  }
+
+  // A Mid-360 keeps its own clock: the parser maps it to ours from the packets' arrival times
+  // (no TIMESYNC with a sensor that does not speak MAVLink).
+  void handleLivox(std::size_t n) {
+    if (livox->addPacket(scan_buf.data(), n, monotonicNs())) {
+      ev->pushScan(livox->frame());  // more points than the vehicle holds: cut, still delivered
+      ++scans_rx;
+    }
+    std::lock_guard<std::mutex> lock(livox_m);
+    livox_stats = livox->stats();
   }
 
   double timeToHost(std::int64_t vehicle_ns, std::int64_t now_ns) {
@@ -457,6 +491,12 @@ struct CompanionLink::Impl {
   wire::Address peer;
   int lidar_fd = -1;
   int lidar_port = 0;
+  bool filter_source = false;
+  in_addr_t lidar_source = 0;
+  std::unique_ptr<LivoxSdk2Receiver> livox;  // receive thread only
+  mutable std::mutex livox_m;
+  LivoxSdk2Stats livox_stats;                // copy for stats()
+  std::atomic<std::uint64_t> lidar_foreign{0};
   std::thread rx, tx;
   std::atomic<bool> running{false};
   std::atomic<int> rt_threads{0};
@@ -566,6 +606,11 @@ CompanionLinkStats CompanionLink::stats() const {
   s.acks = i.acks.load();
   s.scans_rx = i.scans_rx.load();
   s.scans_rejected = i.scans_rejected.load();
+  s.lidar_foreign = i.lidar_foreign.load();
+  {
+    std::lock_guard<std::mutex> lock(i.livox_m);
+    s.livox = i.livox_stats;
+  }
   s.max_gap_s = static_cast<double>(i.max_gap_ns.load()) * 1e-9;
   const std::int64_t last = i.last_tel_ns.load();
   s.last_telemetry_mono_s = last == kNever ? kNaN : static_cast<double>(last) * 1e-9;

@@ -128,6 +128,27 @@ bool ExternalVehicle::pushScan(double t_s, const Eigen::Ref<const Eigen::Matrix3
   return n == points_B.cols();
 }
 
+bool ExternalVehicle::pushScan(const LidarScan& scan) noexcept {
+  const int count = std::clamp(scan.count, 0, static_cast<int>(std::min({scan.points_B.cols(), scan.ranges_m.size(),
+                                                                           scan.point_t_s.size()})));
+  if (!std::isfinite(scan.t_s) || !scan.points_B.leftCols(count).allFinite() ||
+      !scan.point_t_s.head(count).allFinite() || !scan.origin_B.allFinite()) {
+    ++bad_n_;
+    return false;
+  }
+  const int n = std::min(count, p_.max_scan_points);
+  std::lock_guard<std::mutex> lock(scan_m_);
+  pending_.points_B.leftCols(n) = scan.points_B.leftCols(n);
+  pending_.ranges_m.head(n) = scan.ranges_m.head(n);
+  pending_.point_t_s.head(n) = scan.point_t_s.head(n);
+  pending_.count = n;
+  pending_.t_s = scan.t_s;
+  pending_.origin_B = scan.origin_B;
+  pending_fresh_ = true;
+  ++scan_n_;
+  return n == count;
+}
+
 std::uint64_t ExternalVehicle::latestCommand(RotorCommand* out) const {
   std::lock_guard<std::mutex> lock(cmd_m_);
   if (out) *out = cmd_;

@@ -65,6 +65,7 @@ void MavlinkSimVehicleParams::validate() const {
   rate_pitch.validate("rate_pitch");
   rate_yaw.validate("rate_yaw");
   requireInRange("max_body_rate_rad_s", max_body_rate_rad_s, 0.1, 50.0);
+  requireInRange("livox_data_type", livox_data_type, 1, 2);
 }
 
 namespace {
@@ -244,6 +245,12 @@ struct MavlinkSimVehicle::Impl {
         ep(endpointParams(params, k)),
         session(bootSession(params.state_file)) {
     if (!sim) throw ConfigError("sim", "must not be null");
+    if (p.lidar_format == SimLidarFormat::kLivoxSdk2) {
+      if (!sim->params().lidar_enabled) throw ConfigError("lidar_format", "livox_sdk2 needs the simulated LiDAR (sim.lidar_enabled)");
+      if (sim->params().lidar.model != LidarModel::kMid360)
+        throw ConfigError("lidar_format", "livox_sdk2 needs the Mid-360 LiDAR model (sim.lidar.model: mid360)");
+      livox = std::make_unique<LivoxSdk2Emulator>(sim->params().lidar, static_cast<livox::DataType>(p.livox_data_type));
+    }
     sim->reset(seed);
     state = sim->simulator().state();
     hold_p = p.hold_p_W;
@@ -732,10 +739,24 @@ struct MavlinkSimVehicle::Impl {
       }
       const LidarScan& sc = sim->lastScan();
       if (!tx_enabled.load()) return;
+      if (livox) {
+        const int n = livox->encodeFrame(sc, &livox_packets);
+        int sent = 0;
+        for (int i = 0; i < n; ++i) {
+          const std::vector<std::uint8_t>& b = livox_packets[static_cast<std::size_t>(i)];
+          sent += ::sendto(lidar_fd, b.data(), b.size(), 0, reinterpret_cast<const sockaddr*>(&to.sa), sizeof(to.sa)) ==
+                  static_cast<ssize_t>(b.size());
+        }
+        lidar_packets_sent += static_cast<std::uint64_t>(sent);
+        if (n > 0 && sent == n) ++scans_sent;
+        return;
+      }
       if (packScan(key, ++*scan_seq, sc.t_s, sc.points_B.leftCols(sc.count), &scan_buf) &&
           ::sendto(lidar_fd, scan_buf.data(), scan_buf.size(), 0, reinterpret_cast<const sockaddr*>(&to.sa),
-                   sizeof(to.sa)) == static_cast<ssize_t>(scan_buf.size()))
+                   sizeof(to.sa)) == static_cast<ssize_t>(scan_buf.size())) {
         ++scans_sent;
+        ++lidar_packets_sent;
+      }
     }
     (void)t;
   }
@@ -748,6 +769,8 @@ struct MavlinkSimVehicle::Impl {
   std::shared_ptr<SimulatedVehicle> sim;
   wire::Endpoint ep;
   int lidar_fd = -1;
+  std::unique_ptr<LivoxSdk2Emulator> livox;  // lidar_format livox_sdk2; physics thread
+  std::vector<std::vector<std::uint8_t>> livox_packets;
   std::int64_t t0_ns = 0;
   std::thread phys, rx;
   std::atomic<bool> running{false}, tx_enabled{true};
@@ -792,7 +815,7 @@ struct MavlinkSimVehicle::Impl {
   bool collided = false;
   Vec3 contact = nanVec3();
 
-  std::atomic<std::uint64_t> overruns{0}, odometry_in{0}, scans_sent{0};
+  std::atomic<std::uint64_t> overruns{0}, odometry_in{0}, scans_sent{0}, lidar_packets_sent{0};
 };
 
 MavlinkSimVehicle::MavlinkSimVehicle(const MavlinkSimVehicleParams& params, const VehicleParams& vehicle,
@@ -858,6 +881,7 @@ MavlinkSimVehicleRecord MavlinkSimVehicle::record() const {
   r.overruns = i.overruns.load();
   r.odometry_in = i.odometry_in.load();
   r.scans_sent = i.scans_sent.load();
+  r.lidar_packets_sent = i.lidar_packets_sent.load();
   r.mavlink = i.ep.counters();
   r.realtime = i.rt_threads.load() == 2;
   return r;

@@ -83,6 +83,7 @@ TEST(ParamsCoverage, EveryDescribedStructIsCovered) {
   DAPCF_COVERED(RoomSpec);
   DAPCF_COVERED(ExternalVehicleParams);
   DAPCF_COVERED(CompanionLinkParams);
+  DAPCF_COVERED(LivoxSdk2Params);
   DAPCF_COVERED(MavlinkSimVehicleParams);
   DAPCF_COVERED(RatePidParams);
 #undef DAPCF_COVERED

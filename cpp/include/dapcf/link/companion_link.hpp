@@ -24,10 +24,14 @@
 #include "dapcf/model/vehicle_params.hpp"
 #include "dapcf/link/external_vehicle.hpp"
 #include "dapcf/link/link_protocol.hpp"
+#include "dapcf/link/livox_sdk2.hpp"
 
 namespace dapcf {
 
 enum class LinkCommandMode { kRotor, kAttitude };
+// What arrives on the LiDAR socket: our HMAC-tagged scan datagrams (link_protocol.hpp), or a
+// Livox Mid-360's SDK2 point packets, assembled into frames here (livox_sdk2.hpp).
+enum class LidarInput { kDatagram, kLivoxSdk2 };
 
 struct CompanionLinkParams {
   std::string vehicle_host = "127.0.0.1";  // the flight controller's MAVLink UDP address
@@ -42,6 +46,13 @@ struct CompanionLinkParams {
   bool allow_unsigned_telemetry = false;   // with a key: accept unsigned telemetry too
   double attitude_rate_time_constant_s = 0.05;  // attitude mode: FC rate loop time constant
   int round_trip_capacity = 1 << 17;       // round trips kept until takeRoundTrips()
+  // LiDAR input. SDK2 packets carry no authentication (a CRC only): only those from
+  // lidar_source_host are taken, and the sensor belongs on a cable of its own (docs/link.md).
+  LidarInput lidar_input = LidarInput::kDatagram;
+  std::string lidar_host;         // LiDAR socket address ("" = bind_host); a Mid-360 sends to 192.168.1.50
+  int lidar_port = 0;             // 0: any free port (announced as DPC_LIDAR); a Mid-360: 56301
+  std::string lidar_source_host;  // accept LiDAR packets from this IPv4 address only ("" = any)
+  LivoxSdk2Params livox;          // the Mid-360's mount and frame assembly (lidar_input livox_sdk2)
   // SCHED_FIFO priority of both threads where permitted (above the flight loops, which the
   // link feeds); 0 = default scheduler.
   int realtime_priority = 35;
@@ -60,6 +71,11 @@ struct CompanionLinkParams {
     v.field("allow_unsigned_telemetry", &CompanionLinkParams::allow_unsigned_telemetry, "with a key: accept unsigned telemetry too");
     v.field("attitude_rate_time_constant_s", &CompanionLinkParams::attitude_rate_time_constant_s, "attitude mode: FC rate loop time constant");
     v.field("round_trip_capacity", &CompanionLinkParams::round_trip_capacity, "round trips kept until takeRoundTrips()");
+    v.field("lidar_input", &CompanionLinkParams::lidar_input, "datagram: our HMAC-tagged scans (the simulated vehicle); livox_sdk2: a Livox Mid-360's SDK2 point packets");
+    v.field("lidar_host", &CompanionLinkParams::lidar_host, "the LiDAR socket's IPv4 address (empty: bind_host); a Mid-360 sends to 192.168.1.50 by default");
+    v.field("lidar_port", &CompanionLinkParams::lidar_port, "the LiDAR socket's UDP port (0: any free port, announced as DPC_LIDAR); a Mid-360 sends to 56301 by default");
+    v.field("lidar_source_host", &CompanionLinkParams::lidar_source_host, "accept LiDAR packets from this IPv4 address only (empty: any)");
+    v.field("livox", &CompanionLinkParams::livox, "Livox SDK2 input: the sensor's mount and the frame assembly");
     v.field("realtime_priority", &CompanionLinkParams::realtime_priority, "SCHED_FIFO priority of both threads where permitted (above the flight loops, which the link feeds); 0 = default scheduler.");
   }
   void validate() const;
@@ -70,6 +86,8 @@ struct CompanionLinkStats {
   LinkCounters mavlink;
   std::uint64_t telemetry_rx = 0, imu_rx = 0, rotor_speed_rx = 0, odometry_rx = 0, heartbeats_rx = 0;
   std::uint64_t commands_sent = 0, acks = 0, scans_rx = 0, scans_rejected = 0;
+  std::uint64_t lidar_foreign = 0;         // LiDAR datagrams from another address than lidar_source_host
+  LivoxSdk2Stats livox;                    // lidar_input livox_sdk2: the packet parser's counters
   double max_gap_s = 0.0;                  // longest telemetry silence seen
   double last_telemetry_mono_s = kNaN;
   bool link_lost = false;

@@ -76,6 +76,9 @@ class ExternalVehicle final : public VehicleInterface {
   bool pushOdometry(const OdometrySample& s) noexcept;
   // points_B: 3×N body-frame points (N ≤ max_scan_points, the rest is cut).
   bool pushScan(double t_s, const Eigen::Ref<const Eigen::Matrix3Xd>& points_B) noexcept;
+  // A frame with a time per point (Livox SDK2): points, ranges, point_t_s, t_s (host monotonic)
+  // and origin_B are taken as they are (the first max_scan_points points).
+  bool pushScan(const LidarScan& scan) noexcept;
 
   // ---- command side (link thread) ------------------------------------------------------------
   // The latest rotor command and its sequence number (0: none yet).
@@ -93,6 +96,7 @@ class ExternalVehicle final : public VehicleInterface {
   Status step(double t_s, VehicleFeedback* out) noexcept override;
   const LidarScan& lastScan() const override { return scan_; }
   int maxScanPoints() const override { return p_.max_scan_points; }
+  const ExternalVehicleParams& params() const { return p_; }
 
  private:
   ExternalVehicleParams p_;

@@ -44,6 +44,9 @@ namespace dapcf {
 
 enum class VehicleFailsafe { kLand, kCut };
 enum class SimFirmware { kLuaScript, kStock };
+// How the simulated LiDAR's frames leave the vehicle: our HMAC-tagged scan datagrams, or the
+// packets a Livox Mid-360 sends (Livox SDK2, livox_sdk2.hpp), from its own clock.
+enum class SimLidarFormat { kDatagram, kLivoxSdk2 };
 enum class SimVehicleMode { kHold, kCompanion, kFailsafeLand, kFailsafeCut, kLanded };
 const char* toString(SimVehicleMode m);
 
@@ -109,6 +112,10 @@ struct MavlinkSimVehicleParams {
   // it back (before serving) and uses it as its session; "" = a random session per start
   // (repeats with probability 2^-24).
   std::string state_file;
+  // kLivoxSdk2: the LiDAR (sim.lidar.model mid360) is an emulated Mid-360 whose SDK2 packets go
+  // to the port the companion announces (DPC_LIDAR), as the real sensor's go to its host port.
+  SimLidarFormat lidar_format = SimLidarFormat::kDatagram;
+  int livox_data_type = 1;  // 1: Cartesian 32 bit (mm), 2: Cartesian 16 bit (cm)
   // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
   template <class V>
   static void describe(V& v) {
@@ -133,6 +140,8 @@ struct MavlinkSimVehicleParams {
     v.field("rate_yaw", &MavlinkSimVehicleParams::rate_yaw, "stock rate loop, yaw axis");
     v.field("max_body_rate_rad_s", &MavlinkSimVehicleParams::max_body_rate_rad_s, "commanded body rates clamped to this");
     v.field("realtime_priority", &MavlinkSimVehicleParams::realtime_priority, "SCHED_FIFO priority of both threads where permitted (a flight controller's loop runs above everything on its board); 0 = default scheduler.");
+    v.field("lidar_format", &MavlinkSimVehicleParams::lidar_format, "datagram: our HMAC-tagged scans; livox_sdk2: an emulated Livox Mid-360's SDK2 point packets (needs the mid360 LiDAR model)");
+    v.field("livox_data_type", &MavlinkSimVehicleParams::livox_data_type, "livox_sdk2: point data type, 1 Cartesian 32 bit (mm) or 2 Cartesian 16 bit (cm)");
     v.field("state_file", &MavlinkSimVehicleParams::state_file, "boot counter file (DPC_BOOT of the script): each start adds one and uses it as its session; empty = a random session per start");
   }
   void validate() const;
@@ -152,6 +161,7 @@ struct MavlinkSimVehicleRecord {
   double min_clearance_m = kNaN;
   SimVehicleMode mode = SimVehicleMode::kHold;
   std::uint64_t commands_accepted = 0, commands_rejected = 0, odometry_in = 0, scans_sent = 0;
+  std::uint64_t lidar_packets_sent = 0;  // datagrams of the scans (one each, or the SDK2 packets)
   // Rejected commands bound to another vehicle session (recorded in an earlier boot, or sent
   // before the companion learnt this one); included in commands_rejected.
   std::uint64_t rejected_session = 0;

@@ -75,6 +75,7 @@ class SimulatedVehicle final : public VehicleInterface {
   Status scanAt(double t_s, const VehicleState& truth, LidarScan* out) noexcept override;
 
   const Simulator& simulator() const { return sim_; }
+  const SimulatedVehicleParams& params() const { return p_; }
   const World& world() const { return *world_; }
   // The LIO model (null unless odometry_source is lio); read it between steps only.
   const LioOdometry* lio() const { return lio_.get(); }
