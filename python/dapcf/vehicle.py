@@ -46,6 +46,7 @@ FS_LAND, FS_CUT = "land", "cut"
 FIRMWARES = ("lua", "stock")
 LIDAR_FORMATS = ("datagram", "livox-sdk2")
 LIDAR_MODELS = ("spinning16", "mid360")
+LIVOX_NO_RETURN = ("zero", "max-range")
 SCENE_START_HEIGHT_M = 1.0
 
 
@@ -71,7 +72,8 @@ class MavlinkVehicle:
                  vehicle_file=None, timeout_ms: float = 50.0, failsafe: str = FS_LAND, imu_rate_hz: float = 500.0,
                  ack_every: int = 1, allow_unsigned_ids=(), firmware: str = "lua", state_file=None,
                  lidar_format: str = "datagram", lidar_model: Optional[str] = None,
-                 lidar_decimation: Optional[int] = None, livox_data_type: int = 1, sim_params=None):
+                 lidar_decimation: Optional[int] = None, livox_data_type: int = 1, sim_params=None,
+                 livox_no_return: str = "zero"):
         from ._core import LidarModel, MavlinkSimVehicle, MavlinkSimVehicleParams, SimFirmware, SimLidarFormat, \
             SimulatedVehicle, SimulatedVehicleParams, VehicleFailsafe
         from .tunnels import make_world
@@ -126,6 +128,9 @@ class MavlinkVehicle:
         p.state_file = str(state_file) if state_file else ""
         p.lidar_format = getattr(SimLidarFormat, lidar_format.replace("-", "_"))
         p.livox_data_type = int(livox_data_type)
+        if livox_no_return not in LIVOX_NO_RETURN:
+            raise ValueError(f"livox_no_return must be one of {', '.join(LIVOX_NO_RETURN)}, got {livox_no_return!r}")
+        p.livox_no_return_points = livox_no_return == "max-range"
         p.hold_p_W = np.asarray(self.initial.p_W, dtype=float)
         p.hold_yaw_rad = self.yaw
         p.ground_z_m = floor if scene is not None else float(self.initial.p_W[2]) - 0.3
@@ -236,6 +241,10 @@ def main(argv: Optional[list[str]] = None) -> int:
                     "--lidar-format livox-sdk2, which needs it)")
     ap.add_argument("--lidar-decimation", type=int, metavar="K",
                     help="Mid-360: keep every K-th fired point (default 1: the real 200 000 points/s)")
+    ap.add_argument("--livox-no-return", choices=LIVOX_NO_RETURN, default="zero",
+                    help="livox-sdk2: beams without a return as (0, 0, 0), as a real Mid-360 sends them, or as points "
+                         "at max range in their direction (which a real sensor cannot report; the map then carves "
+                         "free space along them, as with the datagram scans)")
     ap.add_argument("--sim-params", metavar="FILE", help="YAML of the simulated vehicle's fields, as a mission's "
                     "params.sim (e.g. lidar: {model: mid360, mount_rpy_deg: [0, 20, 0]}); the options above override it")
     ap.add_argument("--livox-data-type", type=int, choices=(1, 2), default=1,
@@ -262,7 +271,7 @@ def main(argv: Optional[list[str]] = None) -> int:
                            imu_rate_hz=args.imu_rate, firmware=args.firmware, state_file=args.state,
                            lidar_format=args.lidar_format, lidar_model=args.lidar_model,
                            lidar_decimation=args.lidar_decimation, livox_data_type=args.livox_data_type,
-                           sim_params=sim_params)
+                           sim_params=sim_params, livox_no_return=args.livox_no_return)
     except (ValueError, FileNotFoundError, OSError) as e:  # ConfigError is a ValueError
         print(f"dapcf.vehicle: {e}", file=sys.stderr)
         return 2

@@ -243,8 +243,8 @@ bool LivoxSdk2Receiver::addPacket(const std::uint8_t* data, std::size_t n, std::
   return completed;
 }
 
-LivoxSdk2Emulator::LivoxSdk2Emulator(const LidarParams& lidar, livox::DataType type)
-    : type_(type), R_BS_(lidar.mountRotation()), t_BS_(lidar.mount_position_B) {
+LivoxSdk2Emulator::LivoxSdk2Emulator(const LidarParams& lidar, livox::DataType type, bool no_return_at_max_range)
+    : type_(type), R_BS_(lidar.mountRotation()), t_BS_(lidar.mount_position_B), no_return_points_(no_return_at_max_range) {
   lidar.validate();
   if (lidar.model != LidarModel::kMid360)
     throw ConfigError("lidar.model", "the Livox SDK2 emulator needs the Mid-360 model (mid360)");
@@ -272,7 +272,8 @@ int LivoxSdk2Emulator::encodeFrame(const LidarScan& scan, std::vector<std::vecto
   const double lim = type_ == livox::DataType::kCartesianHigh ? 2147483647.0 : 32767.0;
   for (int i = 0; i < scan.count; ++i) {
     const long long j = std::llround((scan.point_t_s(i) - t_first) / slot_s);
-    if (j < 0 || j >= slots_ || !(scan.ranges_m(i) < max_range_m_ - 1e-6)) continue;  // no return: stays 0
+    if (j < 0 || j >= slots_ || !std::isfinite(scan.ranges_m(i))) continue;
+    if (!no_return_points_ && !(scan.ranges_m(i) < max_range_m_ - 1e-6)) continue;  // no return: stays 0
     const Vec3 p_S = R_BS_.transpose() * (scan.points_B.col(i) - t_BS_);
     for (int k = 0; k < 3; ++k)
       raw_[3 * static_cast<std::size_t>(j) + k] = static_cast<std::int32_t>(std::clamp(std::round(p_S(k) * unit), -lim, lim));

@@ -249,7 +249,8 @@ struct MavlinkSimVehicle::Impl {
       if (!sim->params().lidar_enabled) throw ConfigError("lidar_format", "livox_sdk2 needs the simulated LiDAR (sim.lidar_enabled)");
       if (sim->params().lidar.model != LidarModel::kMid360)
         throw ConfigError("lidar_format", "livox_sdk2 needs the Mid-360 LiDAR model (sim.lidar.model: mid360)");
-      livox = std::make_unique<LivoxSdk2Emulator>(sim->params().lidar, static_cast<livox::DataType>(p.livox_data_type));
+      livox = std::make_unique<LivoxSdk2Emulator>(sim->params().lidar, static_cast<livox::DataType>(p.livox_data_type),
+                                                  p.livox_no_return_points);
     }
     sim->reset(seed);
     state = sim->simulator().state();

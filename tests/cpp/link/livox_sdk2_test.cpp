@@ -335,6 +335,25 @@ TEST(LivoxSdk2, AClockJumpRestartsTheMappingAndDropsTheFrame) {
   EXPECT_NEAR(rx.stats().clock_offset_s, (80'001'000'000.0 - 2'000'000'000.0 - 95 * 5000) * 1e-9, 1e-9);
 }
 
+TEST(LivoxSdk2, NoReturnBeamsAreZeroUnlessSentAtMaxRange) {
+  const LidarParams lp = mid360(10, Vec3(0, 0, 0.05), Vec3(0.0, 20.0, 0.0));
+  const LidarScan in = syntheticFrame(lp, 2.0, 3);
+  int none = 0;
+  for (int i = 0; i < in.count; ++i) none += !(in.ranges_m(i) < lp.mid360.max_range_m - 1e-6);
+  ASSERT_GT(none, 100);
+  for (bool at_max : {false, true}) {
+    LivoxSdk2Emulator em(lp, livox::DataType::kCartesianHigh, at_max);
+    LivoxSdk2Receiver rx(receiverFor(lp));
+    std::vector<std::vector<std::uint8_t>> pk;
+    ASSERT_EQ(feed(rx, pk, em.encodeFrame(in, &pk)), 1);
+    int far = 0;
+    for (int k = 0; k < rx.frame().count; ++k) far += std::abs(rx.frame().ranges_m(k) - lp.mid360.max_range_m) < 1e-3;
+    EXPECT_EQ(far, at_max ? none : 0);
+    EXPECT_EQ(rx.frame().count, in.count - (at_max ? 0 : none));
+    EXPECT_EQ(rx.stats().no_return, static_cast<std::uint64_t>(lp.mid360.pointsPerFrame() - rx.frame().count));
+  }
+}
+
 TEST(LivoxSdk2, EmulatorRefusesTheGridModel) {
   LidarParams p;  // spinning16
   EXPECT_THROW(LivoxSdk2Emulator{p}, ConfigError);

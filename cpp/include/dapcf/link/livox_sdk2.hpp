@@ -168,7 +168,11 @@ class LivoxSdk2Receiver {
 class LivoxSdk2Emulator {
  public:
   // Throws ConfigError("lidar.model") unless the model is mid360, ("data_type") unless 1 or 2.
-  LivoxSdk2Emulator(const LidarParams& lidar, livox::DataType type = livox::DataType::kCartesianHigh);
+  // no_return_at_max_range: send the simulator's no-return points (at max_range_m, in their
+  // beam's direction) as points instead of (0, 0, 0). A real Mid-360 cannot (it does not report
+  // where a beam without a return went); it keeps the free space along them for the map.
+  LivoxSdk2Emulator(const LidarParams& lidar, livox::DataType type = livox::DataType::kCartesianHigh,
+                    bool no_return_at_max_range = false);
   // The packets of one frame, appended to packets (each a datagram; reuses the vectors).
   // Returns how many were written.
   int encodeFrame(const LidarScan& scan, std::vector<std::vector<std::uint8_t>>* packets);
@@ -179,6 +183,7 @@ class LivoxSdk2Emulator {
   Mat3 R_BS_;
   Vec3 t_BS_;
   double max_range_m_;
+  bool no_return_points_;
   int slots_;                 // fired points kept per frame
   std::int64_t slot_ns_;      // their spacing
   int per_packet_;

@@ -116,6 +116,10 @@ struct MavlinkSimVehicleParams {
   // to the port the companion announces (DPC_LIDAR), as the real sensor's go to its host port.
   SimLidarFormat lidar_format = SimLidarFormat::kDatagram;
   int livox_data_type = 1;  // 1: Cartesian 32 bit (mm), 2: Cartesian 16 bit (cm)
+  // Beams without a return as points at max range in their direction, not (0, 0, 0) as a real
+  // Mid-360 sends them: the companion's map then carves free space along them (the open air
+  // beyond a tunnel's exit), as it does with the datagram scans.
+  bool livox_no_return_points = false;
   // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
   template <class V>
   static void describe(V& v) {
@@ -140,9 +144,10 @@ struct MavlinkSimVehicleParams {
     v.field("rate_yaw", &MavlinkSimVehicleParams::rate_yaw, "stock rate loop, yaw axis");
     v.field("max_body_rate_rad_s", &MavlinkSimVehicleParams::max_body_rate_rad_s, "commanded body rates clamped to this");
     v.field("realtime_priority", &MavlinkSimVehicleParams::realtime_priority, "SCHED_FIFO priority of both threads where permitted (a flight controller's loop runs above everything on its board); 0 = default scheduler.");
+    v.field("state_file", &MavlinkSimVehicleParams::state_file, "boot counter file (DPC_BOOT of the script): each start adds one and uses it as its session; empty = a random session per start");
     v.field("lidar_format", &MavlinkSimVehicleParams::lidar_format, "datagram: our HMAC-tagged scans; livox_sdk2: an emulated Livox Mid-360's SDK2 point packets (needs the mid360 LiDAR model)");
     v.field("livox_data_type", &MavlinkSimVehicleParams::livox_data_type, "livox_sdk2: point data type, 1 Cartesian 32 bit (mm) or 2 Cartesian 16 bit (cm)");
-    v.field("state_file", &MavlinkSimVehicleParams::state_file, "boot counter file (DPC_BOOT of the script): each start adds one and uses it as its session; empty = a random session per start");
+    v.field("livox_no_return_points", &MavlinkSimVehicleParams::livox_no_return_points, "livox_sdk2: beams without a return as points at max range in their direction instead of (0, 0, 0) (a real Mid-360 cannot)");
   }
   void validate() const;
 };
