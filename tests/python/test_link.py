@@ -397,6 +397,59 @@ def test_emulated_mid360_packets_arrive_as_frames_with_their_point_times(key_fil
         assert d > 5.0 * good, (what, d, good)
 
 
+def _livox_packet(t_ns: int, udp_cnt: int, points_mm, interval=4800) -> bytes:
+    """A Livox SDK2 type-1 point packet written from the protocol's table (Mid-360 protocol
+    v1.4.10, "Point Cloud & IMU Data Protocol"), its CRC-32 by zlib: a second encoder, not ours."""
+    import zlib
+
+    data = b"".join(struct.pack("<iiiBB", int(x), int(y), int(z), 10, 0) for x, y, z in points_mm)
+    stamp = struct.pack("<Q", t_ns)
+    head = struct.pack("<BHHHHBBB12s", 0, 36 + len(data), interval, len(points_mm), udp_cnt, 0, 1, 0, b"\0" * 12)
+    return head + struct.pack("<I", zlib.crc32(stamp + data)) + stamp + data
+
+
+def test_livox_packets_from_a_second_encoder_are_read_and_other_senders_refused():
+    """Packets built in Python from the protocol text reach the companion's C++ parser on its
+    LiDAR socket: the frame comes out in the body frame (mount yawed +90°: the sensor's x is the
+    body's y), each point at timestamp + i·interval/dot_num; packets from another address than
+    --lidar-source are counted and dropped."""
+    from dapcf.vehicles import load_vehicle
+
+    port = free_port()
+    lp = L.LinkParams(lidar_input="livox-sdk2", lidar_listen=f"127.0.0.1:{port}", lidar_source="127.0.0.2",
+                      lidar_mount_position_B=(0.1, 0.0, 0.05), lidar_mount_rpy_deg=(0.0, 0.0, 90.0))
+    lk = L.VehicleLink(f"udp:127.0.0.1:{free_port()}", None, load_vehicle(), params=lp)
+    lk.start(wait_heartbeat_s=0)
+    try:
+        ev = lk.vehicle
+        ev.step(0.0)
+        e0 = ev.stats.epoch_monotonic_s
+        sensor = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sensor.bind(("127.0.0.2", 0))
+        other = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        other.bind(("127.0.0.3", 0))
+        t0 = 7_000_000_000
+        pts = [(2000 + i, 0, 100) if i % 5 else (0, 0, 0) for i in range(96)]  # every 5th: no return
+        other.sendto(_livox_packet(t0, 0, pts), ("127.0.0.1", port))
+        for k in range(4):
+            sensor.sendto(_livox_packet(t0 + 480_000 * k, k, pts), ("127.0.0.1", port))
+        sensor.sendto(_livox_packet(t0 + 100_000_000, 0, pts), ("127.0.0.1", port))  # the next frame
+        assert eventually(lambda: lk.stats["livox"]["frames"] == 1 and lk.stats["lidar_foreign"] == 1, 2.0), lk.stats
+        fb = ev.step(time.monotonic() - e0)
+    finally:
+        lk.stop()
+    lv = lk.stats["livox"]
+    assert (lv["accepted"], lv["no_return"], lv["bad_crc"], lv["lost_packets"]) == (5, 5 * 20, 0, 0)
+    t_s, points = fb["scan"]
+    points, times = np.asarray(points), np.asarray(fb["scan_point_t_s"])
+    assert points.shape == (3, 4 * 76)
+    i = [j for j in range(96) if j % 5]
+    assert np.allclose(points[:, :76].T, [[0.1, (2000 + j) * 1e-3, 0.15] for j in i], atol=1e-9)
+    assert np.allclose(np.diff(times[:76]), np.diff(np.array(i) * 5e-6), atol=1e-9)
+    assert t_s - times[-1] == pytest.approx(5e-6, abs=1e-9)  # the frame ends at its last slot, a no-return one
+    assert np.asarray(fb["scan_origin_B"]) == pytest.approx([0.1, 0.0, 0.05])
+
+
 def test_attacker_without_key_does_not_change_the_motor_output(sim_vehicle, key_file):
     from dapcf.vehicles import load_vehicle
 
