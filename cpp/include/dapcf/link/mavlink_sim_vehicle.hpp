@@ -62,6 +62,9 @@ namespace dapcf {
 
 enum class VehicleFailsafe { kLand, kCut };
 enum class SimFirmware { kLuaScript, kStock };
+// How the simulated LiDAR's frames leave the vehicle: our HMAC-tagged scan datagrams, or the
+// packets a Livox Mid-360 sends (Livox SDK2, livox_sdk2.hpp), from its own clock.
+enum class SimLidarFormat { kDatagram, kLivoxSdk2 };
 enum class SimVehicleMode { kHold, kCompanion, kFailsafeLand, kFailsafeCut, kLanded };
 const char* toString(SimVehicleMode m);
 
@@ -152,6 +155,14 @@ struct MavlinkSimVehicleParams {
   // frames are accepted whatever the key (GCS_Signing.cpp), and rotor commands are refused (the
   // script never takes commands from channel 0 unless DPC_BENCH allows it).
   bool usb_channel = false;
+  // kLivoxSdk2: the LiDAR (sim.lidar.model mid360) is an emulated Mid-360 whose SDK2 packets go
+  // to the port the companion announces (DPC_LIDAR), as the real sensor's go to its host port.
+  SimLidarFormat lidar_format = SimLidarFormat::kDatagram;
+  int livox_data_type = 1;  // 1: Cartesian 32 bit (mm), 2: Cartesian 16 bit (cm)
+  // Beams without a return as points at max range in their direction, not (0, 0, 0) as a real
+  // Mid-360 sends them: the companion's map then carves free space along them (the open air
+  // beyond a tunnel's exit), as it does with the datagram scans.
+  bool livox_no_return_points = false;
   // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
   template <class V>
   static void describe(V& v) {
@@ -179,6 +190,9 @@ struct MavlinkSimVehicleParams {
     v.field("state_file", &MavlinkSimVehicleParams::state_file, "boot counter file (DPC_BOOT of the script): each start adds one and uses it as its session; empty = a random session per start");
     v.field("param_list_skip_every", &MavlinkSimVehicleParams::param_list_skip_every, "tests of a lossy link: every Nth PARAM_VALUE of a parameter list is not sent (0 = none)");
     v.field("usb_channel", &MavlinkSimVehicleParams::usb_channel, "the link is ArduPilot's USB port (channel 0): unsigned frames accepted whatever the key, rotor commands refused by the script");
+    v.field("lidar_format", &MavlinkSimVehicleParams::lidar_format, "datagram: our HMAC-tagged scans; livox_sdk2: an emulated Livox Mid-360's SDK2 point packets (needs the mid360 LiDAR model)");
+    v.field("livox_data_type", &MavlinkSimVehicleParams::livox_data_type, "livox_sdk2: point data type, 1 Cartesian 32 bit (mm) or 2 Cartesian 16 bit (cm)");
+    v.field("livox_no_return_points", &MavlinkSimVehicleParams::livox_no_return_points, "livox_sdk2: beams without a return as points at max range in their direction instead of (0, 0, 0) (a real Mid-360 cannot)");
   }
   void validate() const;
 };
@@ -197,6 +211,7 @@ struct MavlinkSimVehicleRecord {
   double min_clearance_m = kNaN;
   SimVehicleMode mode = SimVehicleMode::kHold;
   std::uint64_t commands_accepted = 0, commands_rejected = 0, odometry_in = 0, scans_sent = 0;
+  std::uint64_t lidar_packets_sent = 0;  // datagrams of the scans (one each, or the SDK2 packets)
   // Rejected commands bound to another vehicle session (recorded in an earlier boot, or sent
   // before the companion learnt this one); included in commands_rejected.
   std::uint64_t rejected_session = 0;
