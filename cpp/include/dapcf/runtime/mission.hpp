@@ -83,9 +83,9 @@ struct MissionParams {
     v.field("goal_beyond_exit_m", &MissionParams::goal_beyond_exit_m, "goal this far beyond the exit");
     v.field("takeoff_height_m", &MissionParams::takeoff_height_m, "CoM height above the ground at the start");
     v.field("takeoff_speed_m_s", &MissionParams::takeoff_speed_m_s, "mean climb speed of the take-off");
-    v.field("level_trim_s", &MissionParams::level_trim_s, "level trim: hover this long after the take-off while the force observer averages its body-x/y offset (the accelerometer's bias and misalignment at hover); 0 = off, else ≥ observer.calibration_duration_s");
     v.field("initial_free_half_width_m", &MissionParams::initial_free_half_width_m, "Half-width of the volume around the take-off point that the operator declares clear: the map starts with it free, since the LiDAR cannot see its own surroundings below ±30°.");
     v.field("hover_time_s", &MissionParams::hover_time_s, "hover at the goal before landing");
+    v.field("level_trim_s", &MissionParams::level_trim_s, "level trim: hover this long after the take-off while the force observer averages its body-x/y offset (the accelerometer's bias and misalignment at hover); 0 = off, else ≥ observer.calibration_duration_s");
     v.field("land_speed_m_s", &MissionParams::land_speed_m_s, "peak descent speed of the landing, m/s");
     v.field("touchdown_speed_m_s", &MissionParams::touchdown_speed_m_s, "Floor contact during the landing at up to this speed is the touchdown, not a collision (ArduPilot's final-descent LAND_SPEED default is 0.5 m/s).");
     v.field("goal_tolerance_m", &MissionParams::goal_tolerance_m, "the goal is reached within this distance, m");
