@@ -206,12 +206,38 @@ class MavlinkVehicle:
         return {n: (v, t) for n, v, t in self.core.parameters}
 
     # -- the run ---------------------------------------------------------------------------
-    def run(self, duration_s: float = math.inf) -> dict:
-        """Runs until duration_s (vehicle boot time) or stop(); returns the vehicle's record."""
+    def run(self, duration_s: float = math.inf, fault: Optional[dict] = None) -> dict:
+        """Runs until duration_s (vehicle boot time) or stop(); returns the vehicle's record.
+
+        ``fault`` (the fault campaign's link faults), timed from the companion's take-over:
+        ``{"kind": "stall", "after_s": S, "ms": D}`` stops this whole process (SIGSTOP, as the
+        OS or a hung flight controller would) for D ms, a helper process resumes it (SIGCONT);
+        ``{"kind": "loss", "after_s": S}``: the vehicle stops transmitting for good."""
         self.core.start(min(duration_s, 1e9))
+        take_over = None
+        self.fault_events: list = []
         try:
-            while not self._stop.is_set() and not self.core.wait(0.1):
-                pass  # short waits: signal handlers run between them
+            while not self._stop.is_set() and not self.core.wait(0.01 if fault else 0.1):
+                if not fault:
+                    continue  # short waits: signal handlers run between them
+                if take_over is None and self.core.record["commands_accepted"] > 0:
+                    take_over = self.core.boot_s()
+                if take_over is None or self.core.boot_s() < take_over + float(fault["after_s"]):
+                    continue
+                at = self.core.boot_s()
+                if fault["kind"] == "stall":
+                    import os
+                    import subprocess
+
+                    ms = float(fault["ms"])
+                    self.fault_events.append((round(at, 4), f"fault: process stalled {ms:g} ms"))
+                    subprocess.Popen(["/bin/sh", "-c", f"kill -STOP {os.getpid()}; sleep {ms / 1e3:.3f}; "
+                                      f"kill -CONT {os.getpid()}"])
+                else:
+                    self.fault_events.append((round(at, 4), "fault: link lost (transmitter off)"))
+                    self.core.set_transmit_enabled(False)
+                self.fault_events.append((round(take_over, 4), "fault: companion took over (reference)"))
+                fault = None
         finally:
             self.core.stop()
         r = self.core.record
@@ -231,7 +257,8 @@ class MavlinkVehicle:
                 "odometry_in": r["odometry_in"], "scans_sent": r["scans_sent"],
                 "lidar_packets_sent": r["lidar_packets_sent"], "realtime": r["realtime"],
                 "signing": r["signing"], "setup_signing": r["setup_signing"], "param_sets": r["param_sets"],
-                "events": [(round(t, 4), text) for t, text in self.core.events]}
+                "events": [(round(t, 4), text) for t, text in self.core.events],
+                "fault_events": list(getattr(self, "fault_events", []))}
 
     def stop(self, *_a) -> None:
         self._stop.set()
@@ -290,6 +317,12 @@ def main(argv: Optional[list[str]] = None) -> int:
                     help="livox-sdk2 point format: 1 Cartesian 32 bit (mm), 2 Cartesian 16 bit (cm)")
     ap.add_argument("--duration", type=float, default=math.inf, help="exit after this many seconds")
     ap.add_argument("--json", action="store_true", help="print the vehicle record as one JSON object at exit")
+    ap.add_argument("--fault-stall-ms", type=float, metavar="MS", help="fault campaign: stop this process "
+                    "(SIGSTOP/SIGCONT) for MS milliseconds, --fault-after-s after the companion took over")
+    ap.add_argument("--fault-link-loss", action="store_true", help="fault campaign: stop transmitting for good, "
+                    "--fault-after-s after the companion took over")
+    ap.add_argument("--fault-after-s", type=float, default=0.0, metavar="S", help="when the link fault starts, "
+                    "seconds after the companion took over (default 0)")
     args = ap.parse_args(argv)
     try:
         from .vehicle_setup import read_parm
@@ -314,6 +347,17 @@ def main(argv: Optional[list[str]] = None) -> int:
             from . import config
 
             sim_params = config.load_yaml(args.sim_params)
+        fault = None
+        if args.fault_stall_ms is not None and args.fault_link_loss:
+            raise ValueError("--fault-stall-ms and --fault-link-loss exclude each other")
+        if not (math.isfinite(args.fault_after_s) and 0.0 <= args.fault_after_s <= 3600.0):
+            raise ValueError("--fault-after-s must be in [0, 3600]")
+        if args.fault_stall_ms is not None:
+            if not (math.isfinite(args.fault_stall_ms) and 1.0 <= args.fault_stall_ms <= 60000.0):
+                raise ValueError("--fault-stall-ms must be in [1, 60000]")
+            fault = {"kind": "stall", "after_s": args.fault_after_s, "ms": args.fault_stall_ms}
+        elif args.fault_link_loss:
+            fault = {"kind": "loss", "after_s": args.fault_after_s}
         v = MavlinkVehicle(args.listen, key, tunnel=args.tunnel, tunnel_file=args.tunnel_file, scene=args.scene,
                            seed=args.seed,
                            vehicle_file=args.vehicle, timeout_ms=args.timeout_ms, failsafe=args.failsafe,
@@ -332,7 +376,7 @@ def main(argv: Optional[list[str]] = None) -> int:
           f"{'scene ' + args.scene if args.scene else 'tunnel ' + (args.tunnel_file or args.tunnel)}"
           f"{', LiDAR as Livox SDK2 packets' if args.lidar_format == 'livox-sdk2' else ''}",
           file=sys.stderr, flush=True)
-    rec = v.run(args.duration)
+    rec = v.run(args.duration, fault)
     if args.json:
         print(json.dumps(rec))
     return 0

@@ -1,5 +1,8 @@
 #include "dapcf/control/emergency_descent.hpp"
 
+#include <algorithm>
+#include <cmath>
+
 #include "dapcf/core/error.hpp"
 #include "dapcf/core/quaternion.hpp"
 
@@ -9,6 +12,10 @@ void EmergencyDescentParams::validate() const {
   requireInRange("descent_thrust_ratio", descent_thrust_ratio, 0.5, 1.0);
   for (int i = 0; i < 3; ++i) requireNonNegative("attitude_gain_1_s", attitude_gain_1_s[i]);
   requirePositive("rate_gain_1_s", rate_gain_1_s);
+  requireNonNegative("brake_gain_1_s", brake_gain_1_s);
+  requireNonNegative("hold_gain_1_s2", hold_gain_1_s2);
+  requireNonNegative("descent_speed_m_s", descent_speed_m_s);
+  requireInRange("max_tilt_rad", max_tilt_rad, 0.0, 1.2);
 }
 
 EmergencyDescent::EmergencyDescent(const VehicleParams& vehicle, const EmergencyDescentParams& params)
@@ -16,21 +23,25 @@ EmergencyDescent::EmergencyDescent(const VehicleParams& vehicle, const Emergency
   params.validate();
 }
 
-void EmergencyDescent::reset(const Vec4& q_WB) {
+void EmergencyDescent::reset(const Vec4& q_WB) { reset(q_WB, nanVec3(), nanVec3()); }
+
+void EmergencyDescent::reset(const Vec4& q_WB, const Vec3& p_W, const Vec3& v_W, const Vec3& f_ext_W) {
+  f_ext_W_ = f_ext_W.allFinite() ? f_ext_W : Vec3::Zero();
   q_WB_ = q_WB.allFinite() ? q_WB : Vec4(1, 0, 0, 0);
+  v_W_ = v_W.allFinite() ? v_W : nanVec3();
+  hold_W_ = p_W.allFinite() ? p_W : nanVec3();
+  p_W_ = hold_W_;
   started_ = true;
 }
 
-Status EmergencyDescent::step(double t_s, const Vec3& gyro_B, double dt_s, RateCommand* out) noexcept {
-  if (!started_) reset(Vec4(1, 0, 0, 0));
-  const Vec3 gyro = gyro_B.allFinite() ? gyro_B : Vec3::Zero();
-  q_WB_ = quatMultiply(q_WB_, quatFromRotationVector(gyro * dt_s)).normalized();
+Status EmergencyDescent::command(double t_s, const Vec3& z_des_W, double collective_N, const Vec3& gyro,
+                                 RateCommand* out) noexcept {
   const Mat3 R = rotationFromWxyz<double>(q_WB_);
-  // Rotating about e3 × (world up in B) turns the body z axis toward world up.
-  const Vec3 level_axis = Vec3(0, 0, 1).cross(R.transpose() * Vec3(0, 0, 1));
+  // Rotating about e3 × (z_des in B) turns the body z axis toward z_des.
+  const Vec3 axis = Vec3(0, 0, 1).cross(R.transpose() * z_des_W);
   out->t_s = t_s;
-  out->collective_thrust_N = p_.descent_thrust_ratio * v_.mass_kg * v_.gravity_m_s2;
-  out->w_des_B = p_.attitude_gain_1_s.cwiseProduct(level_axis);
+  out->collective_thrust_N = collective_N;
+  out->w_des_B = p_.attitude_gain_1_s.cwiseProduct(axis);
   out->w_des_B.z() = 0.0;
   out->w_dot_des_B.setZero();
   const Vec3 J = v_.inertia_kg_m2;
@@ -39,6 +50,44 @@ Status EmergencyDescent::step(double t_s, const Vec3& gyro_B, double dt_s, RateC
   wrench << out->collective_thrust_N, tau;
   out->thrust_ff_N = alloc_.thrusts(wrench);
   return Status::kOk;
+}
+
+Status EmergencyDescent::step(double t_s, const EmergencySensors& in, double dt_s, RateCommand* out) noexcept {
+  if (!started_) reset(Vec4(1, 0, 0, 0));
+  const bool have_gyro = in.gyro_B.allFinite();
+  const bool have_odom = in.p_W.allFinite() && in.v_W.allFinite() && in.q_WB.allFinite();
+  const Vec3 gyro = have_gyro ? in.gyro_B : (have_odom && in.w_B.allFinite() ? in.w_B : Vec3::Zero());
+  if (have_odom) q_WB_ = in.q_WB.normalized();
+  else q_WB_ = quatMultiply(q_WB_, quatFromRotationVector(gyro * dt_s)).normalized();
+  const Mat3 R = rotationFromWxyz<double>(q_WB_);
+  const double g = v_.gravity_m_s2, m = v_.mass_kg;
+  if (have_odom) v_W_ = in.v_W;
+  else if (v_W_.allFinite() && in.specific_force_B.allFinite()) v_W_ += (R * in.specific_force_B - Vec3(0, 0, g)) * dt_s;
+  else if (!in.specific_force_B.allFinite()) v_W_ = nanVec3();  // no accelerometer: the velocity is gone
+  if (have_odom) p_W_ = in.p_W;
+  else if (v_W_.allFinite()) p_W_ += v_W_ * dt_s;
+  else p_W_ = nanVec3();
+  if (!v_W_.allFinite()) return command(t_s, Vec3(0, 0, 1), p_.descent_thrust_ratio * m * g, gyro, out);
+  Vec3 a = -p_.brake_gain_1_s * v_W_;
+  a.z() = p_.brake_gain_1_s * (-p_.descent_speed_m_s - v_W_.z());
+  if (p_W_.allFinite()) {
+    if (!hold_W_.allFinite()) hold_W_ = p_W_;
+    a.head<2>() -= p_.hold_gain_1_s2 * (p_W_ - hold_W_).head<2>();
+  }
+  Vec3 F = m * (a + Vec3(0, 0, g)) - Vec3(0, 0, f_ext_W_.z());
+  F.z() = std::max(F.z(), 0.5 * m * g);
+  const double h = F.head<2>().norm(), h_max = F.z() * std::tan(p_.max_tilt_rad);
+  if (h > h_max) F.head<2>() *= h_max / h;
+  const double collective = std::clamp(F.dot(R.col(2)), 0.5 * m * g, 1.5 * m * g);
+  return command(t_s, F.normalized(), collective, gyro, out);
+}
+
+// Gyro only: level and sink on descent_thrust_ratio of hover.
+Status EmergencyDescent::step(double t_s, const Vec3& gyro_B, double dt_s, RateCommand* out) noexcept {
+  if (!started_) reset(Vec4(1, 0, 0, 0));
+  const Vec3 gyro = gyro_B.allFinite() ? gyro_B : Vec3::Zero();
+  q_WB_ = quatMultiply(q_WB_, quatFromRotationVector(gyro * dt_s)).normalized();
+  return command(t_s, Vec3(0, 0, 1), p_.descent_thrust_ratio * v_.mass_kg * v_.gravity_m_s2, gyro, out);
 }
 
 }  // namespace dapcf

@@ -136,7 +136,8 @@ Status Mdnmpc::step(double t, const MdnmpcInput& in, MdnmpcOutput* out) noexcept
     return Status::kInvalidInput;
   }
 
-  const Status s = solver_->solve(t, x0, ref_, w, &solution_);
+  Status s = solver_->solve(t, x0, ref_, w, &solution_);
+  if (forced_failure_) s = Status::kSolverFailed;  // fault injection: the solve is discarded
   out->solver_status = s;
   out->iterations = solution_.iterations;
   out->qp_iterations = solution_.qp_iterations;

@@ -283,6 +283,10 @@ struct CompanionLink::Impl {
     mavlink_msg_named_value_float_decode(&m, &x);
     if (nameIs(x.name, link::kSessionName)) return onSession(x.value, now);
     if (nameIs(x.name, link::kAckName)) return onAck(x, now);
+    if (nameIs(x.name, link::kCollisionName) && x.value >= 1.0f) {
+      if (!reported_collision.exchange(true)) event(now, "the vehicle reports a collision");
+      ev->reportCollision();
+    }
   }
 
   // The vehicle's boot session (signed like all telemetry when we have a key): a new number
@@ -487,6 +491,7 @@ struct CompanionLink::Impl {
   Allocation alloc;
   std::optional<SigningKey> key;
   std::shared_ptr<ExternalVehicle> ev;
+  std::atomic<bool> reported_collision{false};
   wire::Endpoint ep;
   wire::Address peer;
   int lidar_fd = -1;

@@ -243,7 +243,7 @@ Status ExternalVehicle::step(double t_s, VehicleFeedback* out) noexcept {
   out->truth = VehicleState{};
   out->disturbance = TrueDisturbance{};
   out->clearance_m = kNaN;
-  out->collided = false;
+  out->collided = collided_.load();  // what the vehicle reported; it has no contact geometry
   return Status::kOk;
 }
 

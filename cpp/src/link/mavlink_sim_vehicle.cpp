@@ -384,6 +384,15 @@ struct MavlinkSimVehicle::Impl {
     };
   }
 
+  auto collisionPack() {
+    return [this](std::uint8_t s, std::uint8_t c, mavlink_status_t* st, mavlink_message_t* msg) {
+      char name[10] = {};
+      std::strncpy(name, link::kCollisionName, sizeof name);
+      const auto t_ms = static_cast<std::uint32_t>((monotonicNs() - t0_ns) / 1000000);
+      mavlink_msg_named_value_float_pack_status(s, c, st, msg, t_ms, name, 1.0f);
+    };
+  }
+
   auto heartbeatPack() {
     SimVehicleMode m;
     {
@@ -790,6 +799,7 @@ struct MavlinkSimVehicle::Impl {
     const auto dt_ns = static_cast<std::int64_t>(std::llround(dt * 1e9));
     const int imu_every = std::max(1, static_cast<int>(std::lround(1.0 / (dt * p.imu_rate_hz))));
     std::int64_t k = 0, imu_n = 0, catchup = 0;
+    bool collision_sent = false;  // DPC_COLL broadcast once at the contact (then with each heartbeat)
     double next_att = 0.0, next_hb = 0.0;
     VehicleFeedback fb;
     VehicleState st = sim->simulator().state();
@@ -850,10 +860,16 @@ struct MavlinkSimVehicle::Impl {
         pending_phys_event.clear();
       }
       telemetry(fb, t, now, &imu_n, imu_every, &next_att, &scan_seq);
+      const bool just_collided = fb.collided && !collision_sent;
+      if (just_collided) {
+        collision_sent = true;
+        broadcast(now, collisionPack());
+      }
       if (t >= next_hb) {
         next_hb = t + 1.0 / p.heartbeat_rate_hz;
         broadcast(now, heartbeatPack());
         broadcast(now, sessionPack());
+        if (collision_sent) broadcast(now, collisionPack());
       }
     }
     {

@@ -50,6 +50,10 @@ SupervisorInputs supervisorInputs(double t, const FlightChannels& ch, const Chan
   in.streams.imu_age_s = st.est.imu_age_s;
   in.streams.rotor_speed_age_s = st.est.rotor_speed_age_s;
   in.streams.odometry_nonfinite = st.est.odometry_nonfinite;
+  in.streams.odometry_jumped = st.odometry_jumped;
+  in.streams.imu_saturated = st.imu_saturated;
+  const double scan_t = ch.scan_t.read();
+  in.scan_age_s = std::isfinite(scan_t) ? t - scan_t : kNaN;
   in.collided = truth.collided;
   in.contact_point_W = truth.contact.point_W;
   in.contact_normal_W = truth.contact.normal_W;

@@ -39,6 +39,8 @@ namespace dapcf {
 struct StateMsg {
   StateEstimate est;
   bool valid = false;  // every stream fresh and finite
+  bool odometry_jumped = false;  // the newest odometry sample was refused as a jump
+  bool imu_saturated = false;    // the newest IMU sample was at full scale (dropped)
 };
 
 struct RateMsg {
@@ -137,6 +139,7 @@ struct FlightChannels {
   // update) for deskewing the LiDAR frames: 500 Hz, drained at each scan (10 Hz) with margin.
   SampleQueue<StampedPose> poses{1024};
   Mailbox<std::shared_ptr<const ScanW>> scan;
+  Mailbox<double> scan_t{kNaN};  // stamp of the newest registered scan (the supervisor's LiDAR watchdog)
   Mailbox<TruthMsg> truth;
   Mailbox<RotorCommand> rotor_cmd;
   Mailbox<DisturbanceEstimate> estimate;
@@ -148,7 +151,7 @@ struct FlightChannels {
   Mailbox<ActiveMsg> active;
 
   void registerAll(Executor& e) {
-    for (Committable* c : std::initializer_list<Committable*>{&imu, &rpm, &odom, &poses, &scan, &truth, &rotor_cmd, &estimate,
+    for (Committable* c : std::initializer_list<Committable*>{&imu, &rpm, &odom, &poses, &scan, &scan_t, &truth, &rotor_cmd, &estimate,
                                                                &state, &rate, &inner, &vmax, &planner, &active})
       e.addChannel(c);
   }
@@ -177,6 +180,14 @@ struct FlightLoopState {
   std::unique_ptr<IndiRateLoop> indi;
   std::unique_ptr<IndiRateLoop> passthrough;
   std::unique_ptr<EmergencyDescent> emergency;
+  // what the emergency law may still use: the newest usable IMU and odometry samples and the
+  // last valid estimate
+  ImuSample last_imu;
+  OdometrySample last_odom;
+  bool odom_jumped = false;
+  bool imu_saturated = false;
+  VehicleState last_valid_state;
+  Vec3 last_f_ext_W = Vec3::Zero();  // the observer's force estimate at the last valid estimate
   // mpc loop
   std::unique_ptr<Mdnmpc> mpc;
   std::unique_ptr<GeometricController> fallback;

@@ -21,6 +21,19 @@ void LoopRates::validate() const {
 void FaultParams::validate() const {
   requireFinite("planner_failure_after_s", planner_failure_after_s);
   requireFinite("odometry_nan_after_s", odometry_nan_after_s);
+  requireFinite("odometry_jump_after_s", odometry_jump_after_s);
+  requireFinite("lidar_blackout_after_s", lidar_blackout_after_s);
+  requireFinite("imu_saturation_after_s", imu_saturation_after_s);
+  requireFinite("mpc_failure_after_s", mpc_failure_after_s);
+  requireFinite("rotor_loss_after_s", rotor_loss_after_s);
+  requireNonNegative("planner_failure_duration_s", planner_failure_duration_s);
+  requireNonNegative("odometry_nan_duration_s", odometry_nan_duration_s);
+  requireNonNegative("lidar_blackout_duration_s", lidar_blackout_duration_s);
+  requireNonNegative("imu_saturation_duration_s", imu_saturation_duration_s);
+  requireNonNegative("mpc_failure_duration_s", mpc_failure_duration_s);
+  for (int i = 0; i < 3; ++i) requireFinite("odometry_jump_m", odometry_jump_m[i]);
+  if (rotor_loss_index < 0 || rotor_loss_index > 3) throw ConfigError("rotor_loss_index", "must be 0-3");
+  requireInRange("rotor_loss_thrust_ratio", rotor_loss_thrust_ratio, 0.0, 1.0);
 }
 
 void FlightParams::validate() const {

@@ -9,6 +9,7 @@
 #include "dapcf/core/quaternion.hpp"
 #include "dapcf/estimation/state_estimator.hpp"
 #include "dapcf/planning/passage_probe.hpp"
+#include "dapcf/sim/external_effect.hpp"
 #include "flight_channels.hpp"
 
 namespace dapcf {
@@ -85,6 +86,9 @@ void FlightSystem::build() {
   } else {
     auto sim = std::make_shared<SimulatedVehicle>(world_, v, p_.sim, initial, LidarStepping::kOwnLoop);
     for (auto& e : extra_effects_) sim->addEffect(e);
+    if (p_.faults.rotor_loss_after_s >= 0.0)
+      sim->addEffect(std::make_shared<RotorLossEffect>(p_.faults.rotor_loss_index, p_.faults.rotor_loss_thrust_ratio,
+                                                       p_.faults.rotor_loss_after_s));
     s_->vehicle = sim;
   }
   s_->vehicle->reset(p_.seed);
@@ -180,11 +184,23 @@ void FlightSystem::vehicleStep(double t) {
   VehicleFeedback fb;
   const Status step = s_->vehicle->step(t + tick, &fb);
   if (step != Status::kOk) tr.vehicle_status = step;
-  if (fb.sensors.has_imu) ch_->imu.push(fb.sensors.imu);
+  const FaultParams& f = p_.faults;
+  if (fb.sensors.has_imu) {
+    ImuSample m = fb.sensors.imu;
+    if (FaultParams::on(f.imu_saturation_after_s, f.imu_saturation_duration_s, m.t_s)) {
+      // Each axis at the rail its true reading points to.
+      for (int i = 0; i < 3; ++i) {
+        m.specific_force_B[i] = std::copysign(p_.mission.imu_accel_range_m_s2, m.specific_force_B[i]);
+        m.gyro_B[i] = std::copysign(p_.mission.imu_gyro_range_rad_s, m.gyro_B[i]);
+      }
+    }
+    ch_->imu.push(m);
+  }
   if (fb.sensors.has_rotor_speed) ch_->rpm.push(fb.sensors.rotor_speed);
   if (fb.sensors.has_odometry) {
     OdometrySample o = fb.sensors.odometry;
-    if (p_.faults.odometry_nan_after_s >= 0.0 && o.t_s >= p_.faults.odometry_nan_after_s) o.p_W.setConstant(kNaN);
+    if (FaultParams::on(f.odometry_nan_after_s, f.odometry_nan_duration_s, o.t_s)) o.p_W.setConstant(kNaN);
+    if (f.odometry_jump_after_s >= 0.0 && o.t_s >= f.odometry_jump_after_s) o.p_W += f.odometry_jump_m;
     ch_->odom.push(o);
   }
   tr.t_s = t + tick;
@@ -195,13 +211,17 @@ void FlightSystem::vehicleStep(double t) {
   tr.collided = fb.collided;
   tr.contact = fb.contact;
   ch_->truth.write(tr);
-  if (fb.has_scan) publishScan(s_->vehicle->lastScan());
+  if (fb.has_scan && !lidarBlackout(t)) publishScan(s_->vehicle->lastScan());
+}
+
+bool FlightSystem::lidarBlackout(double t) const {
+  return FaultParams::on(p_.faults.lidar_blackout_after_s, p_.faults.lidar_blackout_duration_s, t);
 }
 
 // --- LiDAR on its own loop (simulated vehicles), its rate --------------------------------------
 void FlightSystem::lidarStep(double t) {
   const TruthMsg truth = ch_->truth.read();
-  if (!truth.has_truth || !truth.state.finite()) return;
+  if (!truth.has_truth || !truth.state.finite() || lidarBlackout(t)) return;
   if (s_->vehicle->scanAt(t, truth.state, &s_->lidar_scan) == Status::kOk) publishScan(s_->lidar_scan);
 }
 
@@ -224,6 +244,7 @@ void FlightSystem::publishScan(const LidarScan& scan) {
     buf->body_W = p_end;
     buf->count = scan.count;
     ch_->scan.write(buf);
+    ch_->scan_t.write(scan.t_s);
     return;
   }
 }
@@ -258,15 +279,38 @@ void FlightSystem::publishPoses(double t, const StateEstimate& est) {
 void FlightSystem::drainSensors() {
   FlightLoopState& s = *s_;
   const bool eskf = p_.estimator == EstimatorKind::kEskf;
+  const MissionParams& mp = p_.mission;
   ch_->imu.drain([&](const ImuSample& m) {
+    // A sample at full scale measured nothing but the rail: dropped, and the watchdog told.
+    s.imu_saturated = m.specific_force_B.cwiseAbs().maxCoeff() >= mp.imu_accel_range_m_s2 ||
+                      m.gyro_B.cwiseAbs().maxCoeff() >= mp.imu_gyro_range_rad_s;
+    if (s.imu_saturated) return;
+    if (m.specific_force_B.allFinite() && m.gyro_B.allFinite()) s.last_imu = m;
     if (s.observer->addImu(m) == Status::kOk || eskf) s.estimator->addImu(m);
   });
   ch_->rpm.drain([&](const RotorSpeedSample& m) {
     if (s.observer->addRotorSpeed(m) == Status::kOk) s.estimator->addRotorSpeed(m);
   });
   ch_->odom.drain([&](const OdometrySample& m) {
-    if (!s.estimator->usable(m)) s.estimator->rejectOdometry();
-    else if (s.observer->addOdometry(m) == Status::kOk || eskf) s.estimator->addOdometry(m);
+    if (!s.estimator->usable(m)) {
+      s.estimator->rejectOdometry();
+      return;
+    }
+    // A jump against the last accepted sample, predicted by its velocity: refused (all later
+    // samples are compared with the same accepted one, so a lasting offset stays refused).
+    // In the emergency the reference is the position the descent law dead-reckons from the
+    // IMU, so odometry that returns after a gap is taken back and a lasting offset is not.
+    const OdometrySample& last = s.last_odom;
+    Vec3 predicted = nanVec3();
+    if (s.emergency->active() && s.emergency->position().allFinite()) predicted = s.emergency->position();
+    else if (std::isfinite(last.t_s) && last.p_W.allFinite())
+      predicted = last.p_W + (last.v_W.allFinite() ? last.v_W : Vec3::Zero()) * (m.t_s - last.t_s);
+    if (predicted.allFinite()) {
+      s.odom_jumped = (m.p_W - predicted).norm() > mp.odometry_jump_gate_m;
+      if (s.odom_jumped) return;
+    }
+    s.last_odom = m;
+    if (s.observer->addOdometry(m) == Status::kOk || eskf) s.estimator->addOdometry(m);
   });
 }
 
@@ -292,7 +336,13 @@ void FlightSystem::innerStep(double t) {
   h.imu_age_s = st.est.imu_age_s;
   h.rotor_speed_age_s = st.est.rotor_speed_age_s;
   h.odometry_nonfinite = st.est.odometry_nonfinite;
+  h.odometry_jumped = st.odometry_jumped = s.odom_jumped;
+  h.imu_saturated = st.imu_saturated = s.imu_saturated;
   st.valid = st.est.state.finite() && streamsHealthy(h, p_.mission);
+  if (st.valid) {
+    s.last_valid_state = st.est.state;
+    if ((isUsable(os) || os == Status::kSaturated) && obs.estimate.f_ext_W.allFinite()) s.last_f_ext_W = obs.estimate.f_ext_W;
+  }
   ch_->state.write(st);
   if (st.est.state.finite()) publishPoses(t, st.est);
 
@@ -309,10 +359,28 @@ void FlightSystem::innerStep(double t) {
   RateCommand rc = rate.rate;
   const bool fallback = rate.from_fallback;
   if (active.emergency) {
-    // No position feedback, and the observers stop once odometry is gone: the descent law on
-    // the gyro, through the pass-through loop, which needs no filtered signals.
-    if (!s.emergency->active()) s.emergency->reset(s.observer->attitude());
-    s.emergency->step(t, s.estimator->lastGyro(), 1.0 / p_.rates.inner_hz, &rc);
+    // The estimate is not trusted and the observers may have stopped: the descent law on what
+    // is left (fresh odometry, the IMU from the last valid estimate), through the
+    // pass-through loop, which needs no filtered signals.
+    if (!s.emergency->active())
+      s.emergency->reset(s.last_valid_state.q_WB, s.last_valid_state.p_W, s.last_valid_state.v_W, s.last_f_ext_W);
+    EmergencySensors es;
+    const MissionParams& mp = p_.mission;
+    if (t - s.last_imu.t_s <= mp.imu_timeout_s) {
+      es.gyro_B = s.last_imu.gyro_B;
+      es.specific_force_B = s.last_imu.specific_force_B;
+    }
+    const OdometrySample& o = s.last_odom;
+    if (!st.est.odometry_nonfinite && !s.odom_jumped && t - o.t_s <= mp.odometry_timeout_s &&
+        StateEstimator::finite(o)) {
+      es.p_W = o.p_W + o.v_W * (t - o.t_s);
+      es.v_W = o.v_W;
+      es.q_WB = o.q_WB;
+      es.w_B = o.w_B;
+    }
+    s.emergency->step(t, es, 1.0 / p_.rates.inner_hz, &rc);
+  } else if (s.emergency->active()) {
+    s.emergency->stop();  // left: the next emergency starts from the estimate of its time
   }
   // Rate loop: INDI for DAPCF and the fallback, the baselines' own without INDI.
   RateController* loop = s.indi.get();
@@ -349,6 +417,7 @@ void FlightSystem::mpcStep(double t) {
     if (!in.disturbance.f_ext_W.allFinite()) in.disturbance.f_ext_W.setZero();
     if (!in.disturbance.tau_ext_B.allFinite()) in.disturbance.tau_ext_B.setZero();
     MdnmpcOutput out;
+    s_->mpc->forceFailure(FaultParams::on(p_.faults.mpc_failure_after_s, p_.faults.mpc_failure_duration_s, t));
     msg.status = s_->mpc->step(t, in, &out);
     msg.rate = out.rate;
     msg.solve_ms = out.solve_time_ms;
@@ -446,7 +515,7 @@ void FlightSystem::plannerStep(double t) {
       st = s.planner->step(t, current, v_max, rev != s.map_revision_seen, s.planningMap(), &out);
     }
     s.map_revision_seen = rev;
-    const bool injected = p_.faults.planner_failure_after_s >= 0.0 && t >= p_.faults.planner_failure_after_s;
+    const bool injected = FaultParams::on(p_.faults.planner_failure_after_s, p_.faults.planner_failure_duration_s, t);
     const bool new_traj = st == Status::kOk && (out.event == PlannerEvent::kPlanned ||
                                                 out.event == PlannerEvent::kRetimed || out.event == PlannerEvent::kReplanned);
     if (new_traj && !injected) {

@@ -63,6 +63,11 @@ void MissionParams::validate() const {
   requirePositive("crumb_spacing_m", crumb_spacing_m);
   requireInRange("land_target_above_floor_m", land_target_above_floor_m, 0.0, 0.5);
   requirePositive("emergency_duration_s", emergency_duration_s);
+  requirePositive("emergency_recovery_s", emergency_recovery_s);
+  requirePositive("odometry_jump_gate_m", odometry_jump_gate_m);
+  requirePositive("imu_accel_range_m_s2", imu_accel_range_m_s2);
+  requirePositive("imu_gyro_range_rad_s", imu_gyro_range_rad_s);
+  requirePositive("lidar_timeout_s", lidar_timeout_s);
 }
 
 MissionGeometry tunnelMissionGeometry(const Corridor& corridor, const MissionParams& p) {

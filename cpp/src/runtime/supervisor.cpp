@@ -26,7 +26,7 @@ bool streamStale(double age_s, double timeout_s) { return !(age_s <= timeout_s);
 }  // namespace
 
 bool streamsHealthy(const StreamHealth& s, const MissionParams& p) {
-  return !s.odometry_nonfinite && !streamStale(s.odometry_age_s, p.odometry_timeout_s) &&
+  return !s.odometry_nonfinite && !s.odometry_jumped && !s.imu_saturated && !streamStale(s.odometry_age_s, p.odometry_timeout_s) &&
          !streamStale(s.imu_age_s, p.imu_timeout_s) && !streamStale(s.rotor_speed_age_s, p.rotor_speed_timeout_s);
 }
 
@@ -53,6 +53,8 @@ void Supervisor::reset(std::shared_ptr<const PolynomialTrajectory> first, Missio
   plan_seen_ = 0;
   no_path_since_ = kNaN;
   level_trim_since_ = kNaN;
+  healthy_since_ = kNaN;
+  lidar_hold_ = false;
   refusing_ = returning_ = false;
   refusal_.clear();
   crumbs_.clear();
@@ -111,6 +113,7 @@ const SupervisorDecision& Supervisor::update(const SupervisorInputs& in) {
   if (!d_.done) stepPhase(in);
   if (!d_.done) {
     recordCrumb(in);
+    checkLidar(in);
     checkImminentCollision(in);
     checkNoPassage(in);
     checkGeofence(in);
@@ -125,8 +128,15 @@ const SupervisorDecision& Supervisor::update(const SupervisorInputs& in) {
 // the touchdown, a little before the landing trajectory's end.
 void Supervisor::checkContact(const SupervisorInputs& in) {
   if (!in.collided || d_.done) return;
-  const bool touchdown = d_.phase == MissionPhase::kLand && in.contact_normal_W.z() > 0.9 &&
-                         in.contact_speed_m_s <= p_.touchdown_speed_m_s;
+  const bool touchdown = (d_.phase == MissionPhase::kLand || d_.phase == MissionPhase::kEmergency) &&
+                         in.contact_normal_W.z() > 0.9 && in.contact_speed_m_s <= p_.touchdown_speed_m_s;
+  if (touchdown && d_.phase == MissionPhase::kEmergency) {
+    // The emergency's slow descent reached the floor: a safe stop, not the mission.
+    d_.motors_off = true;
+    setPhase(MissionPhase::kLanded, "touchdown in the emergency descent (floor contact)");
+    finish(true, "emergency descent: landed");
+    return;
+  }
   if (touchdown) {
     d_.motors_off = true;
     setPhase(MissionPhase::kLanded, "touchdown (floor contact)");
@@ -151,23 +161,46 @@ void Supervisor::checkEnd(const SupervisorInputs& in) {
   }
 }
 
-// A stale or non-finite stream means the estimate cannot be trusted: emergency descent.
+// A stale, non-finite, jumping or saturated stream means the estimate cannot be trusted: the
+// emergency descent. Every stream healthy again for emergency_recovery_s leaves it: brake to
+// rest from the estimate, hold, and let the planner resume from there.
 void Supervisor::checkWatchdogs(const SupervisorInputs& in) {
   // The streams get until their slowest timeout to deliver a first sample (LIO odometry comes
   // once per 10 Hz frame, its first one after a frame and its latency).
   const double grace_s = std::max({0.1, p_.odometry_timeout_s, p_.imu_timeout_s, p_.rotor_speed_timeout_s});
-  if (d_.done || t_ <= grace_s || d_.phase == MissionPhase::kEmergency) return;
+  if (d_.done || t_ <= grace_s) return;
   const StreamHealth& s = in.streams;
   const char* why = nullptr;
   if (s.odometry_nonfinite) why = "odometry non-finite";
+  else if (s.odometry_jumped) why = "odometry jump";
   else if (streamStale(s.odometry_age_s, p_.odometry_timeout_s)) why = "odometry silent";
+  else if (s.imu_saturated) why = "IMU saturated";
   else if (streamStale(s.imu_age_s, p_.imu_timeout_s)) why = "IMU silent";
   else if (streamStale(s.rotor_speed_age_s, p_.rotor_speed_timeout_s)) why = "rotor speed telemetry silent";
+  if (d_.phase == MissionPhase::kEmergency) {
+    if (why != nullptr || !in.state_valid) {
+      healthy_since_ = kNaN;
+      return;
+    }
+    if (std::isnan(healthy_since_)) healthy_since_ = t_;
+    if (t_ - healthy_since_ < p_.emergency_recovery_s) return;
+    healthy_since_ = kNaN;
+    d_.emergency = false;
+    event("streams healthy again: leaving the emergency", "watchdog");
+    brakeToRest(in, Vec3::Zero(), Vec3::Zero());
+    setPhase(MissionPhase::kHold, "streams healthy again");
+    // Replanning resumes from the stop point (the planner starts from the reference) in a
+    // tunnel mission; a user trajectory is not resumed: the hold ends in a landing.
+    d_.planning = g_.tunnel_length_m > 0.0 && !refusing_;
+    plan_seen_ = in.planner.plan_count;
+    return;
+  }
   if (why == nullptr) return;
   event(why, "watchdog");
   setPhase(MissionPhase::kEmergency, why);
   d_.emergency = true;
   d_.planning = false;
+  healthy_since_ = kNaN;
 }
 
 // Consecutive unusable MDNMPC outputs, or the INDI loop falling back to pass-through (its
@@ -266,7 +299,7 @@ void Supervisor::stepPhase(const SupervisorInputs& in) {
       }
       break;
     case MissionPhase::kEmergency:
-      if (t_ - phase_since_ > p_.emergency_duration_s) finish(true, "emergency descent: odometry lost");
+      if (t_ - phase_since_ > p_.emergency_duration_s) finish(true, "emergency descent: streams lost");
       break;
     case MissionPhase::kLanded:
     case MissionPhase::kAborted:
@@ -318,26 +351,49 @@ void Supervisor::checkImminentCollision(const SupervisorInputs& in) {
   if (!in.state_valid || !flyingPhase() || !std::isfinite(in.map_distance_m)) return;
   const double need = radius_m_ + p_.collision_stop_margin_m;
   if (in.map_distance_m >= need) return;
-  const Vec3 v = in.v_W.allFinite() ? in.v_W : Vec3::Zero();
-  const double speed = v.norm();
-  const double T = std::max(0.3, 2.0 * speed / p_.brake_decel_m_s2);
-  // The vehicle coasts to rest along its reference's direction (mean speed v/2 over the brake);
-  // across it, the stop point lies the missing margin away from the nearest obstacle, so any
-  // motion toward it reverses.
-  const Vec3 v_ref = d_.trajectory->sample(t_).v;
-  const Vec3 u = v_ref.norm() > 0.05 ? Vec3(v_ref.normalized()) : Vec3::Zero();
   const Vec3 n = in.away_from_obstacle_W.allFinite() && in.away_from_obstacle_W.norm() > 0.5
                      ? Vec3(in.away_from_obstacle_W.normalized())
                      : Vec3::Zero();
-  Vec3 along = 0.5 * T * v.dot(u) * u;
-  along -= along.dot(n) * n;  // never toward the obstacle
-  const Vec3 stop = in.p_W + along + (need - in.map_distance_m) * n;
-  const Vec3 z = Vec3::Zero();
-  follow(PolynomialTrajectory({quinticPiece(in.p_W, v, z, stop, z, z, T)}, t_, g_.yaw_rad));
+  brakeToRest(in, (need - in.map_distance_m) * n, n);
   event(fmt("imminent collision: map distance %.3f m", in.map_distance_m) + fmt(" < %.3f m: stop", need));
   setPhase(MissionPhase::kHold, "imminent collision");
   // A new plan is taken only from the stop point on (the planner starts from the reference).
   plan_seen_ = in.planner.plan_count;
+}
+
+void Supervisor::brakeToRest(const SupervisorInputs& in, const Vec3& shift, const Vec3& away) {
+  const Vec3 v = in.v_W.allFinite() ? in.v_W : Vec3::Zero();
+  const double T = std::max(0.3, 2.0 * v.norm() / p_.brake_decel_m_s2);
+  // The vehicle coasts to rest along its reference's direction (mean speed v/2 over the brake);
+  // across it the stop point is shifted, and never toward the obstacle `away` points from.
+  const Vec3 v_ref = d_.trajectory->sample(t_).v;
+  const Vec3 u = v_ref.allFinite() && v_ref.norm() > 0.05 ? Vec3(v_ref.normalized()) : Vec3::Zero();
+  Vec3 along = 0.5 * T * v.dot(u) * u;
+  along -= along.dot(away) * away;
+  const Vec3 stop = in.p_W + along + shift;
+  const Vec3 z = Vec3::Zero();
+  follow(PolynomialTrajectory({quinticPiece(in.p_W, v, z, stop, z, z, T)}, t_, g_.yaw_rad));
+}
+
+// No scan for lidar_timeout_s while flying: the map stops growing, so the plan may run into
+// space it never saw. Brake and hold; scans again → planning resumes from the stop point.
+void Supervisor::checkLidar(const SupervisorInputs& in) {
+  if (!std::isfinite(in.scan_age_s)) return;  // no LiDAR (yet)
+  const bool silent = in.scan_age_s > p_.lidar_timeout_s;
+  if (silent && !lidar_hold_ && flyingPhase() && in.state_valid) {
+    lidar_hold_ = true;
+    event(fmt("LiDAR silent for %.2f s", in.scan_age_s), "watchdog");
+    brakeToRest(in, Vec3::Zero(), Vec3::Zero());
+    d_.planning = false;
+    setPhase(MissionPhase::kHold, "LiDAR silent");
+  } else if (!silent && lidar_hold_) {
+    lidar_hold_ = false;
+    event("LiDAR back", "watchdog");
+    if (d_.phase == MissionPhase::kHold && !refusing_) {
+      d_.planning = true;
+      plan_seen_ = in.planner.plan_count;
+    }
+  }
 }
 
 void Supervisor::recordCrumb(const SupervisorInputs& in) {

@@ -1,4 +1,4 @@
-"""python -m dapcf.experiments {hover,circle,lemniscate,tunnels,ablation,all}
+"""python -m dapcf.experiments {hover,circle,lemniscate,tunnels,ablation,all,faults}
 
 The paper's experiments (§IV) as reproducible batches of simulated flights: hover beside a wall
 at three heights, the circle and lemniscate tracking tests (MDNMPC alone vs MDNMPC + INDI), the
@@ -56,6 +56,10 @@ NOTES = (
 )
 
 
+def limits_shown(text: str) -> str:
+    return repr(text[:80])
+
+
 class UsageError(Exception):
     pass
 
@@ -68,7 +72,7 @@ class _Parser(argparse.ArgumentParser):
 def parse_args(argv: list[str]) -> argparse.Namespace:
     ap = _Parser(prog="python -m dapcf.experiments", description=__doc__.split("\n\n")[0],
                  epilog=__doc__.split("\n\n", 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("experiment", choices=list(batches.EXPERIMENTS) + ["all"], help="which experiment(s)")
+    ap.add_argument("experiment", choices=list(batches.EXPERIMENTS) + ["all", "faults"], help="which experiment(s)")
     ap.add_argument("--trials", type=int, default=DEFAULT_TRIALS, help=f"flights per configuration (default {DEFAULT_TRIALS})")
     ap.add_argument("--seed", type=int, default=0, help="seed of the first trial (default 0)")
     ap.add_argument("--out", metavar="DIR", default=None,
@@ -88,7 +92,17 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     ap.add_argument("--report", metavar="FILE.html", help="also write the batch's web page: the results tables "
                     "and interactive figures (dapcf.report)")
+    ap.add_argument("--classes", metavar="A,B", default=None,
+                    help="faults: only these fault classes (comma-separated; default all)")
     a = ap.parse_args(argv)
+    if a.classes is not None:
+        from .faults import CLASSES
+        if a.experiment != "faults":
+            raise UsageError("--classes: only with the faults experiment")
+        a.classes = [c.strip() for c in a.classes.split(",") if c.strip()]
+        bad = [c for c in a.classes if c not in CLASSES]
+        if bad or not a.classes:
+            raise UsageError(f"--classes: must be among {', '.join(CLASSES)}, got {limits_shown(','.join(bad))}")
     if a.report:
         from ..report import ReportError, check_out_path
         try:
@@ -181,6 +195,8 @@ def main(argv: Optional[list[str]] = None) -> int:
     except UsageError as e:
         print(f"dapcf.experiments: {e}", file=sys.stderr)
         return 2
+    if a.experiment == "faults":
+        return faults_main(a, argv)
     names = list(batches.EXPERIMENTS) if a.experiment == "all" else [a.experiment]
     runner = Runner(workers=a.workers, scheduler=a.scheduler, progress=not a.no_progress)
     start = time.perf_counter()
@@ -219,4 +235,39 @@ def main(argv: Optional[list[str]] = None) -> int:
     else:
         print(f"dapcf.experiments: {meta['flights']} flights in {wall:.0f} s; wrote {Path(a.out) / 'results.md'}",
               file=sys.stderr)
+    return 0
+
+
+def faults_main(a: argparse.Namespace, argv: list) -> int:
+    """The fault campaign: every class, --trials flights each (faults.py)."""
+    from . import faults
+
+    start = time.perf_counter()
+    runner = Runner(workers=a.workers, scheduler=a.scheduler, progress=not a.no_progress,
+                    task_fn=faults.run_fault_task)
+    try:
+        tasks = faults.specs(a.trials, a.seed, a.classes or faults.CLASSES)
+        # Real-time link flights one at a time (their watchdogs need the cores); lockstep ones
+        # on the workers.
+        lock = [t for t in tasks if t["kind"] == "fault"]
+        link = [t for t in tasks if t["kind"] == "link_fault"]
+        with runner:
+            results = runner.run(lock, desc="fault flights")
+        results += [faults.run_fault_task(t) for t in link]
+    except OSError as e:
+        print(f"dapcf.experiments: {e}", file=sys.stderr)
+        return 2
+    summary = faults.summarize(results)
+    command = "python -m dapcf.experiments " + " ".join(shlex.quote(x) for x in argv)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    report.write_csv(out / "faults.csv", [{**{k: v for k, v in r["spec"].items() if k != "faults"},
+                                           **{k: v for k, v in r["metrics"].items()
+                                              if k not in ("vehicle_events", "fault_events")}} for r in results])
+    (out / "faults.md").write_text(faults.faults_markdown(summary, command))
+    if a.json:
+        print(json.dumps(_jsonable(summary)))
+    else:
+        print(f"dapcf.experiments: {len(results)} fault flights in {time.perf_counter() - start:.0f} s; "
+              f"wrote {out / 'faults.md'}", file=sys.stderr)
     return 0

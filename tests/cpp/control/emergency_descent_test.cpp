@@ -43,6 +43,63 @@ TEST(EmergencyDescent, LevelHoverNeedsNoRate) {
   EXPECT_TRUE(rc.thrust_ff_N.allFinite());
 }
 
+// A point mass whose body rates follow the command exactly: the brake on the IMU alone (no
+// odometry) must stop a vehicle flying at 0.6 m/s and sink it at the descent speed.
+struct PointMass {
+  Vec4 q = Vec4(1, 0, 0, 0);
+  Vec3 v = Vec3(0.6, -0.3, 0.0);
+  Vec3 p = Vec3::Zero();
+  Vec3 w = Vec3::Zero();
+};
+
+void fly(EmergencyDescent& e, PointMass& x, const VehicleParams& v, bool with_odometry, double seconds) {
+  const double dt = 0.002;
+  double collective = v.mass_kg * v.gravity_m_s2;
+  for (int i = 0; i * dt < seconds; ++i) {
+    EmergencySensors s;
+    s.gyro_B = x.w;
+    s.specific_force_B = Vec3(0, 0, collective / v.mass_kg);  // thrust only, no drag
+    if (with_odometry) {
+      s.p_W = x.p;
+      s.v_W = x.v;
+      s.q_WB = x.q;
+      s.w_B = x.w;
+    }
+    RateCommand rc;
+    ASSERT_EQ(e.step(i * dt, s, dt, &rc), Status::kOk);
+    collective = rc.collective_thrust_N;
+    x.w = rc.w_des_B;
+    x.q = quatMultiply(x.q, quatFromRotationVector(x.w * dt)).normalized();
+    x.v += (rotationFromWxyz<double>(x.q) * Vec3(0, 0, collective / v.mass_kg) - Vec3(0, 0, v.gravity_m_s2)) * dt;
+    x.p += x.v * dt;
+  }
+}
+
+TEST(EmergencyDescent, BrakesOnTheImuAloneAndSinksSlowly) {
+  VehicleParams v;
+  EmergencyDescentParams p;
+  EmergencyDescent e(v, p);
+  PointMass x;
+  e.reset(x.q, x.p, x.v);
+  fly(e, x, v, false, 4.0);
+  EXPECT_LT(x.v.head<2>().norm(), 0.05);
+  EXPECT_NEAR(x.v.z(), -p.descent_speed_m_s, 0.05);
+  // The dead-reckoned velocity is the point mass's (same accelerations).
+  EXPECT_LT((e.velocity() - x.v).norm(), 0.02);
+  // Stopped within the brake's distance: v0 / k_v ≈ 0.34 m, not coasting on.
+  EXPECT_LT(x.p.head<2>().norm(), 0.5);
+}
+
+TEST(EmergencyDescent, HoldsTheLastGoodPositionOnFreshOdometry) {
+  VehicleParams v;
+  EmergencyDescent e(v, EmergencyDescentParams{});
+  PointMass x;
+  e.reset(x.q, x.p, x.v);
+  fly(e, x, v, true, 8.0);
+  EXPECT_LT(x.p.head<2>().norm(), 0.1);  // back to where the emergency began
+  EXPECT_LT(x.v.head<2>().norm(), 0.05);
+}
+
 TEST(EmergencyDescent, BadParamsNameTheField) {
   EmergencyDescentParams p;
   p.descent_thrust_ratio = 1.2;

@@ -237,8 +237,90 @@ TEST_F(SupervisorTest, EachStaleStreamStartsTheEmergencyDescent) {
     while (sup.popEvent(&e)) watchdog |= std::string(e.source.data()) == "watchdog";
     EXPECT_TRUE(watchdog) << stream;
   }
-  const SupervisorDecision& end = step(at(2.0 + p.emergency_duration_s + 0.01, g.start_W));
+  SupervisorInputs stale = at(2.0 + p.emergency_duration_s + 0.01, g.start_W);
+  stale.streams.odometry_nonfinite = true;
+  const SupervisorDecision& end = step(stale);
   EXPECT_TRUE(end.done && end.aborted);
+}
+
+TEST_F(SupervisorTest, HealthyStreamsLeaveTheEmergencyWithABrakeAndReplanning) {
+  toApproach();
+  plan(1.1, g.start_W, Vec3(1.0, 0, 0.3), 3.0);
+  step(at(1.1, g.start_W));
+  SupervisorInputs lost = at(2.0, Vec3(0.3, 0.0, 0.3));
+  lost.streams.odometry_age_s = p.odometry_timeout_s + 0.01;
+  ASSERT_EQ(step(lost).phase, MissionPhase::kEmergency);
+  // Still unhealthy: stays; one healthy sample is not enough.
+  lost.t_s = 2.1;
+  EXPECT_EQ(step(lost).phase, MissionPhase::kEmergency);
+  SupervisorInputs back = at(2.2, Vec3(0.35, 0.0, 0.3));
+  back.v_W = Vec3(0.5, 0.0, 0.0);
+  EXPECT_EQ(step(back).phase, MissionPhase::kEmergency);
+  back.t_s = 2.2 + p.emergency_recovery_s + 0.01;
+  const SupervisorDecision& d = step(back);
+  EXPECT_EQ(d.phase, MissionPhase::kHold);
+  EXPECT_FALSE(d.emergency);
+  EXPECT_TRUE(d.planning);
+  // The brake starts at the estimate with its velocity and ends at rest ahead of it.
+  const FlatOutput a = d.trajectory->sample(back.t_s);
+  EXPECT_NEAR((a.p - back.p_W).norm(), 0.0, 1e-9);
+  EXPECT_NEAR((a.v - back.v_W).norm(), 0.0, 1e-9);
+  const FlatOutput e = d.trajectory->sample(d.trajectory->endTime());
+  EXPECT_GT(e.p.x(), back.p_W.x());
+  EXPECT_LT(e.v.norm(), 1e-9);
+  EXPECT_TRUE(hasEvent("leaving the emergency"));
+  // A plan made after the stop resumes the flight.
+  plan(back.t_s + 0.1, e.p, Vec3(1.5, 0, 0.3), 2.0);
+  EXPECT_EQ(step(at(back.t_s + 0.1, e.p)).phase, MissionPhase::kApproach);
+}
+
+TEST_F(SupervisorTest, AJumpingOdometryOrASaturatedImuStartsTheEmergency) {
+  for (int fault = 0; fault < 2; ++fault) {
+    SetUp();
+    toApproach();
+    SupervisorInputs in = at(2.0, g.start_W);
+    if (fault == 0) in.streams.odometry_jumped = true;
+    else in.streams.imu_saturated = true;
+    EXPECT_EQ(step(in).phase, MissionPhase::kEmergency) << fault;
+    EXPECT_TRUE(hasEvent(fault == 0 ? "odometry jump" : "IMU saturated")) << fault;
+  }
+}
+
+TEST_F(SupervisorTest, FloorContactInTheEmergencyAtTouchdownSpeedIsASafeStop) {
+  toApproach();
+  SupervisorInputs in = at(2.0, g.start_W);
+  in.streams.odometry_nonfinite = true;
+  ASSERT_EQ(step(in).phase, MissionPhase::kEmergency);
+  in.t_s = 3.0;
+  in.collided = true;
+  in.contact_normal_W = Vec3(0, 0, 1);
+  in.contact_speed_m_s = 0.2;
+  const SupervisorDecision& d = step(in);
+  EXPECT_TRUE(d.done && d.motors_off);
+  EXPECT_FALSE(d.collided);
+  EXPECT_EQ(d.phase, MissionPhase::kLanded);
+  EXPECT_EQ(d.reason, "emergency descent: landed");
+}
+
+TEST_F(SupervisorTest, ASilentLidarHoldsAndItsReturnResumesPlanning) {
+  toApproach();
+  plan(1.1, g.start_W, Vec3(1.0, 0, 0.3), 3.0);
+  SupervisorInputs in = at(1.1, g.start_W);
+  in.scan_age_s = 0.05;
+  step(in);
+  in = at(1.5, Vec3(0.2, 0, 0.3));
+  in.scan_age_s = p.lidar_timeout_s + 0.01;
+  const SupervisorDecision& d = step(in);
+  EXPECT_EQ(d.phase, MissionPhase::kHold);
+  EXPECT_FALSE(d.planning);
+  EXPECT_TRUE(hasEvent("LiDAR silent"));
+  in = at(2.0, Vec3(0.25, 0, 0.3));
+  in.scan_age_s = 0.02;
+  EXPECT_TRUE(step(in).planning);
+  plan(2.1, Vec3(0.25, 0, 0.3), Vec3(1.5, 0, 0.3), 2.0);
+  in.t_s = 2.1;
+  in.planner = planner;
+  EXPECT_EQ(step(in).phase, MissionPhase::kApproach);
 }
 
 TEST_F(SupervisorTest, WatchdogsWaitForTheStreamsToStart) {

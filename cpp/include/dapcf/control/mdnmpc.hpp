@@ -70,6 +70,8 @@ class Mdnmpc {
   void reset();
   // kOk, kFallback, kSolverFailed, kInvalidInput or kNotReady (no trajectory); see above.
   Status step(double t, const MdnmpcInput& in, MdnmpcOutput* out) noexcept;
+  // Fault injection: while on, every solve is reported failed (the fallback path runs).
+  void forceFailure(bool on) noexcept { forced_failure_ = on; }
 
   // The reference of a solve at t (states at t + k·dt and clamped rotor-thrust references).
   // Returns false for non-finite flat outputs; nodes where flatness degenerates (commanded
@@ -84,6 +86,7 @@ class Mdnmpc {
   const MpcReference& reference() const { return ref_; }
 
  private:
+  bool forced_failure_ = false;
   void safeOutput(double t, MdnmpcOutput* out) const noexcept;
   void commandFrom(double t, const StateVector& x0, const InputVector& u0, const ExternalWrench& w,
                    MdnmpcOutput* out) const noexcept;

@@ -79,6 +79,8 @@ class ExternalVehicle final : public VehicleInterface {
   // A frame with a time per point (Livox SDK2): points, ranges, point_t_s, t_s (host monotonic)
   // and origin_B are taken as they are (the first max_scan_points points).
   bool pushScan(const LidarScan& scan) noexcept;
+  // The vehicle reported a collision (its own record): the next step reports the contact.
+  void reportCollision() noexcept { collided_.store(true); }
 
   // ---- command side (link thread) ------------------------------------------------------------
   // The latest rotor command and its sequence number (0: none yet).
@@ -116,6 +118,7 @@ class ExternalVehicle final : public VehicleInterface {
   RotorCommand cmd_;
   std::uint64_t cmd_seq_ = 0;
 
+  std::atomic<bool> collided_{false};
   std::atomic<double> epoch_{kNaN};  // min over steps of (monotonic now − t): flight time 0
   std::atomic<double> flight_t_{kNaN};
   std::atomic<std::uint64_t> imu_n_{0}, rpm_n_{0}, odom_n_{0}, scan_n_{0};

@@ -42,6 +42,9 @@ inline constexpr std::uint32_t kSeqMod = 1u << 24;
 inline constexpr const char* kAckName = "DPC_SEQ";
 inline constexpr const char* kSessionName = "DPC_BOOT";  // the vehicle's session announcement
 inline constexpr const char* kLidarPortName = "DPC_LIDAR";
+// A simulated vehicle's collision record, FC → companion: NAMED_VALUE_FLOAT "DPC_COLL" = 1 once
+// it touched a wall, sent at the contact and with every heartbeat after it.
+inline constexpr const char* kCollisionName = "DPC_COLL";
 inline constexpr int kVehicleSysid = 1, kVehicleCompid = 1;
 inline constexpr int kCompanionSysid = 42, kCompanionCompid = 191;  // MAV_COMP_ID_ONBOARD_COMPUTER
 inline constexpr int kCopterModeGuided = 4, kCopterModeLand = 9, kCopterModeGuidedNoGps = 20;

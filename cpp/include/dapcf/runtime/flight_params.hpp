@@ -53,15 +53,48 @@ struct LoopRates {
   void validate() const;
 };
 
-// Faults injected on purpose, for the supervisor's tests.
+// Faults injected on purpose (the supervisor's tests, `python -m dapcf.experiments faults`).
+// Each starts at its *_after_s (negative: off) and lasts *_duration_s.
 struct FaultParams {
-  double planner_failure_after_s = -1.0;  // ≥ 0: the planner reports stop-and-hover from then on
-  double odometry_nan_after_s = -1.0;     // ≥ 0: odometry samples turn NaN from then on
+  double planner_failure_after_s = -1.0;  // the planner reports stop-and-hover
+  double planner_failure_duration_s = 1e9;
+  double odometry_nan_after_s = -1.0;     // odometry samples turn NaN
+  double odometry_nan_duration_s = 1e9;
+  double odometry_jump_after_s = -1.0;    // the reported position steps by odometry_jump_m and stays there
+  Vec3 odometry_jump_m = Vec3(0.0, 0.2, 0.0);
+  double lidar_blackout_after_s = -1.0;   // no LiDAR scans
+  double lidar_blackout_duration_s = 1.0;
+  // The flight controller IMU pinned at its full scale (mission.imu_*_range), each axis at the
+  // rail of its true reading's sign: a saturating shock or vibration.
+  double imu_saturation_after_s = -1.0;
+  double imu_saturation_duration_s = 0.5;
+  double mpc_failure_after_s = -1.0;      // the MDNMPC's solver reports failure
+  double mpc_failure_duration_s = 1.0;
+  // One rotor of the simulated plant gives rotor_loss_thrust_ratio of its thrust (a damaged
+  // propeller); the controllers' model does not know.
+  double rotor_loss_after_s = -1.0;
+  int rotor_loss_index = 0;
+  double rotor_loss_thrust_ratio = 0.7;
+  // Whether the fault that starts at after_s and lasts duration_s is on at t.
+  static bool on(double after_s, double duration_s, double t) { return after_s >= 0.0 && t >= after_s && t < after_s + duration_s; }
   // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
   template <class V>
   static void describe(V& v) {
-    v.field("planner_failure_after_s", &FaultParams::planner_failure_after_s, "≥ 0: the planner reports stop-and-hover from then on");
-    v.field("odometry_nan_after_s", &FaultParams::odometry_nan_after_s, "≥ 0: odometry samples turn NaN from then on");
+    v.field("planner_failure_after_s", &FaultParams::planner_failure_after_s, "≥ 0: the planner reports stop-and-hover from then on, s");
+    v.field("planner_failure_duration_s", &FaultParams::planner_failure_duration_s, "... for this long, s");
+    v.field("odometry_nan_after_s", &FaultParams::odometry_nan_after_s, "≥ 0: odometry samples turn NaN from then on, s");
+    v.field("odometry_nan_duration_s", &FaultParams::odometry_nan_duration_s, "... for this long, s");
+    v.field("odometry_jump_after_s", &FaultParams::odometry_jump_after_s, "≥ 0: the reported position steps by odometry_jump_m then and stays stepped, s");
+    v.field("odometry_jump_m", &FaultParams::odometry_jump_m, "the odometry jump (world frame), m");
+    v.field("lidar_blackout_after_s", &FaultParams::lidar_blackout_after_s, "≥ 0: no LiDAR scans from then on, s");
+    v.field("lidar_blackout_duration_s", &FaultParams::lidar_blackout_duration_s, "... for this long, s");
+    v.field("imu_saturation_after_s", &FaultParams::imu_saturation_after_s, "≥ 0: the IMU reads its full scale (mission.imu_*_range, the sign of the true reading) from then on, s");
+    v.field("imu_saturation_duration_s", &FaultParams::imu_saturation_duration_s, "... for this long, s");
+    v.field("mpc_failure_after_s", &FaultParams::mpc_failure_after_s, "≥ 0: the MDNMPC solver reports failure from then on, s");
+    v.field("mpc_failure_duration_s", &FaultParams::mpc_failure_duration_s, "... for this long, s");
+    v.field("rotor_loss_after_s", &FaultParams::rotor_loss_after_s, "≥ 0: one rotor of the simulated plant loses thrust from then on, s");
+    v.field("rotor_loss_index", &FaultParams::rotor_loss_index, "the weak rotor, 0-3");
+    v.field("rotor_loss_thrust_ratio", &FaultParams::rotor_loss_thrust_ratio, "its thrust / the thrust it should give");
   }
   void validate() const;
 };

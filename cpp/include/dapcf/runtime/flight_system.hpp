@@ -83,6 +83,7 @@ class FlightSystem {
   void mappingStep(double t);
   void lidarStep(double t);
   void publishScan(const LidarScan& scan);
+  bool lidarBlackout(double t) const;  // the injected LiDAR fault (FaultParams)
   void publishPoses(double t, const StateEstimate& est);
   ChannelContext channelContext() const;
   FlightSummary summarize(const std::string& failure);

@@ -75,6 +75,18 @@ struct MissionParams {
   double rotor_speed_timeout_s = 0.02;
   int mpc_fail_limit = 3;             // consecutive failed MPC outputs → fallback controller
   double indi_fallback_timeout_s = 0.5;  // INDI in pass-through this long while flying → hold
+  // Every stream healthy again for this long leaves the emergency: brake to rest, hold, replan.
+  double emergency_recovery_s = 0.2;
+  // An odometry sample this far from the last accepted one, predicted by its velocity, is a
+  // jump (a relocalisation, a wrong loop closure): refused like a non-finite one.
+  double odometry_jump_gate_m = 0.1;
+  // The flight controller IMU's full scale (ICM-42688-P: ±16 g, ±2000 °/s): a sample at it is
+  // saturated, carries no usable measurement and is dropped.
+  double imu_accel_range_m_s2 = 16.0 * 9.80665;
+  double imu_gyro_range_rad_s = 2000.0 * 3.14159265358979323846 / 180.0;
+  // No LiDAR scan for this long while flying → brake and hold (the map stops growing); scans
+  // again → replan.
+  double lidar_timeout_s = 0.35;
   // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
   template <class V>
   static void describe(V& v) {
@@ -109,6 +121,11 @@ struct MissionParams {
     v.field("rotor_speed_timeout_s", &MissionParams::rotor_speed_timeout_s, "rotor-speed telemetry silent this long trips the watchdog, s");
     v.field("mpc_fail_limit", &MissionParams::mpc_fail_limit, "consecutive failed MPC outputs → fallback controller");
     v.field("indi_fallback_timeout_s", &MissionParams::indi_fallback_timeout_s, "INDI in pass-through this long while flying → hold");
+    v.field("emergency_recovery_s", &MissionParams::emergency_recovery_s, "every stream healthy again for this long leaves the emergency (brake to rest, hold, replan), s");
+    v.field("odometry_jump_gate_m", &MissionParams::odometry_jump_gate_m, "an odometry sample this far from the last accepted one (predicted by its velocity) is a jump and refused, m");
+    v.field("imu_accel_range_m_s2", &MissionParams::imu_accel_range_m_s2, "accelerometer full scale (ICM-42688-P: 16 g); a sample at it is saturated and dropped, m/s²");
+    v.field("imu_gyro_range_rad_s", &MissionParams::imu_gyro_range_rad_s, "gyro full scale (ICM-42688-P: 2000 °/s); a sample at it is saturated and dropped, rad/s");
+    v.field("lidar_timeout_s", &MissionParams::lidar_timeout_s, "no LiDAR scan this long while flying → brake and hold until scans return, s");
   }
   void validate() const;
 };

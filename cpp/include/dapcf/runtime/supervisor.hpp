@@ -10,8 +10,12 @@
 //                    aborts (motors off);
 //   stop, time limit the operator's stop request or max_duration_s end the flight;
 //   vehicle          a vehicle that cannot step (Status::kInvalidInput, kSolverFailed) ends it;
-//   watchdogs        a stale or non-finite odometry, IMU or rotor-speed stream → emergency
-//                    descent (no position feedback: level attitude, sink);
+//   watchdogs        a stale, non-finite, jumping (odometry) or saturated (IMU) stream →
+//                    emergency descent (brake on what is left, hold, sink to the floor; floor
+//                    contact at touchdown speed ends it landed); every stream healthy again for
+//                    emergency_recovery_s → brake to rest, hold and replan;
+//   LiDAR            no scan for lidar_timeout_s while flying → brake and hold; scans again →
+//                    replan;
 //   controller       mpc_fail_limit consecutive unusable MDNMPC outputs → the fallback
 //                    controller; the INDI loop in pass-through (its filtered signals unusable)
 //                    for indi_fallback_timeout_s while flying → hold (the disturbance rejection
@@ -45,6 +49,8 @@ struct StreamHealth {
   double imu_age_s = kNaN;
   double rotor_speed_age_s = kNaN;
   bool odometry_nonfinite = false;
+  bool odometry_jumped = false;   // the newest odometry sample was refused as a jump
+  bool imu_saturated = false;     // the newest IMU sample was at full scale (dropped)
 };
 
 // What the planner loop last reported.
@@ -83,6 +89,7 @@ struct SupervisorInputs {
   Vec3 away_from_obstacle_W = nanVec3();
   double geofence_slack_m = kNaN;  // signed, > 0 inside (NaN: no fence)
   double disturbance = kNaN;       // intensity d(t)
+  double scan_age_s = kNaN;        // since the newest registered LiDAR scan (NaN: none yet)
 };
 
 struct SupervisorDecision {
@@ -149,6 +156,10 @@ class Supervisor {
   void checkImminentCollision(const SupervisorInputs& in);
   void checkNoPassage(const SupervisorInputs& in);
   void checkGeofence(const SupervisorInputs& in);
+  void checkLidar(const SupervisorInputs& in);
+  // A quintic from the estimate to rest (mean deceleration brake_decel_m_s2, coasting along
+  // the reference's direction only), shifted by `shift`; followed from now.
+  void brakeToRest(const SupervisorInputs& in, const Vec3& shift, const Vec3& away);
   void recordCrumb(const SupervisorInputs& in);
   void landAt(const Vec3& p, const std::string& reason);
   void backOff(const SupervisorInputs& in);
@@ -166,6 +177,8 @@ class Supervisor {
   double no_path_since_ = kNaN;
   double indi_fallback_since_ = kNaN;
   double level_trim_since_ = kNaN;  // start of the take-off's level-trim hover
+  double healthy_since_ = kNaN;   // in the emergency: since when every stream is healthy
+  bool lidar_hold_ = false;       // holding because the LiDAR went silent
   bool refusing_ = false;     // holding behind a passage the planner rejected
   bool returning_ = false;    // flying back along the crumbs
   std::string refusal_;       // why (widths), for the end reason

@@ -1,4 +1,5 @@
 #pragma once
+#include <cmath>
 // The open interface through which the world acts on the vehicle (aerodynamics, wind, pushes
 // in tests). Called once per physics step with the true state; the output is held over the step.
 #include <cstdint>
@@ -30,6 +31,26 @@ class ExternalEffect {
   virtual void reset(std::uint64_t seed) = 0;
   // state: true vehicle state (rotor thrusts included); dt: the physics step.
   virtual EffectOutput evaluate(double t_s, const VehicleState& state, double dt_s) noexcept = 0;
+};
+
+// One rotor giving only a fraction of its thrust from a given time on (a damaged propeller):
+// ΔT_i = (ratio − 1) T_i, through the plant's own mixer, so the torque follows.
+class RotorLossEffect final : public ExternalEffect {
+ public:
+  RotorLossEffect(int rotor, double thrust_ratio, double start_time_s)
+      : rotor_(rotor), ratio_(thrust_ratio), start_(start_time_s) {}
+  void reset(std::uint64_t) override {}
+  EffectOutput evaluate(double t_s, const VehicleState& state, double) noexcept override {
+    EffectOutput o;
+    if (t_s >= start_ && rotor_ >= 0 && rotor_ < 4 && std::isfinite(state.thrust_N[rotor_]))
+      o.delta_thrust_N[rotor_] = (ratio_ - 1.0) * state.thrust_N[rotor_];
+    return o;
+  }
+
+ private:
+  int rotor_;
+  double ratio_;
+  double start_;
 };
 
 // A wrench that switches on at a given time: the injected disturbance of observer tests.
