@@ -25,7 +25,9 @@ EmergencyDescent::EmergencyDescent(const VehicleParams& vehicle, const Emergency
 
 void EmergencyDescent::reset(const Vec4& q_WB) { reset(q_WB, nanVec3(), nanVec3()); }
 
-void EmergencyDescent::reset(const Vec4& q_WB, const Vec3& p_W, const Vec3& v_W, const Vec3& f_ext_W) {
+void EmergencyDescent::reset(const Vec4& q_WB, const Vec3& p_W, const Vec3& v_W, const Vec3& f_ext_W,
+                             const Vec3& accel_bias_W) {
+  accel_bias_W_ = accel_bias_W.allFinite() ? accel_bias_W : Vec3::Zero();
   f_ext_W_ = f_ext_W.allFinite() ? f_ext_W : Vec3::Zero();
   q_WB_ = q_WB.allFinite() ? q_WB : Vec4(1, 0, 0, 0);
   v_W_ = v_W.allFinite() ? v_W : nanVec3();
@@ -62,7 +64,7 @@ Status EmergencyDescent::step(double t_s, const EmergencySensors& in, double dt_
   const Mat3 R = rotationFromWxyz<double>(q_WB_);
   const double g = v_.gravity_m_s2, m = v_.mass_kg;
   if (have_odom) v_W_ = in.v_W;
-  else if (v_W_.allFinite() && in.specific_force_B.allFinite()) v_W_ += (R * in.specific_force_B - Vec3(0, 0, g)) * dt_s;
+  else if (v_W_.allFinite() && in.specific_force_B.allFinite()) v_W_ += (R * in.specific_force_B - Vec3(0, 0, g) - accel_bias_W_) * dt_s;
   else if (!in.specific_force_B.allFinite()) v_W_ = nanVec3();  // no accelerometer: the velocity is gone
   if (have_odom) p_W_ = in.p_W;
   else if (v_W_.allFinite()) p_W_ += v_W_ * dt_s;

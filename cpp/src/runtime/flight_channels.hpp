@@ -188,8 +188,15 @@ struct FlightLoopState {
   bool imu_saturated = false;
   VehicleState last_valid_state;
   Vec3 last_f_ext_W = Vec3::Zero();  // the observer's force estimate at the last valid estimate
+  // The accelerometer against odometry while both are good: Δv the IMU integrated since the
+  // last accepted odometry sample, and the low-passed excess (an IMU misalignment or bias
+  // reads as a steady acceleration that dead reckoning would integrate into a drift).
+  Vec3 imu_dv_W = Vec3::Zero();
+  Vec3 accel_bias_W = Vec3::Zero();
+  OdometrySample bias_odom;
   // mpc loop
   std::unique_ptr<Mdnmpc> mpc;
+  bool mpc_after_emergency = false;
   std::unique_ptr<GeometricController> fallback;
   // the baselines (FlightParams::controller): their controller and, for the PID cascade, its
   // rate loop in the inner loop

@@ -309,9 +309,25 @@ void FlightSystem::drainSensors() {
       s.odom_jumped = (m.p_W - predicted).norm() > mp.odometry_jump_gate_m;
       if (s.odom_jumped) return;
     }
+    learnAccelBias(m);
     s.last_odom = m;
     if (s.observer->addOdometry(m) == Status::kOk || eskf) s.estimator->addOdometry(m);
   });
+}
+
+// Between two accepted odometry samples (both healthy, 5-100 ms apart): the IMU's Δv minus
+// odometry's, per second, low-passed over 2 s.
+void FlightSystem::learnAccelBias(const OdometrySample& m) {
+  FlightLoopState& s = *s_;
+  const OdometrySample& a = s.bias_odom;
+  const double dt = m.t_s - a.t_s;
+  if (std::isfinite(dt) && dt >= 0.005 && dt <= 0.1 && a.v_W.allFinite() && m.v_W.allFinite() && s.imu_dv_W.allFinite() &&
+      !s.emergency->active()) {
+    const Vec3 b = (s.imu_dv_W - (m.v_W - a.v_W)) / dt;
+    if (b.allFinite() && b.norm() < 5.0) s.accel_bias_W += std::min(1.0, dt / 2.0) * (b - s.accel_bias_W);
+  }
+  s.imu_dv_W.setZero();
+  s.bias_odom = m;
 }
 
 void FlightSystem::innerStep(double t) {
@@ -341,6 +357,9 @@ void FlightSystem::innerStep(double t) {
   st.valid = st.est.state.finite() && streamsHealthy(h, p_.mission);
   if (st.valid) {
     s.last_valid_state = st.est.state;
+    if (std::isfinite(s.last_imu.t_s) && t - s.last_imu.t_s <= p_.mission.imu_timeout_s)
+      s.imu_dv_W += (rotationFromWxyz<double>(st.est.state.q_WB) * s.last_imu.specific_force_B -
+                     Vec3(0, 0, p_.vehicle.gravity_m_s2)) / p_.rates.inner_hz;
     if ((isUsable(os) || os == Status::kSaturated) && obs.estimate.f_ext_W.allFinite()) s.last_f_ext_W = obs.estimate.f_ext_W;
   }
   ch_->state.write(st);
@@ -362,8 +381,15 @@ void FlightSystem::innerStep(double t) {
     // The estimate is not trusted and the observers may have stopped: the descent law on what
     // is left (fresh odometry, the IMU from the last valid estimate), through the
     // pass-through loop, which needs no filtered signals.
-    if (!s.emergency->active())
-      s.emergency->reset(s.last_valid_state.q_WB, s.last_valid_state.p_W, s.last_valid_state.v_W, s.last_f_ext_W);
+    if (!s.emergency->active()) {
+      s.emergency->reset(s.last_valid_state.q_WB, s.last_valid_state.p_W, s.last_valid_state.v_W, s.last_f_ext_W,
+                         s.accel_bias_W);
+      // The observers and INDI's filters integrated streams that stopped or lied: they start
+      // again from the samples that come after (the estimate takes odometry's attitude and
+      // velocity until the observer has its own).
+      s.observer->reset();
+      s.indi->reset();
+    }
     EmergencySensors es;
     const MissionParams& mp = p_.mission;
     if (t - s.last_imu.t_s <= mp.imu_timeout_s) {
@@ -397,7 +423,13 @@ void FlightSystem::innerStep(double t) {
 void FlightSystem::mpcStep(double t) {
   const StateMsg st = ch_->state.read();
   const ActiveMsg active = ch_->active.read();
+  if (active.emergency) s_->mpc_after_emergency = true;
   if (!st.valid || !active.trajectory || active.emergency || active.motors_off) return;
+  if (s_->mpc_after_emergency) {
+    // The warm start is a plan from before the emergency: solved afresh from the estimate.
+    s_->mpc->reset();
+    s_->mpc_after_emergency = false;
+  }
   const DisturbanceEstimate est = ch_->estimate.read();
   RateMsg msg;
   if (active.use_fallback) {

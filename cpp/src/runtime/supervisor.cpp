@@ -147,8 +147,11 @@ void Supervisor::checkContact(const SupervisorInputs& in) {
   d_.collided = true;
   d_.motors_off = true;
   char buf[160];
-  std::snprintf(buf, sizeof buf, "collision at (%f, %f, %f), penetration %f m", in.contact_point_W.x(),
-                in.contact_point_W.y(), in.contact_point_W.z(), in.contact_penetration_m);
+  if (in.contact_point_W.allFinite())
+    std::snprintf(buf, sizeof buf, "collision at (%f, %f, %f), penetration %f m", in.contact_point_W.x(),
+                  in.contact_point_W.y(), in.contact_point_W.z(), in.contact_penetration_m);
+  else
+    std::snprintf(buf, sizeof buf, "collision reported by the vehicle");
   finish(true, buf);
 }
 

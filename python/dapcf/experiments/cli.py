@@ -263,7 +263,7 @@ def faults_main(a: argparse.Namespace, argv: list) -> int:
     out.mkdir(parents=True, exist_ok=True)
     report.write_csv(out / "faults.csv", [{**{k: v for k, v in r["spec"].items() if k != "faults"},
                                            **{k: v for k, v in r["metrics"].items()
-                                              if k not in ("vehicle_events", "fault_events")}} for r in results])
+                                              if k not in ("vehicle_events", "fault_events", "companion_events")}} for r in results])
     (out / "faults.md").write_text(faults.faults_markdown(summary, command))
     if a.json:
         print(json.dumps(_jsonable(summary)))

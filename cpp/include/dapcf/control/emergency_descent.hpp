@@ -69,7 +69,10 @@ class EmergencyDescent {
   // Starts from this attitude estimate (unit quaternion w, x, y, z; level if not finite).
   void reset(const Vec4& q_WB);
   // ... and from the last good estimate's position and velocity (either may be NaN).
-  void reset(const Vec4& q_WB, const Vec3& p_W, const Vec3& v_W, const Vec3& f_ext_W = nanVec3());
+  // accel_bias_W: what the accelerometer reads beyond the true acceleration (world frame; the
+  // runtime learns it against odometry while that is good), removed from the dead reckoning.
+  void reset(const Vec4& q_WB, const Vec3& p_W, const Vec3& v_W, const Vec3& f_ext_W = nanVec3(),
+             const Vec3& accel_bias_W = Vec3::Zero());
   void stop() { started_ = false; }
   bool active() const { return started_; }
   // One step with what is left of the sensors (brake, hold, slow descent; see above).
@@ -92,6 +95,7 @@ class EmergencyDescent {
   Vec3 v_W_ = nanVec3();     // velocity (odometry or dead reckoning); NaN: unknown
   Vec3 p_W_ = nanVec3();     // position, likewise
   Vec3 f_ext_W_ = Vec3::Zero();  // disturbance feedforward (the last good estimate)
+  Vec3 accel_bias_W_ = Vec3::Zero();
   Vec3 hold_W_ = nanVec3();  // where the brake holds (the last good position)
   bool started_ = false;
 };

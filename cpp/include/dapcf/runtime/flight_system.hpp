@@ -84,6 +84,7 @@ class FlightSystem {
   void lidarStep(double t);
   void publishScan(const LidarScan& scan);
   bool lidarBlackout(double t) const;  // the injected LiDAR fault (FaultParams)
+  void learnAccelBias(const OdometrySample& m);  // inner loop: the emergency's dead-reckoning bias
   void publishPoses(double t, const StateEstimate& est);
   ChannelContext channelContext() const;
   FlightSummary summarize(const std::string& failure);
