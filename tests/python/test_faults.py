@@ -77,7 +77,8 @@ def test_campaign_specs_inject_inside_the_tunnel_window_and_are_seeded():
         t0, t1 = faults.in_tunnel_window(x["tunnel"], x["seed"])
         assert t0 <= x["inject_s"] <= t1 and x["faults"]["odometry_nan_after_s"] == x["inject_s"]
     link = [x for x in a if x["kind"] == "link_fault"]
-    assert all(x["tunnel"] == "straight" and x["ms"] == 200.0 for x in link)
+    assert len(link) == 2 and all(x["tunnel"] == "straight" and x["link"] == "stall" and x["ms"] == 200.0
+                                  for x in link)
 
 
 def test_summary_counts_outcomes_and_the_markdown_has_every_class():
@@ -135,7 +136,7 @@ def _realtime_permitted() -> bool:
 @pytest.mark.skipif(os.environ.get("DAPCF_LINK_E2E") != "1" and not _realtime_permitted(),
                     reason="real-time link flight (needs SCHED_FIFO on a loaded machine; force with DAPCF_LINK_E2E=1)")
 def test_a_200ms_stall_of_the_vehicle_process_ends_without_a_collision():
-    r = faults.run_link_fault({"kind": "stall", "fault": "link_stall_200ms", "tunnel": "straight", "seed": 1,
+    r = faults.run_link_fault({"kind": "link_fault", "link": "stall", "fault": "link_stall_200ms", "tunnel": "straight", "seed": 1,
                                "inject_s": 5.0, "ms": 200.0})
     m = r["metrics"]
     assert not m["collided"] and not m["vehicle_collided"], m

@@ -39,8 +39,8 @@ IN_PROCESS = {
     "planner_failure": lambda t: {"planner_failure_after_s": t, "planner_failure_duration_s": 1.0},
     "rotor_70pct": lambda t: {"rotor_loss_after_s": t, "rotor_loss_index": 0, "rotor_loss_thrust_ratio": 0.7},
 }
-LINK = {"link_stall_50ms": {"kind": "stall", "ms": 50.0}, "link_stall_200ms": {"kind": "stall", "ms": 200.0},
-        "link_stall_1000ms": {"kind": "stall", "ms": 1000.0}, "link_loss": {"kind": "loss"}}
+LINK = {"link_stall_50ms": {"link": "stall", "ms": 50.0}, "link_stall_200ms": {"link": "stall", "ms": 200.0},
+        "link_stall_1000ms": {"link": "stall", "ms": 1000.0}, "link_loss": {"link": "loss"}}
 CLASSES = tuple(IN_PROCESS) + tuple(LINK)
 REACTION_SOURCES = ("watchdog", "supervisor", "link")
 NOT_A_STOP = ("mission time limit", "loop failure", "stop requested")
@@ -149,7 +149,7 @@ def run_link_fault(spec: Mapping[str, Any], log: Optional[str] = None) -> dict:
         cmd = [sys.executable, "-m", "dapcf.vehicle", "--listen", f"udp:127.0.0.1:{port}", "--key", str(key),
                "--tunnel", spec["tunnel"], "--seed", str(int(spec["seed"])), "--duration", "60", "--json",
                "--fault-after-s", f"{float(spec['inject_s']):.3f}"]
-        cmd += ["--fault-stall-ms", f"{float(spec['ms']):g}"] if spec["kind"] == "stall" else ["--fault-link-loss"]
+        cmd += ["--fault-stall-ms", f"{float(spec['ms']):g}"] if spec["link"] == "stall" else ["--fault-link-loss"]
         veh = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ))
         try:
             time.sleep(1.5)  # the vehicle's start-up (imports, world) before the companion connects

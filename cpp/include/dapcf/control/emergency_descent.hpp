@@ -36,7 +36,10 @@ struct EmergencyDescentParams {
   // attitude loop (K_R 8 s⁻¹)
   double brake_gain_1_s = 8.0;
   double hold_gain_1_s2 = 16.0;
-  double descent_speed_m_s = 0.2; // sink rate with a velocity (below the 0.5 m/s touchdown speed)
+  // Sink rate with a velocity, below the 0.5 m/s touchdown speed. Measured with the fault
+  // campaign (docs/faults.md): 0.4 m/s halved the lasting odometry faults' wall contacts but
+  // put vehicles that recovered from a 0.5 s outage onto the floor.
+  double descent_speed_m_s = 0.2;
   double max_tilt_rad = 0.35;     // ≈ 20°: a 3.6 m/s² brake
   // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
   template <class V>
