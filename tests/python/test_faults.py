@@ -99,7 +99,8 @@ def test_summary_counts_outcomes_and_the_markdown_has_every_class():
 
 def test_outcome_counts_nan_commands_after_the_first_command_and_times_the_reaction():
     tel = {"thrust_cmd_N": np.array([[np.nan] * 4, [1.0] * 4, [np.nan, 1, 1, 1], [1.0] * 4])}
-    ev = [(1.0, "planner", "planned"), (2.5, "supervisor", "early"), (3.02, "watchdog", "odometry silent")]
+    ev = [(1.0, "planner", "planned"), (2.5, "supervisor", "early"), (3.01, "supervisor", "traverse -> exit: left the tunnel"),
+          (3.02, "watchdog", "odometry silent")]
     m = faults._outcome({"success": False, "reason": "emergency descent: landed"}, tel, ev, 3.0, False)
     assert m["nan_commands"] == 1
     assert m["detect_ms"] == pytest.approx(20.0)

@@ -43,6 +43,12 @@ LINK = {"link_stall_50ms": {"link": "stall", "ms": 50.0}, "link_stall_200ms": {"
         "link_stall_1000ms": {"link": "stall", "ms": 1000.0}, "link_loss": {"link": "loss"}}
 CLASSES = tuple(IN_PROCESS) + tuple(LINK)
 REACTION_SOURCES = ("watchdog", "supervisor", "link")
+# Supervisor events that answer a fault (a normal phase change, e.g. "left the tunnel", is none).
+REACTION_WORDS = ("emergency", "fallback", "hold", "abort", "INDI", "imminent", "no passage", "geofence")
+
+
+def is_reaction(source: str, text: str) -> bool:
+    return source in ("watchdog", "link") or (source == "supervisor" and any(w in text for w in REACTION_WORDS))
 NOT_A_STOP = ("mission time limit", "loop failure", "stop requested")
 LINK_TUNNEL = "straight"
 # The link faults start this long after the take-over: inside the straight tunnel in the
@@ -103,7 +109,7 @@ def _outcome(summary: Mapping, tel: Mapping, events: Sequence, inject_s: float, 
     finite_rows = np.isfinite(thrust).all(axis=1) if thrust.size else np.zeros(0, bool)
     first = int(np.argmax(finite_rows)) if finite_rows.any() else len(finite_rows)
     nan_commands = int((~finite_rows[first:]).sum())
-    reactions = [float(t) for t, src, _ in events if src in REACTION_SOURCES and float(t) >= inject_s]
+    reactions = [float(t) for t, src, text in events if is_reaction(src, text) and float(t) >= inject_s]
     detect_ms = 1e3 * (reactions[0] - inject_s) if reactions else None
     completed = bool(summary.get("success")) and not collided
     reason = str(summary.get("reason") or "")
@@ -111,7 +117,7 @@ def _outcome(summary: Mapping, tel: Mapping, events: Sequence, inject_s: float, 
     return {"collided": bool(collided), "completed": completed, "safe_stop": safe, "nan_commands": nan_commands,
             "detect_ms": detect_ms, "reason": reason,
             "reaction": next((f"{src}: {text}" for t, src, text in events
-                              if src in REACTION_SOURCES and float(t) >= inject_s), None)}
+                              if is_reaction(src, text) and float(t) >= inject_s), None)}
 
 
 def _free_udp_port() -> int:
@@ -199,7 +205,8 @@ def summarize(results: Sequence[Mapping]) -> dict:
                     "nan_commands": int(sum(m["nan_commands"] for m in rs)),
                     "detect_ms_median": float(np.median(det)) if det else None, "detected": len(det),
                     "tunnels": sorted({r["spec"]["tunnel"] for r in results if r["spec"]["fault"] == cls}),
-                    "reasons": sorted({m["reason"].split(" at (")[0] for m in rs if not m["completed"]})}
+                    "reasons": sorted({m["reason"].split(" at (")[0].split(": free width")[0] for m in rs
+                                       if not m["completed"]})}
     return out
 
 
@@ -211,7 +218,7 @@ def faults_markdown(summary: Mapping, command: str = "python -m dapcf.experiment
     """The campaign's table as a markdown section (for docs/results.md)."""
     lines = ["## Fault campaign", "",
              f"`{command}`: each fault injected at a random (seeded) time inside the tunnel; counts with 95 % "
-             "Wilson intervals; detection = injection to the first reaction event (supervisor, watchdog, link).", "",
+             "Wilson intervals; detection = injection to the first event that answers the fault (a watchdog, the link, a supervisor hold, fallback, emergency or abort).", "",
              "| fault | tunnels | flights | collisions | safe stops | completed | NaN commands | detection median [ms] "
              "(detected) | outcomes |",
              "|---|---|---|---|---|---|---|---|---|"]
