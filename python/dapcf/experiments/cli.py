@@ -1,4 +1,4 @@
-"""python -m dapcf.experiments {hover,circle,lemniscate,tunnels,ablation,all}
+"""python -m dapcf.experiments {hover,circle,lemniscate,tunnels,ablation,all,suite}
 
 The paper's experiments (§IV) as reproducible batches of simulated flights: hover beside a wall
 at three heights, the circle and lemniscate tracking tests (MDNMPC alone vs MDNMPC + INDI), the
@@ -8,6 +8,7 @@ so the numbers are the same on any number of workers or on a Dask cluster.
 
 Writes, under --out: <experiment>.csv (one row per flight), results.md (our numbers beside the
 paper's) and figures/<experiment>.png. --json prints one object (the batch keys) on stdout.
+`suite` (generated tunnels of every family) has its own options: `suite --help`.
 Exit status: 0 done, 2 bad input.
 """
 from __future__ import annotations
@@ -68,7 +69,8 @@ class _Parser(argparse.ArgumentParser):
 def parse_args(argv: list[str]) -> argparse.Namespace:
     ap = _Parser(prog="python -m dapcf.experiments", description=__doc__.split("\n\n")[0],
                  epilog=__doc__.split("\n\n", 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("experiment", choices=list(batches.EXPERIMENTS) + ["all"], help="which experiment(s)")
+    ap.add_argument("experiment", choices=list(batches.EXPERIMENTS) + ["all", "suite"],
+                    help="which experiment(s); suite: generated tunnels (its options: suite --help)")
     ap.add_argument("--trials", type=int, default=DEFAULT_TRIALS, help=f"flights per configuration (default {DEFAULT_TRIALS})")
     ap.add_argument("--seed", type=int, default=0, help="seed of the first trial (default 0)")
     ap.add_argument("--out", metavar="DIR", default=None,
@@ -89,6 +91,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     ap.add_argument("--report", metavar="FILE.html", help="also write the batch's web page: the results tables "
                     "and interactive figures (dapcf.report)")
     a = ap.parse_args(argv)
+    if a.experiment == "suite":  # main() hands `suite ...` to its own parser
+        raise UsageError("suite: give it first, its own options after it (python -m dapcf.experiments suite --help)")
     if a.report:
         from ..report import ReportError, check_out_path
         try:
@@ -176,6 +180,10 @@ def write_outputs(names: list[str], results: dict, summaries: dict, out: Path, m
 
 def main(argv: Optional[list[str]] = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["suite"]:
+        from .suite import main as suite_main
+
+        return suite_main(argv[1:])
     try:
         a = parse_args(argv)
     except UsageError as e:

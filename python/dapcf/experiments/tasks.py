@@ -13,6 +13,8 @@ Kinds:
   ``v_fixed_m_s``, ``seed``).
 - ``se3``: RotorPy's SE3 controller flying a DAPCF flight's reference (``tunnel``, ``seed``,
   ``reference``; see :mod:`dapcf.experiments.baseline`).
+- ``generated``: a DAPCF mission in a generated tunnel (``family``, ``tunnel_seed``, or the fixed
+  contraction's ``contraction_m``, ``narrow_length_m``; see :mod:`dapcf.experiments.suite`).
 """
 from __future__ import annotations
 
@@ -201,6 +203,10 @@ def run_task(spec: Mapping[str, Any]) -> dict:
         from .baseline import run_se3
 
         out = run_se3(spec)
+    elif kind == "generated":
+        from .suite import run_generated
+
+        out = run_generated(spec)
     else:
         raise ValueError(f"kind: unknown task kind {kind!r}")
     out["spec"] = {k: v for k, v in spec.items() if k != "reference"}

@@ -1,0 +1,113 @@
+"""python -m dapcf.experiments suite: outcome classification from flight summaries, per-family
+aggregation (counts, rates against the right denominators, intervals), the markdown section,
+one-line usage errors and a small real run."""
+import json
+
+import pytest
+
+from dapcf.experiments import cli, suite
+from dapcf.experiments.stats import wilson_ci
+
+
+def _m(family, passable, reason, success=False, collided=False, refused=False, speed=None, clearance=0.05):
+    return {"family": family, "passable": passable, "reason": reason, "success": success, "collided": collided,
+            "refused": refused, "avg_speed_m_s": speed, "min_clearance_m": clearance}
+
+
+OK = "mission complete"
+REFUSED = "refused: no passage: free width 0.300 m, needs 0.410 m"
+
+
+@pytest.mark.parametrize("m, outcome", [
+    (_m("bend", True, OK, success=True), "success"),
+    # A contact wins over everything, also during a refusal's back-off.
+    (_m("box", False, "collision at (1.0, 0.2, 0.3), penetration 0.002 m", collided=True, refused=True), "collision"),
+    (_m("box", False, REFUSED, refused=True), "refused"),
+    (_m("box", False, "mission time limit 60.000000 s", refused=True), "timeout"),
+    (_m("hump", True, "mission time limit 60.000000 s"), "timeout"),
+    (_m("slope", True, "landed without reaching the goal"), "other"),
+    # The refusal flag alone (no refusal landing) is not a safe refusal.
+    (_m("box", False, "emergency descent: odometry lost", refused=True), "other"),
+])
+def test_outcome_from_the_summary(m, outcome):
+    assert suite.classify(m) == outcome
+
+
+def test_aggregation_per_family_and_overall():
+    flights = [
+        _m("contraction", True, OK, success=True, speed=0.4, clearance=0.03),
+        _m("contraction", True, OK, success=True, speed=0.6, clearance=0.02),
+        _m("contraction", True, REFUSED, refused=True, clearance=0.04),          # a false refusal
+        _m("box", False, REFUSED, refused=True, clearance=0.10),
+        _m("box", False, "collision at (2, 0, 0.3), penetration 0.001 m", collided=True, clearance=-0.001),
+        _m("box", True, "mission time limit 60.000000 s", clearance=0.08),
+        _m("box", True, OK, success=True, speed=0.5, clearance=0.06),
+    ]
+    results = [{"spec": {"kind": "generated", "family": m["family"], "tunnel_seed": i, "seed": i},
+                "metrics": {**m, "outcome": suite.classify(m)}} for i, m in enumerate(flights)]
+    s = suite.summarize_suite(results)
+    assert list(s["families"]) == ["contraction", "box"]  # the generator's order
+    c, b, a = s["families"]["contraction"], s["families"]["box"], s[suite.OVERALL]
+    assert (c["tunnels"], c["passable"], c["success"], c["refused"], c["collisions"], c["timeouts"]) == (3, 3, 2, 1, 0, 0)
+    assert c["refused_passable"] == 1 and c["refused_impassable"] == 0 and c["refusal_rate"] is None
+    assert c["success_rate"] == pytest.approx(2 / 3) and c["success_ci95"] == wilson_ci(2, 3)
+    assert c["mean_speed_m_s"] == pytest.approx(0.5)
+    assert c["min_clearance_in_tunnel_m"] == pytest.approx(0.02)
+    assert (b["tunnels"], b["passable"], b["success"], b["refused"], b["collisions"], b["timeouts"]) == (4, 2, 1, 1, 1, 1)
+    # success over the passable tunnels, correct refusals over the impassable ones, collisions over all
+    assert b["success_rate"] == pytest.approx(0.5) and b["refusal_rate"] == pytest.approx(0.5)
+    assert b["collision_rate"] == pytest.approx(0.25) and b["collision_ci95"] == wilson_ci(1, 4)
+    assert b["min_clearance_in_tunnel_m"] == pytest.approx(-0.001)
+    assert b["min_clearance_in_tunnel_success_m"] == pytest.approx(0.06)
+    assert b["failure_reasons"] == ["collision", "mission time limit 60.000000 s", "refused: no passage"]
+    assert (a["tunnels"], a["passable"], a["success"], a["refused"], a["collisions"], a["timeouts"], a["other"]) == \
+        (7, 5, 3, 2, 1, 1, 0)
+    assert a["success_passable"] == 3 and a["success_ci95"] == wilson_ci(3, 5)
+    assert a["mean_speed_m_s"] == pytest.approx(0.5)
+    assert len(s["flights"]) == 7 and s["flights"][4]["outcome"] == "collision"
+    md = suite.suite_markdown({**s, "meta": {"command": "python -m dapcf.experiments suite --tunnels 7",
+                                              "flights": 7, "wall_s": 60.0}})
+    lines = {ln.split(" | ")[0].strip("| "): ln for ln in md.splitlines() if ln.startswith("| ")}
+    assert "python -m dapcf.experiments suite --tunnels 7" in md
+    assert lines["contraction"].split(" | ")[3].startswith("2/3 [")
+    assert lines["box"].split(" | ")[4].startswith("1/2 [")
+    assert lines["**all**"].split(" | ")[1:3] == ["7", "5"]
+
+
+def test_tasks_cover_every_family_with_consecutive_seeds():
+    specs = suite.suite_specs(9, 1000)
+    from dapcf.tunnel_generator import FAMILIES
+    assert [s["family"] for s in specs] == list(FAMILIES) + list(FAMILIES[:2])
+    assert [s["tunnel_seed"] for s in specs] == list(range(1000, 1009)) == [s["seed"] for s in specs]
+    c = suite.contraction_specs(3, 5, 0.05)
+    assert [s["seed"] for s in c] == [5, 6, 7] and suite.family_of(c[0]) == "contraction-5cm"
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["--tunnels", "0"], "--tunnels: must be ≥ 1"),
+    (["--families", "box,spiral"], "--families: unknown family 'spiral'"),
+    (["--contraction", "0.5"], "--contraction: must be in (0, 0.2) m"),
+    (["--params", "/no/such/file.yaml"], "--params:"),
+])
+def test_bad_options_are_one_line_errors(argv, msg, capsys):
+    assert cli.main(["suite", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert msg in err and "\n" not in err
+
+
+def test_small_suite_flies_and_reports(tmp_path, capsys):
+    """Two generated tunnels flown for real: a bend and a contraction (seed 0 of the suite order
+    shifted to start at the bend family)."""
+    argv = ["suite", "--tunnels", "2", "--seed", "3", "--families", "bend,contraction", "--workers", "1",
+            "--no-progress", "--json", "--out", str(tmp_path)]
+    assert cli.main(argv) == 0
+    js = json.loads(capsys.readouterr().out)
+    assert list(js["families"]) == ["contraction", "bend"]
+    for fam in ("contraction", "bend"):
+        f = js["families"][fam]
+        assert f["tunnels"] == 1 and f["passable"] == 1
+        assert f["success"] + f["refused"] + f["collisions"] + f["timeouts"] + f["other"] == 1
+    assert js["all"]["tunnels"] == 2
+    assert {r["outcome"] for r in js["flights"]} <= set(suite.OUTCOMES)
+    assert (tmp_path / "suite.md").read_text().startswith("## Generated tunnels (suite)")
+    assert len((tmp_path / "suite.csv").read_text().splitlines()) == 3
