@@ -111,3 +111,19 @@ def test_small_suite_flies_and_reports(tmp_path, capsys):
     assert {r["outcome"] for r in js["flights"]} <= set(suite.OUTCOMES)
     assert (tmp_path / "suite.md").read_text().startswith("## Generated tunnels (suite)")
     assert len((tmp_path / "suite.csv").read_text().splitlines()) == 3
+
+
+def test_lateral_figures_measure_across_the_section():
+    """Errors along the tunnel do not count; across it they do, inside the tunnel only."""
+    import numpy as np
+    tunnel = {"name": "t", "width_m": 0.6, "height_m": 0.6, "heading_deg": 90.0,
+              "pieces": [{"kind": "straight", "length_m": 2.0}]}  # along +y: lateral is -x
+    s = np.array([np.nan, -0.2, 0.5, 1.0, 1.5, 2.5])
+    ref = np.stack([np.array([0.0, 0.0, 0.0, 0.01, 0.0, 0.0]), s, np.full(6, 0.3)], axis=1)
+    true = ref + np.array([[0.5, 0, 0], [0.5, 0, 0], [0.0, 0.08, 0], [0.02, 0, 0], [-0.03, 0.05, 0], [0.4, 0, 0]])
+    ref[0, 1] = 0.0
+    f = suite.lateral_figures({"tunnel_s_m": s, "p_true": true, "p_ref": ref}, tunnel)
+    assert f["max_lateral_error_m"] == pytest.approx(0.03)
+    assert f["max_reference_offset_m"] == pytest.approx(0.01)
+    none = suite.lateral_figures({"tunnel_s_m": s[:2], "p_true": true[:2], "p_ref": ref[:2]}, tunnel)
+    assert none == {"max_lateral_error_m": None, "max_reference_offset_m": None}

@@ -102,12 +102,36 @@ def run_generated(spec: Mapping[str, Any]) -> dict:
     start = time.perf_counter()
     res = run_flight(cfg, world=World(gen.spec()), write_log=False)
     metrics = _summary_metrics(res.summary)
+    metrics.update(lateral_figures(res.telemetry, gen.data))
     metrics.update({"refused": bool(res.summary["refused"]), "min_map_distance_m": res.summary["min_map_distance_m"],
                     "wall_s": time.perf_counter() - start, "family": family_of(spec), "passable": gen.label.passable,
                     "min_free_width_m": gen.label.min_free_width_m, "min_free_height_m": gen.label.min_free_height_m,
                     "needed_width_m": gen.label.needed_width_m, "length_m": gen.length_m})
     metrics["outcome"] = classify(metrics)
     return {"metrics": metrics}
+
+
+def lateral_figures(tel: Mapping[str, Any], tunnel: Mapping[str, Any]) -> dict:
+    """Across the tunnel, inside it: the largest lateral tracking error (true position minus
+    reference along the section's lateral axis) and the largest offset of the reference from
+    the centre line (how well the path centres), both in metres (None without samples)."""
+    import numpy as np
+
+    from ..tunnel_generator import Centerline, _with_defaults
+
+    cl = Centerline(_with_defaults(tunnel))
+    s = np.asarray(tel["tunnel_s_m"], dtype=float)
+    p, r = np.asarray(tel["p_true"], dtype=float), np.asarray(tel["p_ref"], dtype=float)
+    idx = np.flatnonzero(np.isfinite(s) & (s >= 0.0) & (s <= cl.length) & np.isfinite(p).all(axis=1)
+                         & np.isfinite(r).all(axis=1))
+    if not len(idx):
+        return {"max_lateral_error_m": None, "max_reference_offset_m": None}
+    err, off = [], []
+    for i in idx:
+        foot, _, lat, _ = cl.frame(float(s[i]))
+        err.append(abs(float((p[i] - r[i]) @ lat)))
+        off.append(abs(float((r[i] - foot) @ lat)))
+    return {"max_lateral_error_m": max(err), "max_reference_offset_m": max(off)}
 
 
 # --- classification and aggregation ------------------------------------------------------------
@@ -164,12 +188,18 @@ def aggregate(ms: Sequence[Mapping[str, Any]]) -> dict:
         "mean_speed_ci95": bootstrap_ci(m.get("avg_speed_m_s") for m in ok),
         "min_clearance_in_tunnel_m": min(clear, default=None),
         "min_clearance_in_tunnel_success_m": min(clear_ok, default=None),
+        # per flight the largest in-tunnel value; here their mean and the largest
+        "mean_max_lateral_error_m": _mean(m.get("max_lateral_error_m") for m in ms),
+        "max_lateral_error_m": max((m["max_lateral_error_m"] for m in ms if m.get("max_lateral_error_m") is not None),
+                                   default=None),
+        "mean_max_reference_offset_m": _mean(m.get("max_reference_offset_m") for m in ms),
         "failure_reasons": sorted({_reason(m.get("reason") or "") for m, o in zip(ms, outcome) if o != "success"}),
     }
 
 
 FLIGHT_KEYS = ("family", "tunnel_seed", "contraction_m", "seed", "passable", "outcome", "reason", "min_free_width_m",
-               "needed_width_m", "min_clearance_m", "avg_speed_m_s", "duration_s", "flight_time_s", "wall_s")
+               "needed_width_m", "min_clearance_m", "max_lateral_error_m", "max_reference_offset_m", "avg_speed_m_s",
+               "duration_s", "flight_time_s", "wall_s")
 
 
 def flight_row(r: Mapping[str, Any]) -> dict:
@@ -208,10 +238,13 @@ def suite_markdown(summary: Mapping[str, Any]) -> str:
                      f"{a['collisions']}{_ci_text(a['collision_ci95'], pct=True)}",
                      str(a["timeouts"]), str(a["other"]),
                      _fmt(a["mean_speed_m_s"], 2) + _ci_text(a["mean_speed_ci95"], 2),
-                     _fmt(a["min_clearance_in_tunnel_m"], 3), "; ".join(a["failure_reasons"]) or "—"])
+                     _fmt(a["min_clearance_in_tunnel_m"], 3),
+                     f"{_fmt(a.get('mean_max_lateral_error_m'), 3)} / {_fmt(a.get('max_lateral_error_m'), 3)}",
+                     _fmt(a.get("mean_max_reference_offset_m"), 3), "; ".join(a["failure_reasons"]) or "—"])
     head = ["family", "tunnels", "passable", "success / passable [95 % CI]", "refused / impassable [95 % CI]",
             "refused though passable", "collisions [95 % CI]", "time-outs", "other", "mean speed [m/s] [95 % CI]",
-            "min in-tunnel clearance [m]", "failure reasons"]
+            "min in-tunnel clearance [m]", "lateral tracking error [m] (mean of max / max)",
+            "reference off centre [m] (mean of max)", "failure reasons"]
     out = ["## Generated tunnels (suite)", ""]
     if meta.get("command"):
         prov = f" at commit `{meta['git_commit']}`" if meta.get("git_commit") else ""
@@ -221,7 +254,9 @@ def suite_markdown(summary: Mapping[str, Any]) -> str:
                 f"(MDNMPC + INDI, adaptive speed, `{meta.get('realisation', DEFAULT_REALISATION)}` plant, flight "
                 "seed S + i); passable is the generator's label. Success over the passable tunnels, correct "
                 "refusals over the impassable ones, collisions over all; mean speed over the successful flights; "
-                "the clearance is the exact minimum inside the tunnel over every flight. Intervals 95 % "
+                "the clearance is the exact minimum inside the tunnel over every flight; the lateral tracking error "
+                "(true minus reference across the section) and the reference's offset from the centre line are "
+                "each flight's largest inside the tunnel. Intervals 95 % "
                 "(Wilson; bootstrap for the speed).", ""]
     out += [_table(head, rows), ""]
     return "\n".join(out)
