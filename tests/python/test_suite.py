@@ -11,7 +11,7 @@ from dapcf.experiments.stats import wilson_ci
 
 def _m(family, passable, reason, success=False, collided=False, refused=False, speed=None, clearance=0.05):
     return {"family": family, "passable": passable, "reason": reason, "success": success, "collided": collided,
-            "refused": refused, "avg_speed_m_s": speed, "min_clearance_m": clearance}
+            "refused": refused, "avg_speed_m_s": speed, "min_clearance_m": -0.01, "min_clearance_flying_m": clearance}
 
 
 OK = "mission complete"
@@ -126,4 +126,11 @@ def test_lateral_figures_measure_across_the_section():
     assert f["max_lateral_error_m"] == pytest.approx(0.03)
     assert f["max_reference_offset_m"] == pytest.approx(0.01)
     none = suite.lateral_figures({"tunnel_s_m": s[:2], "p_true": true[:2], "p_ref": ref[:2]}, tunnel)
-    assert none == {"max_lateral_error_m": None, "max_reference_offset_m": None}
+    assert none == {"max_lateral_error_m": None, "max_reference_offset_m": None, "min_clearance_flying_m": None}
+    # The smallest clearance inside the tunnel before the landing (touchdown is floor contact).
+    from dapcf._core import MissionPhase
+    phase = np.array([int(MissionPhase.traverse)] * 4 + [int(MissionPhase.land), int(MissionPhase.traverse)])
+    clear = np.array([-0.5, -0.4, 0.05, 0.03, -0.001, -0.3])
+    f = suite.lateral_figures({"tunnel_s_m": s, "p_true": true, "p_ref": ref, "phase": phase, "clearance_m": clear},
+                              tunnel)
+    assert f["min_clearance_flying_m"] == pytest.approx(0.03)

@@ -112,26 +112,34 @@ def run_generated(spec: Mapping[str, Any]) -> dict:
 
 
 def lateral_figures(tel: Mapping[str, Any], tunnel: Mapping[str, Any]) -> dict:
-    """Across the tunnel, inside it: the largest lateral tracking error (true position minus
-    reference along the section's lateral axis) and the largest offset of the reference from
-    the centre line (how well the path centres), both in metres (None without samples)."""
+    """Inside the tunnel: the largest lateral tracking error (true position minus reference
+    along the section's lateral axis), the largest offset of the reference from the centre line
+    (how well the path centres), both in metres (None without samples), and the smallest exact
+    clearance before any landing (a refusal's touchdown inside the tunnel is not a touch)."""
     import numpy as np
 
+    from .._core import MissionPhase
     from ..tunnel_generator import Centerline, _with_defaults
 
     cl = Centerline(_with_defaults(tunnel))
     s = np.asarray(tel["tunnel_s_m"], dtype=float)
     p, r = np.asarray(tel["p_true"], dtype=float), np.asarray(tel["p_ref"], dtype=float)
-    idx = np.flatnonzero(np.isfinite(s) & (s >= 0.0) & (s <= cl.length) & np.isfinite(p).all(axis=1)
-                         & np.isfinite(r).all(axis=1))
+    inside = np.isfinite(s) & (s >= 0.0) & (s <= cl.length)
+    out: dict = {"min_clearance_flying_m": None}
+    if "clearance_m" in tel and "phase" in tel:
+        landing = np.isin(np.asarray(tel["phase"]).astype(int), [int(MissionPhase.land), int(MissionPhase.landed)])
+        c = np.asarray(tel["clearance_m"], dtype=float)[inside & ~landing]
+        c = c[np.isfinite(c)]
+        out["min_clearance_flying_m"] = float(c.min()) if len(c) else None
+    idx = np.flatnonzero(inside & np.isfinite(p).all(axis=1) & np.isfinite(r).all(axis=1))
     if not len(idx):
-        return {"max_lateral_error_m": None, "max_reference_offset_m": None}
+        return {**out, "max_lateral_error_m": None, "max_reference_offset_m": None}
     err, off = [], []
     for i in idx:
         foot, _, lat, _ = cl.frame(float(s[i]))
         err.append(abs(float((p[i] - r[i]) @ lat)))
         off.append(abs(float((r[i] - foot) @ lat)))
-    return {"max_lateral_error_m": max(err), "max_reference_offset_m": max(off)}
+    return {**out, "max_lateral_error_m": max(err), "max_reference_offset_m": max(off)}
 
 
 # --- classification and aggregation ------------------------------------------------------------
@@ -170,8 +178,10 @@ def aggregate(ms: Sequence[Mapping[str, Any]]) -> dict:
     impassable = n - sum(passable)
     refused_impassable = sum(1 for o, p in zip(outcome, passable) if o == "refused" and not p)
     ok = [m for m, o in zip(ms, outcome) if o == "success"]
-    clear = [m["min_clearance_m"] for m in ms if m.get("min_clearance_m") is not None]
-    clear_ok = [m["min_clearance_m"] for m in ok if m.get("min_clearance_m") is not None]
+    # before any landing where the flight has it (a refusal's touchdown is floor contact)
+    cl = lambda m: m.get("min_clearance_flying_m", m.get("min_clearance_m"))  # noqa: E731
+    clear = [cl(m) for m in ms if cl(m) is not None]
+    clear_ok = [cl(m) for m in ok if cl(m) is not None]
     return {
         "tunnels": n, "passable": sum(passable), "success": count["success"], "refused": count["refused"],
         "collisions": count["collision"], "timeouts": count["timeout"], "other": count["other"],
@@ -198,7 +208,7 @@ def aggregate(ms: Sequence[Mapping[str, Any]]) -> dict:
 
 
 FLIGHT_KEYS = ("family", "tunnel_seed", "contraction_m", "seed", "passable", "outcome", "reason", "min_free_width_m",
-               "needed_width_m", "min_clearance_m", "max_lateral_error_m", "max_reference_offset_m", "avg_speed_m_s",
+               "needed_width_m", "min_clearance_m", "min_clearance_flying_m", "max_lateral_error_m", "max_reference_offset_m", "avg_speed_m_s",
                "duration_s", "flight_time_s", "wall_s")
 
 
@@ -254,7 +264,7 @@ def suite_markdown(summary: Mapping[str, Any]) -> str:
                 f"(MDNMPC + INDI, adaptive speed, `{meta.get('realisation', DEFAULT_REALISATION)}` plant, flight "
                 "seed S + i); passable is the generator's label. Success over the passable tunnels, correct "
                 "refusals over the impassable ones, collisions over all; mean speed over the successful flights; "
-                "the clearance is the exact minimum inside the tunnel over every flight; the lateral tracking error "
+                "the clearance is the exact minimum inside the tunnel over every flight, before any landing; the lateral tracking error "
                 "(true minus reference across the section) and the reference's offset from the centre line are "
                 "each flight's largest inside the tunnel. Intervals 95 % "
                 "(Wilson; bootstrap for the speed).", ""]
@@ -347,6 +357,7 @@ def main(argv: Optional[list[str]] = None) -> int:
         specs = contraction_specs(a.tunnels, a.seed, a.contraction, a.narrow_length, a.realisation, a.params_data)
     else:
         specs = suite_specs(a.tunnels, a.seed, a.families, a.realisation, a.params_data)
+    prov = provenance()  # the tree the flights ran from
     start = time.perf_counter()
     try:
         with Runner(workers=a.workers, progress=not a.no_progress) as runner:
@@ -357,7 +368,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     summary = summarize_suite(results)
     summary["meta"] = {"command": "python -m dapcf.experiments suite " + " ".join(shlex.quote(x) for x in argv),
                        "tunnels": a.tunnels, "seed": a.seed, "realisation": a.realisation,
-                       "wall_s": time.perf_counter() - start, "flights": len(results), **provenance()}
+                       "wall_s": time.perf_counter() - start, "flights": len(results), **prov}
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "suite.csv", [{**r["spec"], **r["metrics"]} for r in results])
