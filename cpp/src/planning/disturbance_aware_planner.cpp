@@ -158,10 +158,15 @@ Status DisturbanceAwarePlanner::backEnd(double t_s, const BoundaryState& start, 
     PolynomialTrajectory cand;
     last = minco_.optimize(start, tail, W, T0, &map, lim.v_max, t_s, yaw, &cand, &out->minco);
     out->pieces = m;
-    if (last != Status::kOk) continue;
+    if (last != Status::kOk) {
+      out->failed_stage = "MINCO";
+      continue;
+    }
     last = certifier_.certify(cand, map, lim, &out->certificate);
+    if (last != Status::kOk) out->failed_stage = toString(out->certificate.failure);
     if (last == Status::kOk) {
       *result = std::move(cand);
+      out->failed_stage = "";
       minco_.reset(params_.minco);
       traj_limits_ = lim;
       return Status::kOk;
@@ -176,7 +181,10 @@ Status DisturbanceAwarePlanner::replan(double t_s, const BoundaryState& start, d
   PathFrontEnd* fe = ompl_ ? static_cast<PathFrontEnd*>(ompl_.get()) : static_cast<PathFrontEnd*>(&astar_);
   map_grew_ = false;  // this attempt sees the whole map (a failed one waits for the map to grow)
   Status st = fe->search(map, start.p_W, goal_, &out->front_end);
-  if (st != Status::kOk || out->front_end.waypoints.size() < 2) return st == Status::kOk ? Status::kInfeasible : st;
+  if (st != Status::kOk || out->front_end.waypoints.size() < 2) {
+    out->failed_stage = "front end";
+    return st == Status::kOk ? Status::kInfeasible : st;
+  }
   std::vector<Vec3> pts(out->front_end.waypoints.begin() + 1, out->front_end.waypoints.end());
   PolynomialTrajectory result;
   st = backEnd(t_s, start, pts, nullptr, v_max, map, out, &result);

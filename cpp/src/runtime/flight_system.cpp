@@ -456,7 +456,8 @@ void FlightSystem::plannerStep(double t) {
     }
     if (out.event != PlannerEvent::kNone)
       recorder_.event(t, "planner", std::string(toString(out.event)) + " (" + toString(st) + ", " +
-                                          std::to_string(out.pieces) + " pieces)");
+                                          std::to_string(out.pieces) + " pieces" +
+                                          (*out.failed_stage ? std::string("; failed: ") + out.failed_stage : "") + ")");
     rep.reaches_goal = out.reaches_goal;
     msg.free_ahead_m = s.planner->hasTrajectory() ? remainingPathLength(s.planner->trajectory(), t, out.reaches_goal) : kNaN;
     rep.stop_and_hover = injected || s.planner->stopAndHover();

@@ -84,6 +84,10 @@ struct PlannerOutput {
   MincoInfo minco;
   CertificateReport certificate;
   FrontEndResult front_end;
+  // Which stage a failed (re)plan or retime stopped at: "front end" (no traversable path),
+  // "MINCO" (the optimiser failed) or the certificate's failure ("clearance", "speed", ...);
+  // "" when nothing failed.
+  const char* failed_stage = "";
 };
 
 class DisturbanceAwarePlanner {
