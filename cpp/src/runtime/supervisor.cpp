@@ -14,6 +14,7 @@ namespace {
 constexpr std::size_t kEventCapacity = 256;
 constexpr std::size_t kCrumbCapacity = 4096;  // 410 m of flown path at 0.1 m
 constexpr double kHoldForever_s = 1e3;
+constexpr double kCrumbFromReference_m = 0.15;  // a reference this close stands for where the vehicle was
 
 std::string fmt(const char* f, double a) {
   char buf[96];
@@ -340,11 +341,17 @@ void Supervisor::checkImminentCollision(const SupervisorInputs& in) {
   plan_seen_ = in.planner.plan_count;
 }
 
+// A crumb is the reference where the vehicle was (the planner certified it against the map),
+// not the estimate: a path flown back along the estimates repeats the tracking error of the
+// way in and adds that of the way back, which in a narrow section is what touches the wall.
+// The estimate is kept where the reference is far from it (it is not where the vehicle was).
 void Supervisor::recordCrumb(const SupervisorInputs& in) {
   if (!in.state_valid || !flyingPhase() || returning_) return;
-  if (!crumbs_.empty() && (in.p_W - crumbs_.back().p_W).norm() < p_.crumb_spacing_m) return;
+  const Vec3 ref = referenceNow();
+  const Vec3 at = ref.allFinite() && (ref - in.p_W).norm() <= kCrumbFromReference_m ? ref : in.p_W;
+  if (!crumbs_.empty() && (at - crumbs_.back().p_W).norm() < p_.crumb_spacing_m) return;
   Crumb c;
-  c.p_W = in.p_W;
+  c.p_W = at;
   c.clearance_m = in.map_distance_m - radius_m_;
   c.disturbance = in.disturbance;
   crumbs_.push(c);

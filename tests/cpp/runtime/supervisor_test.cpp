@@ -433,6 +433,26 @@ TEST_F(NoPassageTest, ReturnFliesBackAlongTheFlownPathToTheStart) {
   EXPECT_EQ(land.phase, MissionPhase::kLand);
 }
 
+// The way back follows where the reference was, not the estimates of a vehicle that strayed
+// 6 cm to one side on the way in (flying those back repeats the error and adds the next one).
+TEST_F(NoPassageTest, BacksOffAlongTheReferenceNotTheStrayedEstimates) {
+  toApproach();
+  plan(1.1, g.start_W, Vec3(1.2, 0, 0.3), 4.0);
+  double t = 1.1;
+  for (; t <= 5.1 + 1e-9; t += 0.1) {
+    SupervisorInputs in = at(t, planner.trajectory->sample(t).p + Vec3(0, 0.06, 0));
+    in.disturbance = 1.0 + std::abs(in.p_W.x() - 0.6);
+    step(in);
+  }
+  step(blocked(t));
+  const SupervisorDecision& d = step(blocked(t + p.no_passage_timeout_s + 0.01));
+  ASSERT_TRUE(d.refused);
+  const Vec3 hold = d.trajectory->sample(d.trajectory->endTime()).p;
+  EXPECT_LT(hold.x(), 1.0);  // it did back off
+  for (double u = d.trajectory->startTime(); u <= d.trajectory->endTime(); u += 0.05)
+    EXPECT_LT(std::abs(d.trajectory->sample(u).p.y()), 0.031) << "at t = " << u;
+}
+
 TEST(SupervisorParams, BadNoPassageParametersNameTheField) {
   MissionParams p;
   p.no_passage_timeout_s = 0.0;
