@@ -96,8 +96,7 @@ def test_bad_options_are_one_line_errors(argv, msg, capsys):
 
 
 def test_small_suite_flies_and_reports(tmp_path, capsys):
-    """Two generated tunnels flown for real: a bend and a contraction (seed 0 of the suite order
-    shifted to start at the bend family)."""
+    """Two generated tunnels flown for real: a bend (seed 3) and a contraction (seed 4)."""
     argv = ["suite", "--tunnels", "2", "--seed", "3", "--families", "bend,contraction", "--workers", "1",
             "--no-progress", "--json", "--out", str(tmp_path)]
     assert cli.main(argv) == 0
