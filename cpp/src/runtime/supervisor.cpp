@@ -278,14 +278,6 @@ void Supervisor::stepPhase(const SupervisorInputs& in) {
 void Supervisor::stepFlying(const SupervisorInputs& in) {
   const PlannerReport& pr = in.planner;
   if (pr.stop_and_hover && d_.planning) {
-    // Hovering where the clearance is short is where the section's disturbance pushes the
-    // vehicle into a wall: wait at the best crumb behind instead (planning on, so a new plan
-    // takes over from there, and the no-passage rule still applies).
-    const double clearance = in.map_distance_m - radius_m_;
-    if (in.state_valid && clearance < p_.hold_clearance_m && !crumbs_.empty()) {
-      backOff("planner: stop and hover, short of clearance: backing off", true);
-      return;
-    }
     follow(holdAt(referenceNow(), t_, kHoldForever_s, g_.yaw_rad));
     setPhase(MissionPhase::kHold, "planner: stop and hover");
     return;
@@ -308,7 +300,7 @@ void Supervisor::stepHold(const SupervisorInputs& in) {
     if (t_ < d_.trajectory->endTime() + p_.refusal_hold_s) return;
     if (p_.no_passage_action == NoPassageAction::kReturn && !returning_) {
       returning_ = true;
-      backOff("returning along the flown path", false);
+      backOff(in);
       return;
     }
     landAt(referenceNow(), returning_ ? "returned to the start" : "refused passage: landing behind it");
@@ -368,7 +360,7 @@ void Supervisor::recordCrumb(const SupervisorInputs& in) {
 // Flies back along the crumbs: to the best hold point within no_passage_backoff_m (good
 // clearance, then the lowest disturbance), or (returning) all the way to the start. Straight
 // segments replace runs of crumbs that stay within 3 cm of them.
-void Supervisor::backOff(const char* why, bool keep_planning) {
+void Supervisor::backOff(const SupervisorInputs& in) {
   const int n = static_cast<int>(crumbs_.size());
   int target = -1;
   if (returning_) {
@@ -417,9 +409,9 @@ void Supervisor::backOff(const char* why, bool keep_planning) {
     pieces.push_back(quinticPiece(from, z, z, g_.start_W, z, z,
                                   restToRestDuration((g_.start_W - from).norm(), p_.back_off_speed_m_s, 0.3)));
   if (pieces.empty()) pieces.push_back(quinticPiece(from, z, z, from, z, z, 0.3));
-  d_.planning = keep_planning;
+  d_.planning = false;
   follow(PolynomialTrajectory(std::move(pieces), t_, g_.yaw_rad));
-  setPhase(MissionPhase::kHold, why);
+  setPhase(MissionPhase::kHold, returning_ ? "returning along the flown path" : "no passage: backing off");
 }
 
 // The planner finding no traversable path for no_passage_timeout_s refuses the passage.
@@ -438,7 +430,7 @@ void Supervisor::checkNoPassage(const SupervisorInputs& in) {
   refusing_ = true;
   d_.refused = true;
   event(refusal_);
-  backOff("no passage: backing off", false);
+  backOff(in);
 }
 
 void Supervisor::checkGeofence(const SupervisorInputs& in) {

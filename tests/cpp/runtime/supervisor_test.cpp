@@ -433,34 +433,6 @@ TEST_F(NoPassageTest, ReturnFliesBackAlongTheFlownPathToTheStart) {
   EXPECT_EQ(land.phase, MissionPhase::kLand);
 }
 
-// Stopped by the planner where the clearance is short: no hover there, back to the best crumb
-// behind, still planning (a new plan takes over; the no-passage rule still refuses).
-TEST_F(NoPassageTest, StopAndHoverShortOfClearanceBacksOffStillPlanning) {
-  flyToNarrowing();
-  planner.stop_and_hover = true;
-  SupervisorInputs in = blocked(t_);
-  const SupervisorDecision& d = step(in);
-  EXPECT_EQ(d.phase, MissionPhase::kHold);
-  EXPECT_TRUE(d.planning);
-  EXPECT_FALSE(d.refused);
-  EXPECT_NEAR(d.trajectory->sample(d.trajectory->endTime()).p.x(), 0.6, 0.051);
-  for (double t = d.trajectory->startTime(); t <= d.trajectory->endTime(); t += 0.05)
-    EXPECT_LE(d.trajectory->sample(t).p.x(), 1.2 + 1e-9);
-  EXPECT_TRUE(step(blocked(t_ + p.no_passage_timeout_s + 0.01)).refused);
-}
-
-// With clearance to spare the planner's stop is a hover where the reference was.
-TEST_F(NoPassageTest, StopAndHoverWithClearanceHoldsInPlace) {
-  flyToNarrowing();
-  planner.stop_and_hover = true;
-  SupervisorInputs in = at(t_, Vec3(1.2, 0, 0.3));
-  in.map_distance_m = kRadius + p.hold_clearance_m + 0.01;
-  const SupervisorDecision& d = step(in);
-  EXPECT_EQ(d.phase, MissionPhase::kHold);
-  const Vec3 held = d.trajectory->sample(t_).p;
-  EXPECT_LT((d.trajectory->sample(t_ + 2.0).p - held).norm(), 1e-12);
-}
-
 // The way back follows where the reference was, not the estimates of a vehicle that strayed
 // 6 cm to one side on the way in (flying those back repeats the error and adds the next one).
 TEST_F(NoPassageTest, BacksOffAlongTheReferenceNotTheStrayedEstimates) {

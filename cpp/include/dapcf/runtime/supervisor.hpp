@@ -151,9 +151,7 @@ class Supervisor {
   void checkGeofence(const SupervisorInputs& in);
   void recordCrumb(const SupervisorInputs& in);
   void landAt(const Vec3& p, const std::string& reason);
-  // Flies back along the crumbs (see supervisor.cpp); `why` names the hold phase it enters,
-  // keep_planning lets a new plan take over from the way back.
-  void backOff(const char* why, bool keep_planning);
+  void backOff(const SupervisorInputs& in);
 
   MissionParams p_;
   MissionGeometry g_;
