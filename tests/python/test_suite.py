@@ -133,3 +133,22 @@ def test_lateral_figures_measure_across_the_section():
     f = suite.lateral_figures({"tunnel_s_m": s, "p_true": true, "p_ref": ref, "phase": phase, "clearance_m": clear},
                               tunnel)
     assert f["min_clearance_flying_m"] == pytest.approx(0.03)
+
+
+def test_a_blocked_tunnel_is_refused_safely_exit_1(tmp_path):
+    """A generated box tunnel whose gap is narrower than the vehicle: dapcf.fly refuses the
+    passage (exit status 1, the refusal as reason) and nothing touches."""
+    import subprocess
+    import sys
+
+    from dapcf import tunnel_generator as tg
+    gen = tg.generate("box", 1026)
+    assert not gen.label.passable
+    path = tg.write(gen, tmp_path / "blocked.yaml")
+    r = subprocess.run([sys.executable, "-m", "dapcf.fly", "--tunnel-file", str(path), "--seed", "1026", "--json",
+                        "--log", str(tmp_path / "f.mcap")], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 1, r.stderr
+    out = json.loads(r.stdout)
+    assert out["refused"] and not out["collided"] and not out["success"]
+    assert out["reason"].startswith("refused: no passage: free width ")
+    assert suite.classify(out) == "refused"
