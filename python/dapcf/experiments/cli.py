@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Optional
 
 from . import batches, report
+from ..limits import shown
 from .._core import ConfigError
 from ..realisations import DEFAULT_REALISATION, profile_fields, profile_names
 from .runner import Runner, default_workers
@@ -55,10 +56,6 @@ NOTES = (
     "is built for its machine (`DAPCF_NATIVE_ARCH`, `-march=native` by default), so another CPU or compiler "
     "gives other flights; compare across machines through the intervals, not the digits.",
 )
-
-
-def limits_shown(text: str) -> str:
-    return repr(text[:80])
 
 
 class UsageError(Exception):
@@ -106,7 +103,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         a.classes = [c.strip() for c in a.classes.split(",") if c.strip()]
         bad = [c for c in a.classes if c not in CLASSES]
         if bad or not a.classes:
-            raise UsageError(f"--classes: must be among {', '.join(CLASSES)}, got {limits_shown(','.join(bad))}")
+            raise UsageError(f"--classes: must be among {', '.join(CLASSES)}, got {shown(','.join(bad))}")
     if a.report:
         from ..report import ReportError, check_out_path
         try:

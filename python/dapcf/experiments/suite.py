@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
 
+from .cli import UsageError, _Parser
 from .._core import ConfigError
 from ..realisations import DEFAULT_REALISATION, profile_fields, profile_names
 from .report import _ci_text, _fmt, _table, provenance, write_csv
@@ -273,15 +274,6 @@ def suite_markdown(summary: Mapping[str, Any]) -> str:
 
 
 # --- command line ------------------------------------------------------------------------------
-
-class UsageError(Exception):
-    pass
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit 2
-        raise UsageError(message)
-
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
     ap = _Parser(prog="python -m dapcf.experiments suite", description=__doc__.split("\n\n")[0],
