@@ -552,7 +552,10 @@ def test_a_bad_params_file_is_one_line_exit_2(tmp_path, capsys):
 def test_cli_check_against_the_cli_vehicle(key_file, tmp_path):
     table = [(n, 0.0 if n == "SCR_ENABLE" else v) for n, v in sim_table()]
     port = free_port()
-    env = {**os.environ, "PYTHONPATH": str(ROOT / "python")}
+    # The subprocesses import the dapcf this test imports (the installed package in CI, a source
+    # tree with DAPCF_CORE_DIR in development), not the source tree, which has no built core.
+    src = os.path.dirname(os.path.dirname(V.__file__))
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([src] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])}
     veh = subprocess.Popen([sys.executable, "-m", "dapcf.vehicle", "--listen", f"udp:127.0.0.1:{port}",
                             "--key", str(key_file), "--params", str(write_parm(tmp_path / "p.parm", table)),
                             "--duration", "30"], env=env, stderr=subprocess.PIPE, text=True)
