@@ -375,3 +375,5 @@ def test_compare_realisation_errors_name_the_option(capsys):
     assert err.startswith("dapcf.experiments: --compare-realisation:") and err.count("\n") == 1
     assert cli.main(["hover", "--realisation", "exact", "--compare-realisation", "exact"]) == 2
     assert "the same profile" in capsys.readouterr().err
+    assert cli.main(["faults", "--compare-realisation", "exact"]) == 2
+    assert "not with the faults experiment" in capsys.readouterr().err

@@ -117,6 +117,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
             profile_fields(profile)
         except ConfigError as e:  # unknown or invalid profile
             raise UsageError(f"{opt}: {e}") from None
+    if a.compare_realisation is not None and a.experiment == "faults":
+        raise UsageError("--compare-realisation: not with the faults experiment (it flies one plant profile)")
     if a.compare_realisation == a.realisation:
         raise UsageError(f"--compare-realisation: the same profile as --realisation ({a.realisation!r})")
     if a.trials < 1:
