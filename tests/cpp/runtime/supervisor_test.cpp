@@ -30,7 +30,8 @@ std::shared_ptr<const PolynomialTrajectory> line(const Vec3& a, const Vec3& b, d
 
 class SupervisorTest : public ::testing::Test {
  protected:
-  SupervisorTest() : g(straightTunnel()), sup(p, g, kRadius, kHeight) {}
+  explicit SupervisorTest(const MissionParams& params = MissionParams{})
+      : p(params), g(straightTunnel()), sup(p, g, kRadius, kHeight) {}
 
   void SetUp() override { sup.reset(line(g.ground_start_W, g.start_W, 0.0, 1.0), MissionPhase::kTakeoff); }
 
@@ -96,36 +97,26 @@ TEST_F(SupervisorTest, TakeoffEndsWhenSettledAtTheStart) {
 
 // With a level trim the settled vehicle hovers at the start for level_trim_s with the trim flag
 // up (the observer averages then), and only then approaches; the flag comes down with it.
-TEST(SupervisorLevelTrim, TheTakeoffHoversForTheTrimThenApproaches) {
-  MissionParams p;
-  p.level_trim_s = 1.0;
-  const MissionGeometry g = straightTunnel();
-  Supervisor sup(p, g, kRadius, kHeight);
-  sup.reset(line(g.ground_start_W, g.start_W, 0.0, 1.0), MissionPhase::kTakeoff);
-  auto at = [](double t, const Vec3& pos) {
-    SupervisorInputs in;
-    in.t_s = t;
-    in.state_valid = true;
-    in.p_W = pos;
-    in.v_W = Vec3::Zero();
-    in.streams.odometry_age_s = in.streams.imu_age_s = in.streams.rotor_speed_age_s = 0.005;
-    in.mpc_status = in.indi_status = Status::kOk;
-    in.tunnel_s_m = pos.x();
-    in.map_distance_m = 0.3;
-    in.away_from_obstacle_W = Vec3(0, 1, 0);
-    in.geofence_slack_m = 0.4;
-    in.disturbance = 1.0;
-    return in;
-  };
-  EXPECT_FALSE(sup.update(at(0.5, Vec3(-0.6, 0, 0.22))).level_trim);  // still climbing
-  const SupervisorDecision& d0 = sup.update(at(1.02, g.start_W));
+class LevelTrimTest : public SupervisorTest {
+ protected:
+  LevelTrimTest() : SupervisorTest(withTrim()) {}
+  static MissionParams withTrim() {
+    MissionParams m;
+    m.level_trim_s = 1.0;
+    return m;
+  }
+};
+
+TEST_F(LevelTrimTest, TheTakeoffHoversForTheTrimThenApproaches) {
+  EXPECT_FALSE(step(at(0.5, Vec3(-0.6, 0, 0.22))).level_trim);  // still climbing
+  const SupervisorDecision& d0 = step(at(1.02, g.start_W));
   EXPECT_EQ(d0.phase, MissionPhase::kTakeoff);
   EXPECT_TRUE(d0.level_trim);
   EXPECT_TRUE(d0.changed);
   EXPECT_FALSE(d0.planning);
-  EXPECT_TRUE(sup.update(at(1.9, g.start_W)).level_trim);
+  EXPECT_TRUE(step(at(1.9, g.start_W)).level_trim);
   EXPECT_EQ(sup.decision().phase, MissionPhase::kTakeoff);
-  const SupervisorDecision& d1 = sup.update(at(2.03, g.start_W));
+  const SupervisorDecision& d1 = step(at(2.03, g.start_W));
   EXPECT_EQ(d1.phase, MissionPhase::kApproach);
   EXPECT_FALSE(d1.level_trim);
   EXPECT_TRUE(d1.planning);
