@@ -47,10 +47,13 @@ PHASES = {int(v): k for k, v in MissionPhase.__members__.items()}
 # --perception: the FlightParams layer each setting implies (the mission's params win).
 # ideal: the 16-line instantaneous scan, truth-plus-noise odometry and the observer prediction;
 # realistic: the sweeping Livox Mid-360, the LIO odometry model (docs/perception.md) and the
-# error-state Kalman filter on the IMU and the delayed odometry. LIO odometry comes once per
+# error-state Kalman filter on the IMU and the delayed odometry; the map decides each voxel by
+# the vote of every beam (a Mid-360 frame's density with its range noise closes a 0.6 m tunnel
+# under OctoMap's "any return marks occupied", docs/perception.md). LIO odometry comes once per
 # 10 Hz frame, 25-75 ms after it: its watchdog allows one missed frame (0.1 + 0.1 + 0.075 s, to 0.3).
 PERCEPTION = {"ideal": {"estimator": "observer_prediction"},
               "realistic": {"estimator": "eskf", "sim": {"lidar": {"model": "mid360"}, "odometry_source": "lio"},
+                            "map": {"beam_vote": True},
                             "mission": {"odometry_timeout_s": 0.3}}}
 
 

@@ -85,3 +85,9 @@ def test_bench_planner_json_has_the_issue_keys():
         for key in ("front_end_ms", "back_end_ms", "pieces", "replan_ms"):
             assert key in data[name], (name, key)
         assert data[name]["certified"]
+        # A full-rate Mid-360 frame's range noise: the beam vote maps the 0.6 m tunnel's width
+        # within a voxel a side; "any return marks occupied" grows the walls further inward.
+        m = data[name]["mid360"]
+        assert m["beam_vote"]["mapped_width_min_m"] >= 0.45, (name, m)
+        assert m["beam_vote"]["mapped_width_mean_m"] > m["any_hit"]["mapped_width_mean_m"] + 0.03, (name, m)
+    assert data["mid360_frame_update_ms"] > 0.0 and data["mid360_vote_over_any_hit"] > 0.0

@@ -93,6 +93,9 @@ struct OccupancyMap::Impl {
   octomap::KeyRay ray;
   std::vector<octomap::OcTreeKey> free_keys, occupied_keys, clear_keys;
   std::vector<octomap::point3d> ray_ends;
+  // beam_vote: per-voxel returns and pass-throughs of the current scan, and the voxels tallied.
+  std::vector<std::uint32_t> beam_hits, beam_passes;
+  std::vector<octomap::OcTreeKey> voted_keys;
   explicit Impl(double res) : tree(res) {}
 
   int ix(std::int64_t idx) const { return static_cast<int>(idx % nx); }
@@ -179,6 +182,85 @@ struct OccupancyMap::Impl {
     clear_keys.clear();
     ray_ends.clear();
   }
+
+  // Where a return's ray ends: the return within max_range (hit), else the point at max_range
+  // along it (free space only). False for a point outside OctoMap's key range.
+  bool rayEnd(const Vec3& origin, const Vec3& p, double max_range, octomap::point3d* end, octomap::OcTreeKey* key,
+                bool* hit) const {
+    const Vec3 d = p - origin;
+    const double len = d.norm();
+    *hit = len <= max_range;
+    const Vec3 e = *hit ? p : Vec3(origin + d * (max_range / len));
+    *end = octomap::point3d(static_cast<float>(e.x()), static_cast<float>(e.y()), static_cast<float>(e.z()));
+    return tree.coordToKeyChecked(*end, *key);
+  }
+
+  void anyHitScan(const octomap::point3d& o, const Vec3& origin, const Eigen::Ref<const Eigen::Matrix3Xd>& pts,
+                  double max_range, std::uint32_t free_stamp, std::uint32_t done_stamp) {
+    // Returns within max_range mark their voxel occupied (occupied wins over free, as in
+    // OctoMap's update); one ray per end voxel carves free space (OctoMap's "discretize").
+    for (Eigen::Index i = 0; i < pts.cols(); ++i) {
+      if (!pts.col(i).allFinite()) continue;
+      octomap::point3d end;
+      octomap::OcTreeKey k;
+      bool hit = false;
+      if (!rayEnd(origin, pts.col(i), max_range, &end, &k, &hit)) continue;
+      const std::int64_t bidx = boundsIndex(k);
+      if (bidx >= 0) {
+        if (ray_stamp[bidx] == epoch) continue;  // a ray to this voxel was cast already
+        ray_stamp[bidx] = epoch;
+        const std::int64_t idx = index(k);
+        if (hit && idx >= 0 && cell_stamp[idx] != done_stamp) {
+          cell_stamp[idx] = done_stamp;
+          occupied_keys.push_back(k);
+        }
+      }
+      ray_ends.push_back(end);
+    }
+    for (const octomap::point3d& end : ray_ends) {
+      if (!tree.computeRayKeys(o, end, ray)) continue;
+      for (const octomap::OcTreeKey& k : ray) {
+        const std::int64_t idx = index(k);
+        if (idx < 0 || cell_stamp[idx] >= free_stamp) continue;  // outside, or already updated
+        cell_stamp[idx] = free_stamp;
+        free_keys.push_back(k);
+      }
+    }
+  }
+
+  void voteScan(const octomap::point3d& o, const Vec3& origin, const Eigen::Ref<const Eigen::Matrix3Xd>& pts,
+                double max_range, std::uint32_t done_stamp) {
+    // Tally every beam: its return's voxel gets a hit, the voxels its ray passes a pass-through.
+    // ray_stamp marks the voxels tallied in this scan (voted_keys lists them).
+    voted_keys.clear();
+    const auto tally = [&](const octomap::OcTreeKey& k, bool hit) {
+      const std::int64_t idx = index(k);
+      if (idx < 0 || cell_stamp[idx] == done_stamp) return;  // outside, or declared clear
+      const std::size_t i = static_cast<std::size_t>(idx);
+      if (ray_stamp[i] != epoch) {
+        ray_stamp[i] = epoch;
+        beam_hits[i] = beam_passes[i] = 0;
+        voted_keys.push_back(k);
+      }
+      ++(hit ? beam_hits[i] : beam_passes[i]);
+    };
+    for (Eigen::Index i = 0; i < pts.cols(); ++i) {
+      if (!pts.col(i).allFinite()) continue;
+      octomap::point3d end;
+      octomap::OcTreeKey k;
+      bool hit = false;
+      if (!rayEnd(origin, pts.col(i), max_range, &end, &k, &hit)) continue;
+      if (hit) tally(k, true);
+      if (!tree.computeRayKeys(o, end, ray)) continue;
+      for (const octomap::OcTreeKey& kr : ray) tally(kr, false);
+    }
+    const float l_hit = tree.getProbHitLog(), l_miss = tree.getProbMissLog();
+    for (const octomap::OcTreeKey& k : voted_keys) {
+      const std::size_t i = static_cast<std::size_t>(index(k));
+      const float vote = static_cast<float>(beam_hits[i]) * l_hit + static_cast<float>(beam_passes[i]) * l_miss;
+      (beam_hits[i] > 0 && vote > 0.0f ? occupied_keys : free_keys).push_back(k);
+    }
+  }
 };
 
 OccupancyMap::OccupancyMap(const OccupancyMapParams& params) { reset(params); }
@@ -212,6 +294,10 @@ void OccupancyMap::reset(const OccupancyMapParams& params) {
   impl_->edt_state.assign(cells, kEdtObstacle);
   impl_->defer_free = params.free_space_commit_scans > 1;
   impl_->log_odds.assign(cells, std::numeric_limits<float>::quiet_NaN());
+  if (params.beam_vote) {
+    impl_->beam_hits.assign(cells, 0u);
+    impl_->beam_passes.assign(cells, 0u);
+  }
   // DynamicEDTOctomap's distance cap: distances are exact up to ⌊d_max / r + 1⌋ voxels.
   impl_->max_dist_cells = static_cast<int>(params.max_distance_m / r + 1.0);
   impl_->edt = std::make_unique<DistanceGrid>(impl_->max_dist_cells, impl_->nx, impl_->ny, impl_->nz);
@@ -254,40 +340,12 @@ Status OccupancyMap::insertScan(const Vec3& origin, const Eigen::Ref<const Eigen
       m.clear_keys.push_back(k);
     });
   }
-  // Returns within max_range mark their voxel occupied (occupied wins over free, as in
-  // OctoMap's update); one ray per end voxel carves free space (OctoMap's "discretize").
   const octomap::point3d o(static_cast<float>(origin.x()), static_cast<float>(origin.y()),
                            static_cast<float>(origin.z()));
-  for (Eigen::Index i = 0; i < pts.cols(); ++i) {
-    if (!pts.col(i).allFinite()) continue;
-    const Vec3 d = pts.col(i) - origin;
-    const double len = d.norm();
-    const bool hit = len <= params_.max_range_m;
-    const Vec3 e = hit ? Vec3(pts.col(i)) : Vec3(origin + d * (params_.max_range_m / len));
-    const octomap::point3d end(static_cast<float>(e.x()), static_cast<float>(e.y()), static_cast<float>(e.z()));
-    octomap::OcTreeKey k;
-    if (!tree.coordToKeyChecked(end, k)) continue;
-    const std::int64_t bidx = m.boundsIndex(k);
-    if (bidx >= 0) {
-      if (m.ray_stamp[bidx] == m.epoch) continue;  // a ray to this voxel was cast already
-      m.ray_stamp[bidx] = m.epoch;
-      const std::int64_t idx = m.index(k);
-      if (hit && idx >= 0 && m.cell_stamp[idx] != done_stamp) {
-        m.cell_stamp[idx] = done_stamp;
-        m.occupied_keys.push_back(k);
-      }
-    }
-    m.ray_ends.push_back(end);
-  }
-  for (const octomap::point3d& end : m.ray_ends) {
-    if (!tree.computeRayKeys(o, end, m.ray)) continue;
-    for (const octomap::OcTreeKey& k : m.ray) {
-      const std::int64_t idx = m.index(k);
-      if (idx < 0 || m.cell_stamp[idx] >= free_stamp) continue;  // outside, or already updated
-      m.cell_stamp[idx] = free_stamp;
-      m.free_keys.push_back(k);
-    }
-  }
+  if (params_.beam_vote)
+    m.voteScan(o, origin, pts, params_.max_range_m, done_stamp);
+  else
+    m.anyHitScan(o, origin, pts, params_.max_range_m, free_stamp, done_stamp);
   // Lazy updates: OctoMap leaves only. The inner nodes (maxima of their children, what OctoMap
   // reads for coarse queries and pruning) are never read here (every query goes to the class
   // array or the distance field), so they are not refreshed: a whole-tree walk per scan.

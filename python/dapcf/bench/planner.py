@@ -12,10 +12,17 @@ Planner benchmark in the three paper tunnels (straight, sloped, curved) at 0.05 
   unchanged; ``front_end_cold_ms`` is one run of a fresh A*) from 0.3 m inside the entry to 0.3 m before the exit on the map built from scans;
 * back end: MINCO with the collision term, warm-started from the A* waypoints (``pieces``,
   ``iterations``), and the same with the path cut into ~10 pieces (``back_end_10_ms``);
-* replan: the full planner (front end + back end + dense certificate) as in a replan.
+* replan: the full planner (front end + back end + dense certificate) as in a replan;
+* Mid-360 frames (``--no-mid360`` skips them): the realistic perception's LiDAR (a full-rate
+  20 000-point frame, upright, its datasheet noise) every 0.1 m of the centre line into the
+  flight's map, once with each scan rule (``beam_vote``, the realistic perception's, and
+  OctoMap's ``any_hit``); per rule the mean and largest update per frame and the map's free
+  width across the centre line (``mapped_width_mean_m``, ``mapped_width_min_m``; the true
+  width is 0.6 m).
 
 Times are medians over --repeats runs, measured side by side in this process. Targets:
-back end <= 2 ms for ~10 pieces with the collision term, replan <= 20 ms, map update <= 10 ms.
+back end <= 2 ms for ~10 pieces with the collision term, replan <= 20 ms, map update <= 10 ms
+per 16-line scan and <= 20 ms per Mid-360 frame.
 """
 from __future__ import annotations
 
@@ -27,22 +34,24 @@ import time
 
 import numpy as np
 
-TARGETS = {"back_end_ms": 2.0, "replan_ms": 20.0, "map_update_ms": 10.0}
+TARGETS = {"back_end_ms": 2.0, "replan_ms": 20.0, "map_update_ms": 10.0, "mid360_frame_update_ms": 20.0}
 TUNNELS = ("straight", "sloped", "curved")
 
 
-def _build_map(core, world, resolution: float, spacing: float = 0.1):
+def _build_map(core, world, resolution: float, spacing: float = 0.1, lidar_params=None, beam_vote=None):
     """Occupancy map of a tunnel from LiDAR scans along its centre line; per-scan times (ms)."""
     box = world.bounds
     flight = core.FlightParams()
     mp = flight.map
     mp.resolution_m = resolution
+    if beam_vote is not None:
+        mp.beam_vote = beam_vote
     mp.bounds_min_W = np.asarray(box.min_m) - flight.map_margin_m
     mp.bounds_max_W = np.asarray(box.max_m) + flight.map_margin_m
     omap = core.OccupancyMap(mp)
     if flight.map_geofence_only:  # as in flight: scans map only the mission's geofence
         core.restrict_map_to_geofence(omap, core.TunnelGeofence(world, flight.geofence))
-    lidar_params = core.LidarParams()
+    lidar_params = lidar_params or core.LidarParams()
     lidar = core.Lidar(world, lidar_params)
     scan = core.LidarScan()
     lidar.reset(1, scan)
@@ -73,6 +82,40 @@ def _build_map(core, world, resolution: float, spacing: float = 0.1):
     return omap, times, start, goal
 
 
+def mapped_width(core, world, omap, step: float = 0.05) -> tuple[float, float]:
+    """Free width of the map across the centre line inside the tunnel (0.3 m in from each end),
+    at the centre line's height: from each centre-line point, the free run of voxels to either
+    side, summed. (mean, smallest), m; the paper tunnels' true width is 0.6 m."""
+    widths = []
+    for x in np.arange(0.3, world.tunnel_length - 0.3 + 1e-9, step):
+        c = np.asarray(world.centerline_point(float(x)))
+        t = np.asarray(world.centerline_tangent(float(x)))
+        n = np.cross([0.0, 0.0, 1.0], t)
+        n /= np.linalg.norm(n)
+        w = 0.0
+        for side in (1.0, -1.0):
+            d = 0.0
+            while d < 1.0 and omap.occupancy(c + side * (d + 0.005) * n) == core.Occupancy.free:
+                d += 0.01
+            w += d
+        widths.append(w)
+    return float(np.mean(widths)), float(np.min(widths))
+
+
+def mid360_frames(core, world, resolution: float) -> dict:
+    """Full-rate Mid-360 frames (20 000 points) every 0.1 m of the centre line into the
+    realistic perception's map, with each of the two scan rules side by side."""
+    out = {}
+    for rule, vote in (("beam_vote", True), ("any_hit", False)):
+        lp = core.LidarParams()
+        lp.model = core.LidarModel.mid360
+        omap, ms, _, _ = _build_map(core, world, resolution, lidar_params=lp, beam_vote=vote)
+        mean_w, min_w = mapped_width(core, world, omap)
+        out[rule] = {"update_ms": statistics.mean(ms), "update_max_ms": max(ms), "frames": len(ms),
+                     "mapped_width_mean_m": mean_w, "mapped_width_min_m": min_w}
+    return out
+
+
 def _median_ms(fn, repeats: int):
     out, times = None, []
     for _ in range(repeats):
@@ -82,7 +125,7 @@ def _median_ms(fn, repeats: int):
     return statistics.median(times), out
 
 
-def run(repeats: int = 5, resolution: float = 0.05) -> dict:
+def run(repeats: int = 5, resolution: float = 0.05, mid360: bool = True) -> dict:
     from dapcf import _core as core
     from dapcf import tunnels
 
@@ -133,7 +176,15 @@ def run(repeats: int = 5, resolution: float = 0.05) -> dict:
                 "certified": bool(cert.certified), "min_clearance_m": cert.min_clearance_m,
                 "duration_s": planner.trajectory.duration if planner.has_trajectory else float("nan"),
             })
+        if mid360:
+            entry["mid360"] = mid360_frames(core, world, resolution)
         result[name] = entry
+    if mid360:
+        frames = [result[n]["mid360"] for n in TUNNELS]
+        result["mid360_frame_update_ms"] = statistics.mean(f["beam_vote"]["update_ms"] for f in frames)
+        result["mid360_frame_update_max_ms"] = max(f["beam_vote"]["update_max_ms"] for f in frames)
+        result["mid360_vote_over_any_hit"] = result["mid360_frame_update_ms"] / statistics.mean(
+            f["any_hit"]["update_ms"] for f in frames)
     result["map_update_ms"] = statistics.mean(all_scans)
     result["map_update_max_ms"] = max(all_scans)
     result["map_update_first_scan_ms"] = all_scans[0]
@@ -145,11 +196,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--repeats", type=int, default=5, help="runs per measurement (median)")
     ap.add_argument("--resolution", type=float, default=0.05, help="voxel size, m")
+    ap.add_argument("--no-mid360", action="store_true", help="skip the Mid-360 frame updates")
     args = ap.parse_args(argv)
     if args.repeats < 1 or not args.resolution > 0.0:
         print("dapcf.bench planner: --repeats must be >= 1 and --resolution > 0", file=sys.stderr)
         return 2
-    res = run(args.repeats, args.resolution)
+    res = run(args.repeats, args.resolution, mid360=not args.no_mid360)
     if args.json:
         print(json.dumps(res))
         return 0
@@ -166,6 +218,15 @@ def main(argv: list[str] | None = None) -> int:
               f" ({e.get('back_end_10_ms', float('nan')):.2f} ms with {e.get('pieces_10', 0)} pieces)"
               f" | replan {e['replan_ms']:6.2f} ms ({e['replan_event']}, certified={e['certified']},"
               f" clearance {e['min_clearance_m']:.3f} m)")
+    if "mid360_frame_update_ms" in res:
+        print(f"  Mid-360 frame update (beam vote): mean {res['mid360_frame_update_ms']:.2f} ms, max "
+              f"{res['mid360_frame_update_max_ms']:.2f} ms (target <= {TARGETS['mid360_frame_update_ms']:.0f} ms), "
+              f"{res['mid360_vote_over_any_hit']:.2f}x the any-hit rule's time")
+        for name in TUNNELS:
+            m = res[name]["mid360"]
+            print(f"    {name:8s} mapped width, mean / smallest: beam vote {m['beam_vote']['mapped_width_mean_m']:.3f} / "
+                  f"{m['beam_vote']['mapped_width_min_m']:.3f} m, any hit {m['any_hit']['mapped_width_mean_m']:.3f} / "
+                  f"{m['any_hit']['mapped_width_min_m']:.3f} m (true 0.600 m)")
     print(f"  targets: back end <= {TARGETS['back_end_ms']} ms, replan <= {TARGETS['replan_ms']} ms")
     return 0
 

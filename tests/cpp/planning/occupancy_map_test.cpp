@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <random>
 
 #include "dapcf/core/error.hpp"
 #include "dapcf/planning/disturbance_aware_planner.hpp"
@@ -116,6 +117,40 @@ TEST(OccupancyMap, ReturnsInOneVoxelCountOncePerScan) {
   EXPECT_EQ(map.occupancy(target), Occupancy::kFree);
   ASSERT_EQ(map.insertScan(o, std::vector<Vec3>{target}), Status::kOk);  // a second scan does count
   EXPECT_EQ(map.occupancy(target), Occupancy::kOccupied);
+}
+
+// A dense, noisy scan of a wall (a Mid-360 frame's density at 3 cm range noise, its datasheet
+// bound near 0.2 m): with "any return marks occupied" the returns that noise throws 5-10 cm in
+// front of the wall make the second voxel layer inside occupied; with the beam vote most beams
+// pass through that layer and it stays free, while the voxels at and behind the surface stay
+// occupied. The voxel column in front of the wall is read at the centre of the scanned patch.
+TEST(OccupancyMap, BeamVoteKeepsNoiseInFrontOfADenseWallFree) {
+  Tunnel t;
+  std::mt19937 rng(7);
+  std::normal_distribution<double> noise(0.0, 0.03);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const Vec3 o(1.0, 0.0, 0.3);
+  const double wall_y = -0.3;  // a voxel boundary (0.05 m voxels)
+  const auto scanOfWall = [&] {
+    std::vector<Vec3> pts;
+    for (int i = 0; i < 20000; ++i) {
+      const Vec3 hit(o.x() + 0.6 * u(rng), wall_y, o.z() + 0.2 * u(rng));
+      const Vec3 d = (hit - o).normalized();
+      pts.push_back(o + d * ((hit - o).norm() + noise(rng)));
+    }
+    return pts;
+  };
+  for (const bool vote : {false, true}) {
+    OccupancyMapParams p = paramsFor(t);
+    p.beam_vote = vote;
+    OccupancyMap map(p);
+    for (int k = 0; k < 5; ++k) ASSERT_EQ(map.insertScan(o, scanOfWall()), Status::kOk);
+    const auto at = [&](double y) { return map.occupancy(Vec3(o.x() + 0.025, y, o.z() + 0.025)); };
+    SCOPED_TRACE(vote ? "beam vote" : "any return");
+    EXPECT_EQ(at(-0.325), Occupancy::kOccupied);  // behind the surface
+    EXPECT_EQ(at(-0.125), Occupancy::kFree);      // well in front of it
+    EXPECT_EQ(at(-0.225), vote ? Occupancy::kFree : Occupancy::kOccupied);  // 5-10 cm in front
+  }
 }
 
 // Hysteresis: a voxel seen once occupied (+0.847) stays occupied in the field through three

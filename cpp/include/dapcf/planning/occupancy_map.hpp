@@ -40,6 +40,14 @@ struct OccupancyMapParams {
   // most of them. Free space appears up to (k − 1) scan periods later: the conservative side.
   // setBox commits at once.
   int free_space_commit_scans = 1;
+  // How a scan decides a voxel it touched (each scan updates a voxel once). false: occupied if
+  // any return lands in it (OctoMap's insertPointCloud), one ray per end voxel. true: the vote
+  // of every beam that touched it, returns × log-odds(prob_hit) + pass-throughs ×
+  // log-odds(prob_miss), each beam ray-cast. At a dense sensor's point rate (a Mid-360 frame
+  // puts hundreds of returns on each wall voxel near the vehicle) "any return" lets the few
+  // returns that range noise throws a voxel or two inside the surface mark those voxels
+  // occupied in every scan; the vote keeps them free, since most beams pass through them.
+  bool beam_vote = false;
   // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
   template <class V>
   static void describe(V& v) {
@@ -52,6 +60,7 @@ struct OccupancyMapParams {
     v.field("prob_miss", &OccupancyMapParams::prob_miss, "occupancy probability of a beam passing through");
     v.field("hysteresis_log_odds", &OccupancyMapParams::hysteresis_log_odds, "Band (log-odds, 0 … 1.5) a known voxel's log-odds must cross to change class; 0: OctoMap's plain threshold.");
     v.field("free_space_commit_scans", &OccupancyMapParams::free_space_commit_scans, "The distance field (and occupancy()) take newly free voxels only every this many scans (1 … 10), new obstacles at every scan. A sparse scan pattern leaves unknown gaps among the free voxels that the next scans fill; each gap is an obstacle of the field whose removal re-runs a distance wave over its surroundings, so gathering two scans' free space skips most of them. Free space appears up to (k − 1) scan periods later: the conservative side. setBox commits at once.");
+    v.field("beam_vote", &OccupancyMapParams::beam_vote, "How a scan decides a voxel it touched (each scan updates a voxel once). false: occupied if any return lands in it (OctoMap's insertPointCloud), one ray per end voxel. true: the vote of every beam that touched it, returns × log-odds(prob_hit) + pass-throughs × log-odds(prob_miss), each beam ray-cast; keeps the voxels that range noise reaches inside a surface free at a dense sensor's point rate.");
   }
   void validate() const;
 };
