@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from dapcf.experiments import batches, cli, report, trajectories as T
+from dapcf.experiments.batches import ODOMETRY_JSON_KEYS as ODOMETRY_KEYS
 from dapcf.experiments.runner import Runner
 from dapcf.experiments.tasks import run_task, task_key, tracking_metrics
 
@@ -183,7 +184,9 @@ def _fake_results(specs):
     for s in specs:
         m = {"success": s["seed"] % 2 == 0, "collided": s["seed"] % 2 == 1, "duration_s": 7.0, "avg_speed_m_s": 0.5,
              "max_speed_m_s": 1.0, "avg_disturbance": 1.5, "min_clearance_m": 0.05, "reason": "x",
-             "rmse_m": 0.05, "max_error_m": 0.1, "max_vel_error_m_s": 0.2, "mean_f_hat_N": 1.0, "completed": True}
+             "rmse_m": 0.05, "max_error_m": 0.1, "max_vel_error_m_s": 0.2, "mean_f_hat_N": 1.0, "completed": True,
+             "odometry_error_rms_m": 0.002 + 0.001 * (s["seed"] % 2), "odometry_error_max_m": 0.01,
+             "degenerate_time_fraction": 0.0}
         r = {"spec": {k: v for k, v in s.items() if k != "reference"}, "metrics": m}
         if s.get("reference"):
             r["reference"] = {"t_s": [0.0, 0.01], "p": [[0, 0, 0]] * 2, "v": [[0, 0, 0]] * 2, "a": [[0, 0, 0]] * 2}
@@ -209,13 +212,16 @@ def test_json_keys_of_every_experiment():
                           "avg_speed_ci95", "max_speed_m_s", "duration_s", "duration_ci95",
                           "min_clearance_in_tunnel_m", "lateral_error_max_m", "lateral_error_max_ci95",
                           "vertical_error_max_m", "vertical_error_max_ci95", "time_to_exit_s", "time_to_exit_ci95",
-                          "trials"}
+                          "trials"} | set(ODOMETRY_KEYS)
         assert v["success_rate"] == pytest.approx(0.5)    # seeds 0, 1: one success
+        # The odometry means are over every flight, the failed one too (seed 1: 0.003 m)
+        assert v["odometry_error_rms_m"] == pytest.approx(0.0025)
+        assert v["odometry_error_rms_ci95"] == pytest.approx([0.002, 0.003])
         lo, hi = v["success_ci95"]
         assert 0.0 < lo < 0.5 < hi < 1.0                  # Wilson: one of two is far from certain
     assert set(js["ablation"]) == {"straight", "sloped", "curved"}
     for per in js["ablation"].values():
-        assert set(per) == {"adaptive", "fixed-0.3", "fixed-0.6", "fixed-1.0", "fixed-1.5", "no-indi",
+        assert set(per) == {"adaptive", "fixed-0.3", "fixed-0.6", "fixed-1.0", "fixed-1.5", "fixed-2.0", "no-indi",
                             "mdnmpc-integral", "se3-tuned", "se3-integral", "pid-cascade", "se3-baseline"}
         # A row per controller, each named.
         assert {v["controller"] for v in per.values()} >= {"mdnmpc-indi", "mdnmpc", "mdnmpc-integral", "se3-tuned",
@@ -223,7 +229,7 @@ def test_json_keys_of_every_experiment():
         for v in per.values():
             assert set(v) == {"controller", "success_rate", "success_ci95", "collision_rate", "collision_ci95",
                               "duration_s", "duration_ci95", "min_clearance_in_tunnel_m", "tracking_rmse_m",
-                              "lateral_error_max_m", "vertical_error_max_m", "time_to_exit_s", "trials"}
+                              "lateral_error_max_m", "vertical_error_max_m", "time_to_exit_s", "trials"} | set(ODOMETRY_KEYS)
             assert v["collision_rate"] == pytest.approx(0.5)
     # The SE3 baseline flies the adaptive flights' references: one per tunnel and seed.
     se3 = [r for r in res["ablation"] if r["spec"]["kind"] == "se3"]

@@ -18,7 +18,7 @@ HOVER_HEIGHTS_M = (0.2, 0.6, 1.0)
 HOVER_DURATION_S = 12.0
 CONTROLLERS = ("mdnmpc", "mdnmpc-indi")
 TUNNELS = ("straight", "sloped", "curved")
-FIXED_SPEEDS_M_S = (0.3, 0.6, 1.0, 1.5)
+FIXED_SPEEDS_M_S = (0.3, 0.6, 1.0, 1.5, 2.0)
 # Baseline controllers (fly --controller), each flying the adaptive policy on the state estimate
 # like DAPCF; "no-indi" is the paper's MDNMPC baseline, "se3-baseline" RotorPy's SE3 on the true
 # state replaying the adaptive flight's reference (the earlier baseline, kept as context).
@@ -101,8 +101,11 @@ def ablation_stage2(specs: Sequence[Mapping], results: Sequence[Mapping]) -> lis
     for s, r in zip(specs, results):
         if s.get("reference") and s["controller"] == "mdnmpc-indi" and s["speed_policy"] == "adaptive":
             se3 = {"kind": "se3", "tunnel": s["tunnel"], "seed": s["seed"], "reference": r["reference"]}
-            if "realisation" in s:
-                se3["realisation"] = s["realisation"]
+            # The plant is the DAPCF flight's; the perception only labels the row (SE3 flies the
+            # true state, but its reference is the one flown with that perception).
+            for k in ("realisation", "perception"):
+                if k in s:
+                    se3[k] = s[k]
             out.append(se3)
     return out
 
@@ -217,7 +220,24 @@ def _success_stats(rs: Sequence[Mapping]) -> dict:
             "time_to_exit_ci95": bootstrap_ci(m.get("time_to_exit_s") for m in ok),
             # exact clearance inside the tunnel (the summary's min_clearance_m), over every flight
             "min_clearance_in_tunnel_m": min(clear, default=None),
+            **_odometry_stats(rs),
             "trials": n, "successes": len(ok)}
+
+
+ODOMETRY_KEYS = ("odometry_error_rms_m", "odometry_error_max_m", "degenerate_time_fraction")
+ODOMETRY_JSON_KEYS = ("odometry_error_rms_m", "odometry_error_rms_ci95", "odometry_error_max_m",
+                      "odometry_error_max_ci95", "degenerate_time_fraction", "degenerate_time_fraction_ci95")
+
+
+def _odometry_stats(rs: Sequence[Mapping]) -> dict:
+    """The state estimate's quality (odometry error against the truth, the share of the flight
+    the estimator was degenerate), mean [95 % CI] over every flight: a flight that failed because
+    its odometry drifted is exactly the one the perception comparison is about."""
+    out = {}
+    for k, ci in zip(ODOMETRY_KEYS, ODOMETRY_JSON_KEYS[1::2]):
+        out[k] = _mean(m.get(k) for m in rs)
+        out[ci] = bootstrap_ci(m.get(k) for m in rs)
+    return out
 
 
 def summarize_tunnels(results: Sequence[Mapping]) -> dict:
@@ -233,7 +253,7 @@ def summarize_tunnels(results: Sequence[Mapping]) -> dict:
                                      "avg_speed_m_s", "avg_speed_ci95", "max_speed_m_s", "duration_s",
                                      "duration_ci95", "min_clearance_in_tunnel_m", "lateral_error_max_m",
                                      "lateral_error_max_ci95", "vertical_error_max_m", "vertical_error_max_ci95",
-                                     "time_to_exit_s", "time_to_exit_ci95", "trials")}
+                                     "time_to_exit_s", "time_to_exit_ci95", "trials") + ODOMETRY_JSON_KEYS}
         reasons = sorted({_reason(m["reason"]) for m in rs if not m["success"]})
         table.append({"tunnel": tn, **st, "failures": "; ".join(reasons)})
     return {"json": js, "table": table}
@@ -252,7 +272,8 @@ def summarize_ablation(results: Sequence[Mapping]) -> dict:
             js[tn][pol] = {k: st[k] for k in ("controller", "success_rate", "success_ci95", "collision_rate",
                                               "collision_ci95", "duration_s", "duration_ci95",
                                               "min_clearance_in_tunnel_m", "tracking_rmse_m", "lateral_error_max_m",
-                                              "vertical_error_max_m", "time_to_exit_s", "trials")}
+                                              "vertical_error_max_m", "time_to_exit_s", "trials")
+                             + ODOMETRY_JSON_KEYS}
             reasons = sorted({_reason(m["reason"]) for m in rs if not m["success"]})
             table.append({"tunnel": tn, "policy": pol, **st, "failures": "; ".join(reasons)})
     return {"json": js, "table": table}

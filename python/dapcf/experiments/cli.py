@@ -27,6 +27,10 @@ from ..limits import shown
 from .._core import ConfigError
 from ..realisations import DEFAULT_REALISATION, profile_fields, profile_names
 from .runner import Runner, default_workers
+from .tasks import DEFAULT_PERCEPTION
+
+# fly.PERCEPTION's settings (fly is not imported here: it loads the core, and parsing must not)
+PERCEPTIONS = ("ideal", "realistic")
 
 DEFAULT_TRIALS = 3
 DEFAULT_OUT = "runs/experiments"   # a single experiment
@@ -83,6 +87,17 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                     help="also fly the same batch (same seeds) with plants drawn from this profile, and put its key "
                          "figures beside the main ones (results.md section \"The plant\"; JSON key \"comparison\"; "
                          "CSV files <experiment>-PROFILE.csv)")
+    ap.add_argument("--perception", choices=PERCEPTIONS, default=DEFAULT_PERCEPTION,
+                    help="the state estimate of every flight (fly --perception; docs/perception.md): ideal "
+                         "(16-line instantaneous scan, truth-plus-noise odometry, observer prediction; default) or "
+                         "realistic (sweeping Livox Mid-360, LIO odometry model, error-state Kalman filter). Hover, "
+                         "circle and lemniscate fly without the LiDAR when ideal (their missions do not plan); "
+                         "realistic keeps it on for them, because the LIO odometry is computed from the scans")
+    ap.add_argument("--compare-perception", metavar="SETTING", choices=PERCEPTIONS, default=None,
+                    help="also fly the same batch (same seeds, same --realisation) with this perception, and put "
+                         "its key figures beside the main ones (results.md section \"The perception\", with the "
+                         "odometry error and the estimator's degenerate time; JSON key \"comparison\"; CSV files "
+                         "<experiment>-SETTING.csv). Not with --compare-realisation: one comparison axis a batch")
     ap.add_argument("--json", action="store_true", help="print one JSON object with the results on stdout")
     ap.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
     ap.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask distributed scheduler instead")
@@ -121,6 +136,16 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         raise UsageError("--compare-realisation: not with the faults experiment (it flies one plant profile)")
     if a.compare_realisation == a.realisation:
         raise UsageError(f"--compare-realisation: the same profile as --realisation ({a.realisation!r})")
+    if a.compare_perception is not None:
+        if a.experiment == "faults":
+            raise UsageError("--compare-perception: not with the faults experiment (it flies one perception)")
+        if a.compare_realisation is not None:
+            raise UsageError("--compare-perception and --compare-realisation exclude each other (one comparison "
+                             "axis a batch; run the batch twice)")
+        if a.compare_perception == a.perception:
+            raise UsageError(f"--compare-perception: the same setting as --perception ({a.perception!r})")
+    if a.experiment == "faults" and a.perception != DEFAULT_PERCEPTION:
+        raise UsageError("--perception: not with the faults experiment (its flights set their own sensors)")
     if a.trials < 1:
         raise UsageError(f"--trials: must be ≥ 1, got {a.trials}")
     if not (0 <= a.seed < 2**63 - 2**20):
@@ -140,15 +165,17 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 
 def run_batch(names: list[str], trials: int, seed: int, runner: Runner,
-              hover_s: float = batches.HOVER_DURATION_S, realisation: str = DEFAULT_REALISATION) -> dict:
+              hover_s: float = batches.HOVER_DURATION_S, realisation: str = DEFAULT_REALISATION,
+              perception: str = DEFAULT_PERCEPTION) -> dict:
     """Results per experiment name: the flights' result dicts, all experiments flown as one batch
     (shared flights once), then the second stage (SE3 baseline). Every flight draws its plant
-    from the ``realisation`` profile and its seed."""
+    from the ``realisation`` profile and its seed, and flies with the ``perception`` setting."""
     specs = {n: (batches.SPECS[n](trials, seed, hover_s) if n == "hover" else batches.SPECS[n](trials, seed))
              for n in names}
     for n in names:
         for s in specs[n]:
             s["realisation"] = realisation
+            s["perception"] = perception
     flat = [s for n in names for s in specs[n]]
     res = runner.run(flat, desc="flights")
     out, i = {}, 0
@@ -176,14 +203,24 @@ def _jsonable(x):
     return x
 
 
+def comparison_axis(a: argparse.Namespace) -> Optional[tuple]:
+    """(axis, primary, other) of the batch's second run, or None: the same seeds flown again
+    with another plant profile or another perception setting."""
+    if a.compare_realisation is not None:
+        return "realisation", a.realisation, a.compare_realisation
+    if a.compare_perception is not None:
+        return "perception", a.perception, a.compare_perception
+    return None
+
+
 def write_outputs(names: list[str], results: dict, summaries: dict, out: Path, meta: dict,
                   comparison_results: Optional[dict] = None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     figs = {}
     for n in names:
         report.write_csv(out / f"{n}.csv", batches.rows(results[n]))
-        if comparison_results is not None:
-            report.write_csv(out / f"{n}-{meta['comparison']['realisation']}.csv", batches.rows(comparison_results[n]))
+        if comparison_results is not None:  # the other setting names the file (profile and perception names differ)
+            report.write_csv(out / f"{n}-{meta['comparison']['other']}.csv", batches.rows(comparison_results[n]))
         p = report.write_figures(n, results[n], summaries[n], out / "figures")
         if p is not None:
             figs[n] = report.relpath(p, out)
@@ -208,11 +245,13 @@ def main(argv: Optional[list[str]] = None) -> int:
     runner = Runner(workers=a.workers, scheduler=a.scheduler, progress=not a.no_progress)
     start = time.perf_counter()
     cmp_results = None
+    axis = comparison_axis(a)
     try:
         with runner:
-            results = run_batch(names, a.trials, a.seed, runner, a.hover_seconds, a.realisation)
-            if a.compare_realisation:
-                cmp_results = run_batch(names, a.trials, a.seed, runner, a.hover_seconds, a.compare_realisation)
+            results = run_batch(names, a.trials, a.seed, runner, a.hover_seconds, a.realisation, a.perception)
+            if axis is not None:
+                other = {"realisation": a.realisation, "perception": a.perception, axis[0]: axis[2]}
+                cmp_results = run_batch(names, a.trials, a.seed, runner, a.hover_seconds, **other)
     except OSError as e:
         print(f"dapcf.experiments: {e}", file=sys.stderr)
         return 2
@@ -220,10 +259,11 @@ def main(argv: Optional[list[str]] = None) -> int:
     summaries = {n: batches.SUMMARIZE[n](results[n]) for n in names}
     comparison = None
     if cmp_results is not None:
-        comparison = {"primary": a.realisation, "realisation": a.compare_realisation,
+        comparison = {"axis": axis[0], "primary": axis[1], "other": axis[2],
                       "summaries": {n: batches.SUMMARIZE[n](cmp_results[n]) for n in names}}
     meta = {"command": "python -m dapcf.experiments " + " ".join(shlex.quote(x) for x in argv),
-            "trials": a.trials, "seed": a.seed, "realisation": a.realisation, "wall_s": wall, **report.provenance(),
+            "trials": a.trials, "seed": a.seed, "realisation": a.realisation, "perception": a.perception,
+            "wall_s": wall, **report.provenance(),
             "flights": sum(len(results[n]) + len((cmp_results or {}).get(n, [])) for n in names),
             "comparison": comparison,
             "runner": f"Dask scheduler {a.scheduler}" if a.scheduler else f"{runner.workers} local worker(s)",
@@ -235,8 +275,11 @@ def main(argv: Optional[list[str]] = None) -> int:
     if a.json:
         js = {n: summaries[n]["json"] for n in names}
         out_js = dict(js if a.experiment == "all" else js[a.experiment])
+        out_js["perception"] = a.perception
         if comparison is not None:
-            out_js["comparison"] = {"realisation": comparison["realisation"],
+            # the axis's own key names the other setting ("realisation": "exact", "perception": "realistic")
+            out_js["comparison"] = {"axis": comparison["axis"], "primary": comparison["primary"],
+                                    comparison["axis"]: comparison["other"],
                                     **{n: comparison["summaries"][n]["json"] for n in names}}
         print(json.dumps(_jsonable(out_js)))
     else:

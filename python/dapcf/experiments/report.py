@@ -10,7 +10,8 @@ from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
-from .batches import BASELINE_CONTROLLERS, CONTROLLERS, FIGURE_TUNNEL, HOVER_HEIGHTS_M, POLICIES, TUNNELS
+from .batches import (BASELINE_CONTROLLERS, CONTROLLERS, FIGURE_TUNNEL, FIXED_SPEEDS_M_S, HOVER_HEIGHTS_M, POLICIES,
+                      TUNNELS)
 from .stats import wilson_ci
 
 # The paper's numbers (real flights, DESIGN §8 / paper §IV and Table III), for comparison only.
@@ -105,6 +106,12 @@ def md_tracking(name: str, s: Mapping) -> str:
     return _table(["metric", "MDNMPC", "MDNMPC+INDI", "change", "paper MDNMPC → INDI"], body)
 
 
+def _odometry_cells(x: Mapping) -> list:
+    """Odometry error RMS and degenerate time, mean [95 % CI]."""
+    return [_fmt(x.get("odometry_error_rms_m"), 4) + _ci_text(x.get("odometry_error_rms_ci95"), 4),
+            _fmt(x.get("degenerate_time_fraction"), 3) + _ci_text(x.get("degenerate_time_fraction_ci95"), 3)]
+
+
 def md_tunnels(s: Mapping) -> str:
     body = []
     for r in s["table"]:
@@ -117,10 +124,11 @@ def md_tunnels(s: Mapping) -> str:
                      _fmt(r.get("time_to_exit_s"), 2) + _ci_text(r.get("time_to_exit_ci95"), 2),
                      _fmt(r.get("lateral_error_max_m"), 3) + _ci_text(r.get("lateral_error_max_ci95")),
                      _fmt(r.get("vertical_error_max_m"), 3) + _ci_text(r.get("vertical_error_max_ci95")),
-                     _fmt(r["min_clearance_m"], 3), r["failures"] or "—"])
+                     _fmt(r["min_clearance_m"], 3), *_odometry_cells(r), r["failures"] or "—"])
     return _table(["tunnel", "success", "avg disturbance (paper)", "avg speed [m/s] (paper)", "max speed [m/s] (paper)",
                    "duration [s] [95 % CI] (paper)", "time to exit [s]", "max lateral error [m]",
-                   "max vertical error [m]", "min clearance in the tunnel [m]", "failure reasons"], body)
+                   "max vertical error [m]", "min clearance in the tunnel [m]", "odometry error RMS [m]",
+                   "degenerate time", "failure reasons"], body)
 
 
 def md_ablation(s: Mapping) -> str:
@@ -132,11 +140,11 @@ def md_ablation(s: Mapping) -> str:
                      _fmt(r["avg_speed_m_s"], 2), _fmt(r["max_speed_m_s"], 2), _fmt(r.get("tracking_rmse_m"), 3),
                      _fmt(r.get("max_tracking_error_m"), 3), _fmt(r.get("lateral_error_max_m"), 3),
                      _fmt(r.get("vertical_error_max_m"), 3), _fmt(r.get("min_clearance_in_tunnel_m"), 3),
-                     r["failures"] or "—"])
+                     *_odometry_cells(r), r["failures"] or "—"])
     return _table(["tunnel", "policy", "controller", "success [95 % CI]", "collisions", "duration [s] [95 % CI]",
                    "avg speed [m/s]", "max speed [m/s]", "tracking RMSE [m]", "max tracking error [m]",
                    "max lateral error [m]", "max vertical error [m]", "min clearance in the tunnel [m]",
-                   "failure reasons"], body)
+                   "odometry error RMS [m]", "degenerate time", "failure reasons"], body)
 
 
 # --- the same batch with another plant ------------------------------------------------------------
@@ -146,9 +154,12 @@ def _hover_gain(t: Mapping, h: float) -> Optional[float]:
     return None if a is None or b is None or a <= 0 else (a - b) / a
 
 
-def md_realisations(primary: str, summaries: Mapping[str, Mapping], other: str, others: Mapping[str, Mapping]) -> str:
-    """The batch's key figures with the plant drawn from ``primary`` beside the same flights
-    (same seeds) with the plant drawn from ``other``."""
+def md_comparison(axis: str, primary: str, summaries: Mapping[str, Mapping], other: str,
+                  others: Mapping[str, Mapping]) -> str:
+    """The batch's key figures with ``primary`` beside the same flights (same seeds) with
+    ``other``, on one comparison ``axis``: "realisation" (the plant's profile) or "perception"
+    (which also shows the state estimate's quality: odometry error and degenerate time)."""
+    perception = axis == "perception"
     head = lambda what: [f"{what} ({primary})", f"{what} ({other})"]  # noqa: E731
     parts = []
     if "hover" in summaries and "hover" in others:
@@ -187,13 +198,19 @@ def md_realisations(primary: str, summaries: Mapping[str, Mapping], other: str, 
         body = []
         for tn in TUNNELS:
             a, b = ta[tn], tb[tn]
-            body.append([tn] + [f"{x['successes']}/{x['trials']}{_ci_text(x.get('success_ci95'), pct=True)}" for x in (a, b)]
-                        + [_fmt(x["duration_s"], 2) + _ci_text(x.get("duration_ci95"), 2) for x in (a, b)]
-                        + [_fmt(x.get("lateral_error_max_m"), 3) for x in (a, b)]
-                        + [_fmt(x["min_clearance_m"], 3) for x in (a, b)])
-        parts += ["Tunnels, full DAPCF:", "",
-                  _table(["tunnel"] + head("success") + head("duration [s]") + head("max lateral error [m]")
-                         + head("min clearance [m]"), body), ""]
+            row = ([tn] + [f"{x['successes']}/{x['trials']}{_ci_text(x.get('success_ci95'), pct=True)}" for x in (a, b)]
+                   + [_fmt(x["duration_s"], 2) + _ci_text(x.get("duration_ci95"), 2) for x in (a, b)]
+                   + [_fmt(x.get("lateral_error_max_m"), 3) for x in (a, b)]
+                   + [_fmt(x["min_clearance_m"], 3) for x in (a, b)])
+            if perception:
+                oa, ob = _odometry_cells(a), _odometry_cells(b)
+                row += [oa[0], ob[0], oa[1], ob[1]]
+            body.append(row)
+        header = (["tunnel"] + head("success") + head("duration [s]") + head("max lateral error [m]")
+                  + head("min clearance [m]"))
+        if perception:
+            header += head("odometry error RMS [m]") + head("degenerate time")
+        parts += ["Tunnels, full DAPCF:", "", _table(header, body), ""]
     if "ablation" in summaries and "ablation" in others:
         ta = {(r["tunnel"], r["policy"]): r for r in summaries["ablation"]["table"]}
         tb = {(r["tunnel"], r["policy"]): r for r in others["ablation"]["table"]}
@@ -207,7 +224,40 @@ def md_realisations(primary: str, summaries: Mapping[str, Mapping], other: str, 
             body.append(row)
         parts += ["Ablation, successes over the three tunnels [95 % CI]:", "",
                   _table(["policy"] + head("success"), body), ""]
+        if perception:
+            body = []
+            for tn in TUNNELS:
+                for pol in POLICIES:
+                    if (tn, pol) not in ta or (tn, pol) not in tb:
+                        continue
+                    a, b = ta[(tn, pol)], tb[(tn, pol)]
+                    oa, ob = _odometry_cells(a), _odometry_cells(b)
+                    body.append([tn, pol]
+                                + [f"{x['successes']}/{x['trials']}{_ci_text(x.get('success_ci95'), pct=True)}"
+                                   for x in (a, b)]
+                                + [_fmt(x["duration_s"], 2) + _ci_text(x.get("duration_ci95"), 2) for x in (a, b)]
+                                + [_fmt(x.get("lateral_error_max_m"), 3) for x in (a, b)]
+                                + [_fmt(x.get("min_clearance_in_tunnel_m"), 3) for x in (a, b)]
+                                + [oa[0], ob[0], oa[1], ob[1]])
+            parts += ["Ablation per tunnel and policy (duration and lateral error over the successful flights, "
+                      "odometry over every flight):", "",
+                      _table(["tunnel", "policy"] + head("success") + head("duration [s]")
+                             + head("max lateral error [m]") + head("min clearance [m]")
+                             + head("odometry error RMS [m]") + head("degenerate time"), body), ""]
     return "\n".join(parts)
+
+
+# The section a comparison axis writes: its heading's noun and what the primary setting is.
+COMPARISON_SECTIONS = {
+    "realisation": ("plant", "Every table above flies plants drawn from the `{primary}` profile of "
+                             "configs/realisations.yaml (docs/vehicle.md); the same flights (same seeds and commands) "
+                             "with the `{other}` profile give:"),
+    "perception": ("perception", "Every table above flies with `{primary}` perception (`fly --perception`, "
+                                 "docs/perception.md); the same flights (same seeds, plants and commands) with "
+                                 "`{other}` perception give (odometry error = the state estimate against the truth, "
+                                 "RMS over the flight; degenerate time = the share of the flight the estimator "
+                                 "reported a degenerate direction; both means [95 % CI] over every flight):"),
+}
 
 
 def provenance() -> dict:
@@ -244,12 +294,15 @@ def findings(summaries: Mapping[str, Mapping], comparison: Optional[Mapping] = N
         text = lambda g: ", ".join(_pct(x) for x in g)  # noqa: E731
         ga, gb = gains(ta), gains(tb)
         inside = lambda g: sum(1 for x in g if x is not None and min(paper) <= x <= max(paper))  # noqa: E731
+        noun = COMPARISON_SECTIONS[comparison["axis"]][0]
         out.append(f"INDI's hover error reduction at {', '.join(f'{h:.1f}' for h in HOVER_HEIGHTS_M)} m: "
-                   f"{text(ga)} with the `{comparison['primary']}` plant, {text(gb)} with the "
-                   f"`{comparison['realisation']}` plant; the paper's real flights {text(paper)}. "
+                   f"{text(ga)} with the `{comparison['primary']}` {noun}, {text(gb)} with the "
+                   f"`{comparison['other']}` {noun}; the paper's real flights {text(paper)}. "
                    f"{inside(ga)}/{len(ga)} ({comparison['primary']}) and {inside(gb)}/{len(gb)} "
-                   f"({comparison['realisation']}) of the heights fall inside the paper's range "
+                   f"({comparison['other']}) of the heights fall inside the paper's range "
                    f"({_pct(min(paper))} … {_pct(max(paper))}).")
+    if comparison and comparison["axis"] == "perception":
+        out += perception_findings(summaries, comparison)
     if "hover" in summaries:
         t = {(r["height_m"], r["controller"]): r for r in summaries["hover"]["table"]}
         parts = []
@@ -303,16 +356,46 @@ def findings(summaries: Mapping[str, Mapping], comparison: Optional[Mapping] = N
     return out
 
 
+def perception_findings(summaries: Mapping[str, Mapping], comparison: Mapping) -> list:
+    """What the other perception setting changes: per tunnel, full DAPCF's success and odometry
+    error under both settings, and which fixed limits of the ablation still get through."""
+    out = []
+    pa, pb = comparison["primary"], comparison["other"]
+    succ = lambda r: f"{r['successes']}/{r['trials']}{_ci_text(r.get('success_ci95'), pct=True)}"  # noqa: E731
+    odo = lambda r: (f"odometry error RMS {_fmt(r.get('odometry_error_rms_m'), 4)}"  # noqa: E731
+                     f"{_ci_text(r.get('odometry_error_rms_ci95'), 4)} m, degenerate "
+                     f"{_fmt(r.get('degenerate_time_fraction'), 3)}")
+    if "tunnels" in summaries and "tunnels" in comparison["summaries"]:
+        ta = {r["tunnel"]: r for r in summaries["tunnels"]["table"]}
+        tb = {r["tunnel"]: r for r in comparison["summaries"]["tunnels"]["table"]}
+        parts = [f"{tn}: {succ(ta[tn])} ({odo(ta[tn])}) with `{pa}`, {succ(tb[tn])} ({odo(tb[tn])}) with `{pb}`"
+                 for tn in TUNNELS if tn in ta and tn in tb]
+        out.append("Perception, full DAPCF (success [95 % CI]): " + "; ".join(parts) + ".")
+    if "ablation" in summaries and "ablation" in comparison["summaries"]:
+        ta = {(r["tunnel"], r["policy"]): r for r in summaries["ablation"]["table"]}
+        tb = {(r["tunnel"], r["policy"]): r for r in comparison["summaries"]["ablation"]["table"]}
+        for tn in TUNNELS:
+            parts = [f"{pol} {succ(ta[(tn, pol)])} → {succ(tb[(tn, pol)])}" for pol in POLICIES
+                     if (pol == "adaptive" or pol.startswith("fixed-")) and (tn, pol) in ta and (tn, pol) in tb]
+            if parts:
+                out.append(f"Perception, ablation {tn} (success `{pa}` → `{pb}` [95 % CI]): " + "; ".join(parts) + ".")
+    return out
+
+
 def markdown(summaries: Mapping[str, Mapping], meta: Mapping[str, Any], figures: Mapping[str, str]) -> str:
     prov = ""
     if meta.get("git_commit"):
         prov = (f" Commit `{meta['git_commit']}`, core build `{meta.get('build', '')}`, CPU "
                 f"{meta.get('cpu', 'unknown')}.")
+    setting = ""
+    if meta.get("perception") or meta.get("realisation"):
+        setting = (f" Perception `{meta.get('perception', 'ideal')}` (`--perception`), plants drawn from the "
+                   f"`{meta.get('realisation', '')}` profile (`--realisation`).")
     out = ["# DAPCF experiments: our simulation beside the paper",
            "",
            f"Generated by `{meta['command']}` ({meta['trials']} trial(s) per configuration, seeds "
            f"{meta['seed']}…{meta['seed'] + meta['trials'] - 1}; {meta['flights']} flights, "
-           f"{meta['wall_s'] / 60:.1f} min wall time on {meta['runner']}).{prov} This file is written whole by "
+           f"{meta['wall_s'] / 60:.1f} min wall time on {meta['runner']}).{setting}{prov} This file is written whole by "
            "that command; nothing in it is edited by hand. Our numbers come from the simulator; the paper's "
            "are real flights (DESIGN §8). Errors are ground truth against the reference; intervals are 95 %.",
            ""]
@@ -342,7 +425,8 @@ def markdown(summaries: Mapping[str, Mapping], meta: Mapping[str, Any], figures:
                 md_tunnels(summaries["tunnels"]), ""] + fig("tunnels", "sloped tunnel")
     if "ablation" in summaries:
         out += ["## Ablation", "",
-                "Per tunnel and seed: adaptive speed (DAPCF) vs fixed 0.3 / 0.6 / 1.0 / 1.5 m/s (MDNMPC + INDI); "
+                "Per tunnel and seed: adaptive speed (DAPCF) vs fixed "
+                + " / ".join(f"{v:.1f}" for v in FIXED_SPEEDS_M_S) + " m/s (MDNMPC + INDI); "
                 "`no-indi` = adaptive speed with the MDNMPC alone; `mdnmpc-integral`, `se3-tuned`, `se3-integral` and "
                 "`pid-cascade` = adaptive speed with that baseline controller (`fly --controller`, on the state "
                 "estimate, tuned gains of configs/controllers/); `se3-baseline` = RotorPy's SE3 geometric "
@@ -351,11 +435,10 @@ def markdown(summaries: Mapping[str, Mapping], meta: Mapping[str, Any], figures:
                 md_ablation(summaries["ablation"]), ""] + fig("ablation", "ablation")
     cmp = meta.get("comparison")
     if cmp:
-        out += [f"## The plant: `{meta.get('realisation', '')}` beside `{cmp['realisation']}`", "",
-                f"Every table above flies plants drawn from the `{meta.get('realisation', '')}` profile of "
-                f"configs/realisations.yaml (docs/vehicle.md); the same flights (same seeds and commands) with the "
-                f"`{cmp['realisation']}` profile give:", "",
-                md_realisations(meta.get("realisation", ""), summaries, cmp["realisation"], cmp["summaries"])]
+        noun, text = COMPARISON_SECTIONS[cmp["axis"]]
+        out += [f"## The {noun}: `{cmp['primary']}` beside `{cmp['other']}`", "",
+                text.format(primary=cmp["primary"], other=cmp["other"]), "",
+                md_comparison(cmp["axis"], cmp["primary"], summaries, cmp["other"], cmp["summaries"])]
     found = findings(summaries, cmp)
     if found:
         out += ["## Findings (from this run's numbers)", ""] + [f"- {n}" for n in found] + [""]

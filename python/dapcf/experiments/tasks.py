@@ -27,6 +27,8 @@ import numpy as np
 from ..config import merge_nested as _merge
 from ..realisations import DEFAULT_REALISATION
 
+DEFAULT_PERCEPTION = "ideal"  # fly.FlightConfig's default (not imported here: fly loads the core)
+
 SCENES = {"hover": "wall-room", "circle": "circle-room", "lemniscate": "lemniscate-room"}
 SETTLE_HOVER_S = 2.0     # hover: errors measured after this much of the hold (observer start-up),
                          # or after a quarter of a shorter hold
@@ -103,28 +105,34 @@ def _flight_config(spec: Mapping[str, Any], tunnel: Optional[str] = None):
 
     return FlightConfig(tunnel=tunnel, tunnel_file=spec.get("tunnel_file"), controller=spec["controller"], speed_policy=spec.get("speed_policy", "adaptive"),
                         v_fixed_m_s=spec.get("v_fixed_m_s"), seed=int(spec["seed"]),
-                        realisation=spec.get("realisation", DEFAULT_REALISATION), params=dict(spec.get("params", {})))
+                        realisation=spec.get("realisation", DEFAULT_REALISATION),
+                        perception=spec.get("perception", DEFAULT_PERCEPTION), params=dict(spec.get("params", {})))
 
 
 def _summary_metrics(s: Mapping[str, Any]) -> dict:
     keys = ("success", "collided", "reached_goal", "duration_s", "avg_speed_m_s", "max_speed_m_s", "avg_disturbance",
             "min_clearance_m", "tracking_rmse_m", "max_tracking_error_m", "max_velocity_error_m_s",
             "lateral_error_rms_m", "lateral_error_max_m", "vertical_error_rms_m", "vertical_error_max_m",
-            "time_to_exit_s", "deadline_misses",
+            "time_to_exit_s", "odometry_error_rms_m", "odometry_error_max_m", "degenerate_time_fraction",
+            "deadline_misses",
             "realtime_factor", "flight_time_s", "replans", "reason")
     return {k: s.get(k) for k in keys}
 
 
 def run_tracking(spec: Mapping[str, Any]) -> dict:
-    from ..fly import run_flight
+    from ..fly import PERCEPTION, run_flight
     from ..tunnels import make_world
 
     traj, t0, t1 = tracking_trajectory(spec)
     cfg = _flight_config(spec)
     # Trajectory missions do not plan, so the map is unused: no operator-declared clear volume
-    # (it would reach into the wall of the hover scene) and no LiDAR (≈10× faster; the flight
-    # is bit-identical with and without it — tests/python/test_experiments.py).
-    params = {"mission": {"initial_free_half_width_m": 0.0}, "sim": {"lidar_enabled": False}}
+    # (it would reach into the wall of the hover scene) and, with ideal perception, no LiDAR
+    # (≈10× faster; the flight is bit-identical with and without it —
+    # tests/python/test_experiments.py). Realistic perception keeps it: the LIO odometry is
+    # computed from the scans, so the state estimate needs them.
+    params = {"mission": {"initial_free_half_width_m": 0.0}}
+    if PERCEPTION[cfg.perception].get("sim", {}).get("odometry_source") != "lio":
+        params["sim"] = {"lidar_enabled": False}
     cfg.params = _merge(params, cfg.params)
     world = make_world(scene=SCENES[spec["experiment"]])
     start = time.perf_counter()
@@ -134,7 +142,9 @@ def run_tracking(spec: Mapping[str, Any]) -> dict:
     metrics = tracking_metrics(tel, t0, t1)
     metrics.update({"success": bool(res.summary["success"]), "collided": bool(res.summary["collided"]),
                     "reason": res.summary["reason"], "wall_s": wall,
-                    "completed": bool(res.summary["reason"] == "trajectory complete")})
+                    "completed": bool(res.summary["reason"] == "trajectory complete"),
+                    **{k: res.summary.get(k) for k in ("odometry_error_rms_m", "odometry_error_max_m",
+                                                        "degenerate_time_fraction")}})
     out: dict = {"metrics": metrics}
     if spec.get("series"):
         t = tel["t_s"]
