@@ -161,6 +161,7 @@ def test_cli_hover_json_csv_markdown(tmp_path, capsys):
                    "--out", str(tmp_path), "--json", "--no-progress"])
     assert rc == 0
     js = json.loads(capsys.readouterr().out)
+    assert js.pop("perception") == "ideal"
     assert set(js) == {"0.2", "0.6", "1.0"}
     for v in js.values():
         assert set(v) == {"mdnmpc_error_m", "mdnmpc_error_ci95", "mdnmpc_failures", "indi_error_m", "indi_error_ci95",
@@ -383,3 +384,160 @@ def test_compare_realisation_errors_name_the_option(capsys):
     assert "the same profile" in capsys.readouterr().err
     assert cli.main(["faults", "--compare-realisation", "exact"]) == 2
     assert "not with the faults experiment" in capsys.readouterr().err
+
+
+# --- perception --------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("argv, msg", [
+    (["tunnels", "--perception", "perfect"], "--perception: invalid choice"),
+    (["tunnels", "--compare-perception", "perfect"], "--compare-perception: invalid choice"),
+    (["tunnels", "--compare-perception", "ideal"], "the same setting as --perception"),
+    (["tunnels", "--perception", "realistic", "--compare-perception", "realistic"], "the same setting"),
+    (["tunnels", "--compare-perception", "realistic", "--compare-realisation", "exact"], "exclude each other"),
+    (["faults", "--compare-perception", "realistic"], "not with the faults experiment"),
+    (["faults", "--perception", "realistic"], "--perception: not with the faults experiment"),
+])
+def test_perception_usage_errors(argv, msg, capsys):
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert msg in err and err.count("\n") == 1 and err.startswith("dapcf.experiments: ")
+
+
+def test_perception_defaults_to_ideal():
+    a = cli.parse_args(["ablation"])
+    assert a.perception == "ideal" and a.compare_perception is None and cli.comparison_axis(a) is None
+    a = cli.parse_args(["ablation", "--perception", "realistic", "--compare-perception", "ideal"])
+    assert cli.comparison_axis(a) == ("perception", "realistic", "ideal")
+    a = cli.parse_args(["ablation", "--realisation", "exact", "--compare-realisation", "typical"])
+    assert cli.comparison_axis(a) == ("realisation", "exact", "typical")
+
+
+class _Captured(Exception):
+    pass
+
+
+def _capture_flight_config(monkeypatch, spec):
+    """The FlightConfig a task builds (its flight is not flown)."""
+    import dapcf.fly
+
+    seen = []
+
+    def fake_run_flight(cfg, *args, **kwargs):
+        seen.append(cfg)
+        raise _Captured
+
+    monkeypatch.setattr(dapcf.fly, "run_flight", fake_run_flight)
+    with pytest.raises(_Captured):
+        run_task(spec)
+    return seen[0]
+
+
+@pytest.mark.parametrize("perception", ["ideal", "realistic"])
+def test_perception_reaches_every_flight(monkeypatch, perception):
+    calls = []
+
+    class Fake:
+        def run(self, specs, desc=""):
+            calls.extend(specs)
+            return _fake_results(specs)
+
+    cli.run_batch(["hover", "tunnels", "ablation"], 1, 0, Fake(), realisation="exact", perception=perception)
+    assert calls and {s["perception"] for s in calls} == {perception}
+    assert {s["realisation"] for s in calls} == {"exact"}
+    assert any(s["kind"] == "se3" for s in calls)   # the second stage carries it too
+    tunnel = next(s for s in calls if s["kind"] == "tunnel")
+    cfg = _capture_flight_config(monkeypatch, tunnel)
+    assert cfg.perception == perception and cfg.realisation == "exact"
+    fp = cfg.flight_params()
+    assert (fp.sim.odometry_source.name == "lio") == (perception == "realistic")
+    # Tracking flights drop the LiDAR only when the odometry does not read it.
+    hover = next(s for s in calls if s["kind"] == "tracking")
+    cfg = _capture_flight_config(monkeypatch, hover)
+    assert cfg.perception == perception
+    assert cfg.params.get("sim", {}).get("lidar_enabled", True) == (perception == "realistic")
+
+
+def test_realistic_hover_flies_on_the_lio(short_hovers):
+    # The one real flight of the perception tests: realistic keeps the LiDAR on for a trajectory
+    # mission (the LIO needs it) and its odometry error is the LIO's, larger than truth-plus-noise.
+    m = run_task(dict(hover_spec("mdnmpc-indi"), perception="realistic"))["metrics"]
+    ideal = short_hovers["mdnmpc-indi"]["metrics"]
+    assert m["completed"] and not m["collided"]
+    assert m["odometry_error_rms_m"] > ideal["odometry_error_rms_m"] > 0.0
+    assert ideal["degenerate_time_fraction"] == 0.0 and 0.0 <= m["degenerate_time_fraction"] <= 1.0
+
+
+class _TwoPerceptions(_TwoPlants):
+    """Realistic perception: larger odometry error, the estimator degenerate half the flight, and
+    fixed 2.0 m/s fails every flight with it."""
+
+    def run(self, specs, desc=""):
+        out = _fake_results(specs)
+        for r in out:
+            s = r["spec"]
+            realistic = s.get("perception") == "realistic"
+            m = r["metrics"]
+            m.update({"lateral_error_max_m": 0.02, "vertical_error_max_m": 0.01, "time_to_exit_s": 6.0,
+                      "odometry_error_rms_m": (0.03 if realistic else 0.002) + 0.001 * (s["seed"] % 2),
+                      "degenerate_time_fraction": 0.5 if realistic else 0.0})
+            if realistic and s.get("v_fixed_m_s") == 2.0:
+                m.update({"success": False, "collided": True, "reason": "collision at (1, 0, 0)"})
+        return out
+
+
+def test_a_second_perception_is_reported_beside_the_first(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(cli, "Runner", _TwoPerceptions)
+    rc = cli.main(["ablation", "--trials", "2", "--realisation", "exact", "--compare-perception", "realistic",
+                   "--out", str(tmp_path), "--json", "--no-progress"])
+    assert rc == 0
+    js = json.loads(capsys.readouterr().out)
+    assert js["perception"] == "ideal"
+    cmp = js["comparison"]
+    assert (cmp["axis"], cmp["primary"], cmp["perception"]) == ("perception", "ideal", "realistic")
+    assert js["straight"]["fixed-2.0"]["odometry_error_rms_m"] == pytest.approx(0.0025)
+    assert cmp["ablation"]["straight"]["fixed-2.0"]["odometry_error_rms_m"] == pytest.approx(0.0305)
+    assert cmp["ablation"]["straight"]["fixed-2.0"]["success_rate"] == 0.0
+    assert cmp["ablation"]["straight"]["fixed-1.5"]["success_rate"] == pytest.approx(0.5)
+    assert cmp["ablation"]["curved"]["adaptive"]["degenerate_time_fraction"] == pytest.approx(0.5)
+    rows = list(csv.DictReader(open(tmp_path / "ablation-realistic.csv")))
+    assert {r["perception"] for r in rows} == {"realistic"} and {r["realisation"] for r in rows} == {"exact"}
+    assert {r["perception"] for r in csv.DictReader(open(tmp_path / "ablation.csv"))} == {"ideal"}
+    md = (tmp_path / "results.md").read_text()
+    assert "Perception `ideal` (`--perception`), plants drawn from the `exact` profile" in md
+    assert "## The perception: `ideal` beside `realistic`" in md and "## The plant" not in md
+    assert ("| tunnel | policy | success (ideal) | success (realistic) | duration [s] (ideal) | duration [s] (realistic) "
+            "| max lateral error [m] (ideal) | max lateral error [m] (realistic) | min clearance [m] (ideal) "
+            "| min clearance [m] (realistic) | odometry error RMS [m] (ideal) | odometry error RMS [m] (realistic) "
+            "| degenerate time (ideal) | degenerate time (realistic) |") in md
+    assert ("| straight | fixed-2.0 | 1/2 [9–91 %] | 0/2 [0–66 %] | 7.00 [7.00, 7.00] | — | 0.020 | — | 0.050 | 0.050 "
+            "| 0.0025 [0.0020, 0.0030] | 0.0305 [0.0300, 0.0310] | 0.000 [0.000, 0.000] | 0.500 [0.500, 0.500] |") in md
+    line = next(l for l in md.splitlines() if l.startswith("- Perception, ablation straight"))
+    assert "fixed-1.5 1/2 [9–91 %] → 1/2 [9–91 %]; fixed-2.0 1/2 [9–91 %] → 0/2 [0–66 %]" in line
+    # The main ablation table and its description list the 2.0 m/s limit too.
+    assert "fixed 0.3 / 0.6 / 1.0 / 1.5 / 2.0 m/s" in md and "| curved | fixed-2.0 | mdnmpc-indi |" in md
+
+
+def test_tunnels_perception_table_has_the_odometry_columns(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(cli, "Runner", _TwoPerceptions)
+    rc = cli.main(["tunnels", "--trials", "2", "--perception", "realistic", "--compare-perception", "ideal",
+                   "--out", str(tmp_path), "--json", "--no-progress"])
+    assert rc == 0
+    js = json.loads(capsys.readouterr().out)
+    assert js["perception"] == "realistic" and js["comparison"]["perception"] == "ideal"
+    assert js["sloped"]["degenerate_time_fraction"] == pytest.approx(0.5)
+    assert js["comparison"]["tunnels"]["sloped"]["degenerate_time_fraction"] == 0.0
+    md = (tmp_path / "results.md").read_text()
+    assert "## The perception: `realistic` beside `ideal`" in md
+    assert "| odometry error RMS [m] (realistic) | odometry error RMS [m] (ideal) | degenerate time (realistic) |" in md
+    assert "| sloped | 1/2 [9–91 %] | 1/2 [9–91 %] |" in md
+    line = next(l for l in md.splitlines() if l.startswith("- Perception, full DAPCF"))
+    assert "sloped: 1/2 [9–91 %] (odometry error RMS 0.0305 [0.0300, 0.0310] m, degenerate 0.500) with `realistic`" in line
+
+
+def test_fixed_two_metres_per_second_is_an_ablation_policy():
+    specs = batches.ablation_specs(1, 0)
+    fast = [s for s in specs if s.get("v_fixed_m_s") == 2.0]
+    assert len(fast) == len(batches.TUNNELS) and all(s["speed_policy"] == "fixed" for s in fast)
+    assert batches.policy_of(fast[0]) == "fixed-2.0"
+    assert [p for p in batches.POLICIES if p.startswith("fixed-")] == [
+        "fixed-0.3", "fixed-0.6", "fixed-1.0", "fixed-1.5", "fixed-2.0"]

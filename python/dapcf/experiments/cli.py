@@ -3,6 +3,8 @@
 The paper's experiments (§IV) as reproducible batches of simulated flights: hover beside a wall
 at three heights, the circle and lemniscate tracking tests (MDNMPC alone vs MDNMPC + INDI), the
 three tunnels (Table III) and the ablation (fixed speeds, no INDI, RotorPy's SE3 baseline).
+--perception picks every flight's state estimate; --compare-realisation or --compare-perception
+flies the same batch again with another plant or perception, side by side.
 Trial i of every configuration flies with seed S + i; flights are lockstep and bit-reproducible,
 so the numbers are the same on any number of workers or on a Dask cluster.
 
@@ -43,7 +45,9 @@ NOTES = (
     "Circle boxes: the paper's \"0.6 m-high boxes, 0.15 m between box top and trajectory\" at a 0.85 m flight "
     "height only adds up for the vehicle's underside (0.10 m below its centre, the take-off height): box tops "
     "at 0.6 m, 0.25 m below the centre line; the side boxes stand 0.3 m outside the path.",
-    "Tracking flights have no LiDAR (trajectory missions do not plan; the flight is bit-identical with it).",
+    "Tracking flights have no LiDAR with `ideal` perception (trajectory missions do not plan; the flight is "
+    "bit-identical with it); with `realistic` perception they keep it, because the LIO odometry is computed from "
+    "the scans.",
     "Hover and tracking errors are |p_true − p_ref| over the measured window (hover: after the first 2 s; "
     "circle: the laps after the climb; lemniscate: the laps). Failed flights count in the success columns; "
     "their errors are kept when the window has samples.",
@@ -55,7 +59,8 @@ NOTES = (
     "tolerance at the end.",
     "Intervals: success rates with a 95 % Wilson score interval, means with a 95 % percentile bootstrap "
     "(2000 resamples, fixed seed) over the flights that did not fail; failed flights are counted beside the "
-    "means, not in them.",
+    "means, not in them. The odometry error and the degenerate time are means over every flight, failed ones "
+    "included (a flight lost to odometry drift is what they are about).",
     "Reproducibility: the same build, seed and command give bit-identical flights (lockstep clock). The core "
     "is built for its machine (`DAPCF_NATIVE_ARCH`, `-march=native` by default), so another CPU or compiler "
     "gives other flights; compare across machines through the intervals, not the digits.",
