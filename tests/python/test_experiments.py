@@ -531,7 +531,8 @@ def test_tunnels_perception_table_has_the_odometry_columns(tmp_path, capsys, mon
     assert "| odometry error RMS [m] (realistic) | odometry error RMS [m] (ideal) | degenerate time (realistic) |" in md
     assert "| sloped | 1/2 [9–91 %] | 1/2 [9–91 %] |" in md
     line = next(l for l in md.splitlines() if l.startswith("- Perception, full DAPCF"))
-    assert "sloped: 1/2 [9–91 %] (odometry error RMS 0.0305 [0.0300, 0.0310] m, degenerate 0.500) with `realistic`" in line
+    assert "sloped: 1/2 [9–91 %] (odometry error RMS 0.0305 [0.0300, 0.0310] m, degenerate 0.500 [0.500, 0.500]) with `realistic`" in line
+    assert "with `ideal`" in line and "odometry error RMS 0.0025 [0.0020, 0.0030] m, degenerate 0.000" in line
 
 
 def test_fixed_two_metres_per_second_is_an_ablation_policy():

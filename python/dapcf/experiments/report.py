@@ -147,7 +147,7 @@ def md_ablation(s: Mapping) -> str:
                    "odometry error RMS [m]", "degenerate time", "failure reasons"], body)
 
 
-# --- the same batch with another plant ------------------------------------------------------------
+# --- the same batch with another plant or perception -----------------------------------------------
 
 def _hover_gain(t: Mapping, h: float) -> Optional[float]:
     a, b = t[(h, "mdnmpc")]["mean_error_m"], t[(h, "mdnmpc-indi")]["mean_error_m"]
@@ -364,7 +364,7 @@ def perception_findings(summaries: Mapping[str, Mapping], comparison: Mapping) -
     succ = lambda r: f"{r['successes']}/{r['trials']}{_ci_text(r.get('success_ci95'), pct=True)}"  # noqa: E731
     odo = lambda r: (f"odometry error RMS {_fmt(r.get('odometry_error_rms_m'), 4)}"  # noqa: E731
                      f"{_ci_text(r.get('odometry_error_rms_ci95'), 4)} m, degenerate "
-                     f"{_fmt(r.get('degenerate_time_fraction'), 3)}")
+                     f"{_fmt(r.get('degenerate_time_fraction'), 3)}{_ci_text(r.get('degenerate_time_fraction_ci95'))}")
     if "tunnels" in summaries and "tunnels" in comparison["summaries"]:
         ta = {r["tunnel"]: r for r in summaries["tunnels"]["table"]}
         tb = {r["tunnel"]: r for r in comparison["summaries"]["tunnels"]["table"]}
