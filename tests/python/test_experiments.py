@@ -508,9 +508,11 @@ def test_a_second_perception_is_reported_beside_the_first(tmp_path, capsys, monk
     assert ("| tunnel | policy | success (ideal) | success (realistic) | duration [s] (ideal) | duration [s] (realistic) "
             "| max lateral error [m] (ideal) | max lateral error [m] (realistic) | min clearance [m] (ideal) "
             "| min clearance [m] (realistic) | odometry error RMS [m] (ideal) | odometry error RMS [m] (realistic) "
-            "| degenerate time (ideal) | degenerate time (realistic) |") in md
+            "| degenerate time (ideal) | degenerate time (realistic) | failure reasons (ideal) "
+            "| failure reasons (realistic) |") in md
     assert ("| straight | fixed-2.0 | 1/2 [9–91 %] | 0/2 [0–66 %] | 7.00 [7.00, 7.00] | — | 0.020 | — | 0.050 | 0.050 "
-            "| 0.0025 [0.0020, 0.0030] | 0.0305 [0.0300, 0.0310] | 0.000 [0.000, 0.000] | 0.500 [0.500, 0.500] |") in md
+            "| 0.0025 [0.0020, 0.0030] | 0.0305 [0.0300, 0.0310] | 0.000 [0.000, 0.000] | 0.500 [0.500, 0.500] "
+            "| x | collision |") in md
     line = next(l for l in md.splitlines() if l.startswith("- Perception, ablation straight"))
     assert "fixed-1.5 1/2 [9–91 %] → 1/2 [9–91 %]; fixed-2.0 1/2 [9–91 %] → 0/2 [0–66 %]" in line
     # The main ablation table and its description list the 2.0 m/s limit too.

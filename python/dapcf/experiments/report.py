@@ -202,14 +202,14 @@ def md_comparison(axis: str, primary: str, summaries: Mapping[str, Mapping], oth
                    + [_fmt(x["duration_s"], 2) + _ci_text(x.get("duration_ci95"), 2) for x in (a, b)]
                    + [_fmt(x.get("lateral_error_max_m"), 3) for x in (a, b)]
                    + [_fmt(x["min_clearance_m"], 3) for x in (a, b)])
-            if perception:
+            if perception:  # what the estimate was worth, and why the flights failed
                 oa, ob = _odometry_cells(a), _odometry_cells(b)
-                row += [oa[0], ob[0], oa[1], ob[1]]
+                row += [oa[0], ob[0], oa[1], ob[1], a["failures"] or "—", b["failures"] or "—"]
             body.append(row)
         header = (["tunnel"] + head("success") + head("duration [s]") + head("max lateral error [m]")
                   + head("min clearance [m]"))
         if perception:
-            header += head("odometry error RMS [m]") + head("degenerate time")
+            header += head("odometry error RMS [m]") + head("degenerate time") + head("failure reasons")
         parts += ["Tunnels, full DAPCF:", "", _table(header, body), ""]
     if "ablation" in summaries and "ablation" in others:
         ta = {(r["tunnel"], r["policy"]): r for r in summaries["ablation"]["table"]}
@@ -238,12 +238,13 @@ def md_comparison(axis: str, primary: str, summaries: Mapping[str, Mapping], oth
                                 + [_fmt(x["duration_s"], 2) + _ci_text(x.get("duration_ci95"), 2) for x in (a, b)]
                                 + [_fmt(x.get("lateral_error_max_m"), 3) for x in (a, b)]
                                 + [_fmt(x.get("min_clearance_in_tunnel_m"), 3) for x in (a, b)]
-                                + [oa[0], ob[0], oa[1], ob[1]])
+                                + [oa[0], ob[0], oa[1], ob[1], a["failures"] or "—", b["failures"] or "—"])
             parts += ["Ablation per tunnel and policy (duration and lateral error over the successful flights, "
                       "odometry over every flight):", "",
                       _table(["tunnel", "policy"] + head("success") + head("duration [s]")
                              + head("max lateral error [m]") + head("min clearance [m]")
-                             + head("odometry error RMS [m]") + head("degenerate time"), body), ""]
+                             + head("odometry error RMS [m]") + head("degenerate time") + head("failure reasons"),
+                             body), ""]
     return "\n".join(parts)
 
 
