@@ -383,6 +383,7 @@ ErrorStateFilterParams:
   odometry_attitude_std_rad: [0, 3.15, "odometry attitude 1-sigma when the sample gives none (2 mrad), at most half a turn"]
   odometry_velocity_std_m_s: [0, 10, "odometry velocity 1-sigma when the sample gives none (1 cm/s)"]
   min_position_information_per_m2: [0, 1.0e+12, "information below which a direction is not corrected (1 /m^2: sigma 1 m); 1e12 is sigma 1 um"]
+  degenerate_velocity_std_m_s: [0, 100, "1 sigma of the odometry velocity along degenerate directions, 0 = not fused; 100 m/s is no information"]
   history_s: [0.01, 10, "buffered IMU history for delayed odometry (0.3 s); the ring is preallocated, so 10 s at most"]
   max_imu_rate_hz: [1, 10000, "IMU rate the history is sized for (1 kHz), up to a 10 kHz IMU"]
 FlightParams:

@@ -49,11 +49,17 @@ PHASES = {int(v): k for k, v in MissionPhase.__members__.items()}
 # realistic: the sweeping Livox Mid-360, the LIO odometry model (docs/perception.md) and the
 # error-state Kalman filter on the IMU and the delayed odometry; the map decides each voxel by
 # the vote of every beam (a Mid-360 frame's density with its range noise closes a 0.6 m tunnel
-# under OctoMap's "any return marks occupied", docs/perception.md). LIO odometry comes once per
+# under OctoMap's "any return marks occupied"). The Mid-360 is pitched 15° nose-down: upright,
+# its −7° lower edge never reaches a tunnel's floor within the map's 2 m carving range, so the
+# section's lowest 0.1 m and the goal's surroundings stay unknown. The filter fuses the LIO's
+# velocity along a degenerate axis (0.05 m/s 1σ, the LIO's own dead reckoning after ~5 s at
+# its 0.01 m/s² bias residual) instead of its own flight-controller IMU integration alone
+# (docs/perception.md has the measurements). LIO odometry comes once per
 # 10 Hz frame, 25-75 ms after it: its watchdog allows one missed frame (0.1 + 0.1 + 0.075 s, to 0.3).
 PERCEPTION = {"ideal": {"estimator": "observer_prediction"},
-              "realistic": {"estimator": "eskf", "sim": {"lidar": {"model": "mid360"}, "odometry_source": "lio"},
-                            "map": {"beam_vote": True},
+              "realistic": {"estimator": "eskf",
+                            "sim": {"lidar": {"model": "mid360", "mount_rpy_deg": [0.0, 15.0, 0.0]}, "odometry_source": "lio"},
+                            "map": {"beam_vote": True}, "eskf": {"degenerate_velocity_std_m_s": 0.05},
                             "mission": {"odometry_timeout_s": 0.3}}}
 
 

@@ -22,6 +22,7 @@ void ErrorStateFilterParams::validate() const {
   requirePositive("odometry_attitude_std_rad", odometry_attitude_std_rad);
   requirePositive("odometry_velocity_std_m_s", odometry_velocity_std_m_s);
   requirePositive("min_position_information_per_m2", min_position_information_per_m2);
+  requireNonNegative("degenerate_velocity_std_m_s", degenerate_velocity_std_m_s);
   requireInRange("history_s", history_s, 1e-3, 10.0);
   requireInRange("max_imu_rate_hz", max_imu_rate_hz, 1.0, 1e5);
 }
@@ -206,16 +207,18 @@ void ErrorStateFilter::update(const OdometrySample& m, FilterState* x, Mat15* P)
   const PositionRows rows = positionRows(m, p_);
   const bool velocity = p_.use_odometry_velocity && m.v_W.allFinite();
   const double rv = p_.odometry_velocity_std_m_s * p_.odometry_velocity_std_m_s;
+  const double dv = p_.degenerate_velocity_std_m_s;
   for (int k = 0; k < 3; ++k) {
-    if (!rows.keep[k]) continue;
     const Vec3 u = rows.U.col(k);
-    H.block<1, 3>(k, ex::kP) = u.transpose();
-    y(k) = u.dot(m.p_W - x->p_W);
-    r(k) = rows.variance(k);
-    if (velocity) {
+    if (rows.keep[k]) {
+      H.block<1, 3>(k, ex::kP) = u.transpose();
+      y(k) = u.dot(m.p_W - x->p_W);
+      r(k) = rows.variance(k);
+    }
+    if (velocity && (rows.keep[k] || dv > 0.0)) {
       H.block<1, 3>(6 + k, ex::kV) = u.transpose();
       y(6 + k) = u.dot(m.v_W - x->v_W);
-      r(6 + k) = rv;
+      r(6 + k) = rows.keep[k] ? rv : dv * dv;
     }
   }
   H.block<3, 3>(3, ex::kTheta).setIdentity();

@@ -315,13 +315,13 @@ void FlightSystem::drainSensors() {
   });
 }
 
-// Between two accepted odometry samples (both healthy, 5-100 ms apart): the IMU's Δv minus
-// odometry's, per second, low-passed over 2 s.
+// Between two accepted odometry samples (both healthy, 5-250 ms apart: 100 Hz odometry or one
+// LIO frame): the IMU's Δv minus odometry's, per second, low-passed over 2 s.
 void FlightSystem::learnAccelBias(const OdometrySample& m) {
   FlightLoopState& s = *s_;
   const OdometrySample& a = s.bias_odom;
   const double dt = m.t_s - a.t_s;
-  if (std::isfinite(dt) && dt >= 0.005 && dt <= 0.1 && a.v_W.allFinite() && m.v_W.allFinite() && s.imu_dv_W.allFinite() &&
+  if (std::isfinite(dt) && dt >= 0.005 && dt <= 0.25 && a.v_W.allFinite() && m.v_W.allFinite() && s.imu_dv_W.allFinite() &&
       !s.emergency->active()) {
     const Vec3 b = (s.imu_dv_W - (m.v_W - a.v_W)) / dt;
     if (b.allFinite() && b.norm() < 5.0) s.accel_bias_W += std::min(1.0, dt / 2.0) * (b - s.accel_bias_W);
@@ -339,6 +339,10 @@ void FlightSystem::innerStep(double t) {
   }
   ObserverOutput obs;
   const Status os = s.observer->step(t, &obs);
+  // The accelerometer's own error (bias, misalignment) enters f̂ as a force nobody feels; the
+  // error learnt against the odometry is independent of the real external force (it cancels
+  // in IMU Δv − odometry Δv), so subtracting it leaves the disturbance.
+  if (p_.observer_accel_correction && s.accel_bias_W.allFinite()) obs.estimate.f_ext_W -= p_.vehicle.mass_kg * s.accel_bias_W;
   if (isUsable(os) || os == Status::kSaturated) ch_->estimate.write(obs.estimate);
 
   StateMsg st;

@@ -14,7 +14,8 @@ Planner benchmark in the three paper tunnels (straight, sloped, curved) at 0.05 
   ``iterations``), and the same with the path cut into ~10 pieces (``back_end_10_ms``);
 * replan: the full planner (front end + back end + dense certificate) as in a replan;
 * Mid-360 frames (``--no-mid360`` skips them): the realistic perception's LiDAR (a full-rate
-  20 000-point frame, upright, its datasheet noise) every 0.1 m of the centre line into the
+  20 000-point frame, its datasheet noise, mounted as `fly --perception realistic` mounts it)
+  every 0.1 m of the centre line into the
   flight's map, once with each scan rule (``beam_vote``, the realistic perception's, and
   OctoMap's ``any_hit``); per rule the mean and largest update per frame and the map's free
   width across the centre line (``mapped_width_mean_m``, ``mapped_width_min_m``; the true
@@ -107,8 +108,11 @@ def mid360_frames(core, world, resolution: float) -> dict:
     realistic perception's map, with each of the two scan rules side by side."""
     out = {}
     for rule, vote in (("beam_vote", True), ("any_hit", False)):
+        from ..fly import PERCEPTION  # the realistic perception's sensor and mount
+
         lp = core.LidarParams()
         lp.model = core.LidarModel.mid360
+        lp.mount_rpy_deg = np.asarray(PERCEPTION["realistic"]["sim"]["lidar"]["mount_rpy_deg"], dtype=float)
         omap, ms, _, _ = _build_map(core, world, resolution, lidar_params=lp, beam_vote=vote)
         mean_w, min_w = mapped_width(core, world, omap)
         out[rule] = {"update_ms": statistics.mean(ms), "update_max_ms": max(ms), "frames": len(ms),

@@ -1,7 +1,8 @@
 """python -m dapcf.bench trim [--seeds 0,1,2,3] [--realisation typical] [--trim 1.0] [--json]
 
 What the IMU's errors do to the force estimate and the lateral tracking in the paper tunnels,
-with and without the take-off's level trim (`mission.level_trim_s`): per tunnel and seed, the
+with neither, with the take-off's level trim (`mission.level_trim_s`) and with the in-flight
+accelerometer correction (`observer_accel_correction`): per tunnel and seed, the
 phantom horizontal force |mean(f̂_xy − f_xy)| over the traverse (what the observer reports beyond
 the forces the simulator applied), the largest and RMS lateral error, the smallest in-tunnel
 clearance and the traverse duration; and their means over the flights.
@@ -47,12 +48,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true", help="one JSON object on stdout")
     a = ap.parse_args(argv)
     out: dict = {"realisation": a.realisation, "trim_s": a.trim, "variants": {}}
-    for name, trim in (("off", 0.0), ("trim", a.trim)):
+    variants = (("off", {}), ("trim", {"mission": {"level_trim_s": a.trim}}),
+                ("accel_correction", {"observer_accel_correction": True}))
+    for name, params in variants:
         rows = []
         for tn in TUNNELS:
             for seed in a.seeds:
-                cfg = FlightConfig(tunnel=tn, seed=seed, realisation=a.realisation,
-                                   params={"mission": {"level_trim_s": trim}})
+                cfg = FlightConfig(tunnel=tn, seed=seed, realisation=a.realisation, params=params)
                 rows.append({"tunnel": tn, "seed": seed, **traverse_figures(run_flight(cfg, write_log=False))})
         clear = [r["min_clearance_m"] for r in rows if r["min_clearance_m"] is not None]
         out["variants"][name] = {"flights": rows, "successes": sum(r["success"] for r in rows),

@@ -322,6 +322,51 @@ TEST(ErrorStateFilter, DegenerateAxisDriftsAsTheImuIntegrationPredicts) {
   EXPECT_GT(axis.dot(kf.covariance().block<3, 3>(ex::kBa, ex::kBa) * axis), 0.9 * C(2, 2));
 }
 
+// With degenerate_velocity_std_m_s the odometry's velocity along the degenerate axis is still
+// fused (a LIO's own dead reckoning there): the axis position no longer random-walks as the IMU
+// integration does (its variance stays well below the no-velocity prediction of the test above),
+// and it is still not pulled to the 0.5 m offset of the reported position.
+TEST(ErrorStateFilter, DegenerateAxisVelocityBoundsTheDriftWhenFused) {
+  Flight::Config cfg;
+  cfg.motion = 0.0;
+  cfg.att_std = 1e-4;
+  cfg.give_velocity = true;
+  cfg.filter.degenerate_velocity_std_m_s = 0.02;
+  Flight f(cfg, 3);
+  ErrorStateFilter kf(kG, cfg.filter);
+  fly(f, kf, 3.0);
+  const Vec3 axis(std::cos(M_PI / 6), std::sin(M_PI / 6), 0.0);
+  ErrorStateFilterParams without = cfg.filter;
+  without.degenerate_velocity_std_m_s = 0.0;
+  Flight g(cfg, 3);
+  ErrorStateFilter kg(kG, without);
+  fly(g, kg, 3.0);
+  const double x0 = axis.dot(kf.state().p_W - f.truth().p);
+  while (f.truth().t < 9.0 - 1e-9) {
+    const ImuSample m = f.step(), mg = g.step();
+    kf.addImu(m);
+    kg.addImu(mg);
+    if (std::lround(m.t_s * 1000.0) % 100 == 0) {
+      for (auto [flight, filter] : {std::pair<Flight*, ErrorStateFilter*>{&f, &kf}, {&g, &kg}}) {
+        OdometrySample o = flight->odometry();
+        o.p_W = flight->truth().p + 0.5 * axis;
+        Mat3 info = Mat3::Identity() / (cfg.pos_std * cfg.pos_std);
+        info -= axis * axis.transpose() * info(0, 0);
+        o.position_information_W = info;
+        o.degenerate_directions = 1;
+        ASSERT_EQ(filter->addOdometry(o), Status::kOk);
+      }
+    }
+  }
+  const double var = axis.dot(kf.covariance().block<3, 3>(ex::kP, ex::kP) * axis);
+  const double var_without = axis.dot(kg.covariance().block<3, 3>(ex::kP, ex::kP) * axis);
+  EXPECT_LT(var, 0.5 * var_without);
+  // The axis velocity is corrected (its variance near the measurement's), the position is not.
+  EXPECT_LT(axis.dot(kf.covariance().block<3, 3>(ex::kV, ex::kV) * axis), 2.0 * 0.02 * 0.02);
+  EXPECT_LT(std::abs(axis.dot(kf.state().p_W - f.truth().p) - x0), 3.0 * std::sqrt(var) + 1e-3);
+  EXPECT_EQ(kf.degeneracy().degenerate_directions, 1);
+}
+
 // The same with the source's own count of degenerate directions missing: an information below
 // min_position_information_per_m2 is not used either.
 TEST(ErrorStateFilter, SmallInformationIsNotUsedEvenIfTheSourceDoesNotFlagIt) {

@@ -73,6 +73,11 @@ struct ErrorStateFilterParams {
   double odometry_attitude_std_rad = 0.002;
   double odometry_velocity_std_m_s = 0.01;
   bool use_odometry_velocity = true;  // fuse the odometry's velocity (constrained directions only)
+  // > 0: the odometry's velocity is also fused along the directions whose position is dropped
+  // (degenerate), with this 1σ. A LIO dead-reckons those on its own IMU, whose biases it
+  // estimates online, so its velocity there drifts slowly; the filter's own IMU integration
+  // along them (the flight controller's IMU, misalignment included) drifts faster. 0: dropped.
+  double degenerate_velocity_std_m_s = 0.0;
   // A position direction with less information than this is not corrected (σ ≥ 1/√λ = 1 m:
   // chosen, far above any tunnel's clearance, so such a measurement carries nothing useful).
   double min_position_information_per_m2 = 1.0;
@@ -94,6 +99,7 @@ struct ErrorStateFilterParams {
     v.field("odometry_attitude_std_rad", &ErrorStateFilterParams::odometry_attitude_std_rad, "odometry attitude 1σ per axis when the sample gives none, rad");
     v.field("odometry_velocity_std_m_s", &ErrorStateFilterParams::odometry_velocity_std_m_s, "odometry velocity 1σ per axis, m/s");
     v.field("use_odometry_velocity", &ErrorStateFilterParams::use_odometry_velocity, "fuse the odometry's velocity (in its constrained directions only)");
+    v.field("degenerate_velocity_std_m_s", &ErrorStateFilterParams::degenerate_velocity_std_m_s, "> 0: the odometry's velocity is also fused along the directions whose position is dropped (degenerate), with this 1σ (a LIO dead-reckons them on its own, online-calibrated IMU); 0: dropped with the position");
     v.field("min_position_information_per_m2", &ErrorStateFilterParams::min_position_information_per_m2, "a position direction with less information is not corrected (> 0), 1/m² (chosen)");
     v.field("history_s", &ErrorStateFilterParams::history_s, "buffered IMU history for delayed odometry, s (latency tail + frame, chosen)");
     v.field("max_imu_rate_hz", &ErrorStateFilterParams::max_imu_rate_hz, "IMU rate the history is sized for, Hz");

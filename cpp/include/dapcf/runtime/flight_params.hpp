@@ -132,6 +132,10 @@ struct FlightParams {
   PositionIntegratorParams integrator;
   EmergencyDescentParams emergency;
   SpeedSchedulerParams speed;
+  // The force observer's f̂ minus mass × the accelerometer error learnt against the odometry
+  // (IMU Δv − odometry Δv, low-passed over 2 s): the phantom force of the accelerometer's bias
+  // and misalignment, removed in flight (the mission's level trim needs a hover for it).
+  bool observer_accel_correction = false;
   // Flight overrides of the components' defaults (the measurements: docs/runtime.md, "Flown
   // defaults"): A* detours bounded to 1 m (the search otherwise expands the mapped tunnel behind
   // the vehicle while the goal lies beyond the map) ...
@@ -186,6 +190,7 @@ struct FlightParams {
     v.field("integrator", &FlightParams::integrator, "integral action on the position error (se3_integral, mdnmpc_integral)");
     v.field("emergency", &FlightParams::emergency, "emergency descent law (no odometry)");
     v.field("speed", &FlightParams::speed, "disturbance risk function (speed scheduler)");
+    v.field("observer_accel_correction", &FlightParams::observer_accel_correction, "The force observer's f̂ minus mass × the accelerometer error learnt against the odometry (IMU Δv − odometry Δv, low-passed over 2 s): the phantom force of the accelerometer's bias and misalignment, removed in flight (the mission's level trim needs a hover for it).");
     v.field("planner", &FlightParams::planner, "Flight overrides of the components' defaults (the measurements: docs/runtime.md, \"Flown defaults\"): A* detours bounded to 1 m (the search otherwise expands the mapped tunnel behind the vehicle while the goal lies beyond the map) ...");
     v.field("map", &FlightParams::map, "... and the map carves 2 m along each beam (≈ 2 s of look-ahead), keeps distances to 0.6 m (A*'s preferred clearance), holds voxels with a 0.5 log-odds hysteresis and commits new free space every second scan (both: fewer distance-field waves for the same map).");
     v.field("map_bounds_from_world", &FlightParams::map_bounds_from_world, "Map bounds from the world (its bounding box with start and goal, grown by the margin) instead of map.bounds_*: the distance field costs grow with the mapped volume.");
