@@ -95,6 +95,7 @@ std::vector<TelemetryRecord> recordsFrom(const py::dict& d) {
   scalar("t_s", &TelemetryRecord::t_s);
   scalar("tunnel_s_m", &TelemetryRecord::tunnel_s_m);
   scalar("intensity", &TelemetryRecord::intensity);
+  scalar("v_max_m_s", &TelemetryRecord::v_max_m_s);
   scalar("clearance_m", &TelemetryRecord::clearance_m);
   scalar("map_distance_m", &TelemetryRecord::map_distance_m);
   vec3("p_true", &TelemetryRecord::p_true);
@@ -130,6 +131,8 @@ py::dict metricsDict(const FlightMetrics& m) {
   d["avg_speed_m_s"] = opt(m.avg_speed_m_s);
   d["max_speed_m_s"] = opt(m.max_speed_m_s);
   d["avg_disturbance"] = opt(m.avg_disturbance);
+  d["v_max_min_m_s"] = opt(m.v_max_min_m_s);
+  d["v_max_mean_m_s"] = opt(m.v_max_mean_m_s);
   d["min_clearance_m"] = opt(m.min_clearance_m);
   d["min_clearance_outside_m"] = opt(m.min_clearance_outside_m);
   d["min_map_distance_m"] = opt(m.min_map_distance_m);
@@ -278,6 +281,8 @@ DAPCF_BINDING(80, runtime) {
       .def_readonly("avg_speed_m_s", &FlightSummary::avg_speed_m_s)
       .def_readonly("max_speed_m_s", &FlightSummary::max_speed_m_s)
       .def_readonly("avg_disturbance", &FlightSummary::avg_disturbance)
+      .def_readonly("v_max_min_m_s", &FlightSummary::v_max_min_m_s)
+      .def_readonly("v_max_mean_m_s", &FlightSummary::v_max_mean_m_s)
       .def_readonly("min_clearance_m", &FlightSummary::min_clearance_m)
       .def_readonly("min_clearance_outside_m", &FlightSummary::min_clearance_outside_m)
       .def_readonly("min_map_distance_m", &FlightSummary::min_map_distance_m)

@@ -28,7 +28,8 @@ from .tunnels import make_world, tunnel_names
 from .vehicles import DEFAULT_VEHICLE, load_vehicle
 
 SUMMARY_KEYS = ("success", "collided", "reached_goal", "duration_s", "avg_speed_m_s", "max_speed_m_s",
-                "avg_disturbance", "min_clearance_m", "tracking_rmse_m", "lateral_error_rms_m", "lateral_error_max_m",
+                "avg_disturbance", "v_max_min_m_s", "v_max_mean_m_s", "min_clearance_m", "tracking_rmse_m",
+                "lateral_error_rms_m", "lateral_error_max_m",
                 "vertical_error_rms_m", "vertical_error_max_m", "time_to_exit_s", "odometry_error_rms_m", "odometry_error_max_m",
                 "degenerate_time_fraction", "deadline_misses", "realtime_factor")
 # DAPCF and the ablation's baselines (docs/baselines.md, "Baselines"). The baselines fly the same
@@ -566,7 +567,8 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, FlightConfig]:
 def print_summary(summary: dict, result: FlightResult, out=sys.stdout) -> None:
     rows = [("result", "success" if summary["success"] else "FAILED: " + summary["reason"])]
     fmt = {"duration_s": "{:.2f} s", "avg_speed_m_s": "{:.3f} m/s", "max_speed_m_s": "{:.3f} m/s",
-           "avg_disturbance": "{:.3f}", "min_clearance_m": "{:.3f} m", "tracking_rmse_m": "{:.4f} m",
+           "avg_disturbance": "{:.3f}", "v_max_min_m_s": "{:.3f} m/s",
+           "v_max_mean_m_s": "{:.3f} m/s", "min_clearance_m": "{:.3f} m", "tracking_rmse_m": "{:.4f} m",
            "odometry_error_rms_m": "{:.4f} m", "odometry_error_max_m": "{:.4f} m", "degenerate_time_fraction": "{:.3f}",
            "realtime_factor": "{:.1f}x"}
     for k in SUMMARY_KEYS[1:]:

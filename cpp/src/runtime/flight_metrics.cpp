@@ -48,7 +48,8 @@ void splitError(const Vec3& e, const Vec3& v_ref, double* lateral, double* verti
 
 FlightMetrics summarize(const std::vector<TelemetryRecord>& telemetry, const MetricsWindow& w) {
   FlightMetrics out;
-  Accumulator err, lateral, vertical, speed, disturbance, odo;
+  Accumulator err, lateral, vertical, speed, disturbance, odo, v_max;
+  double v_max_min = kNaN;
   std::uint64_t tracked_n = 0, degenerate_n = 0;
   double max_verr = 0.0;
   const double L = w.tunnel_length_m;
@@ -88,6 +89,10 @@ FlightMetrics summarize(const std::vector<TelemetryRecord>& telemetry, const Met
       speed.add(r.v_true.norm());
       if (std::isfinite(r.intensity)) disturbance.sum += r.intensity;
       ++disturbance.n;
+      if (std::isfinite(r.v_max_m_s)) {
+        v_max.add(r.v_max_m_s);
+        if (!(r.v_max_m_s >= v_max_min)) v_max_min = r.v_max_m_s;
+      }
     }
   }
   if (err.n > 0) {
@@ -113,6 +118,10 @@ FlightMetrics summarize(const std::vector<TelemetryRecord>& telemetry, const Met
     out.max_speed_m_s = speed.max;
     out.avg_disturbance = disturbance.mean();
   }
+  if (v_max.n > 0) {
+    out.v_max_min_m_s = v_max_min;
+    out.v_max_mean_m_s = v_max.mean();
+  }
   out.traversed = std::isfinite(out.t_exit_s);
   out.time_to_exit_s = out.t_exit_s;
   out.duration_s = w.tunnel ? (out.traversed ? out.t_exit_s - out.t_entry_s : kNaN) : (w.t1_s - w.t0_s);
@@ -137,6 +146,8 @@ void FlightSummary::setFigures(const FlightMetrics& m) {
   avg_speed_m_s = m.avg_speed_m_s;
   max_speed_m_s = m.max_speed_m_s;
   avg_disturbance = m.avg_disturbance;
+  v_max_min_m_s = m.v_max_min_m_s;
+  v_max_mean_m_s = m.v_max_mean_m_s;
   duration_s = m.duration_s;
 }
 

@@ -114,6 +114,27 @@ TEST(FlightMetrics, ErrorSplitIntoLateralAndVerticalAcrossTheDirectionOfTravel) 
   EXPECT_EQ(s.time_to_exit_s, along_x.time_to_exit_s);
 }
 
+// The risk function's speed limit, 0.6 + 0.2·s m/s inside the tunnel and 0.3 m/s outside it
+// (take-off and landing hold a low limit): the figures see only the traverse, minimum 0.6 at
+// the entry and mean 0.7 (uniform samples in s); a sample without a limit does not count.
+TEST(FlightMetrics, SpeedLimitOverTheTraverse) {
+  std::vector<TelemetryRecord> t = straightFlight();
+  for (auto& r : t) r.v_max_m_s = r.tunnel_s_m >= 0.0 && r.tunnel_s_m <= 1.0 ? 0.6 + 0.2 * r.tunnel_s_m : 0.3;
+  t[150].v_max_m_s = kNaN;  // s = 0.25
+  MetricsWindow w;
+  w.tunnel_length_m = 1.0;
+  const FlightMetrics m = summarize(t, w);
+  EXPECT_NEAR(m.v_max_min_m_s, 0.6, 1e-9);
+  EXPECT_NEAR(m.v_max_mean_m_s, 0.7, 1e-3);
+  FlightSummary s;
+  s.setFigures(m);
+  EXPECT_EQ(s.v_max_min_m_s, m.v_max_min_m_s);
+  EXPECT_EQ(s.v_max_mean_m_s, m.v_max_mean_m_s);
+  for (auto& r : t) r.v_max_m_s = kNaN;  // a log without the limit
+  EXPECT_TRUE(std::isnan(summarize(t, w).v_max_min_m_s));
+  EXPECT_TRUE(std::isnan(summarize(t, w).v_max_mean_m_s));
+}
+
 TEST(FlightMetrics, NoExitIsNoTraverse) {
   std::vector<TelemetryRecord> t = straightFlight();
   t.resize(250);  // ends at x = 0.74

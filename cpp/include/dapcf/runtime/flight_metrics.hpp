@@ -7,7 +7,9 @@
 //              RMSE, mean, standard deviation and maximum;
 //   traverse   tunnel missions: from the first sample with s ≥ 0 (entry) to the first with
 //              s ≥ L (exit) along the corridor (the paper's Table III duration); speed ‖v_true‖
-//              and disturbance d(t) averaged over the samples in between;
+//              and disturbance d(t) averaged over the samples in between, and the speed limit
+//              v_max the planner was given there (minimum and mean: how far the risk function
+//              brought the limit down);
 //   clearance  the minimum of the recorded (exact narrow-phase) clearance: tunnel missions over
 //              the samples inside the tunnel (true position at 0 ≤ s ≤ L), with take-off,
 //              approach and landing as a separate figure; trajectory missions over the whole
@@ -44,6 +46,7 @@ struct FlightMetrics {
   double duration_s = kNaN;        // traverse (tunnel) or t1 − t0 (trajectory)
   double avg_speed_m_s = kNaN, max_speed_m_s = kNaN;
   double avg_disturbance = kNaN;
+  double v_max_min_m_s = kNaN, v_max_mean_m_s = kNaN;  // the speed limit over the traverse
   double min_clearance_m = kNaN;          // in the tunnel (tunnel) or the whole flight
   double min_clearance_outside_m = kNaN;  // tunnel: take-off, approach, exit and landing
   double min_map_distance_m = kNaN;
@@ -71,6 +74,8 @@ struct FlightSummary {
   double avg_speed_m_s = kNaN;
   double max_speed_m_s = kNaN;
   double avg_disturbance = kNaN;   // mean of d(t) over the traverse
+  double v_max_min_m_s = kNaN;     // the planner's speed limit over the traverse: minimum …
+  double v_max_mean_m_s = kNaN;    // … and mean
   double min_clearance_m = kNaN;   // exact; tunnel missions: inside the tunnel only
   double min_clearance_outside_m = kNaN;  // tunnel missions: outside it (take-off, landing)
   double min_map_distance_m = kNaN;  // planner's map distance at the estimate, mission legs
