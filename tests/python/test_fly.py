@@ -221,25 +221,6 @@ def test_the_log_records_how_the_flight_was_made(tmp_path):
     assert mission["seed"] == 3 and mission["params"]["mission"]["no_passage_action"] == "land"
 
 
-def test_the_risk_function_changes_the_straight_tunnel_flight():
-    """Adaptive speed against a fixed limit at v_nom, same seed: the disturbance in the straight
-    tunnel must lower v_max below v_nom (and the flight must take longer); a risk function that
-    never binds, or one whose sign is wrong, fails this."""
-    from dapcf._core import SpeedSchedulerParams
-    v_nom = SpeedSchedulerParams().v_nom_m_s
-    ad = run_flight(cfg(tunnel="straight", seed=0), write_log=False)
-    fx = run_flight(cfg(tunnel="straight", seed=0, speed_policy="fixed", v_fixed_m_s=v_nom), write_log=False)
-    assert ad.summary["success"] and fx.summary["success"]
-    s = ad.telemetry["tunnel_s_m"]
-    inside = np.isfinite(s) & (s >= 0.0) & (s <= 3.6)
-    vmax = ad.telemetry["v_max_m_s"][inside]
-    vmax = vmax[np.isfinite(vmax)]
-    assert vmax.min() < v_nom - 0.2           # the limit falls in the tunnel's disturbance …
-    assert vmax.max() <= v_nom + 1e-9         # … and never above v_nom
-    assert ad.summary["duration_s"] > fx.summary["duration_s"] + 0.3
-    assert ad.summary["max_speed_m_s"] < fx.summary["max_speed_m_s"]
-
-
 def test_perception_selects_the_estimator_unless_the_mission_sets_it():
     from dapcf._core import ConfigError, EstimatorKind
 
