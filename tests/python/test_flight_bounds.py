@@ -5,11 +5,12 @@ against a fixed limit at v_nom.
 
 Why two kinds of band. The same build and seed fly bit-identically, but the core is built with
 -march=native, so another x86 CPU rounds differently and the same seed flies a different flight
-(its drawn plant is the same, its trajectory is not). The per-flight bands are the measured
-range over ten seeds, widened to cover that; they catch gross faults (an observer or controller
-that doubles the tracking error, a lost clearance). The means over the seeds move much less
-between CPUs and catch the subtler ones (a risk function that lets the vehicle fly 15-20 %
-faster). Changing a controller, the planner or the world on purpose moves these numbers:
+(its drawn plant is the same, its trajectory is not). The per-flight bands are the range
+measured over ten seeds on two builds, widened; they catch gross faults (an observer that
+doubles the tracking error, a lost clearance). The means over the seeds move less between CPUs
+and catch a fault that shifts every flight a little (a risk function fed the instantaneous
+intensity instead of its window peak: a mean speed limit 16-30 % higher, flights 9-26 %
+shorter). Changing a controller, the planner or the world on purpose moves these numbers:
 re-measure and restate the bounds with the values they came from.
 
 Measured with this file run as a script, on this stack's native build and on a generic one
@@ -18,6 +19,8 @@ another CPU):
 
     PYTHONPATH=python python tests/python/test_flight_bounds.py --seeds 0-9
     PYTHONPATH=python DAPCF_CORE_DIR=<generic build>/python_module python tests/python/test_flight_bounds.py --seeds 0-9
+
+and, for the risk-function tests, both again with `--tunnels straight --policy fixed`.
 """
 from __future__ import annotations
 
@@ -105,9 +108,9 @@ def v_nom_m_s() -> float:
     return config("straight", 0).flight_params().speed.v_nom_m_s
 
 
-def measure(seeds, policy: str = "adaptive", out=sys.stdout) -> None:
+def measure(seeds, policy: str = "adaptive", tunnels=TUNNELS, out=sys.stdout) -> None:
     """Each flight's figures (one JSON line) and each tunnel's range and mean over the seeds."""
-    for tunnel in TUNNELS:
+    for tunnel in tunnels:
         rows = []
         for seed in seeds:
             s = flight(tunnel, seed, policy, v_nom_m_s() if policy == "fixed" else None)
@@ -115,10 +118,11 @@ def measure(seeds, policy: str = "adaptive", out=sys.stdout) -> None:
             print(json.dumps({"tunnel": tunnel, "seed": seed, "success": s["success"], "collided": s["collided"],
                               **{k: s[k] for k in FIGURES}}), file=out, flush=True)
         for k in FIGURES:
-            v = [r[k] for r in rows if r[k] is not None]
-            print(f"# {tunnel} {k}: min {min(v):.4f} max {max(v):.4f} mean {statistics.mean(v):.4f} "
-                  f"mean(seeds {SEEDS[0]}-{SEEDS[-1]}) {statistics.mean(r[k] for r in rows[:len(SEEDS)]):.4f}",
-                  file=out, flush=True)
+            v = [r[k] for r in rows if r["success"]]  # a failed flight is counted, not measured
+            first = [r[k] for r in rows[:len(SEEDS)] if r["success"]]
+            if v and first:
+                print(f"# {tunnel} {k}: min {min(v):.4f} max {max(v):.4f} mean {statistics.mean(v):.4f} "
+                      f"mean(first {len(SEEDS)} seeds) {statistics.mean(first):.4f}", file=out, flush=True)
 
 
 def within(x, lo_hi) -> bool:
@@ -140,12 +144,13 @@ def test_flight_stays_inside_its_bands(tunnel, seed):
         pytest.skip(f"{tunnel} seed {seed} failed ({s['reason']}): counted by the tunnel's failure test")
     b = FLIGHT_BOUNDS[tunnel]
     ref = RMSE_NATIVE_M[tunnel][SEEDS.index(seed)]
-    assert ref / RMSE_FACTOR <= s["tracking_rmse_m"] <= ref * RMSE_FACTOR, (s["tracking_rmse_m"], ref)
-    assert s["lateral_error_max_m"] <= b["lateral_max_m"]
-    assert within(s["duration_s"], b["duration_s"]), s["duration_s"]
-    assert within(s["avg_speed_m_s"], b["speed_m_s"]), s["avg_speed_m_s"]
-    assert within(s["v_max_mean_m_s"], b["v_max_mean_m_s"]), s["v_max_mean_m_s"]
-    assert s["min_clearance_m"] >= b["clearance_m"]  # exact narrow phase, inside the tunnel only
+    assert ref / RMSE_FACTOR <= s["tracking_rmse_m"] <= ref * RMSE_FACTOR, ("tracking_rmse_m", s["tracking_rmse_m"], ref)
+    assert s["lateral_error_max_m"] <= b["lateral_max_m"], ("lateral_error_max_m", s["lateral_error_max_m"])
+    assert within(s["duration_s"], b["duration_s"]), ("duration_s", s["duration_s"])
+    assert within(s["avg_speed_m_s"], b["speed_m_s"]), ("avg_speed_m_s", s["avg_speed_m_s"])
+    assert within(s["v_max_mean_m_s"], b["v_max_mean_m_s"]), ("v_max_mean_m_s", s["v_max_mean_m_s"])
+    # exact narrow phase, inside the tunnel only
+    assert s["min_clearance_m"] >= b["clearance_m"], ("min_clearance_m", s["min_clearance_m"])
 
 
 @pytest.mark.parametrize("tunnel", TUNNELS)
@@ -161,11 +166,12 @@ def test_tunnel_means_stay_inside_their_bands(tunnel):
     ok = successful(tunnel)
     b = MEAN_BOUNDS[tunnel]
     mean = {k: statistics.mean(s[k] for s in ok) for k in FIGURES}
-    assert within(mean["tracking_rmse_m"], b["rmse_m"]), mean
-    assert within(mean["duration_s"], b["duration_s"]), mean
-    assert within(mean["avg_speed_m_s"], b["speed_m_s"]), mean
-    assert within(mean["v_max_mean_m_s"], b["v_max_mean_m_s"]), mean
-    assert mean["min_clearance_m"] >= b["clearance_m"], mean
+    outside = {k: (mean[k], b[band]) for k, band in (("tracking_rmse_m", "rmse_m"), ("duration_s", "duration_s"),
+                                                     ("avg_speed_m_s", "speed_m_s"), ("v_max_mean_m_s", "v_max_mean_m_s"))
+               if not within(mean[k], b[band])}
+    if mean["min_clearance_m"] < b["clearance_m"]:
+        outside["min_clearance_m"] = (mean["min_clearance_m"], b["clearance_m"])
+    assert not outside, outside  # figure: (mean, band)
 
 
 @pytest.mark.parametrize("seed", SEEDS)
@@ -186,7 +192,7 @@ def test_the_risk_function_slows_the_straight_tunnel_flights():
     """Over the seeds both policies finish, the adaptive flights take longer than the fixed ones
     at v_nom. One seed is not enough: the planner's own noise moves a flight by as much as the
     policy in some seeds (seed 2: +0.08 s native, seed 5: -0.07 s generic). Paired means of
-    adaptive minus fixed, seeds 0-5: +1.43 s native, +0.70 s generic."""
+    adaptive minus fixed, seeds 0-5: +1.43 s native, +0.84 s generic (seeds 1-5)."""
     v_nom = v_nom_m_s()
     pairs = [(flight("straight", seed), flight("straight", seed, "fixed", v_nom)) for seed in SEEDS]
     pairs = [(a["duration_s"], f["duration_s"]) for a, f in pairs if a["success"] and f["success"]]
@@ -197,7 +203,8 @@ def test_the_risk_function_slows_the_straight_tunnel_flights():
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="0-9", help="first-last")
-    ap.add_argument("--policy", choices=("adaptive", "fixed"), default="adaptive")
+    ap.add_argument("--policy", choices=("adaptive", "fixed"), default="adaptive", help="fixed: at v_nom")
+    ap.add_argument("--tunnels", default=",".join(TUNNELS))
     a = ap.parse_args()
     first, last = (int(x) for x in a.seeds.split("-"))
-    measure(range(first, last + 1), a.policy)
+    measure(range(first, last + 1), a.policy, a.tunnels.split(","))
