@@ -246,6 +246,10 @@ def test_flights_report_their_odometry_error(estimator, tmp_path):
     assert s["degenerate_time_fraction"] == 0.0  # truth-plus-noise odometry has no degenerate direction
     m = summarize_flight(tel, tunnel=True, tunnel_length_m=100.0)  # the length does not enter these figures
     assert m["odometry_error_rms_m"] == pytest.approx(s["odometry_error_rms_m"], rel=1e-12)
+    # the speed limit's figures too (from the flight's own telemetry); the length does enter these
+    m = summarize_flight(tel, tunnel=True, tunnel_length_m=3.6)
+    assert s["v_max_min_m_s"] is not None and m["v_max_min_m_s"] == pytest.approx(s["v_max_min_m_s"], rel=1e-12)
+    assert m["v_max_mean_m_s"] == pytest.approx(s["v_max_mean_m_s"], rel=1e-12)
     if estimator == "eskf":
         assert np.isfinite(tel["position_std_max_m"][-1]) and tel["position_std_max_m"][-1] < 0.01
     else:
