@@ -244,7 +244,8 @@ class MavlinkVehicle:
         st = self.core.state
         return {"duration_s": r["duration_s"], "physics_steps": r["physics_steps"],
                 "realtime_factor": r["sim_time_s"] / r["duration_s"] if r["duration_s"] else None,
-                "max_lag_s": r["max_lag_s"], "overruns": r["overruns"], "max_step_s": r["max_step_s"],
+                "max_lag_s": r["max_lag_s"], "overruns": r["overruns"],
+                "fc_stalls": r["fc_stalls"], "fc_held_ticks": r["fc_held_ticks"], "max_step_s": r["max_step_s"],
                 "max_wake_late_s": r["max_wake_late_s"], "collided": r["collided"],
                 "min_clearance_m": r["min_clearance_m"],
                 "final_position_W": [float(x) for x in st.p_W], "mode": r["mode"],

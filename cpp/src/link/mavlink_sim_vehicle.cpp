@@ -756,40 +756,78 @@ struct MavlinkSimVehicle::Impl {
   }
 
   // ---- physics thread --------------------------------------------------------------------
-  // w_meas_B: the flight controller's gyro (FLU), for its rate loop.
-  Vec4 rotorThrusts(std::int64_t now, const VehicleState& st, const Vec3& w_meas_B) {
-    std::lock_guard<std::mutex> lock(cmd_m);
-    if (mode == SimVehicleMode::kCompanion && now - last_cmd_ns > static_cast<std::int64_t>(p.command_timeout_s * 1e9)) {
-      mode = p.failsafe == VehicleFailsafe::kLand ? SimVehicleMode::kFailsafeLand : SimVehicleMode::kFailsafeCut;
+  // What the flight controller's core acts on: the receive thread's accepted commands, the mode
+  // and the hold point. Copied under cmd_m for a normal tick; a stalled stretch flies a copy.
+  struct FcState {
+    SimVehicleMode mode = SimVehicleMode::kHold;
+    Vec4 cmd_thrust = Vec4::Zero();
+    std::int64_t last_cmd_ns = 0;
+    Vec3 hold_p = Vec3::Zero();
+    Vec3 att_w_B = Vec3::Zero();
+    double att_thrust = 0.0;
+    bool rate_reset = false;
+  };
+  FcState fcState() const {  // under cmd_m
+    return {mode, cmd_thrust, last_cmd_ns, hold_p, att_w_B, att_thrust, rate_reset};
+  }
+
+  // The core's rotor outputs at tick time now: the override while it is live (the command
+  // timeout), else the failsafe's own controllers. w_meas_B: its gyro (FLU), for the rate loop.
+  Vec4 fcThrusts(FcState& c, std::int64_t now, const VehicleState& st, const Vec3& w_meas_B) {
+    if (c.mode == SimVehicleMode::kCompanion && now - c.last_cmd_ns > static_cast<std::int64_t>(p.command_timeout_s * 1e9)) {
+      c.mode = p.failsafe == VehicleFailsafe::kLand ? SimVehicleMode::kFailsafeLand : SimVehicleMode::kFailsafeCut;
       char text[96];
       std::snprintf(text, sizeof text, "command timeout (%.0f ms > %.0f ms): %s",
-                    static_cast<double>(now - last_cmd_ns) * 1e-6, p.command_timeout_s * 1e3,
+                    static_cast<double>(now - c.last_cmd_ns) * 1e-6, p.command_timeout_s * 1e3,
                     p.failsafe == VehicleFailsafe::kLand ? "land" : "cut");
       pending_phys_event = text;
-      hold_p = st.p_W;
+      c.hold_p = st.p_W;
     }
-    switch (mode) {
+    switch (c.mode) {
       case SimVehicleMode::kCompanion:
         if (p.firmware == SimFirmware::kStock) {
-          if (rate_reset) {
+          if (c.rate_reset) {
             rate_loop.reset();
-            rate_reset = false;
+            c.rate_reset = false;
           }
-          return rate_loop.thrusts(att_w_B, w_meas_B, att_thrust);
+          return rate_loop.thrusts(c.att_w_B, w_meas_B, c.att_thrust);
         }
-        return cmd_thrust;
+        return c.cmd_thrust;
       case SimVehicleMode::kHold:
-        return ctrl.thrusts(st, hold_p, p.hold_yaw_rad, nullptr);
+        return ctrl.thrusts(st, c.hold_p, p.hold_yaw_rad, nullptr);
       case SimVehicleMode::kFailsafeLand: {
         if (st.p_W.z() < p.ground_z_m + 0.12 && std::abs(st.v_W.z()) < 0.1) {
-          mode = SimVehicleMode::kLanded;
+          c.mode = SimVehicleMode::kLanded;
           pending_phys_event = "landed (failsafe)";
         }
         const double v_down = -0.5;
-        return ctrl.thrusts(st, hold_p, p.hold_yaw_rad, &v_down);
+        return ctrl.thrusts(st, c.hold_p, p.hold_yaw_rad, &v_down);
       }
       default:
         return Vec4::Constant(vp.rotor_thrust_min_N);
+    }
+  }
+
+  // A normal tick: the live state, the physics thread's changes written back.
+  Vec4 rotorThrusts(std::int64_t now, const VehicleState& st, const Vec3& w_meas_B, FcState* seen) {
+    std::lock_guard<std::mutex> lock(cmd_m);
+    FcState c = fcState();
+    const Vec4 out = fcThrusts(c, now, st, w_meas_B);
+    mode = c.mode;
+    hold_p = c.hold_p;
+    rate_reset = c.rate_reset;
+    *seen = c;
+    return out;
+  }
+
+  // After a stalled stretch: what the core did in it becomes the live state, unless a command
+  // accepted after the stall (the receive thread runs again) has handed control back already.
+  void endStall(const FcState& c, std::int64_t stall_cmd_ns) {
+    std::lock_guard<std::mutex> lock(cmd_m);
+    const bool commanded_since = last_cmd_ns != stall_cmd_ns;
+    if (c.mode == SimVehicleMode::kFailsafeCut || c.mode == SimVehicleMode::kLanded || !commanded_since) {
+      mode = c.mode;
+      hold_p = c.hold_p;
     }
   }
 
@@ -799,6 +837,9 @@ struct MavlinkSimVehicle::Impl {
     const auto dt_ns = static_cast<std::int64_t>(std::llround(dt * 1e9));
     const int imu_every = std::max(1, static_cast<int>(std::lround(1.0 / (dt * p.imu_rate_hz))));
     std::int64_t k = 0, imu_n = 0, catchup = 0;
+    std::int64_t stalled_until_ns = 0;  // ticks due before this were missed by a stall
+    FcState last_fc, stall_fc;          // the core's state at the last on-time tick; in a stall
+    bool in_stall = false;
     bool collision_sent = false;  // DPC_COLL broadcast once at the contact (then with each heartbeat)
     double next_att = 0.0, next_hb = 0.0;
     VehicleFeedback fb;
@@ -825,8 +866,31 @@ struct MavlinkSimVehicle::Impl {
       }
       now = monotonicNs();
       const std::int64_t late_ns = now - deadline;
+      // A tick found more than one period late: this process was stopped (or not scheduled),
+      // and the ticks due before now are physical time that passed meanwhile. What stalls on a
+      // real vehicle is its link and script side (the MAVLink stream, the Lua script); the
+      // flight controller's core keeps its 400 Hz loop: the last override runs out after the
+      // command timeout (set_output_pwm_chan_timeout) and its failsafe flies on its own sensors.
+      // So those ticks fly the core's state of the last on-time tick, timed by their own
+      // deadlines; commands the receive thread accepts after the stall count from now.
+      if (k > 0 && deadline >= stalled_until_ns && late_ns > dt_ns) {
+        stalled_until_ns = now;
+        if (!in_stall) {  // not the catching up of the stall before: a new one
+          stall_fc = last_fc;
+          ++fc_stalls;
+        }
+      }
+      const bool stalled = k > 0 && deadline < stalled_until_ns;
       rc.t_s = sim->simulator().time();
-      rc.thrust_N = rotorThrusts(now, st, gyro_B);
+      if (stalled) {
+        ++fc_held_ticks;
+        rc.thrust_N = fcThrusts(stall_fc, deadline, st, gyro_B);
+        in_stall = true;
+      } else {
+        if (in_stall) endStall(stall_fc, last_fc.last_cmd_ns);
+        in_stall = false;
+        rc.thrust_N = rotorThrusts(now, st, gyro_B, &last_fc);
+      }
       if (!pending_phys_event.empty()) {
         event(now, pending_phys_event);
         pending_phys_event.clear();
@@ -1021,7 +1085,7 @@ struct MavlinkSimVehicle::Impl {
   bool collided = false;
   Vec3 contact = nanVec3();
 
-  std::atomic<std::uint64_t> overruns{0}, odometry_in{0}, scans_sent{0}, lidar_packets_sent{0};
+  std::atomic<std::uint64_t> overruns{0}, fc_stalls{0}, fc_held_ticks{0}, odometry_in{0}, scans_sent{0}, lidar_packets_sent{0};
 
   mutable std::mutex param_m;
   std::vector<SimParam> params;
@@ -1092,6 +1156,8 @@ MavlinkSimVehicleRecord MavlinkSimVehicle::record() const {
   r.session = i.session;
   r.firmware = i.p.firmware;
   r.overruns = i.overruns.load();
+  r.fc_stalls = i.fc_stalls.load();
+  r.fc_held_ticks = i.fc_held_ticks.load();
   r.odometry_in = i.odometry_in.load();
   r.scans_sent = i.scans_sent.load();
   r.lidar_packets_sent = i.lidar_packets_sent.load();

@@ -3,7 +3,10 @@
 // protocol of link_protocol.hpp as a flight controller running firmware/ardupilot/dapcf_rotor.lua.
 // Two threads of its own:
 //  - physics: SimulatedVehicle stepped at its rate (1 kHz) to absolute deadlines on the host
-//    monotonic clock (overruns counted, late ticks caught up); HIGHRES_IMU (imu_rate_hz),
+//    monotonic clock (overruns counted, late ticks caught up; a stall of this process is the
+//    link and script side of a real vehicle stalling: the ticks it missed fly the flight
+//    controller's core as it was, with its command timeout and failsafe timed by the ticks'
+//    own deadlines, not the commands that arrive after it); HIGHRES_IMU (imu_rate_hz),
 //    ESC_TELEMETRY_1_TO_4, ATTITUDE_QUATERNION + LOCAL_POSITION_NED per odometry sample,
 //    ATTITUDE (attitude_rate_hz) and HEARTBEAT for ground stations, LiDAR scan datagrams.
 //  - receive: signed SET_ACTUATOR_CONTROL_TARGET rotor commands (the script's acceptance
@@ -204,6 +207,10 @@ struct MavlinkSimVehicleRecord {
   double sim_time_s = 0.0;
   double max_lag_s = 0.0;           // wall clock ahead of the physics
   std::uint64_t overruns = 0;       // ticks that started more than one period late
+  // Late starts after an on-time tick (the process was stopped or not scheduled), and the
+  // ticks due in the meantime, flown on the core's state of the last on-time tick.
+  std::uint64_t fc_stalls = 0;
+  std::uint64_t fc_held_ticks = 0;
   double max_step_s = 0.0;          // longest physics tick (sensors, LiDAR, collisions)
   double max_wake_late_s = 0.0;     // longest start after a tick's deadline
   bool collided = false;
