@@ -580,7 +580,7 @@ class VehicleLink:
                "rtt_median_ms": float(np.median(rtt)) if len(rtt) else None,
                "rtt_p99_ms": float(np.percentile(rtt, 99)) if len(rtt) else None,
                "timesync_rtt_ms": s["timesync_rtt_s"] * 1e3 if s["timesync_rtt_s"] is not None else None,
-               "link_lost": s["link_lost"], "max_gap_ms": s["max_gap_s"] * 1e3,
+               "link_lost": s["link_lost"], "commands_withheld": s["commands_withheld"], "max_gap_ms": s["max_gap_s"] * 1e3,
                "malformed": s["malformed"], "truncated": s["truncated"],
                "rejected_signature": s["rejected_signature"], "rejected_unsigned": s["rejected_unsigned"],
                "scans": s["scans_rx"], "realtime": s["realtime"]}

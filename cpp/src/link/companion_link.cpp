@@ -395,7 +395,13 @@ struct CompanionLink::Impl {
           now = monotonicNs();
         }
         last_seq = seq;
-        if (cmd.thrust_N.allFinite()) {
+        // Blind (telemetry lost): a command now would be open loop on an estimate that is no
+        // longer measured; none is sent, so the flight controller's own command timeout hands
+        // the motors to its failsafe, which flies on its own sensors. Sending resumes with the
+        // telemetry.
+        if (lost.load()) {
+          ++commands_withheld;
+        } else if (cmd.thrust_N.allFinite()) {
           last_tx = now;
           sendCommand(cmd.thrust_N, now);
         }
@@ -530,6 +536,7 @@ struct CompanionLink::Impl {
 
   std::atomic<std::int64_t> last_tel_ns{kNever}, max_gap_ns{0};
   std::atomic<bool> lost{false};
+  std::atomic<std::uint64_t> commands_withheld{0};  // new commands not sent while telemetry was lost
   std::mutex ev_m;
   std::vector<LinkEvent> events;
   mutable std::mutex hb_m;
@@ -620,6 +627,7 @@ CompanionLinkStats CompanionLink::stats() const {
   const std::int64_t last = i.last_tel_ns.load();
   s.last_telemetry_mono_s = last == kNever ? kNaN : static_cast<double>(last) * 1e-9;
   s.link_lost = i.lost.load();
+  s.commands_withheld = i.commands_withheld.load();
   {
     std::lock_guard<std::mutex> lock(i.ts_m);
     s.timesync_valid = i.ts.synced();

@@ -14,7 +14,10 @@
 // DPC_BOOT announcement; a new one, after the vehicle restarted, is adopted and logged) and our
 // own, drawn at random here, so a restarted companion takes over with a sequence from 1.
 // Telemetry silence > telemetry_timeout_s is logged as "telemetry lost"; the FlightSystem's
-// stream watchdogs see the stale samples and run its hover/land fallback.
+// stream watchdogs see the stale samples and run its emergency descent. While the telemetry is
+// lost no rotor command is sent (the companion is blind: the flight controller's command
+// timeout hands the motors to its own failsafe, which has its sensors); sending resumes with
+// the telemetry.
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -91,6 +94,7 @@ struct CompanionLinkStats {
   double max_gap_s = 0.0;                  // longest telemetry silence seen
   double last_telemetry_mono_s = kNaN;
   bool link_lost = false;
+  std::uint64_t commands_withheld = 0;     // new commands not sent while the link was lost
   bool timesync_valid = false;
   double timesync_rtt_s = kNaN, timesync_offset_s = kNaN;  // vehicle − host
   int local_port = 0, lidar_port = 0;
