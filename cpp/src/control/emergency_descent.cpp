@@ -47,7 +47,10 @@ Status EmergencyDescent::command(double t_s, const Vec3& z_des_W, double collect
   out->w_des_B.z() = 0.0;
   out->w_dot_des_B.setZero();
   const Vec3 J = v_.inertia_kg_m2;
-  const Vec3 tau = J.cwiseProduct(p_.rate_gain_1_s * (out->w_des_B - gyro)) + gyro.cross(J.cwiseProduct(gyro));
+  // Without a measured rate no torque: a rate law on an unmeasured rate is a constant torque,
+  // which spins the vehicle up (open loop) instead of levelling it.
+  const Vec3 tau = gyro.allFinite() ? Vec3(J.cwiseProduct(p_.rate_gain_1_s * (out->w_des_B - gyro)) + gyro.cross(J.cwiseProduct(gyro)))
+                                    : Vec3::Zero();
   Vec4 wrench;
   wrench << out->collective_thrust_N, tau;
   out->thrust_ff_N = alloc_.thrusts(wrench);
@@ -58,7 +61,8 @@ Status EmergencyDescent::step(double t_s, const EmergencySensors& in, double dt_
   if (!started_) reset(Vec4(1, 0, 0, 0));
   const bool have_gyro = in.gyro_B.allFinite();
   const bool have_odom = in.p_W.allFinite() && in.v_W.allFinite() && in.q_WB.allFinite();
-  const Vec3 gyro = have_gyro ? in.gyro_B : (have_odom && in.w_B.allFinite() ? in.w_B : Vec3::Zero());
+  const Vec3 rate = have_gyro ? in.gyro_B : (have_odom && in.w_B.allFinite() ? in.w_B : nanVec3());
+  const Vec3 gyro = rate.allFinite() ? rate : Vec3::Zero();  // for the attitude: no rate known, none assumed
   if (have_odom) q_WB_ = in.q_WB.normalized();
   else q_WB_ = quatMultiply(q_WB_, quatFromRotationVector(gyro * dt_s)).normalized();
   const Mat3 R = rotationFromWxyz<double>(q_WB_);
@@ -69,7 +73,7 @@ Status EmergencyDescent::step(double t_s, const EmergencySensors& in, double dt_
   if (have_odom) p_W_ = in.p_W;
   else if (v_W_.allFinite()) p_W_ += v_W_ * dt_s;
   else p_W_ = nanVec3();
-  if (!v_W_.allFinite()) return command(t_s, Vec3(0, 0, 1), p_.descent_thrust_ratio * m * g, gyro, out);
+  if (!v_W_.allFinite()) return command(t_s, Vec3(0, 0, 1), p_.descent_thrust_ratio * m * g, rate, out);
   Vec3 a = -p_.brake_gain_1_s * v_W_;
   a.z() = p_.brake_gain_1_s * (-p_.descent_speed_m_s - v_W_.z());
   if (p_W_.allFinite()) {
@@ -81,7 +85,7 @@ Status EmergencyDescent::step(double t_s, const EmergencySensors& in, double dt_
   const double h = F.head<2>().norm(), h_max = F.z() * std::tan(p_.max_tilt_rad);
   if (h > h_max) F.head<2>() *= h_max / h;
   const double collective = std::clamp(F.dot(R.col(2)), 0.5 * m * g, 1.5 * m * g);
-  return command(t_s, F.normalized(), collective, gyro, out);
+  return command(t_s, F.normalized(), collective, rate, out);
 }
 
 // Gyro only: level and sink on descent_thrust_ratio of hover.
@@ -89,7 +93,7 @@ Status EmergencyDescent::step(double t_s, const Vec3& gyro_B, double dt_s, RateC
   if (!started_) reset(Vec4(1, 0, 0, 0));
   const Vec3 gyro = gyro_B.allFinite() ? gyro_B : Vec3::Zero();
   q_WB_ = quatMultiply(q_WB_, quatFromRotationVector(gyro * dt_s)).normalized();
-  return command(t_s, Vec3(0, 0, 1), p_.descent_thrust_ratio * v_.mass_kg * v_.gravity_m_s2, gyro, out);
+  return command(t_s, Vec3(0, 0, 1), p_.descent_thrust_ratio * v_.mass_kg * v_.gravity_m_s2, gyro_B, out);
 }
 
 }  // namespace dapcf

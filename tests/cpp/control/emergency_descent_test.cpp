@@ -43,6 +43,27 @@ TEST(EmergencyDescent, LevelHoverNeedsNoRate) {
   EXPECT_TRUE(rc.thrust_ff_N.allFinite());
 }
 
+TEST(EmergencyDescent, WithoutAMeasuredRateItCommandsNoTorque) {
+  VehicleParams v;
+  EmergencyDescentParams p;
+  EmergencyDescent e(v, p);
+  // Tilted, every stream gone: a rate law against an assumed zero rate would hold a torque on
+  // for as long as the streams stay away; equal rotor thrusts (collective only) instead.
+  e.reset(quatFromRotationVector(Vec3(0.3, -0.2, 0.0)), nanVec3(), nanVec3());
+  RateCommand rc;
+  ASSERT_EQ(e.step(0.0, EmergencySensors{}, 0.002, &rc), Status::kOk);
+  EXPECT_LT(rc.w_des_B.x(), -0.1);  // the wanted rate is still reported
+  const double each = p.descent_thrust_ratio * v.mass_kg * v.gravity_m_s2 / 4.0;
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(rc.thrust_ff_N(i), each, 1e-9) << i;
+  // With a gyro the same state levels: a torque about x against the roll.
+  EmergencySensors s;
+  s.gyro_B = Vec3::Zero();
+  ASSERT_EQ(e.step(0.002, s, 0.002, &rc), Status::kOk);
+  EXPECT_GT((rc.thrust_ff_N.array() - rc.thrust_ff_N.mean()).abs().maxCoeff(), 1e-3);
+  ASSERT_EQ(e.step(0.004, nanVec3(), 0.002, &rc), Status::kOk);  // the gyro-only law alike
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(rc.thrust_ff_N(i), each, 1e-9) << i;
+}
+
 // A point mass whose body rates follow the command exactly: the brake on the IMU alone (no
 // odometry) must stop a vehicle flying at 0.6 m/s and sink it at the descent speed.
 struct PointMass {

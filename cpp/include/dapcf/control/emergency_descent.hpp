@@ -6,7 +6,8 @@
 //   ω_des = K_R ∘ e,  ω_des,z = 0,      T = ratio · m g
 //   τ = J K_ω (ω_des − ω) + ω × J ω,    thrust_ff = M_t⁻¹ [T; τ]
 // The torque is folded into the rotor thrusts so a pass-through rate loop, which needs no
-// filtered signals, can fly it.
+// filtered signals, can fly it. Without a measured rate (no gyro, no odometry) τ = 0: a rate
+// law on an unmeasured rate would be a constant torque.
 //
 // With what is left of the sensors (step(EmergencySensors)), the law brakes instead of only
 // levelling: the velocity comes from fresh odometry, else from the last good estimate
@@ -80,7 +81,7 @@ class EmergencyDescent {
   bool active() const { return started_; }
   // One step with what is left of the sensors (brake, hold, slow descent; see above).
   Status step(double t_s, const EmergencySensors& in, double dt_s, RateCommand* out) noexcept;
-  // One step of dt_s with the latest gyro sample (zero rate if not finite).
+  // One step of dt_s with the latest gyro sample (not finite: attitude kept, no torque).
   Status step(double t_s, const Vec3& gyro_B, double dt_s, RateCommand* out) noexcept;
   const Vec4& attitude() const { return q_WB_; }
   const Vec3& velocity() const { return v_W_; }
@@ -89,7 +90,8 @@ class EmergencyDescent {
 
 
  private:
-  // Turns the body z axis toward z_des_W with the collective; the torque folded into thrust_ff.
+  // Turns the body z axis toward z_des_W with the collective; the torque folded into thrust_ff
+  // (none when gyro_B is not finite).
   Status command(double t_s, const Vec3& z_des_W, double collective_N, const Vec3& gyro_B, RateCommand* out) noexcept;
   VehicleParams v_;
   EmergencyDescentParams p_;
