@@ -367,6 +367,7 @@ DAPCF_BINDING(85, link) {
         d["max_gap_s"] = s.max_gap_s;
         d["last_telemetry_mono_s"] = s.last_telemetry_mono_s;
         d["link_lost"] = s.link_lost;
+        d["commands_withheld"] = s.commands_withheld;
         d["timesync_rtt_s"] = s.timesync_valid ? py::object(py::float_(s.timesync_rtt_s)) : py::none();
         d["timesync_offset_s"] = s.timesync_valid ? py::object(py::float_(s.timesync_offset_s)) : py::none();
         d["local_port"] = s.local_port;
@@ -423,6 +424,8 @@ DAPCF_BINDING(85, link) {
         d["sim_time_s"] = r.sim_time_s;
         d["max_lag_s"] = r.max_lag_s;
         d["overruns"] = r.overruns;
+        d["fc_stalls"] = r.fc_stalls;
+        d["fc_held_ticks"] = r.fc_held_ticks;
         d["max_step_s"] = r.max_step_s;
         d["max_wake_late_s"] = r.max_wake_late_s;
         d["collided"] = r.collided;
