@@ -147,13 +147,20 @@ def _realtime_permitted() -> bool:
         return False
 
 
-@pytest.mark.xfail(reason="not met yet: 7 of 10 such flights collided in the fault campaign (docs/faults.md)")
 @pytest.mark.skipif(os.environ.get("DAPCF_LINK_E2E") != "1" and not _realtime_permitted(),
                     reason="real-time link flight (needs SCHED_FIFO on a loaded machine; force with DAPCF_LINK_E2E=1)")
 def test_a_200ms_stall_of_the_vehicle_process_ends_without_a_collision():
+    """The stall is longer than the command timeout: the flight controller's core ran its
+    failsafe in it (timed by the stalled ticks), the companion saw the telemetry stop, and
+    control went back to the companion after it, which then flew on."""
     r = faults.run_link_fault({"kind": "link_fault", "link": "stall", "fault": "link_stall_200ms", "tunnel": "straight", "seed": 1,
                                "inject_s": 5.0, "ms": 200.0})
     m = r["metrics"]
     assert not m["collided"] and not m["vehicle_collided"], m
     assert m["detect_ms"] is not None
     assert m["nan_commands"] == 0
+    vehicle = " | ".join(text for _, text in m["vehicle_events"])
+    assert "command timeout" in vehicle and "commands back" in vehicle, vehicle
+    assert m["vehicle_fc_stalls"] >= 1
+    companion = [text for _, _, text in m["companion_events"]]
+    assert any("leaving the emergency" in text for text in companion), companion

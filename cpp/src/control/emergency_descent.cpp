@@ -60,19 +60,29 @@ Status EmergencyDescent::command(double t_s, const Vec3& z_des_W, double collect
 Status EmergencyDescent::step(double t_s, const EmergencySensors& in, double dt_s, RateCommand* out) noexcept {
   if (!started_) reset(Vec4(1, 0, 0, 0));
   const bool have_gyro = in.gyro_B.allFinite();
-  const bool have_odom = in.p_W.allFinite() && in.v_W.allFinite() && in.q_WB.allFinite();
-  const Vec3 rate = have_gyro ? in.gyro_B : (have_odom && in.w_B.allFinite() ? in.w_B : nanVec3());
+  // Odometry's velocity and attitude alone (its position refused) still measure the motion.
+  const bool have_odom_vel = in.v_W.allFinite() && in.q_WB.allFinite();
+  const bool have_odom = have_odom_vel && in.p_W.allFinite();
+  const Vec3 rate = have_gyro ? in.gyro_B : (have_odom_vel && in.w_B.allFinite() ? in.w_B : nanVec3());
   const Vec3 gyro = rate.allFinite() ? rate : Vec3::Zero();  // for the attitude: no rate known, none assumed
-  if (have_odom) q_WB_ = in.q_WB.normalized();
+  if (have_odom_vel) q_WB_ = in.q_WB.normalized();
   else q_WB_ = quatMultiply(q_WB_, quatFromRotationVector(gyro * dt_s)).normalized();
   const Mat3 R = rotationFromWxyz<double>(q_WB_);
   const double g = v_.gravity_m_s2, m = v_.mass_kg;
-  if (have_odom) v_W_ = in.v_W;
+  if (have_odom_vel) v_W_ = in.v_W;
   else if (v_W_.allFinite() && in.specific_force_B.allFinite()) v_W_ += (R * in.specific_force_B - Vec3(0, 0, g) - accel_bias_W_) * dt_s;
   else if (!in.specific_force_B.allFinite()) v_W_ = nanVec3();  // no accelerometer: the velocity is gone
-  if (have_odom) p_W_ = in.p_W;
-  else if (v_W_.allFinite()) p_W_ += v_W_ * dt_s;
-  else p_W_ = nanVec3();
+  if (have_odom) {
+    p_W_ = in.p_W;
+  } else if (v_W_.allFinite() && p_W_.allFinite()) {
+    p_W_ += v_W_ * dt_s;
+  } else {
+    // The position track is broken (every stream gone): a hold point on it is lost with it.
+    // Odometry that returns re-anchors the hold where the vehicle is then, so the law brakes
+    // there rather than flying blind back to a point from before the gap.
+    p_W_ = nanVec3();
+    hold_W_ = nanVec3();
+  }
   if (!v_W_.allFinite()) return command(t_s, Vec3(0, 0, 1), p_.descent_thrust_ratio * m * g, rate, out);
   Vec3 a = -p_.brake_gain_1_s * v_W_;
   a.z() = p_.brake_gain_1_s * (-p_.descent_speed_m_s - v_W_.z());

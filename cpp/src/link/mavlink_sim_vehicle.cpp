@@ -828,6 +828,8 @@ struct MavlinkSimVehicle::Impl {
     if (c.mode == SimVehicleMode::kFailsafeCut || c.mode == SimVehicleMode::kLanded || !commanded_since) {
       mode = c.mode;
       hold_p = c.hold_p;
+    } else if (c.mode == SimVehicleMode::kFailsafeLand && mode == SimVehicleMode::kCompanion) {
+      pending_phys_event = "commands back after the stall: control to the companion (was failsafe_land)";
     }
   }
 

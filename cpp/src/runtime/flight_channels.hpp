@@ -185,6 +185,7 @@ struct FlightLoopState {
   ImuSample last_imu;
   OdometrySample last_odom;
   bool odom_jumped = false;
+  OdometrySample jumped_odom;  // the newest sample refused as a jump: its velocity and attitude still hold
   bool imu_saturated = false;
   VehicleState last_valid_state;
   Vec3 last_f_ext_W = Vec3::Zero();  // the observer's force estimate at the last valid estimate

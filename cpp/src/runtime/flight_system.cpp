@@ -300,14 +300,19 @@ void FlightSystem::drainSensors() {
     // samples are compared with the same accepted one, so a lasting offset stays refused).
     // In the emergency the reference is the position the descent law dead-reckons from the
     // IMU, so odometry that returns after a gap is taken back and a lasting offset is not.
+    // With no dead-reckoned position (every stream was gone) a prediction from a sample older
+    // than the odometry timeout is no reference either: the returning sample is taken.
     const OdometrySample& last = s.last_odom;
     Vec3 predicted = nanVec3();
     if (s.emergency->active() && s.emergency->position().allFinite()) predicted = s.emergency->position();
-    else if (std::isfinite(last.t_s) && last.p_W.allFinite())
+    else if (std::isfinite(last.t_s) && last.p_W.allFinite() && m.t_s - last.t_s <= mp.odometry_timeout_s)
       predicted = last.p_W + (last.v_W.allFinite() ? last.v_W : Vec3::Zero()) * (m.t_s - last.t_s);
     if (predicted.allFinite()) {
       s.odom_jumped = (m.p_W - predicted).norm() > mp.odometry_jump_gate_m;
-      if (s.odom_jumped) return;
+      if (s.odom_jumped) {
+        s.jumped_odom = m;
+        return;
+      }
     }
     learnAccelBias(m);
     s.last_odom = m;
@@ -403,6 +408,13 @@ void FlightSystem::innerStep(double t) {
       es.v_W = o.v_W;
       es.q_WB = o.q_WB;
       es.w_B = o.w_B;
+    } else if (s.odom_jumped && t - s.jumped_odom.t_s <= mp.odometry_timeout_s && StateEstimator::finite(s.jumped_odom)) {
+      // A jump (a relocalisation) moved the position; the velocity and attitude, local
+      // measurements, are still good: the position is dead-reckoned on them, not on the IMU.
+      const OdometrySample& j = s.jumped_odom;
+      es.v_W = j.v_W;
+      es.q_WB = j.q_WB;
+      es.w_B = j.w_B;
     }
     s.emergency->step(t, es, 1.0 / p_.rates.inner_hz, &rc);
   } else if (s.emergency->active()) {

@@ -80,6 +80,8 @@ void Supervisor::event(const std::string& text, const char* source) {
 void Supervisor::setPhase(MissionPhase phase, const std::string& reason) {
   if (d_.phase == phase) return;
   event(std::string(toString(d_.phase)) + " -> " + toString(phase) + ": " + reason);
+  // The trim belongs to the take-off's hover: whatever ends it (an emergency too) ends the trim.
+  if (d_.phase == MissionPhase::kTakeoff) d_.level_trim = false;
   d_.phase = phase;
   phase_since_ = t_;
 }

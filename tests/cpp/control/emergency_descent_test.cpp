@@ -111,6 +111,23 @@ TEST(EmergencyDescent, BrakesOnTheImuAloneAndSinksSlowly) {
   EXPECT_LT(x.p.head<2>().norm(), 0.5);
 }
 
+TEST(EmergencyDescent, OdometryWithoutItsPositionStillGivesTheVelocity) {
+  VehicleParams v;
+  EmergencyDescent e(v, EmergencyDescentParams{});
+  e.reset(Vec4(1, 0, 0, 0), Vec3::Zero(), Vec3(0.3, 0.0, 0.0));
+  RateCommand rc;
+  for (int i = 0; i < 100; ++i) {
+    EmergencySensors s;
+    s.gyro_B = Vec3::Zero();
+    s.specific_force_B = Vec3(1.0, 0.0, v.gravity_m_s2);  // an accelerometer 1 m/s² off
+    s.v_W = Vec3(0.3, 0.0, 0.0);                          // a jumped sample: velocity and attitude
+    s.q_WB = Vec4(1, 0, 0, 0);
+    ASSERT_EQ(e.step(0.002 * i, s, 0.002, &rc), Status::kOk);
+  }
+  EXPECT_LT((e.velocity() - Vec3(0.3, 0.0, 0.0)).norm(), 1e-12);  // not the accelerometer's 0.5 m/s
+  EXPECT_NEAR(e.position().x(), 0.06, 1e-9);                       // 0.3 m/s over 0.2 s
+}
+
 TEST(EmergencyDescent, HoldsTheLastGoodPositionOnFreshOdometry) {
   VehicleParams v;
   EmergencyDescent e(v, EmergencyDescentParams{});
@@ -119,6 +136,21 @@ TEST(EmergencyDescent, HoldsTheLastGoodPositionOnFreshOdometry) {
   fly(e, x, v, true, 8.0);
   EXPECT_LT(x.p.head<2>().norm(), 0.1);  // back to where the emergency began
   EXPECT_LT(x.v.head<2>().norm(), 0.05);
+}
+
+TEST(EmergencyDescent, AfterEveryStreamWasGoneItHoldsWhereOdometryResumes) {
+  VehicleParams v;
+  EmergencyDescent e(v, EmergencyDescentParams{});
+  PointMass x;
+  x.v = Vec3::Zero();
+  e.reset(x.q, x.p, x.v);
+  RateCommand rc;
+  for (int i = 0; i < 50; ++i) ASSERT_EQ(e.step(0.002 * i, EmergencySensors{}, 0.002, &rc), Status::kOk);
+  EXPECT_FALSE(e.position().allFinite());  // nothing measured: the track is gone
+  x.p = Vec3(0.2, -0.1, 0.0);              // where the vehicle was carried meanwhile
+  fly(e, x, v, true, 4.0);
+  // Held where odometry came back, not flown 0.22 m back to where the emergency began.
+  EXPECT_LT((x.p - Vec3(0.2, -0.1, 0.0)).head<2>().norm(), 0.03);
 }
 
 TEST(EmergencyDescent, BadParamsNameTheField) {

@@ -122,6 +122,16 @@ TEST_F(LevelTrimTest, TheTakeoffHoversForTheTrimThenApproaches) {
   EXPECT_TRUE(d1.planning);
 }
 
+TEST_F(LevelTrimTest, AnEmergencyDuringTheTrimEndsTheTrim) {
+  ASSERT_TRUE(step(at(1.02, g.start_W)).level_trim);
+  SupervisorInputs in = at(1.5, g.start_W);
+  in.streams.imu_age_s = p.imu_timeout_s + 0.01;
+  const SupervisorDecision& d = step(in);
+  EXPECT_EQ(d.phase, MissionPhase::kEmergency);
+  EXPECT_FALSE(d.level_trim);
+  EXPECT_TRUE(d.changed);
+}
+
 TEST_F(SupervisorTest, PlansAreAdoptedOnlyWhilePlanning) {
   plan(0.5, g.start_W, Vec3(1, 0, 0.3), 2.0);
   const SupervisorDecision& d0 = step(at(0.5, Vec3(-0.6, 0, 0.22)));

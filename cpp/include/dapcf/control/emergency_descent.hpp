@@ -12,7 +12,8 @@
 // With what is left of the sensors (step(EmergencySensors)), the law brakes instead of only
 // levelling: the velocity comes from fresh odometry, else from the last good estimate
 // integrated with the accelerometer, v ← v + (R f_B − g e3) dt; the attitude from fresh
-// odometry, else from the gyro. With a velocity it commands
+// odometry, else from the gyro. Odometry without a position (refused as a jump) still gives
+// the velocity and attitude, and the position is dead-reckoned on that velocity. With a velocity it commands
 //   a_des,xy = −k_v v_xy − k_p (p_xy − p_hold,xy)   (p: fresh odometry's, else dead-reckoned)
 //   a_des,z  = k_v (−v_descent − v_z)
 // and tilts the thrust toward m (a_des + g e3) − f̂_ext,z e3 (the vertical part of the last
@@ -20,6 +21,9 @@
 // ≈ 2 N; its lateral part is turbulence that changes sign within 0.1 s, so the stiff position
 // hold answers it instead; tilt at most max_tilt_rad), collective its
 // projection on the body z axis: the vehicle stops where it is and sinks slowly to the floor.
+// p_hold is the position at the start, kept while the position is tracked (odometry or dead
+// reckoning); once the track is lost (no velocity) the hold is lost too, and odometry that
+// returns sets it where the vehicle then is.
 // Without any velocity (every stream lost) it levels and sinks on descent_thrust_ratio.
 #include "dapcf/core/status.hpp"
 #include "dapcf/model/allocation.hpp"
