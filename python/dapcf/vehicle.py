@@ -210,8 +210,10 @@ class MavlinkVehicle:
         """Runs until duration_s (vehicle boot time) or stop(); returns the vehicle's record.
 
         ``fault`` (the fault campaign's link faults), timed from the companion's take-over:
-        ``{"kind": "stall", "after_s": S, "ms": D}`` stops this whole process (SIGSTOP, as the
-        OS or a hung flight controller would) for D ms, a helper process resumes it (SIGCONT);
+        ``{"kind": "stall", "after_s": S, "ms": D}`` stops this whole process (SIGSTOP) for D ms,
+        a helper process resumes it (SIGCONT): the vehicle's link and script side stall, and the
+        physics thread flies the missed ticks on the flight controller's core as it was (its
+        command timeout and failsafe timed by the ticks, as a real core keeps its loop);
         ``{"kind": "loss", "after_s": S}``: the vehicle stops transmitting for good."""
         self.core.start(min(duration_s, 1e9))
         take_over = None

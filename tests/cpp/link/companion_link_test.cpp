@@ -205,6 +205,30 @@ TEST(CompanionLink, TelemetrySilenceIsLoggedAsLinkLossAndItsReturn) {
   EXPECT_GT(comp.link->stats().max_gap_s, 0.15);
 }
 
+// Blind, the companion sends nothing: the vehicle's own command timeout hands its motors to its
+// failsafe though the flight loop keeps producing commands, and the telemetry's return hands
+// them back.
+TEST(CompanionLink, NoRotorCommandGoesOutWhileTheTelemetryIsLost) {
+  const SigningKey key = keyOf(7);
+  SimVehicleEnd veh(key);
+  veh.vehicle->start(30.0);
+  CompanionEnd comp(veh.vehicle->localPort(), key);
+  ASSERT_TRUE(comp.bind());
+  const Vec4 hover = Vec4::Constant(VehicleParams{}.hoverThrustPerRotorN());
+  commandFor(*comp.external, 0.3, hover);
+  ASSERT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
+  EXPECT_EQ(comp.link->stats().commands_withheld, 0u);
+  veh.vehicle->setTransmitEnabled(false);  // one way: its receiver still hears us
+  commandFor(*comp.external, 0.3, hover);
+  EXPECT_TRUE(comp.link->stats().link_lost);
+  EXPECT_GT(comp.link->stats().commands_withheld, 50u);
+  EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kFailsafeLand);
+  veh.vehicle->setTransmitEnabled(true);
+  commandFor(*comp.external, 0.3, hover);
+  EXPECT_FALSE(comp.link->stats().link_lost);
+  EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
+}
+
 TEST(CompanionLink, ParamsNameTheField) {
   CompanionLinkParams p;
   p.command_rate_hz = 0.0;
