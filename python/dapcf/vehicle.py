@@ -210,8 +210,10 @@ class MavlinkVehicle:
         """Runs until duration_s (vehicle boot time) or stop(); returns the vehicle's record.
 
         ``fault`` (the fault campaign's link faults), timed from the companion's take-over:
-        ``{"kind": "stall", "after_s": S, "ms": D}`` stops this whole process (SIGSTOP, as the
-        OS or a hung flight controller would) for D ms, a helper process resumes it (SIGCONT);
+        ``{"kind": "stall", "after_s": S, "ms": D}`` stops this whole process (SIGSTOP) for D ms,
+        a helper process resumes it (SIGCONT): the vehicle's link and script side stall, and the
+        physics thread flies the missed ticks on the flight controller's core as it was (its
+        command timeout and failsafe timed by the ticks, as a real core keeps its loop);
         ``{"kind": "loss", "after_s": S}``: the vehicle stops transmitting for good."""
         self.core.start(min(duration_s, 1e9))
         take_over = None
@@ -244,7 +246,8 @@ class MavlinkVehicle:
         st = self.core.state
         return {"duration_s": r["duration_s"], "physics_steps": r["physics_steps"],
                 "realtime_factor": r["sim_time_s"] / r["duration_s"] if r["duration_s"] else None,
-                "max_lag_s": r["max_lag_s"], "overruns": r["overruns"], "max_step_s": r["max_step_s"],
+                "max_lag_s": r["max_lag_s"], "overruns": r["overruns"],
+                "fc_stalls": r["fc_stalls"], "fc_held_ticks": r["fc_held_ticks"], "max_step_s": r["max_step_s"],
                 "max_wake_late_s": r["max_wake_late_s"], "collided": r["collided"],
                 "min_clearance_m": r["min_clearance_m"],
                 "final_position_W": [float(x) for x in st.p_W], "mode": r["mode"],

@@ -6,12 +6,14 @@
 //   ω_des = K_R ∘ e,  ω_des,z = 0,      T = ratio · m g
 //   τ = J K_ω (ω_des − ω) + ω × J ω,    thrust_ff = M_t⁻¹ [T; τ]
 // The torque is folded into the rotor thrusts so a pass-through rate loop, which needs no
-// filtered signals, can fly it.
+// filtered signals, can fly it. Without a measured rate (no gyro, no odometry) τ = 0: a rate
+// law on an unmeasured rate would be a constant torque.
 //
 // With what is left of the sensors (step(EmergencySensors)), the law brakes instead of only
 // levelling: the velocity comes from fresh odometry, else from the last good estimate
 // integrated with the accelerometer, v ← v + (R f_B − g e3) dt; the attitude from fresh
-// odometry, else from the gyro. With a velocity it commands
+// odometry, else from the gyro. Odometry without a position (refused as a jump) still gives
+// the velocity and attitude, and the position is dead-reckoned on that velocity. With a velocity it commands
 //   a_des,xy = −k_v v_xy − k_p (p_xy − p_hold,xy)   (p: fresh odometry's, else dead-reckoned)
 //   a_des,z  = k_v (−v_descent − v_z)
 // and tilts the thrust toward m (a_des + g e3) − f̂_ext,z e3 (the vertical part of the last
@@ -19,6 +21,9 @@
 // ≈ 2 N; its lateral part is turbulence that changes sign within 0.1 s, so the stiff position
 // hold answers it instead; tilt at most max_tilt_rad), collective its
 // projection on the body z axis: the vehicle stops where it is and sinks slowly to the floor.
+// p_hold is the position at the start, kept while the position is tracked (odometry or dead
+// reckoning); once the track is lost (no velocity) the hold is lost too, and odometry that
+// returns sets it where the vehicle then is.
 // Without any velocity (every stream lost) it levels and sinks on descent_thrust_ratio.
 #include "dapcf/core/status.hpp"
 #include "dapcf/model/allocation.hpp"
@@ -80,7 +85,7 @@ class EmergencyDescent {
   bool active() const { return started_; }
   // One step with what is left of the sensors (brake, hold, slow descent; see above).
   Status step(double t_s, const EmergencySensors& in, double dt_s, RateCommand* out) noexcept;
-  // One step of dt_s with the latest gyro sample (zero rate if not finite).
+  // One step of dt_s with the latest gyro sample (not finite: attitude kept, no torque).
   Status step(double t_s, const Vec3& gyro_B, double dt_s, RateCommand* out) noexcept;
   const Vec4& attitude() const { return q_WB_; }
   const Vec3& velocity() const { return v_W_; }
@@ -89,7 +94,8 @@ class EmergencyDescent {
 
 
  private:
-  // Turns the body z axis toward z_des_W with the collective; the torque folded into thrust_ff.
+  // Turns the body z axis toward z_des_W with the collective; the torque folded into thrust_ff
+  // (none when gyro_B is not finite).
   Status command(double t_s, const Vec3& z_des_W, double collective_N, const Vec3& gyro_B, RateCommand* out) noexcept;
   VehicleParams v_;
   EmergencyDescentParams p_;
