@@ -87,9 +87,19 @@ if(DAPCF_BUILD_TESTS)
     endforeach()
   endforeach()
   # A downstream project finds the installed package and links it (tests/cmake/downstream).
+  # A cross build hands the downstream project its toolchain and runs the program under its emulator.
+  set(_downstream_cross)
+  if(CMAKE_CROSSCOMPILING)
+    string(REPLACE ";" "|" _emulator "${CMAKE_CROSSCOMPILING_EMULATOR}")
+    list(APPEND _downstream_cross -DDAPCF_TOOLCHAIN_FILE=${CMAKE_TOOLCHAIN_FILE} "-DDAPCF_EMULATOR=${_emulator}")
+    if(DEFINED DAPCF_AARCH64_SYSROOT)
+      list(APPEND _downstream_cross -DDAPCF_AARCH64_SYSROOT=${DAPCF_AARCH64_SYSROOT})
+    endif()
+  endif()
   add_test(NAME cmake_package_downstream
            COMMAND ${CMAKE_COMMAND} -DDAPCF_BUILD_DIR=${CMAKE_BINARY_DIR} -DDAPCF_SOURCE_DIR=${PROJECT_SOURCE_DIR}
-                   -DDAPCF_CXX_COMPILER=${CMAKE_CXX_COMPILER} -P ${PROJECT_SOURCE_DIR}/tests/cmake/downstream_test.cmake)
+                   -DDAPCF_CXX_COMPILER=${CMAKE_CXX_COMPILER} ${_downstream_cross}
+                   -P ${PROJECT_SOURCE_DIR}/tests/cmake/downstream_test.cmake)
   set_tests_properties(cmake_package_downstream PROPERTIES TIMEOUT 300)
 endif()
 
