@@ -348,6 +348,12 @@ TEST(World, SlopedPiecesClimbAndMitre) {
 // the last bits, and then the values are re-recorded from a commit whose flights are known good
 // (the failure message prints them).
 // ------------------------------------------------------------------------------------------
+#if defined(__x86_64__) && defined(__FMA__) && defined(__GNUC__) && !defined(__clang__) && __GNUC__ == 12
+constexpr bool kGoldenToolchain = true;
+#else
+constexpr bool kGoldenToolchain = false;
+#endif
+
 struct Fnv {
   std::uint64_t h = 1469598103934665603ULL;
   void add(std::uint64_t v) {
@@ -375,6 +381,15 @@ struct WorldChecksums {
   std::uint64_t distance, surfaces, cross_section, projection, rays, centerline;
 };
 
+// Three draws in a fixed order: the order in which the arguments of Vec3(u(rng), u(rng),
+// u(rng)) are evaluated is unspecified, and GCC evaluates them differently on x86-64 and aarch64.
+Vec3 draw3(std::uniform_real_distribution<double>& u, std::mt19937_64& rng) {
+  const double x = u(rng);
+  const double y = u(rng);
+  const double z = u(rng);
+  return Vec3(x, y, z);
+}
+
 WorldChecksums checksums(const World& w, std::uint64_t seed, int n) {
   Fnv sd, sf, cs, pj, ry, cl;
   std::mt19937_64 rng(seed);
@@ -399,7 +414,7 @@ WorldChecksums checksums(const World& w, std::uint64_t seed, int n) {
     if (i % 2 == 0) {
       for (int k = 0; k < 3; ++k) p(k) = lo(k) + (hi(k) - lo(k)) * 0.5 * (1.0 + u(rng));
     } else {
-      p = w.centerlinePoint(s) + 0.6 * Vec3(u(rng), u(rng), u(rng));
+      p = w.centerlinePoint(s) + 0.6 * draw3(u, rng);
     }
     sd.add(w.signedDistance(p));
     LocalSurfaces ls;
@@ -418,7 +433,7 @@ WorldChecksums checksums(const World& w, std::uint64_t seed, int n) {
     cs.add(c.up);
     const TunnelCoords tc = w.project(p);
     for (double d : {tc.s_m, tc.lateral_m, tc.height_m, tc.vertical_offset_m}) pj.add(d);
-    const RayHit h = w.raycast(p, Vec3(u(rng), u(rng), u(rng)), 20.0);
+    const RayHit h = w.raycast(p, draw3(u, rng), 20.0);
     ry.add(static_cast<std::uint64_t>(h.hit));
     ry.add(h.distance_m);
     ry.add(h.point_W);
@@ -488,17 +503,24 @@ TunnelSpec climbing() {  // straight, sloped, straight: the ceiling mitres
 }
 
 TEST(World, EveryQueryIsBitIdenticalToTheRecordedGolden) {
+  if (!kGoldenToolchain) {
+    // Measured on the aarch64 cross build (scripts/cross-aarch64, generic armv8-a): the same
+    // queries agree with the reference to 1e-13 m except at one point of the compound tunnel
+    // where rounding tips the projection onto the other of two nearly equidistant pieces.
+    GTEST_SKIP() << "the golden bits are those of GCC 12 on x86-64 with FMA (-march=native); "
+                    "this build rounds differently";
+  }
   TunnelSpec right_turn = curved();
   right_turn.name = "curved-right";
   right_turn.pieces[0].turn = TurnDirection::kRight;
   const std::vector<TunnelSpec> specs{straight(), sloped(), curved(), right_turn, compound(), climbing()};
   const std::vector<WorldChecksums> golden{
-      {0x7a4473a2b3c8867eULL, 0x75b2605e796e0fcbULL, 0x1b2b5d957708407fULL, 0x1c6e3e3e99d93385ULL, 0xbf60ce8a9c873655ULL, 0x7cd7acba1dad564ULL},  // straight
-      {0x3d94f9ebdad11ae0ULL, 0x781a0edf9e83e863ULL, 0x858155817b468dddULL, 0x3629d032013ac514ULL, 0xfc56687e0f03db6aULL, 0x71b9f4ffa726588cULL},  // sloped
-      {0xdd13ed724954d4d4ULL, 0x89b413d080712ec0ULL, 0x7e42afa02d666f3dULL, 0x1d6b448fb65f30f9ULL, 0xd413e4e1fb85e0eaULL, 0x47e560b7dfd64682ULL},  // curved
-      {0x6bad88ee4ee5983bULL, 0xe20b48fee7281264ULL, 0x135e756f9d9e0830ULL, 0x42c482d739fcbc37ULL, 0xdf5087e05090b505ULL, 0x87c05896737f5bb9ULL},  // curved-right
-      {0x704b425f3b09385dULL, 0xd79bc8777641b2c5ULL, 0x5a873ace329096eeULL, 0x2fb0e11486f14410ULL, 0xb3d9eaec52f4dc7ULL, 0xc9e839aa86651abdULL},  // compound
-      {0x833861b75e740231ULL, 0xa372b44767a1811fULL, 0x10d818b596f1247fULL, 0x2ff98bc30f3d958eULL, 0xebd1edc425e1d638ULL, 0x8c5d8b3020ece5aULL},  // climbing
+      {0x8893dd09c075ed6ULL, 0x58cf1c49b2c1a6e4ULL, 0xb1c1f141c0974355ULL, 0x19f2a1b8cadf6ac4ULL, 0x34eb17ea7f0d9edaULL, 0x7cd7acba1dad564ULL},  // straight
+      {0x8e17703131c12b91ULL, 0xf9618dbc703a8a0ULL, 0x6f1a0ed3f7b9b3efULL, 0xab2b70c45edc921dULL, 0xed9c62dc47eb9d2fULL, 0x71b9f4ffa726588cULL},  // sloped
+      {0xc041360e9dd065dcULL, 0x33c9915a828db1f8ULL, 0xfd1bd9217241a146ULL, 0x3d7495146a992aa3ULL, 0x813727dfc13dbd73ULL, 0x47e560b7dfd64682ULL},  // curved
+      {0xfee479e8b1b0a38cULL, 0xbf76d0963e49911dULL, 0xae9fc41b7eb6d405ULL, 0x1f25454f93d9f859ULL, 0x72eea9de571dca7dULL, 0x87c05896737f5bb9ULL},  // curved-right
+      {0x9853a510aa9e7412ULL, 0xddafb5c8dfed252ULL, 0x163711d97a5661d6ULL, 0x30620292f9c5d005ULL, 0x7ee4964e85b1dcbULL, 0xc9e839aa86651abdULL},  // compound
+      {0xdc846f20e383f082ULL, 0xcea298e870756aa6ULL, 0xd1c423f881526a6fULL, 0xebf50e3f804e0edeULL, 0x4a55169d5b36ef19ULL, 0x8c5d8b3020ece5aULL},  // climbing
   };
   std::ostringstream now;
   now << std::hex;
