@@ -362,7 +362,11 @@ Status Lidar::mid360Frame(double t_end, const StateHistory* history, const Vehic
       const Vec3 h(-d_S.y(), d_S.x(), 0.0);
       const Vec3 e_az = h.norm() > 1e-9 ? Vec3(h.normalized()) : Vec3(Vec3::UnitY());
       const Vec3 e_el = d_S.cross(e_az);
-      d_rep = (d_S + sigma_ang * normal_(rng_) * e_az + sigma_ang * normal_(rng_) * e_el).normalized();
+      // Two draws in a fixed order (elevation, then azimuth: the order GCC happened to use on
+      // x86-64); within one expression the order is unspecified, and aarch64 builds used the other.
+      const double n_el = normal_(rng_);
+      const double n_az = normal_(rng_);
+      d_rep = (d_S + sigma_ang * n_az * e_az + sigma_ang * n_el * e_el).normalized();
     }
     scan->points_B.col(n) = p_.mount_position_B + r * (R_BS_ * d_rep);
     scan->ranges_m(n) = r;
