@@ -420,6 +420,8 @@ MissionParams:
   takeoff_height_m: [0.01, 50, "CoM height at the start, within the 50 m section"]
   takeoff_speed_m_s: [0.01, 20, "mean climb speed, 1 cm/s to 20 m/s"]
   initial_free_half_width_m: [0, 5, "0-5 m declared clear around the take-off (validate())"]
+  goal_free_half_width_m: [0, 5, "0-5 m declared clear around the goal beyond the exit (validate())"]
+  exit_free_length_m: [0, 100, "0-100 m of the tube before its exit declared clear (validate())"]
   hover_time_s: [0, 3600, "hover at the goal, at most the 3600 s longest mission"]
   level_trim_s: [0, 30, "level-trim hover after the take-off, 0 = off; 30 s: a long ground-calibration-style hold"]
   land_speed_m_s: [0.01, 20, "peak descent speed, 1 cm/s to 20 m/s"]

@@ -987,13 +987,18 @@ def test_end_to_end_tunnel_flight_over_mavlink(key_file, tmp_path, firmware, lin
                         "flights")
 
 
-def _livox_frames_checked(log, record) -> list:
-    """What the companion's Livox SDK2 parser saw, from the flight log's last link record."""
+def _last_livox_counters(log):
+    """The companion's Livox SDK2 counters in the flight log's last link record (None: none)."""
     from dapcf.flightlog import read_log
 
     contents = read_log(log)
     stats = [json.loads(m.data) for m in contents.messages if contents.topic(m) == "/link/stats"]
-    lv = stats[-1].get("livox") if stats else None
+    return stats[-1].get("livox") if stats else None
+
+
+def _livox_frames_checked(log, record) -> list:
+    """What the companion's Livox SDK2 parser saw, from the flight log's last link record."""
+    lv = _last_livox_counters(log)
     if lv is None:
         return ["no Livox counters in the link records"]
     problems = []
@@ -1016,27 +1021,42 @@ LIVOX_FLIGHT_LIDAR = {"model": "mid360", "mount_rpy_deg": [0, 20, 0],
 
 
 @realtime_link_flight
-def test_end_to_end_tunnel_flight_with_the_lidar_as_livox_sdk2_packets(key_file, tmp_path):
-    """REAL TIME (~18 s): the straight tunnel over the signed link (Lua script) with the LiDAR an
-    emulated Livox Mid-360 (LIVOX_FLIGHT_LIDAR): the vehicle sends its simulated frames as SDK2
-    point packets, the companion parses them in C++ into frames with per-point times
+@pytest.mark.parametrize("no_return", ["zero", "max-range"])
+def test_end_to_end_tunnel_flight_with_the_lidar_as_livox_sdk2_packets(key_file, tmp_path, no_return):
+    """REAL TIME (~20 s each): the straight tunnel over the signed link (Lua script) with the
+    LiDAR an emulated Livox Mid-360 (LIVOX_FLIGHT_LIDAR): the vehicle sends its simulated frames
+    as SDK2 point packets, the companion parses them in C++ into frames with per-point times
     (`--lidar-input livox-sdk2`, the mount from the mission's params.sim.lidar) and maps the
-    tunnel from them. No-return beams go out as points at max range (`--livox-no-return
-    max-range`): sent as (0, 0, 0), as a real Mid-360 does, they carry no direction, the open air
-    beyond the exit is never carved free and the flight is refused (docs/link.md). The flight
-    must pass every check of the datagram flight, and no packet may be refused. As there, a
-    failed flight (a VM stall tripping a watchdog) is flown once more."""
+    tunnel from them. `zero`: beams without a return go out as (0, 0, 0), as a real Mid-360
+    sends them; they carry no direction and are dropped, so the open air at and beyond the exit
+    is known free only from the mission's declared goal area (goal_free_half_width_m,
+    exit_free_length_m; docs/planning.md). `max-range`: the emulator's `--livox-no-return
+    max-range`, points at max range in their direction, which a real sensor cannot send. The
+    flight must pass every check of the datagram flight, and no packet may be refused. As
+    there, a failed flight (a VM stall tripping a watchdog) is flown once more."""
     import yaml
 
     tmp_path.mkdir(parents=True, exist_ok=True)
     sim_file, mission = tmp_path / "sim.yaml", tmp_path / "mission.yaml"
     sim_file.write_text(yaml.safe_dump({"lidar": LIVOX_FLIGHT_LIDAR}))
     mission.write_text(yaml.safe_dump({"params": {"sim": {"lidar": LIVOX_FLIGHT_LIDAR}}}))
-    vehicle = ("--lidar-format", "livox-sdk2", "--livox-no-return", "max-range", "--sim-params", str(sim_file))
+    vehicle = ("--lidar-format", "livox-sdk2", "--sim-params", str(sim_file))
+    if no_return == "max-range":
+        vehicle += ("--livox-no-return", "max-range")
     fly = ("--lidar-input", "livox-sdk2", "--mission", str(mission))
+
+    def check_log(log, record):
+        problems = _livox_frames_checked(log, record)
+        lv = _last_livox_counters(log)
+        # (0, 0, 0) points arrived and were dropped: beams out of the tunnel's ends and the
+        # blind zone; at max range only the blind zone's slots are zero.
+        if no_return == "zero" and lv and not lv["no_return"] > 0.1 * 2000 * lv["frames"]:
+            problems.append(f"few (0, 0, 0) points: {lv}")
+        return problems
+
     _passes_once_in_two(lambda i: _tunnel_flight_over_link(key_file, tmp_path / f"attempt{i}", "lua", "rotor",
                                                            vehicle_args=vehicle, fly_args=fly,
-                                                           check_log=_livox_frames_checked), "flights")
+                                                           check_log=check_log), "flights")
 
 
 def _hover_over_link(key_file, firmware: str, link_mode: str) -> list:

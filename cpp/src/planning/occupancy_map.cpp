@@ -486,4 +486,16 @@ Occupancy OccupancyMap::occupancy(const Vec3& p) const noexcept {
   }
 }
 
+void OccupancyMap::setFreeWhere(const Vec3& lo, const Vec3& hi, const std::function<bool(const Vec3&)>& inside) {
+  Impl& m = *impl_;
+  const float free_log_odds = m.tree.getClampingThresMinLog();
+  m.forEachVoxelIn(lo, hi, params_.resolution_m, [&](const octomap::OcTreeKey& k) {
+    const std::int64_t idx = m.boundsIndex(k);
+    if (idx < 0 || !inside(voxelCenter(idx))) return;
+    m.log_odds[static_cast<std::size_t>(idx)] = m.tree.setNodeValue(k, free_log_odds, true)->getLogOdds();
+    m.setClass(idx, kClassFree);
+  });
+  finishUpdate(true);
+}
+
 }  // namespace dapcf

@@ -9,7 +9,8 @@
 namespace dapcf {
 
 Eigen::AlignedBox3d buildFlightMap(FlightLoopState& s, const FlightParams& p, const MissionGeometry& g,
-                                   const FlightSite& site) {
+                                   const FlightSite& site, GoalArea* goal_area) {
+  *goal_area = GoalArea();
   OccupancyMapParams map = p.map;
   if (p.map_bounds_from_world) {
     Vec3 lo = site.bounds_min_W.cwiseMin(g.ground_start_W).cwiseMin(g.goal_W);
@@ -28,6 +29,13 @@ Eigen::AlignedBox3d buildFlightMap(FlightLoopState& s, const FlightParams& p, co
     }
     for (const Vec3& q : {g.ground_start_W, g.start_W, g.goal_W})
       if (!s.fence->inside(q)) throw ConfigError("geofence", "the mission's start or goal lies outside the tunnel geofence");
+  }
+  if (p.mission.kind == MissionKind::kTunnel && site.corridor) {
+    *goal_area = tunnelGoalArea(*site.corridor, g, p.mission);
+    if (!goal_area->empty()) {
+      const GoalArea& a = *goal_area;
+      s.map->setFreeWhere(a.boundsMin(), a.boundsMax(), [&a](const Vec3& q) { return a.contains(q); });
+    }
   }
   const double hw = p.mission.initial_free_half_width_m;
   if (hw <= 0.0) return Eigen::AlignedBox3d();

@@ -235,9 +235,11 @@ struct ChannelContext {
 // The occupancy map, bounded by the site (and the mission's start and goal) and fenced by the
 // mission geofence, with the volume around the take-off point that the operator declares clear
 // set free (the LiDAR cannot see below its field of view around itself). Returns that volume
-// (empty when none is declared).
+// (empty when none is declared). A tunnel mission's goal area (MissionParams::
+// goal_free_half_width_m), which the operator declares clear as well, is set free and returned
+// in goal_area (empty when none is declared).
 Eigen::AlignedBox3d buildFlightMap(FlightLoopState& s, const FlightParams& p, const MissionGeometry& g,
-                                   const FlightSite& site);
+                                   const FlightSite& site, GoalArea* goal_area);
 
 SupervisorInputs supervisorInputs(double t, const FlightChannels& ch, const ChannelContext& ctx);
 TelemetryRecord telemetryRecord(double t, const FlightChannels& ch, const ChannelContext& ctx,

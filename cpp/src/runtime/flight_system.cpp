@@ -119,8 +119,12 @@ void FlightSystem::build() {
   buildControllers();
   s_->scheduler = std::make_unique<SpeedScheduler>(p_.speed);
   s_->planner = std::make_unique<DisturbanceAwarePlanner>(p_.planner);
-  const Eigen::AlignedBox3d clear = buildFlightMap(*s_, p_, geometry_, site_);
+  GoalArea goal_area;
+  const Eigen::AlignedBox3d clear = buildFlightMap(*s_, p_, geometry_, site_, &goal_area);
   if (world_ && !clear.isEmpty()) requireClear(*world_, clear, "mission.initial_free_half_width_m");
+  if (world_ && !goal_area.empty())
+    requireClearWhere(*world_, Eigen::AlignedBox3d(goal_area.boundsMin(), goal_area.boundsMax()),
+                      [&goal_area](const Vec3& q) { return goal_area.contains(q); }, "mission.goal_free_half_width_m");
 
   // The first trajectory: take-off (tunnel) or the user trajectory after a short settle.
   std::shared_ptr<const PolynomialTrajectory> first;

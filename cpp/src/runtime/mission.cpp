@@ -1,6 +1,8 @@
 #include "dapcf/runtime/mission.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "dapcf/core/error.hpp"
 
@@ -38,6 +40,8 @@ void MissionParams::validate() const {
   requirePositive("takeoff_speed_m_s", takeoff_speed_m_s);
   requireInRange("level_trim_s", level_trim_s, 0.0, 30.0);
   requireInRange("initial_free_half_width_m", initial_free_half_width_m, 0.0, 5.0);
+  requireInRange("goal_free_half_width_m", goal_free_half_width_m, 0.0, 5.0);
+  requireInRange("exit_free_length_m", exit_free_length_m, 0.0, 100.0);
   requireNonNegative("hover_time_s", hover_time_s);
   requirePositive("land_speed_m_s", land_speed_m_s);
   requirePositive("touchdown_speed_m_s", touchdown_speed_m_s);
@@ -93,6 +97,87 @@ MissionGeometry tunnelMissionGeometry(const Corridor& corridor, const MissionPar
   if (g.ground_start_W.z() > g.start_W.z())
     throw ConfigError("mission.takeoff_height_m", "above the tunnel's centre line at the entry");
   return g;
+}
+
+GoalArea tunnelGoalArea(const Corridor& corridor, const MissionGeometry& g, const MissionParams& p) {
+  GoalArea a;
+  const double hw = p.goal_free_half_width_m;
+  if (!(hw > 0.0)) return a;
+  const double L = corridor.length();
+  a.exit_W = corridor.exitPoint();
+  a.tangent_W = corridor.centerlineTangent(L).normalized();
+  a.axis_W = Vec3(a.tangent_W.x(), a.tangent_W.y(), 0.0).normalized();
+  a.lateral_W = Vec3(-a.axis_W.y(), a.axis_W.x(), 0.0);
+  a.length_m = (g.goal_W - a.exit_W).dot(a.axis_W) + hw;
+  a.half_width_m = hw;
+  a.corridor = &corridor;
+  a.tube_length_m = std::min(p.exit_free_length_m, L);
+  // From just above the ground (as the take-off's volume) to hw above the goal: the landing
+  // descends to the ground there.
+  a.z_min_m = g.ground_z_m + 0.02;
+  a.z_max_m = g.goal_W.z() + hw;
+  if (!(a.exit_W.allFinite() && a.axis_W.allFinite() && a.length_m > 0.0 && a.z_max_m > a.z_min_m))
+    throw ConfigError("mission.goal_free_half_width_m", "gives no goal area beyond the tunnel's exit");
+  return a;
+}
+
+bool GoalArea::contains(const Vec3& p) const noexcept {
+  if (empty()) return false;
+  const Vec3 d = p - exit_W;
+  if (d.dot(tangent_W) < 0.0) {  // behind the exit face: the tube's exit end, if declared
+    if (!(tube_length_m > 0.0) || !corridor) return false;
+    const TunnelCoords c = corridor->project(p);
+    const double L = corridor->length();
+    if (!(c.s_m >= L - tube_length_m && c.s_m <= L)) return false;
+    const Vec2 size = corridor->crossSectionSize(c.s_m);
+    return std::abs(c.lateral_m) <= 0.5 * size.x() - tube_margin_m && c.height_m >= tube_margin_m &&
+           c.height_m <= size.y() - tube_margin_m;
+  }
+  return d.dot(axis_W) <= length_m && std::abs(d.dot(lateral_W)) <= half_width_m && p.z() >= z_min_m &&
+         p.z() <= z_max_m;
+}
+
+namespace {
+// The axis-aligned box around the tube's last `length` metres (its cross-sections every 5 cm).
+void growByTubeEnd(const Corridor& corridor, double length, Vec3* lo, Vec3* hi) {
+  const double L = corridor.length();
+  const int n = std::max(1, static_cast<int>(std::ceil(length / 0.05)));
+  for (int k = 0; k <= n; ++k) {
+    const double s = std::max(0.0, L - length * k / n);
+    const CorridorFrame f = corridor.frameAt(s);
+    const Vec2 size = corridor.crossSectionSize(s);
+    for (double a : {-0.5, 0.5})
+      for (double b : {0.0, 1.0}) {
+        const Vec3 q = f.floor_W + a * size.x() * f.lateral + b * size.y() * f.up;
+        *lo = lo->cwiseMin(q);
+        *hi = hi->cwiseMax(q);
+      }
+  }
+}
+}  // namespace
+
+Vec3 GoalArea::boundsMin() const noexcept {
+  if (empty()) return Vec3::Constant(std::numeric_limits<double>::infinity());
+  const Vec3 far = exit_W + length_m * axis_W;
+  Vec3 lo = exit_W.cwiseMin(far) - half_width_m * lateral_W.cwiseAbs();
+  lo.z() = z_min_m;
+  if (tube_length_m > 0.0 && corridor) {
+    Vec3 hi = lo;
+    growByTubeEnd(*corridor, tube_length_m, &lo, &hi);
+  }
+  return lo;
+}
+
+Vec3 GoalArea::boundsMax() const noexcept {
+  if (empty()) return Vec3::Constant(-std::numeric_limits<double>::infinity());
+  const Vec3 far = exit_W + length_m * axis_W;
+  Vec3 hi = exit_W.cwiseMax(far) + half_width_m * lateral_W.cwiseAbs();
+  hi.z() = z_max_m;
+  if (tube_length_m > 0.0 && corridor) {
+    Vec3 lo = hi;
+    growByTubeEnd(*corridor, tube_length_m, &lo, &hi);
+  }
+  return hi;
 }
 
 }  // namespace dapcf

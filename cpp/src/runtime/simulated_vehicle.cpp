@@ -27,6 +27,19 @@ void requireClear(const World& world, const Eigen::AlignedBox3d& box, const std:
       }
 }
 
+void requireClearWhere(const World& world, const Eigen::AlignedBox3d& box, const std::function<bool(const Vec3&)>& inside,
+                       const std::string& field) {
+  const Vec3 lo = box.min(), hi = box.max();
+  const double step = 0.05;
+  for (double x = lo.x(); x <= hi.x() + 1e-9; x += step)
+    for (double y = lo.y(); y <= hi.y() + 1e-9; y += step)
+      for (double z = lo.z(); z <= hi.z() + 1e-9; z += step) {
+        const Vec3 q(x, y, z);
+        if (inside(q) && world.signedDistance(q) < 0.0)
+          throw ConfigError(field, "the declared clear volume reaches into the world's surfaces");
+      }
+}
+
 void SimulatedVehicleParams::validate() const {
   validateNested("simulator", [&] { simulator.validate(); });
   validateNested("aero", [&] { aero.validate(); });

@@ -75,6 +75,35 @@ TEST(OccupancyMap, ClearBoxWinsOverReturnsInside) {
     EXPECT_EQ(with_box.occupancy(q), without_box.occupancy(q)) << q.transpose();
 }
 
+// setFreeWhere frees only the voxels of its box that the predicate accepts, at once (in the
+// distance field too), and later returns there still turn a voxel occupied: after three scans,
+// as for a box setBox declared free (saturated log-odds, hysteresis 0.5 as in flight).
+TEST(OccupancyMap, SetFreeWhereFreesTheAcceptedVoxelsAndReturnsStillMarkThemOccupied) {
+  Tunnel t;
+  OccupancyMapParams p = paramsFor(t);
+  p.hysteresis_log_odds = 0.5;
+  p.free_space_commit_scans = 2;
+  OccupancyMap map(p);
+  const Vec3 lo(1.0, -0.3, 0.0), hi(2.0, 0.3, 0.6);
+  // A ball of radius 0.25 around (1.5, 0, 0.3) inside the box.
+  const Vec3 c(1.5, 0.0, 0.3);
+  map.setFreeWhere(lo, hi, [&](const Vec3& q) { return (q - c).norm() <= 0.25; });
+  EXPECT_EQ(map.occupancy(c), Occupancy::kFree);
+  EXPECT_EQ(map.occupancy(c + Vec3(0.2, 0.0, 0.0)), Occupancy::kFree);
+  EXPECT_EQ(map.occupancy(c + Vec3(0.2, 0.2, 0.0)), Occupancy::kUnknown);  // in the box, outside the ball
+  EXPECT_EQ(map.occupancy(Vec3(2.3, 0.0, 0.3)), Occupancy::kUnknown);     // outside the box
+  // The field sees the unknown shell around the ball: about 0.25 m from the centre.
+  EXPECT_NEAR(map.distance(c), 0.25, 0.06);
+  const Vec3 o(1.0, 0.0, 0.3), target(1.5251, 0.0251, 0.3251);
+  for (int i = 0; i < 2; ++i) {
+    ASSERT_EQ(map.insertScan(o, std::vector<Vec3>{target}), Status::kOk);
+    EXPECT_EQ(map.occupancy(target), Occupancy::kFree) << i;  // −2 + 0.85 k stays below the band
+  }
+  ASSERT_EQ(map.insertScan(o, std::vector<Vec3>{target}), Status::kOk);
+  EXPECT_EQ(map.occupancy(target), Occupancy::kOccupied);
+  EXPECT_LE(map.distance(target), 0.0);
+}
+
 // A region (a mission's geofence in flight) limits what scans map: outside it voxels stay
 // unknown even where beams pass or end; inside, the map is what it would be without a region.
 TEST(OccupancyMap, ScansMapOnlyTheRegion) {

@@ -91,6 +91,10 @@ class OccupancyMap final : public ObstacleMap {
   void setRegion(const std::function<bool(const Vec3&)>& inside);
   // Marks a box (e.g. the known structure at start-up) free or occupied and updates the field.
   void setBox(const Vec3& min_W, const Vec3& max_W, Occupancy state);
+  // Marks free the voxels of a box whose centres `inside` accepts (a declared clear volume that
+  // is not an axis-aligned box, e.g. a tunnel mission's goal area), as setBox does: saturated
+  // free log-odds, committed at once; later returns still turn a voxel occupied.
+  void setFreeWhere(const Vec3& min_W, const Vec3& max_W, const std::function<bool(const Vec3&)>& inside);
 
   double distance(const Vec3& p_W) const noexcept override;
   bool nearest(const Vec3& p_W, ObstacleQuery* q) const noexcept override;

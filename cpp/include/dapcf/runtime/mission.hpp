@@ -39,6 +39,17 @@ struct MissionParams {
   // Half-width of the volume around the take-off point that the operator declares clear: the
   // map starts with it free, since the LiDAR cannot see its own surroundings below ±30°.
   double initial_free_half_width_m = 0.4;
+  // Half-width of the volume around the goal that the operator declares clear: beyond the
+  // tunnel's exit face, along the exit axis to this far past the goal, this far to each side,
+  // from the ground to this far above the goal. The map starts with it free: open air beyond
+  // the exit returns nothing, and a real LiDAR (a Livox Mid-360) reports its beams without a
+  // return without their direction, so no scan can show it free. 0: none declared.
+  double goal_free_half_width_m = 0.4;
+  // Length of the tube's exit end, before its exit face, that the operator declares clear as
+  // part of the goal area (inside the corridor's cross-section less one map voxel all round). A
+  // LiDAR looking out of the tube sees open air through that end: its beams there return
+  // nothing, and only steep beams from close by show its upper part free. 0: none declared.
+  double exit_free_length_m = 0.5;
   double hover_time_s = 1.5;          // hover at the goal before landing
   // Level trim: after the take-off, hover this long at its end point while the force observer
   // averages its body-x/y offset (what the accelerometer's bias and misalignment make of a
@@ -96,6 +107,8 @@ struct MissionParams {
     v.field("takeoff_height_m", &MissionParams::takeoff_height_m, "CoM height above the ground at the start");
     v.field("takeoff_speed_m_s", &MissionParams::takeoff_speed_m_s, "mean climb speed of the take-off");
     v.field("initial_free_half_width_m", &MissionParams::initial_free_half_width_m, "Half-width of the volume around the take-off point that the operator declares clear: the map starts with it free, since the LiDAR cannot see its own surroundings below ±30°.");
+    v.field("goal_free_half_width_m", &MissionParams::goal_free_half_width_m, "Half-width of the volume around the goal that the operator declares clear: beyond the tunnel's exit face, along the exit axis to this far past the goal, this far to each side, from the ground to this far above the goal. The map starts with it free: open air beyond the exit returns nothing, and a real LiDAR (a Livox Mid-360) reports its beams without a return without their direction, so no scan can show it free. 0: none declared.");
+    v.field("exit_free_length_m", &MissionParams::exit_free_length_m, "Length of the tube's exit end, before its exit face, that the operator declares clear as part of the goal area (inside the corridor's cross-section less one map voxel all round). A LiDAR looking out of the tube sees open air through that end: its beams there return nothing, and only steep beams from close by show its upper part free. 0: none declared.");
     v.field("hover_time_s", &MissionParams::hover_time_s, "hover at the goal before landing");
     v.field("level_trim_s", &MissionParams::level_trim_s, "level trim: hover this long after the take-off while the force observer averages its body-x/y offset (the accelerometer's bias and misalignment at hover); 0 = off, else ≥ observer.calibration_duration_s");
     v.field("land_speed_m_s", &MissionParams::land_speed_m_s, "peak descent speed of the landing, m/s");
@@ -140,5 +153,28 @@ struct MissionGeometry {
 };
 
 MissionGeometry tunnelMissionGeometry(const Corridor& corridor, const MissionParams& p);
+
+// The goal area of a tunnel mission (MissionParams::goal_free_half_width_m): the points beyond
+// the exit face (along the centre line's exit tangent) within `length_m` of it along the
+// horizontal exit axis, `half_width_m` of it sideways, and between z_min_m and z_max_m; and
+// (exit_free_length_m) the tube's last tube_length_m inside its cross-section less
+// tube_margin_m. The corridor must outlive it.
+struct GoalArea {
+  const Corridor* corridor = nullptr;  // for the tube's exit end (exit_free_length_m)
+  double tube_length_m = 0.0;          // that end's length before the exit face
+  double tube_margin_m = 0.05;         // kept off the corridor's walls
+  Vec3 exit_W = nanVec3();     // middle of the exit cross-section
+  Vec3 tangent_W = nanVec3();  // centre line's tangent at the exit (the exit face's normal)
+  Vec3 axis_W = nanVec3();     // its horizontal direction
+  Vec3 lateral_W = nanVec3();  // horizontal, across the axis
+  double length_m = 0.0, half_width_m = 0.0, z_min_m = kNaN, z_max_m = kNaN;
+  bool empty() const noexcept { return !(half_width_m > 0.0); }
+  bool contains(const Vec3& p_W) const noexcept;
+  // Axis-aligned box around it (empty area: min > max).
+  Vec3 boundsMin() const noexcept;
+  Vec3 boundsMax() const noexcept;
+};
+// Empty when goal_free_half_width_m is 0.
+GoalArea tunnelGoalArea(const Corridor& corridor, const MissionGeometry& g, const MissionParams& p);
 
 }  // namespace dapcf

@@ -3,6 +3,7 @@
 // narrow-space aerodynamics of the world (AerodynamicEffect), optional extra effects,
 // LiDAR and collision checking against the world geometry. The one place where the runtime
 // wires the simulator (DESIGN §3): everything above it sees a VehicleInterface.
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -23,6 +24,9 @@ namespace dapcf {
 FlightSite siteOf(const World& world);
 // Throws ConfigError(field) when the box reaches into the world's surfaces (sampled 9³).
 void requireClear(const World& world, const Eigen::AlignedBox3d& box, const std::string& field);
+// The same for the part of the box that `inside` accepts, sampled every 5 cm.
+void requireClearWhere(const World& world, const Eigen::AlignedBox3d& box, const std::function<bool(const Vec3&)>& inside,
+                       const std::string& field);
 
 // Where the vehicle's odometry comes from: the sensor suite's truth plus white noise
 // (SensorParams::odometry), or the LiDAR-inertial odometry model fed with the LiDAR's frames.
