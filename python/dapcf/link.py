@@ -587,7 +587,8 @@ class VehicleLink:
         if self.params.lidar_input == "livox-sdk2":
             lv = s["livox"]
             rec["livox"] = {k: lv[k] for k in ("packets", "accepted", "bad_crc", "bad_length", "truncated", "bad_header",
-                                               "lost_packets", "out_of_order", "frames", "clock_resets")}
+                                               "lost_packets", "out_of_order", "frames", "clock_resets",
+                                               "points", "no_return")}
         self._last = (now, s)
         self.stats_records.append(rec)
         return [rec], self.core.take_events()

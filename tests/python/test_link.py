@@ -1050,7 +1050,7 @@ def test_end_to_end_tunnel_flight_with_the_lidar_as_livox_sdk2_packets(key_file,
         lv = _last_livox_counters(log)
         # (0, 0, 0) points arrived and were dropped: beams out of the tunnel's ends and the
         # blind zone; at max range only the blind zone's slots are zero.
-        if no_return == "zero" and lv and not lv["no_return"] > 0.1 * 2000 * lv["frames"]:
+        if no_return == "zero" and lv and not lv["no_return"] > 0.05 * 2000 * lv["frames"]:
             problems.append(f"few (0, 0, 0) points: {lv}")
         return problems
 

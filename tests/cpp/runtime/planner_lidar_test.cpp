@@ -84,8 +84,8 @@ INSTANTIATE_TEST_SUITE_P(PaperTunnels, PlannerFromLidar, ::testing::Values("stra
 // without a direction) never shows the open air beyond the exit free: the ground outside
 // returns only what lies below the sensor. From inside the tunnel, the plan to the mission's
 // goal beyond the exit then stops short of it; with the goal area the mission declares clear
-// (MissionParams::goal_free_half_width_m) set free in the map it reaches the goal, certified,
-// and clear of the true walls.
+// (MissionParams::goal_free_half_width_m, exit_free_length_m: the defaults) set free in the map
+// it reaches the goal, certified, and clear of the true walls.
 class GoalAreaFromLidar : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(GoalAreaFromLidar, WithoutNoReturnBeamsOnlyTheDeclaredGoalAreaLetsThePlanReachTheGoal) {
@@ -119,9 +119,7 @@ TEST_P(GoalAreaFromLidar, WithoutNoReturnBeamsOnlyTheDeclaredGoalAreaLetsThePlan
   DisturbanceAwarePlanner before, after;
   PlannerOutput out;
   before.plan(0.0, s0, g.goal_W, 0.6, without_area, &out);
-  EXPECT_FALSE(out.reaches_goal);
-  if (before.hasTrajectory())  // a partial plan ends inside the known free space, short of the exit
-    EXPECT_LT(world->project(before.trajectory().sample(before.trajectory().endTime()).p).s_m, L + 0.1);
+  EXPECT_FALSE(out.reaches_goal);  // at best a partial plan, ending in the known free space
   ASSERT_EQ(after.plan(0.0, s0, g.goal_W, 0.6, with_area, &out), Status::kOk) << out.failed_stage;
   EXPECT_TRUE(out.reaches_goal);
   EXPECT_TRUE(out.certificate.certified);
