@@ -1018,13 +1018,20 @@ def _livox_frames_checked(log, record) -> list:
 # closes the 0.6 m tunnel or grazes a wall in lockstep as well (docs/link.md, "LiDAR input").
 LIVOX_FLIGHT_LIDAR = {"model": "mid360", "mount_rpy_deg": [0, 20, 0],
                       "mid360": {"decimation": 10, "range_noise_near_m": 0.01, "range_noise_far_m": 0.01}}
+# With beams without a return dropped, the tube ahead is carved only by the returns: at every
+# 10th point the passage ahead stayed narrower than the planner needs for longer than the
+# no-passage timeout in 2 of 4 flights (refused mid-tunnel); at every 5th point (4000 per frame,
+# a fifth of the real sensor's) 4 of 4 flew (docs/link.md, "Flown").
+LIVOX_FLIGHT_LIDAR_NO_RETURN_DROPPED = {**LIVOX_FLIGHT_LIDAR,
+                                        "mid360": {**LIVOX_FLIGHT_LIDAR["mid360"], "decimation": 5}}
 
 
 @realtime_link_flight
 @pytest.mark.parametrize("no_return", ["zero", "max-range"])
 def test_end_to_end_tunnel_flight_with_the_lidar_as_livox_sdk2_packets(key_file, tmp_path, no_return):
     """REAL TIME (~20 s each): the straight tunnel over the signed link (Lua script) with the
-    LiDAR an emulated Livox Mid-360 (LIVOX_FLIGHT_LIDAR): the vehicle sends its simulated frames
+    LiDAR an emulated Livox Mid-360 (LIVOX_FLIGHT_LIDAR, LIVOX_FLIGHT_LIDAR_NO_RETURN_DROPPED for
+    `zero`): the vehicle sends its simulated frames
     as SDK2 point packets, the companion parses them in C++ into frames with per-point times
     (`--lidar-input livox-sdk2`, the mount from the mission's params.sim.lidar) and maps the
     tunnel from them. `zero`: beams without a return go out as (0, 0, 0), as a real Mid-360
@@ -1038,8 +1045,9 @@ def test_end_to_end_tunnel_flight_with_the_lidar_as_livox_sdk2_packets(key_file,
 
     tmp_path.mkdir(parents=True, exist_ok=True)
     sim_file, mission = tmp_path / "sim.yaml", tmp_path / "mission.yaml"
-    sim_file.write_text(yaml.safe_dump({"lidar": LIVOX_FLIGHT_LIDAR}))
-    mission.write_text(yaml.safe_dump({"params": {"sim": {"lidar": LIVOX_FLIGHT_LIDAR}}}))
+    lidar = LIVOX_FLIGHT_LIDAR_NO_RETURN_DROPPED if no_return == "zero" else LIVOX_FLIGHT_LIDAR
+    sim_file.write_text(yaml.safe_dump({"lidar": lidar}))
+    mission.write_text(yaml.safe_dump({"params": {"sim": {"lidar": lidar}}}))
     vehicle = ("--lidar-format", "livox-sdk2", "--sim-params", str(sim_file))
     if no_return == "max-range":
         vehicle += ("--livox-no-return", "max-range")
@@ -1050,7 +1058,8 @@ def test_end_to_end_tunnel_flight_with_the_lidar_as_livox_sdk2_packets(key_file,
         lv = _last_livox_counters(log)
         # (0, 0, 0) points arrived and were dropped: beams out of the tunnel's ends and the
         # blind zone; at max range only the blind zone's slots are zero.
-        if no_return == "zero" and lv and not lv["no_return"] > 0.05 * 2000 * lv["frames"]:
+        points_per_frame = 20000 // lidar["mid360"]["decimation"]
+        if no_return == "zero" and lv and not lv["no_return"] > 0.05 * points_per_frame * lv["frames"]:
             problems.append(f"few (0, 0, 0) points: {lv}")
         return problems
 
