@@ -35,14 +35,14 @@ def test_without_no_return_beams_only_the_declared_goal_area_lets_the_vehicle_le
     """A LiDAR that drops its beams without a return (a real Livox Mid-360 sends them as
     (0, 0, 0), without a direction) never shows the open air beyond the exit free: unknown is an
     obstacle, so the passage at the exit stays too narrow and the flight is refused there. The
-    goal area the mission declares clear (goal_free_half_width_m, the default 0.4 m) is free
-    from the start, and the same flight completes."""
+    goal area the mission declares clear (goal_free_half_width_m 0.4 m, exit_free_length_m
+    0.5 m; off by default) is free from the start, and the same flight completes."""
     no_return_dropped = {"sim": {"lidar": {"report_no_return": False}}}
-    refused = run_flight(cfg(tunnel="straight", seed=0, log=str(tmp_path / "a.mcap"),
-                             params={**no_return_dropped, "mission": {"goal_free_half_width_m": 0.0}})).summary
+    refused = run_flight(cfg(tunnel="straight", seed=0, log=str(tmp_path / "a.mcap"), params=no_return_dropped)).summary
     assert refused["refused"] and not refused["success"], refused["reason"]
     assert "no passage" in refused["reason"]
-    flown = run_flight(cfg(tunnel="straight", seed=0, log=str(tmp_path / "b.mcap"), params=no_return_dropped)).summary
+    declared = {**no_return_dropped, "mission": {"goal_free_half_width_m": 0.4, "exit_free_length_m": 0.5}}
+    flown = run_flight(cfg(tunnel="straight", seed=0, log=str(tmp_path / "b.mcap"), params=declared)).summary
     assert flown["success"] and flown["reached_goal"] and not flown["collided"], flown["reason"]
     assert flown["min_clearance_m"] > 0.0
 

@@ -1047,7 +1047,10 @@ def test_end_to_end_tunnel_flight_with_the_lidar_as_livox_sdk2_packets(key_file,
     sim_file, mission = tmp_path / "sim.yaml", tmp_path / "mission.yaml"
     lidar = LIVOX_FLIGHT_LIDAR_NO_RETURN_DROPPED if no_return == "zero" else LIVOX_FLIGHT_LIDAR
     sim_file.write_text(yaml.safe_dump({"lidar": lidar}))
-    mission.write_text(yaml.safe_dump({"params": {"sim": {"lidar": lidar}}}))
+    params = {"sim": {"lidar": lidar}}
+    if no_return == "zero":  # the operator declares the exit end and the goal area clear
+        params["mission"] = {"goal_free_half_width_m": 0.4, "exit_free_length_m": 0.5}
+    mission.write_text(yaml.safe_dump({"params": params}))
     vehicle = ("--lidar-format", "livox-sdk2", "--sim-params", str(sim_file))
     if no_return == "max-range":
         vehicle += ("--livox-no-return", "max-range")

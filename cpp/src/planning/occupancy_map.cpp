@@ -195,19 +195,26 @@ struct OccupancyMap::Impl {
     return tree.coordToKeyChecked(*end, *key);
   }
 
-  void anyHitScan(const octomap::point3d& o, const Vec3& origin, const Eigen::Ref<const Eigen::Matrix3Xd>& pts,
-                  double max_range, std::uint32_t free_stamp, std::uint32_t done_stamp) {
-    // Returns within max_range mark their voxel occupied (occupied wins over free, as in
-    // OctoMap's update); one ray per end voxel carves free space (OctoMap's "discretize").
+  // fn(end, key, hit) for every finite return whose ray end lies in OctoMap's key range.
+  template <typename Fn>
+  void forEachRayEnd(const Vec3& origin, const Eigen::Ref<const Eigen::Matrix3Xd>& pts, double max_range, Fn&& fn) const {
     for (Eigen::Index i = 0; i < pts.cols(); ++i) {
       if (!pts.col(i).allFinite()) continue;
       octomap::point3d end;
       octomap::OcTreeKey k;
       bool hit = false;
-      if (!rayEnd(origin, pts.col(i), max_range, &end, &k, &hit)) continue;
+      if (rayEnd(origin, pts.col(i), max_range, &end, &k, &hit)) fn(end, k, hit);
+    }
+  }
+
+  void anyHitScan(const octomap::point3d& o, const Vec3& origin, const Eigen::Ref<const Eigen::Matrix3Xd>& pts,
+                  double max_range, std::uint32_t free_stamp, std::uint32_t done_stamp) {
+    // Returns within max_range mark their voxel occupied (occupied wins over free, as in
+    // OctoMap's update); one ray per end voxel carves free space (OctoMap's "discretize").
+    forEachRayEnd(origin, pts, max_range, [&](const octomap::point3d& end, const octomap::OcTreeKey& k, bool hit) {
       const std::int64_t bidx = boundsIndex(k);
       if (bidx >= 0) {
-        if (ray_stamp[bidx] == epoch) continue;  // a ray to this voxel was cast already
+        if (ray_stamp[bidx] == epoch) return;  // a ray to this voxel was cast already
         ray_stamp[bidx] = epoch;
         const std::int64_t idx = index(k);
         if (hit && idx >= 0 && cell_stamp[idx] != done_stamp) {
@@ -216,7 +223,7 @@ struct OccupancyMap::Impl {
         }
       }
       ray_ends.push_back(end);
-    }
+    });
     for (const octomap::point3d& end : ray_ends) {
       if (!tree.computeRayKeys(o, end, ray)) continue;
       for (const octomap::OcTreeKey& k : ray) {
@@ -244,16 +251,11 @@ struct OccupancyMap::Impl {
       }
       ++(hit ? beam_hits[i] : beam_passes[i]);
     };
-    for (Eigen::Index i = 0; i < pts.cols(); ++i) {
-      if (!pts.col(i).allFinite()) continue;
-      octomap::point3d end;
-      octomap::OcTreeKey k;
-      bool hit = false;
-      if (!rayEnd(origin, pts.col(i), max_range, &end, &k, &hit)) continue;
+    forEachRayEnd(origin, pts, max_range, [&](const octomap::point3d& end, const octomap::OcTreeKey& k, bool hit) {
       if (hit) tally(k, true);
-      if (!tree.computeRayKeys(o, end, ray)) continue;
+      if (!tree.computeRayKeys(o, end, ray)) return;
       for (const octomap::OcTreeKey& kr : ray) tally(kr, false);
-    }
+    });
     const float l_hit = tree.getProbHitLog(), l_miss = tree.getProbMissLog();
     for (const octomap::OcTreeKey& k : voted_keys) {
       const std::size_t i = static_cast<std::size_t>(index(k));

@@ -17,9 +17,11 @@ Planner benchmark in the three paper tunnels (straight, sloped, curved) at 0.05 
   20 000-point frame, its datasheet noise, mounted as `fly --perception realistic` mounts it)
   every 0.1 m of the centre line into the
   flight's map, once with each scan rule (``beam_vote``, the realistic perception's, and
-  OctoMap's ``any_hit``); per rule the mean and largest update per frame and the map's free
-  width across the centre line (``mapped_width_mean_m``, ``mapped_width_min_m``; the true
-  width is 0.6 m).
+  OctoMap's ``any_hit``), and with the beam vote from an upright sensor
+  (``beam_vote_upright``); per run the mean and largest update per frame, the map's free width
+  across the centre line (``mapped_width_mean_m``, ``mapped_width_min_m``; the true width is
+  0.6 m) and the smallest distance-field value on the centre line (``centre_distance_min_m``;
+  the planner needs 0.205 m).
 
 Times are medians over --repeats runs, measured side by side in this process. Targets:
 back end <= 2 ms for ~10 pieces with the collision term, replan <= 20 ms, map update <= 10 ms
@@ -103,20 +105,29 @@ def mapped_width(core, world, omap, step: float = 0.05) -> tuple[float, float]:
     return float(np.mean(widths)), float(np.min(widths))
 
 
+def centre_distance(world, omap, step: float = 0.05) -> float:
+    """Smallest distance-field value on the centre line inside the tunnel (0.3 m in from each
+    end), m: what the planner's clearance test reads there (it needs 0.205 m)."""
+    s = np.arange(0.3, world.tunnel_length - 0.3 + 1e-9, step)
+    return float(min(omap.distance(np.asarray(world.centerline_point(float(x)))) for x in s))
+
+
 def mid360_frames(core, world, resolution: float) -> dict:
     """Full-rate Mid-360 frames (20 000 points) every 0.1 m of the centre line into the
     realistic perception's map, with each of the two scan rules side by side."""
-    out = {}
-    for rule, vote in (("beam_vote", True), ("any_hit", False)):
-        from ..fly import PERCEPTION  # the realistic perception's sensor and mount
+    from ..fly import PERCEPTION  # the realistic perception's sensor and mount
 
+    mount = PERCEPTION["realistic"]["sim"]["lidar"]["mount_rpy_deg"]
+    out = {}
+    for rule, vote, rpy in (("beam_vote", True, mount), ("any_hit", False, mount), ("beam_vote_upright", True, [0, 0, 0])):
         lp = core.LidarParams()
         lp.model = core.LidarModel.mid360
-        lp.mount_rpy_deg = np.asarray(PERCEPTION["realistic"]["sim"]["lidar"]["mount_rpy_deg"], dtype=float)
+        lp.mount_rpy_deg = np.asarray(rpy, dtype=float)
         omap, ms, _, _ = _build_map(core, world, resolution, lidar_params=lp, beam_vote=vote)
         mean_w, min_w = mapped_width(core, world, omap)
         out[rule] = {"update_ms": statistics.mean(ms), "update_max_ms": max(ms), "frames": len(ms),
-                     "mapped_width_mean_m": mean_w, "mapped_width_min_m": min_w}
+                     "mapped_width_mean_m": mean_w, "mapped_width_min_m": min_w,
+                     "centre_distance_min_m": centre_distance(world, omap)}
     return out
 
 
@@ -230,7 +241,8 @@ def main(argv: list[str] | None = None) -> int:
             m = res[name]["mid360"]
             print(f"    {name:8s} mapped width, mean / smallest: beam vote {m['beam_vote']['mapped_width_mean_m']:.3f} / "
                   f"{m['beam_vote']['mapped_width_min_m']:.3f} m, any hit {m['any_hit']['mapped_width_mean_m']:.3f} / "
-                  f"{m['any_hit']['mapped_width_min_m']:.3f} m (true 0.600 m)")
+                  f"{m['any_hit']['mapped_width_min_m']:.3f} m (true 0.600 m); centre-line distance, smallest: "
+                  f"{m['beam_vote']['centre_distance_min_m']:.3f} m, upright {m['beam_vote_upright']['centre_distance_min_m']:.3f} m")
     print(f"  targets: back end <= {TARGETS['back_end_ms']} ms, replan <= {TARGETS['replan_ms']} ms")
     return 0
 

@@ -84,7 +84,7 @@ INSTANTIATE_TEST_SUITE_P(PaperTunnels, PlannerFromLidar, ::testing::Values("stra
 // without a direction) never shows the open air beyond the exit free: the ground outside
 // returns only what lies below the sensor. From inside the tunnel, the plan to the mission's
 // goal beyond the exit then stops short of it; with the goal area the mission declares clear
-// (MissionParams::goal_free_half_width_m, exit_free_length_m: the defaults) set free in the map
+// (MissionParams::goal_free_half_width_m, exit_free_length_m: 0.4 m and 0.5 m) set free in the map
 // it reaches the goal, certified, and clear of the true walls.
 class GoalAreaFromLidar : public ::testing::TestWithParam<std::string> {};
 
@@ -96,6 +96,8 @@ TEST_P(GoalAreaFromLidar, WithoutNoReturnBeamsOnlyTheDeclaredGoalAreaLetsThePlan
   LidarScan scan;
   lidar.reset(7, &scan);
   MissionParams mission;
+  mission.goal_free_half_width_m = 0.4;
+  mission.exit_free_length_m = 0.5;
   const MissionGeometry g = tunnelMissionGeometry(*world->corridor(), mission);
   OccupancyMapParams mp;
   const Aabb box = world->bounds();

@@ -43,13 +43,14 @@ struct MissionParams {
   // tunnel's exit face, along the exit axis to this far past the goal, this far to each side,
   // from the ground to this far above the goal. The map starts with it free: open air beyond
   // the exit returns nothing, and a real LiDAR (a Livox Mid-360) reports its beams without a
-  // return without their direction, so no scan can show it free. 0: none declared.
-  double goal_free_half_width_m = 0.4;
+  // return without their direction, so no scan can show it free. 0 (the default): none declared;
+  // a declaration is the operator's word that the space is clear (docs/vehicle-setup.md 12.5).
+  double goal_free_half_width_m = 0.0;
   // Length of the tube's exit end, before its exit face, that the operator declares clear as
   // part of the goal area (inside the corridor's cross-section less one map voxel all round). A
   // LiDAR looking out of the tube sees open air through that end: its beams there return
-  // nothing, and only steep beams from close by show its upper part free. 0: none declared.
-  double exit_free_length_m = 0.5;
+  // nothing, and only steep beams from close by show its upper part free. 0 (the default): none.
+  double exit_free_length_m = 0.0;
   double hover_time_s = 1.5;          // hover at the goal before landing
   // Level trim: after the take-off, hover this long at its end point while the force observer
   // averages its body-x/y offset (what the accelerometer's bias and misalignment make of a
@@ -107,8 +108,8 @@ struct MissionParams {
     v.field("takeoff_height_m", &MissionParams::takeoff_height_m, "CoM height above the ground at the start");
     v.field("takeoff_speed_m_s", &MissionParams::takeoff_speed_m_s, "mean climb speed of the take-off");
     v.field("initial_free_half_width_m", &MissionParams::initial_free_half_width_m, "Half-width of the volume around the take-off point that the operator declares clear: the map starts with it free, since the LiDAR cannot see its own surroundings below ±30°.");
-    v.field("goal_free_half_width_m", &MissionParams::goal_free_half_width_m, "Half-width of the volume around the goal that the operator declares clear: beyond the tunnel's exit face, along the exit axis to this far past the goal, this far to each side, from the ground to this far above the goal. The map starts with it free: open air beyond the exit returns nothing, and a real LiDAR (a Livox Mid-360) reports its beams without a return without their direction, so no scan can show it free. 0: none declared.");
-    v.field("exit_free_length_m", &MissionParams::exit_free_length_m, "Length of the tube's exit end, before its exit face, that the operator declares clear as part of the goal area (inside the corridor's cross-section less one map voxel all round). A LiDAR looking out of the tube sees open air through that end: its beams there return nothing, and only steep beams from close by show its upper part free. 0: none declared.");
+    v.field("goal_free_half_width_m", &MissionParams::goal_free_half_width_m, "Half-width of the volume around the goal that the operator declares clear: beyond the tunnel's exit face, along the exit axis to this far past the goal, this far to each side, from the ground to this far above the goal. The map starts with it free: open air beyond the exit returns nothing, and a real LiDAR (a Livox Mid-360) reports its beams without a return without their direction, so no scan can show it free. 0 (the default): none declared; a declaration is the operator's word that the space is clear (docs/vehicle-setup.md 12.5).");
+    v.field("exit_free_length_m", &MissionParams::exit_free_length_m, "Length of the tube's exit end, before its exit face, that the operator declares clear as part of the goal area (inside the corridor's cross-section less one map voxel all round). A LiDAR looking out of the tube sees open air through that end: its beams there return nothing, and only steep beams from close by show its upper part free. 0 (the default): none.");
     v.field("hover_time_s", &MissionParams::hover_time_s, "hover at the goal before landing");
     v.field("level_trim_s", &MissionParams::level_trim_s, "level trim: hover this long after the take-off while the force observer averages its body-x/y offset (the accelerometer's bias and misalignment at hover); 0 = off, else ≥ observer.calibration_duration_s");
     v.field("land_speed_m_s", &MissionParams::land_speed_m_s, "peak descent speed of the landing, m/s");
