@@ -40,7 +40,10 @@ TEST(Mission, TunnelGeometryPutsStartBeforeEntryAndGoalBeyondExit) {
 TEST(Mission, GoalAreaLiesBeyondTheExitAroundTheGoal) {
   TunnelSpec spec;  // straight 3.6 × 0.6 × 0.6 m along +x from the origin
   World w(spec);
-  MissionParams p;  // goal 0.6 m beyond the exit, half-width 0.4 m, the tube's last 0.5 m
+  MissionParams p;  // goal 0.6 m beyond the exit; declared: half-width 0.4 m, the tube's last 0.5 m
+  EXPECT_TRUE(tunnelGoalArea(*w.corridor(), tunnelMissionGeometry(*w.corridor(), p), p).empty());  // none by default
+  p.goal_free_half_width_m = 0.4;
+  p.exit_free_length_m = 0.5;
   const MissionGeometry g = tunnelMissionGeometry(*w.corridor(), p);
   const GoalArea a = tunnelGoalArea(*w.corridor(), g, p);
   ASSERT_FALSE(a.empty());
@@ -61,7 +64,7 @@ TEST(Mission, GoalAreaLiesBeyondTheExitAroundTheGoal) {
   EXPECT_NEAR((outside.boundsMin() - Vec3(3.6, -0.4, 0.02)).norm(), 0.0, 1e-9);
   EXPECT_NEAR((outside.boundsMax() - Vec3(4.6, 0.4, 0.7)).norm(), 0.0, 1e-9);
   EXPECT_FALSE(tunnelGoalArea(*w.corridor(), g, none).contains(Vec3(3.4, 0.0, 0.3)));  // no tube part
-  // The tube's exit end (default 0.5 m): inside the cross-section less a voxel, its last 0.5 m only.
+  // The tube's exit end (0.5 m declared): inside the cross-section less a voxel, its last 0.5 m only.
   const GoalArea& ae = a;
   EXPECT_TRUE(ae.contains(Vec3(3.4, 0.0, 0.3)));
   EXPECT_TRUE(ae.contains(Vec3(3.11, 0.24, 0.54)));
@@ -86,6 +89,7 @@ TEST(Mission, GoalAreaLiesBeyondTheExitAroundTheGoal) {
   curved.pieces = {arc};
   World wc(curved);
   MissionParams q;
+  q.goal_free_half_width_m = 0.4;
   q.exit_free_length_m = 0.0;
   const MissionGeometry gc = tunnelMissionGeometry(*wc.corridor(), q);
   const GoalArea ac = tunnelGoalArea(*wc.corridor(), gc, q);
