@@ -57,6 +57,7 @@ PHASES = {int(v): k for k, v in MissionPhase.__members__.items()}
 # its 0.01 m/s² bias residual) instead of its own flight-controller IMU integration alone
 # (docs/perception.md has the measurements). LIO odometry comes once per
 # 10 Hz frame, 25-75 ms after it: its watchdog allows one missed frame (0.1 + 0.1 + 0.075 s, to 0.3).
+DEFAULT_PERCEPTION = "ideal"
 PERCEPTION = {"ideal": {"estimator": "observer_prediction"},
               "realistic": {"estimator": "eskf",
                             "sim": {"lidar": {"model": "mid360", "mount_rpy_deg": [0.0, 15.0, 0.0]}, "odometry_source": "lio"},
@@ -118,7 +119,7 @@ class FlightConfig:
     solver: str = "rti"
     speed_policy: str = "adaptive"
     v_fixed_m_s: Optional[float] = None  # None: FlightParams.fixed_speed_m_s
-    perception: str = "ideal"
+    perception: str = DEFAULT_PERCEPTION
     seed: int = 0
     realisation: str = realisations.DEFAULT_REALISATION  # plant profile (configs/realisations.yaml)
     realtime: bool = False

@@ -29,10 +29,9 @@ from ..limits import shown
 from .._core import ConfigError
 from ..realisations import DEFAULT_REALISATION, profile_fields, profile_names
 from .runner import Runner, default_workers
-from .tasks import DEFAULT_PERCEPTION
+from ..fly import DEFAULT_PERCEPTION, PERCEPTION
 
-# fly.PERCEPTION's settings (fly is not imported here: it loads the core, and parsing must not)
-PERCEPTIONS = ("ideal", "realistic")
+PERCEPTIONS = tuple(PERCEPTION)
 
 DEFAULT_TRIALS = 3
 DEFAULT_OUT = "runs/experiments"   # a single experiment

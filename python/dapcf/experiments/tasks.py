@@ -25,9 +25,8 @@ from typing import Any, Mapping, Optional
 import numpy as np
 
 from ..config import merge_nested as _merge
+from ..fly import DEFAULT_PERCEPTION
 from ..realisations import DEFAULT_REALISATION
-
-DEFAULT_PERCEPTION = "ideal"  # fly.FlightConfig's default (not imported here: fly loads the core)
 
 SCENES = {"hover": "wall-room", "circle": "circle-room", "lemniscate": "lemniscate-room"}
 SETTLE_HOVER_S = 2.0     # hover: errors measured after this much of the hold (observer start-up),
