@@ -2,6 +2,10 @@
 // kTimeout and does not poison the next solve), max_iter, and the shifted warm start.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <chrono>
+#include <utility>
+
 #include "dapcf/control/ipopt_backend.hpp"
 #include "dapcf/core/quaternion.hpp"
 
@@ -101,21 +105,42 @@ TEST(IpoptBackend, TimedOutSolveDoesNotPoisonTheNext) {
 }
 
 TEST(IpoptBackend, DeadlineIsPerSolveNotCumulative) {
-  // 60 warm solves of ≈5 ms each under a 0.2 s deadline: their total exceeds the deadline,
-  // so a budget that kept counting across solves (Ipopt 3.11's max_cpu_time does under
-  // ReOptimizeTNLP) would start timing out. Each single solve stays far inside it.
+  // Warm solves under a deadline of 5x the longest one measured here, repeated until their total
+  // is twice the deadline: a budget that kept counting across solves (Ipopt 3.11's max_cpu_time
+  // does under ReOptimizeTNLP) would start timing out, while each single solve stays far inside
+  // it. The deadline follows this machine's speed, so the test holds under emulation too.
   VehicleParams v;
-  MpcParams p;
-  p.ipopt_max_wall_time_s = 0.2;
+  const MpcParams p = generous();
   IpoptBackend ipopt(p, v);
   const MpcReference ref = hoverReference(p, v, Vec3(0.2, 0, 1.1));
   MpcSolution s;
   s.resize(p.horizon_steps);
   StateVector x = start(v);
-  for (int i = 0; i < 60; ++i) {
-    ASSERT_EQ(ipopt.solve(0.01 * i, x, ref, ExternalWrench{}, &s), Status::kOk) << "solve " << i;
+  double t = 0.0;
+  auto warmSolve = [&] {
+    const auto t0 = std::chrono::steady_clock::now();
+    const Status st = ipopt.solve(t, x, ref, ExternalWrench{}, &s);
+    const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     x = ipopt.problem().model().rk4Step(x, s.u[0], ExternalWrench{}, 0.01);
+    t += 0.01;
+    return std::make_pair(st, took);
+  };
+  double longest = 0.0;
+  for (int i = 0; i < 6; ++i) {  // the first is cold; the warm ones set the scale
+    const auto [st, took] = warmSolve();
+    ASSERT_EQ(st, Status::kOk) << "calibration solve " << i;
+    if (i > 0) longest = std::max(longest, took);
   }
+  const double deadline = 5.0 * longest;
+  ipopt.setWallTimeLimit(deadline);
+  double total = 0.0;
+  int n = 0;
+  for (; total < 2.0 * deadline || n < 20; ++n) {
+    const auto [st, took] = warmSolve();
+    ASSERT_EQ(st, Status::kOk) << "solve " << n << " after " << total << " s under a " << deadline << " s deadline";
+    total += took;
+  }
+  EXPECT_GT(total, deadline);
 }
 
 TEST(IpoptBackend, MaxIterZeroIsAFailureNotACommand) {

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <functional>
 
 #include "link/link_test_util.hpp"
 
@@ -33,6 +34,20 @@ void commandFor(ExternalVehicle& ev, double seconds, const Vec4& thrust) {
   }
 }
 
+// The same until done() holds (a count, not a window: a slow machine sends more), or timeout_s.
+bool commandUntil(ExternalVehicle& ev, double timeout_s, const Vec4& thrust, const std::function<bool()>& done) {
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int k = 1; !done(); ++k) {
+    if (std::chrono::steady_clock::now() - t0 > std::chrono::duration<double>(timeout_s)) return false;
+    RotorCommand c;
+    c.t_s = 0.002 * k;
+    c.thrust_N = thrust;
+    ev.sendRotorCommand(c);
+    sleepS(0.002);
+  }
+  return true;
+}
+
 TEST(CompanionLink, SignedRoundTripDeliversTelemetryInOurFramesAndCommandsExactly) {
   const SigningKey key = keyOf(1);
   SimVehicleEnd veh(key);
@@ -42,7 +57,10 @@ TEST(CompanionLink, SignedRoundTripDeliversTelemetryInOurFramesAndCommandsExactl
   ASSERT_TRUE(comp.link->waitHeartbeat(3.0));
 
   const Vec4 thrust(2.5, 2.7, 2.5, 2.6);
-  commandFor(*comp.external, 0.6, thrust);
+  ASSERT_TRUE(commandUntil(*comp.external, 20.0, thrust, [&] {
+    const CompanionLinkStats s = comp.link->stats();
+    return s.commands_sent > 200u && s.imu_rx > 200u && s.rotor_speed_rx > 200u && s.odometry_rx > 40u;
+  }));
   EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
   // Fractions of T_max travel as float32.
   EXPECT_LT((veh.vehicle->commandThrust() - thrust).cwiseAbs().maxCoeff(), 1e-5);
@@ -65,18 +83,23 @@ TEST(CompanionLink, SignedRoundTripDeliversTelemetryInOurFramesAndCommandsExactl
   EXPECT_LT(fb.sensors.imu.specific_force_B.z(), 12.5);
   EXPECT_FALSE(fb.has_truth);
 
+  // Acknowledgements still in flight when the commands stop arrive shortly after.
+  EXPECT_TRUE(eventually(2.0, [&] {
+    const CompanionLinkStats s = comp.link->stats();
+    return s.acks > s.commands_sent * 9 / 10;
+  }));
   const CompanionLinkStats s = comp.link->stats();
-  EXPECT_GT(s.imu_rx, 200u);
-  EXPECT_GT(s.rotor_speed_rx, 200u);
-  EXPECT_GT(s.odometry_rx, 40u);
-  EXPECT_GT(s.acks, s.commands_sent * 9 / 10);
-  EXPECT_GT(s.commands_sent, 200u);
   EXPECT_TRUE(s.timesync_valid);
   EXPECT_EQ(s.mavlink.rejected_signature + s.mavlink.rejected_unsigned + s.mavlink.malformed, 0u);
   EXPECT_TRUE(eventually(1.0, [&] { return comp.link->stats().scans_rx >= 2; }));
   const std::vector<double> rtt = comp.link->takeRoundTrips();
   ASSERT_FALSE(rtt.empty());
-  for (double r : rtt) EXPECT_LT(r, 0.05);
+  // Round trips in seconds on loopback, not clock offsets; how short they are is a benchmark's
+  // business (bench link), not a test's.
+  for (double r : rtt) {
+    EXPECT_GT(r, 0.0);
+    EXPECT_LT(r, 1.0);
+  }
 
   EXPECT_TRUE(comp.external->lastScan().count > 0 || fb.has_scan || comp.link->stats().scans_rx > 0);
 }

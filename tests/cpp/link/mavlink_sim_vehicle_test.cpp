@@ -36,6 +36,18 @@ void commandFor(CompanionLink& link, double seconds, const Vec4& thrust) {
   }
 }
 
+// Commands at 500 Hz until done() holds or timeout_s passes: a count, not a window, so a slow
+// machine (a loaded CI host, an emulator) sends more of them instead of failing.
+bool commandUntil(CompanionLink& link, double timeout_s, const Vec4& thrust, const std::function<bool()>& done) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  while (!done()) {
+    if (std::chrono::steady_clock::now() > end) return false;
+    link.sendCommandNow(thrust);
+    sleepS(0.002);
+  }
+  return true;
+}
+
 // The last event containing `what` (its vehicle boot time and text).
 LinkEvent lastEvent(const MavlinkSimVehicle& v, const std::string& what) {
   LinkEvent out{kNaN, ""};
@@ -322,9 +334,9 @@ TEST(MavlinkSimVehicle, RestartedVehicleRefusesCommandsReplayedFromTheLastBoot) 
     CompanionEnd comp(relay.port(), key);
     ASSERT_TRUE(comp.bind());
     EXPECT_EQ(comp.link->stats().vehicle_session, first_session);
-    commandFor(*comp.link, 0.2, Vec4::Constant(VehicleParams{}.hoverThrustPerRotorN()));
+    ASSERT_TRUE(commandUntil(*comp.link, 10.0, Vec4::Constant(VehicleParams{}.hoverThrustPerRotorN()),
+                             [&] { return veh.vehicle->record().commands_accepted > 50u; }));
     EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
-    EXPECT_GT(veh.vehicle->record().commands_accepted, 50u);
     recorded = relay.recorded();
   }
   SimVehicleEnd veh(key, p);  // the reboot
@@ -361,7 +373,9 @@ TEST(MavlinkSimVehicle, RestartedCompanionRegainsControlAndTheOldStreamIsRefused
     CompanionEnd first(relay.port(), key);
     ASSERT_TRUE(first.bind());
     old_session = first.link->stats().companion_session;
-    commandFor(*first.link, 0.2, Vec4::Constant(hover));
+    // More than the 50 replays the end of the test needs to see refused.
+    ASSERT_TRUE(commandUntil(*first.link, 10.0, Vec4::Constant(hover),
+                             [&] { return veh.vehicle->record().commands_accepted > 60u; }));
     EXPECT_EQ(veh.vehicle->record().companion_session, old_session);
     old = relay.recorded();
   }
@@ -369,11 +383,11 @@ TEST(MavlinkSimVehicle, RestartedCompanionRegainsControlAndTheOldStreamIsRefused
   CompanionEnd second(veh.vehicle->localPort(), key);
   ASSERT_TRUE(second.bind());
   ASSERT_NE(second.link->stats().companion_session, old_session);
-  commandFor(*second.link, 0.2, Vec4(hover, hover + 0.2, hover, hover + 0.2));
+  ASSERT_TRUE(commandUntil(*second.link, 10.0, Vec4(hover, hover + 0.2, hover, hover + 0.2), [&] {
+    return veh.vehicle->record().commands_accepted > before + 50 && second.link->stats().acks > 50u;
+  }));
   const MavlinkSimVehicleRecord r = veh.vehicle->record();
-  EXPECT_GT(r.commands_accepted, before + 50);
   EXPECT_EQ(r.companion_session, second.link->stats().companion_session);
-  EXPECT_GT(second.link->stats().acks, 50u);
   EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
   EXPECT_TRUE(std::isfinite(lastEvent(*veh.vehicle, "took over from").t_mono_s));
   // The first companion's stream replayed: its signing timestamps are older than the second's.
