@@ -152,9 +152,17 @@ def test_bench_loop_reports_each_flight_and_rejects_bad_input(capsys):
 
     assert bench_loop.main(["--tunnels", "straight", "--seeds", "2", "--cpu", "-1", "--no-log", "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
-    (f,) = res["flights"]
-    assert f["tunnel"] == "straight" and f["seed"] == 2 and f["success"]
-    assert f["realtime_factor"] > 0.0 and res["min_realtime_factor"] == f["realtime_factor"]
+    # By default both perception settings fly, side by side, each with its own factors.
+    f, g = res["flights"]
+    assert (f["perception"], g["perception"]) == ("ideal", "realistic")
+    assert f["tunnel"] == g["tunnel"] == "straight" and f["seed"] == g["seed"] == 2 and f["success"]
+    assert f["realtime_factor"] > 0.0 and res["perception"]["ideal"]["min_realtime_factor"] == f["realtime_factor"]
+    assert res["perception"]["realistic"]["median_realtime_factor"] == g["realtime_factor"]
+    assert res["min_realtime_factor"] == min(f["realtime_factor"], g["realtime_factor"])
+    # The realistic setting's full-rate Mid-360 and its map cost more wall time per flight.
+    q = res["realistic_over_ideal_wall_time"]
+    assert q["median"] == pytest.approx(f["realtime_factor"] / g["realtime_factor"])
+    assert g["loop_cpu_ms"]["lidar"] > f["loop_cpu_ms"]["lidar"]
     # Reported, not bounded: deadline misses depend on the machine's load (a benchmark's number,
     # not a unit test's).
     assert res["deadline_misses"] == f["deadline_misses"] and isinstance(f["deadline_misses"], int)
@@ -164,6 +172,8 @@ def test_bench_loop_reports_each_flight_and_rejects_bad_input(capsys):
     assert bench_loop.main(["--tunnels", "spiral"]) == 2
     assert "--tunnels" in capsys.readouterr().err
     assert bench_loop.main(["--seeds", "x"]) == 2
+    assert bench_loop.main(["--perception", "perfect"]) == 2
+    assert "--perception" in capsys.readouterr().err
 
 
 def test_print_config_flies_the_same_flight(tmp_path):

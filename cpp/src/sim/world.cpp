@@ -14,6 +14,8 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kDeg = kPi / 180.0;
+// Longest stretch of tube wall one mesh quad covers (see the mesh's ray-cast grid).
+constexpr double kMeshSegmentM = 0.2;
 
 // Rethrow a nested struct's ConfigError with the path of the struct in front of its field.
 template <typename F>
@@ -210,18 +212,22 @@ struct TriangleMesh {
     Vec3 a, e1, e2, n;
   };
   std::vector<Tri> tris;
-  // Cells (x fastest) list the triangles whose bounding box overlaps them (CSR arrays). The few
-  // triangles far larger than the rest (a tunnel's entry and exit faces, 200 m across) are kept
-  // out of the grid, which would otherwise have to span them, and tested for every ray.
+  // Cells (x fastest) list the triangles whose bounding box overlaps them (CSR arrays). The
+  // triangles far larger than the rest (a tunnel's entry and exit faces, 200 m across, which the
+  // builder declares far-reaching, and any 20x the median size) are kept out of the grid, which
+  // would otherwise have to span them, and tested after it against the best hit so far.
   std::vector<int> large;
   Vec3 lo = Vec3::Zero(), hi = Vec3::Zero();
   double cell = 1.0;
   int nx = 0, ny = 0, nz = 0;
   std::vector<int> cell_start, cell_tris;
 
-  void addQuad(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
-    addTri(a, b, c);
-    addTri(a, c, d);
+  void addQuad(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d, bool far_reaching = false) {
+    for (const auto& [p, q] : {std::pair<Vec3, Vec3>{b, c}, std::pair<Vec3, Vec3>{c, d}}) {
+      const std::size_t before = tris.size();
+      addTri(a, p, q);
+      if (far_reaching && tris.size() > before) large.push_back(static_cast<int>(before));
+    }
   }
   // Out of line: inlined, the rounding of the normal (how the cross product is contracted into
   // FMAs) would change with the code around each caller, and every ray's normal with it.
@@ -251,6 +257,8 @@ struct TriangleMesh {
   void build() {
     cell_start.clear();
     cell_tris.clear();
+    std::vector<bool> far(tris.size(), false);
+    for (const int i : large) far[static_cast<std::size_t>(i)] = true;
     large.clear();
     if (tris.empty()) return;
     std::vector<double> extent(tris.size());
@@ -266,7 +274,7 @@ struct TriangleMesh {
     lo = Vec3::Constant(kInf);
     hi = Vec3::Constant(-kInf);
     for (std::size_t i = 0; i < tris.size(); ++i) {
-      in_grid[i] = extent[i] <= large_extent;
+      in_grid[i] = !far[i] && extent[i] <= large_extent;
       if (!in_grid[i]) {
         large.push_back(static_cast<int>(i));
         continue;
@@ -327,17 +335,35 @@ struct TriangleMesh {
     return (tt > 1e-12 && tt < tmax) ? tt : kInf;
   }
 
+  // Whether the ray can meet the triangle's plane in (0, tmax], with a margin for rounding: two
+  // dot products reject the walls a ray moves away from or reaches only beyond its best hit
+  // before the full test (whose result alone is used).
+  static bool planeMayHit(const Tri& t, const Vec3& o, const Vec3& d, double tmax) noexcept {
+    const double den = t.n.dot(d), num = t.n.dot(t.a - o);
+    if (num * den <= 0.0) return std::abs(num) <= 1e-9;  // behind the origin, or parallel
+    return std::abs(num) <= (tmax * (1.0 + 1e-9) + 1e-9) * std::abs(den);
+  }
+
   // Closest hit in (0, tmax] for a unit direction d; returns the triangle index or -1.
   int raycast(const Vec3& o, const Vec3& d, double* tmax) const noexcept {
     if (tris.empty()) return -1;
-    int hit = -1;
+    int hit = gridRaycast(o, d, tmax);
+    // The large faces after the grid, each first against its plane: a ray that has met a wall
+    // of the tube rarely reaches one (it lies beyond the tube's ends).
     for (const int ti : large) {
-      const double tt = intersect(tris[static_cast<std::size_t>(ti)], o, d, *tmax);
+      const Tri& t = tris[static_cast<std::size_t>(ti)];
+      if (!planeMayHit(t, o, d, *tmax)) continue;
+      const double tt = intersect(t, o, d, *tmax);
       if (tt < *tmax) {
         *tmax = tt;
         hit = ti;
       }
     }
+    return hit;
+  }
+
+  int gridRaycast(const Vec3& o, const Vec3& d, double* tmax) const noexcept {
+    int hit = -1;
     if (cell_start.empty()) return hit;
     // Clip the ray to the grid's box.
     double t0 = 0.0, t1 = *tmax;
@@ -375,7 +401,9 @@ struct TriangleMesh {
       const std::size_t ci = c.x() + static_cast<std::size_t>(nx) * (c.y() + static_cast<std::size_t>(ny) * c.z());
       for (int k = cell_start[ci]; k < cell_start[ci + 1]; ++k) {
         const int ti = cell_tris[static_cast<std::size_t>(k)];
-        const double tt = intersect(tris[static_cast<std::size_t>(ti)], o, d, *tmax);
+        const Tri& t = tris[static_cast<std::size_t>(ti)];
+        if (!planeMayHit(t, o, d, *tmax)) continue;
+        const double tt = intersect(t, o, d, *tmax);
         if (tt < *tmax) {
           *tmax = tt;
           hit = ti;
@@ -478,10 +506,12 @@ World::World(const TunnelSpec& spec) : name_(spec.name) {
   std::vector<double> cuts{0.0, L};
   for (const CorridorPiece& pc : g.pieces()) {
     cuts.push_back(pc.s0_m);
-    if (pc.kind == PieceKind::kArc) {
-      const int m = std::max(1, static_cast<int>(std::ceil(pc.angle_rad / kDeg)));
-      for (int i = 1; i < m; ++i) cuts.push_back(pc.s0_m + pc.length_m * i / m);
-    }
+    // Straight and sloped pieces too are cut every kMeshSegmentM: the ray-cast grid lists a
+    // triangle in every cell its bounding box overlaps, and a wall's two triangles metres long
+    // would sit in every cell of the tube.
+    const int by_length = static_cast<int>(std::ceil(pc.length_m / kMeshSegmentM));
+    const int m = std::max({1, by_length, pc.kind == PieceKind::kArc ? static_cast<int>(std::ceil(pc.angle_rad / kDeg)) : 1});
+    for (int i = 1; i < m; ++i) cuts.push_back(pc.s0_m + pc.length_m * i / m);
   }
   for (const ProfilePoint& pp : g.profile())
     if (pp.s_m > 0.0 && pp.s_m < L) cuts.push_back(pp.s_m);
@@ -545,10 +575,10 @@ World::World(const TunnelSpec& spec) : name_(spec.name) {
     const double el = std::max(0.5 * w, reach(P(0.5 * w, 0.5 * h), dl) + 0.5 * w);
     const double er = std::max(0.5 * w, reach(P(-0.5 * w, 0.5 * h), -dl) + 0.5 * w);
     const double eu = std::max(h, reach(P(0.0, h), du) + h);
-    mesh->addQuad(P(-er, -E), P(el, -E), P(el, 0), P(-er, 0));
-    mesh->addQuad(P(-er, h), P(el, h), P(el, eu), P(-er, eu));
-    mesh->addQuad(P(0.5 * w, 0), P(el, 0), P(el, h), P(0.5 * w, h));
-    mesh->addQuad(P(-er, 0), P(-0.5 * w, 0), P(-0.5 * w, h), P(-er, h));
+    mesh->addQuad(P(-er, -E), P(el, -E), P(el, 0), P(-er, 0), true);
+    mesh->addQuad(P(-er, h), P(el, h), P(el, eu), P(-er, eu), true);
+    mesh->addQuad(P(0.5 * w, 0), P(el, 0), P(el, h), P(0.5 * w, h), true);
+    mesh->addQuad(P(-er, 0), P(-0.5 * w, 0), P(-0.5 * w, h), P(-er, h), true);
   }
   mesh->build();
   mesh_ = mesh;

@@ -515,12 +515,12 @@ TEST(World, EveryQueryIsBitIdenticalToTheRecordedGolden) {
   right_turn.pieces[0].turn = TurnDirection::kRight;
   const std::vector<TunnelSpec> specs{straight(), sloped(), curved(), right_turn, compound(), climbing()};
   const std::vector<WorldChecksums> golden{
-      {0x8893dd09c075ed6ULL, 0x58cf1c49b2c1a6e4ULL, 0xb1c1f141c0974355ULL, 0x19f2a1b8cadf6ac4ULL, 0x34eb17ea7f0d9edaULL, 0x7cd7acba1dad564ULL},  // straight
-      {0x8e17703131c12b91ULL, 0xf9618dbc703a8a0ULL, 0x6f1a0ed3f7b9b3efULL, 0xab2b70c45edc921dULL, 0xed9c62dc47eb9d2fULL, 0x71b9f4ffa726588cULL},  // sloped
-      {0xc041360e9dd065dcULL, 0x33c9915a828db1f8ULL, 0xfd1bd9217241a146ULL, 0x3d7495146a992aa3ULL, 0x813727dfc13dbd73ULL, 0x47e560b7dfd64682ULL},  // curved
-      {0xfee479e8b1b0a38cULL, 0xbf76d0963e49911dULL, 0xae9fc41b7eb6d405ULL, 0x1f25454f93d9f859ULL, 0x72eea9de571dca7dULL, 0x87c05896737f5bb9ULL},  // curved-right
-      {0x9853a510aa9e7412ULL, 0xddafb5c8dfed252ULL, 0x163711d97a5661d6ULL, 0x30620292f9c5d005ULL, 0x7ee4964e85b1dcbULL, 0xc9e839aa86651abdULL},  // compound
-      {0xdc846f20e383f082ULL, 0xcea298e870756aa6ULL, 0xd1c423f881526a6fULL, 0xebf50e3f804e0edeULL, 0x4a55169d5b36ef19ULL, 0x8c5d8b3020ece5aULL},  // climbing
+      {0x8893dd09c075ed6ULL, 0x58cf1c49b2c1a6e4ULL, 0xb1c1f141c0974355ULL, 0x19f2a1b8cadf6ac4ULL, 0x28cd26ebb53ae371ULL, 0x8adcac67e8bb118cULL},  // straight
+      {0x8e17703131c12b91ULL, 0xf9618dbc703a8a0ULL, 0x6f1a0ed3f7b9b3efULL, 0xab2b70c45edc921dULL, 0x521e59db30268d1bULL, 0x5724c4201dc2990cULL},  // sloped
+      {0xc041360e9dd065dcULL, 0x33c9915a828db1f8ULL, 0xfd1bd9217241a146ULL, 0x3d7495146a992aa3ULL, 0x38689d2ff45dee71ULL, 0x47e560b7dfd64682ULL},  // curved
+      {0xfee479e8b1b0a38cULL, 0xbf76d0963e49911dULL, 0xae9fc41b7eb6d405ULL, 0x1f25454f93d9f859ULL, 0xe098d51f41d3ae7fULL, 0x87c05896737f5bb9ULL},  // curved-right
+      {0x9853a510aa9e7412ULL, 0xddafb5c8dfed252ULL, 0x163711d97a5661d6ULL, 0x30620292f9c5d005ULL, 0x9d1fc024c22bee59ULL, 0x30e1912d8baa2bdaULL},  // compound
+      {0xdc846f20e383f082ULL, 0xcea298e870756aa6ULL, 0xd1c423f881526a6fULL, 0xebf50e3f804e0edeULL, 0x7d7ac9325d9f9781ULL, 0x8c426e58b29962b2ULL},  // climbing
   };
   std::ostringstream now;
   now << std::hex;
