@@ -1,4 +1,4 @@
-"""python -m dapcf.experiments {hover,circle,lemniscate,tunnels,ablation,all,faults,suite}
+"""python -m dapcf.experiments {hover,circle,lemniscate,tunnels,ablation,all,faults,suite,noise}
 
 The paper's experiments (§IV) as reproducible batches of simulated flights: hover beside a wall
 at three heights, the circle and lemniscate tracking tests (MDNMPC alone vs MDNMPC + INDI), the
@@ -10,7 +10,8 @@ so the numbers are the same on any number of workers or on a Dask cluster.
 
 Writes, under --out: <experiment>.csv (one row per flight), results.md (our numbers beside the
 paper's) and figures/<experiment>.png. --json prints one object (the batch keys) on stdout.
-`suite` (generated tunnels of every family) has its own options: `suite --help`.
+`suite` (generated tunnels of every family) and `noise` (the planner's run-to-run noise beside the
+speed policy's effect) have their own options: `suite --help`, `noise --help`.
 Exit status: 0 done, 2 bad input.
 """
 from __future__ import annotations
@@ -75,11 +76,29 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
+def parse_sub(parse, argv: list, prog: str):
+    """A sub-command's own arguments parsed, or None after its one-line error (exit status 2)."""
+    try:
+        return parse(argv)
+    except UsageError as e:
+        print(f"{prog}: {e}", file=sys.stderr)
+        return None
+
+
+def out_dir(text: str) -> Path:
+    """--out: a directory, or a path that does not exist yet."""
+    out = Path(text)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out: not a directory: {out}")
+    return out
+
+
 def parse_args(argv: list[str]) -> argparse.Namespace:
     ap = _Parser(prog="python -m dapcf.experiments", description=__doc__.split("\n\n")[0],
                  epilog=__doc__.split("\n\n", 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("experiment", choices=list(batches.EXPERIMENTS) + ["all", "faults", "suite"],
-                    help="which experiment(s); suite: generated tunnels (its options: suite --help)")
+    ap.add_argument("experiment", choices=list(batches.EXPERIMENTS) + ["all", "faults", "suite", "noise"],
+                    help="which experiment(s); suite: generated tunnels (its options: suite --help); noise: the "
+                         "planner's run-to-run noise (noise --help)")
     ap.add_argument("--trials", type=int, default=DEFAULT_TRIALS, help=f"flights per configuration (default {DEFAULT_TRIALS})")
     ap.add_argument("--seed", type=int, default=0, help="seed of the first trial (default 0)")
     ap.add_argument("--out", metavar="DIR", default=None,
@@ -113,8 +132,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     ap.add_argument("--classes", metavar="A,B", default=None,
                     help="faults: only these fault classes (comma-separated; default all)")
     a = ap.parse_args(argv)
-    if a.experiment == "suite":  # main() hands `suite ...` to its own parser
-        raise UsageError("suite: give it first, its own options after it (python -m dapcf.experiments suite --help)")
+    if a.experiment in ("suite", "noise"):  # main() hands `suite ...` and `noise ...` to their own parsers
+        raise UsageError(f"{a.experiment}: give it first, its own options after it "
+                         f"(python -m dapcf.experiments {a.experiment} --help)")
     if a.classes is not None:
         from .faults import CLASSES
         if a.experiment != "faults":
@@ -238,6 +258,10 @@ def main(argv: Optional[list[str]] = None) -> int:
         from .suite import main as suite_main
 
         return suite_main(argv[1:])
+    if argv[:1] == ["noise"]:
+        from .noise import main as noise_main
+
+        return noise_main(argv[1:])
     try:
         a = parse_args(argv)
     except UsageError as e:

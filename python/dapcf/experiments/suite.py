@@ -30,7 +30,7 @@ import time
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
 
-from .cli import UsageError, _Parser
+from .cli import UsageError, _Parser, out_dir, parse_sub
 from .._core import ConfigError
 from ..realisations import DEFAULT_REALISATION, profile_fields, profile_names
 from .report import _ci_text, _fmt, _table, provenance, write_csv
@@ -330,9 +330,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         except (ConfigError, OSError) as e:
             raise UsageError(f"--params: {e}") from None
         a.params_data = json.loads(json.dumps(dict(data)))
-    out = Path(a.out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out: not a directory: {out}")
+    out_dir(a.out)
     return a
 
 
@@ -340,10 +338,8 @@ def main(argv: Optional[list[str]] = None) -> int:
     from .cli import _jsonable
 
     argv = list(sys.argv[1:] if argv is None else argv)
-    try:
-        a = parse_args(argv)
-    except UsageError as e:
-        print(f"dapcf.experiments suite: {e}", file=sys.stderr)
+    a = parse_sub(parse_args, argv, "dapcf.experiments suite")
+    if a is None:
         return 2
     if a.contraction is not None:
         specs = contraction_specs(a.tunnels, a.seed, a.contraction, a.narrow_length, a.realisation, a.params_data)

@@ -113,7 +113,7 @@ def _summary_metrics(s: Mapping[str, Any]) -> dict:
             "min_clearance_m", "tracking_rmse_m", "max_tracking_error_m", "max_velocity_error_m_s",
             "lateral_error_rms_m", "lateral_error_max_m", "vertical_error_rms_m", "vertical_error_max_m",
             "time_to_exit_s", "odometry_error_rms_m", "odometry_error_max_m", "degenerate_time_fraction",
-            "deadline_misses",
+            "deadline_misses", "v_max_mean_m_s", "v_max_min_m_s",
             "realtime_factor", "flight_time_s", "replans", "reason")
     return {k: s.get(k) for k in keys}
 
