@@ -1,4 +1,4 @@
-"""python -m dapcf.experiments {hover,circle,lemniscate,tunnels,ablation,all,faults,suite,noise}
+"""python -m dapcf.experiments {hover,circle,lemniscate,tunnels,ablation,all,faults,suite,noise,sweep}
 
 The paper's experiments (§IV) as reproducible batches of simulated flights: hover beside a wall
 at three heights, the circle and lemniscate tracking tests (MDNMPC alone vs MDNMPC + INDI), the
@@ -10,8 +10,9 @@ so the numbers are the same on any number of workers or on a Dask cluster.
 
 Writes, under --out: <experiment>.csv (one row per flight), results.md (our numbers beside the
 paper's) and figures/<experiment>.png. --json prints one object (the batch keys) on stdout.
-`suite` (generated tunnels of every family) and `noise` (the planner's run-to-run noise beside the
-speed policy's effect) have their own options: `suite --help`, `noise --help`.
+`suite` (generated tunnels of every family), `noise` (the planner's run-to-run noise beside the
+speed policy's effect) and `sweep` (a grid of FlightParams values) have their own options:
+`suite --help`, `noise --help`, `sweep --help`.
 Exit status: 0 done, 2 bad input.
 """
 from __future__ import annotations
@@ -85,6 +86,35 @@ def parse_sub(parse, argv: list, prog: str):
         return None
 
 
+PAPER_TUNNELS = ("straight", "sloped", "curved")
+
+
+def paper_tunnels(text: str) -> list:
+    """--tunnels: a comma-separated list of the paper tunnels."""
+    out = [t.strip() for t in text.split(",") if t.strip()]
+    bad = [t for t in out if t not in PAPER_TUNNELS]
+    if bad or not out:
+        raise UsageError(f"--tunnels: must name paper tunnels ({', '.join(PAPER_TUNNELS)}), got '{bad[0] if bad else ''}'")
+    return out
+
+
+def check_seed_and_workers(a: argparse.Namespace) -> None:
+    if not (0 <= a.seed < 2**63 - 2**20):
+        raise UsageError(f"--seed: must be in [0, 2^63), got {a.seed}")
+    if a.workers is not None and a.workers < 1:
+        raise UsageError(f"--workers: must be ≥ 1, got {a.workers}")
+
+
+def fly_specs(specs: list, a: argparse.Namespace, prog: str) -> Optional[list]:
+    """The specs flown on --workers local processes; None after a one-line error."""
+    try:
+        with Runner(workers=a.workers, progress=not a.no_progress) as runner:
+            return runner.run(specs, desc="flights")
+    except OSError as e:
+        print(f"{prog}: {e}", file=sys.stderr)
+        return None
+
+
 def out_dir(text: str) -> Path:
     """--out: a directory, or a path that does not exist yet."""
     out = Path(text)
@@ -96,9 +126,9 @@ def out_dir(text: str) -> Path:
 def parse_args(argv: list[str]) -> argparse.Namespace:
     ap = _Parser(prog="python -m dapcf.experiments", description=__doc__.split("\n\n")[0],
                  epilog=__doc__.split("\n\n", 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("experiment", choices=list(batches.EXPERIMENTS) + ["all", "faults", "suite", "noise"],
+    ap.add_argument("experiment", choices=list(batches.EXPERIMENTS) + ["all", "faults", "suite", "noise", "sweep"],
                     help="which experiment(s); suite: generated tunnels (its options: suite --help); noise: the "
-                         "planner's run-to-run noise (noise --help)")
+                         "planner's run-to-run noise (noise --help); sweep: a grid of parameter values (sweep --help)")
     ap.add_argument("--trials", type=int, default=DEFAULT_TRIALS, help=f"flights per configuration (default {DEFAULT_TRIALS})")
     ap.add_argument("--seed", type=int, default=0, help="seed of the first trial (default 0)")
     ap.add_argument("--out", metavar="DIR", default=None,
@@ -132,7 +162,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     ap.add_argument("--classes", metavar="A,B", default=None,
                     help="faults: only these fault classes (comma-separated; default all)")
     a = ap.parse_args(argv)
-    if a.experiment in ("suite", "noise"):  # main() hands `suite ...` and `noise ...` to their own parsers
+    if a.experiment in ("suite", "noise", "sweep"):  # main() hands these to their own parsers
         raise UsageError(f"{a.experiment}: give it first, its own options after it "
                          f"(python -m dapcf.experiments {a.experiment} --help)")
     if a.classes is not None:
@@ -262,6 +292,10 @@ def main(argv: Optional[list[str]] = None) -> int:
         from .noise import main as noise_main
 
         return noise_main(argv[1:])
+    if argv[:1] == ["sweep"]:
+        from .sweep import main as sweep_main
+
+        return sweep_main(argv[1:])
     try:
         a = parse_args(argv)
     except UsageError as e:

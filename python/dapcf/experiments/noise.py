@@ -24,12 +24,11 @@ from typing import Any, Mapping, Optional, Sequence
 import numpy as np
 
 from .batches import tunnel_spec
-from .cli import UsageError, _Parser, out_dir, parse_sub
+from .cli import PAPER_TUNNELS as TUNNELS
+from .cli import UsageError, _Parser, check_seed_and_workers, fly_specs, out_dir, paper_tunnels, parse_sub
 from .report import provenance, write_csv
-from .runner import Runner
 from .stats import bootstrap_ci
 
-TUNNELS = ("straight", "sloped", "curved")
 DEFAULT_SPEED_M_S = 1.0
 DEFAULT_EPSILON = 1e-6
 DEFAULT_OUT = "runs/noise"
@@ -133,18 +132,12 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     a = ap.parse_args(argv)
     if not 1 <= a.trials <= 10000:
         raise UsageError(f"--trials: must be in [1, 10000], got {a.trials}")
-    if not (0 <= a.seed < 2**63 - 2**20):
-        raise UsageError(f"--seed: must be in [0, 2^63), got {a.seed}")
-    a.tunnels = [t.strip() for t in a.tunnels.split(",") if t.strip()]
-    bad = [t for t in a.tunnels if t not in TUNNELS]
-    if bad or not a.tunnels:
-        raise UsageError(f"--tunnels: must name paper tunnels ({', '.join(TUNNELS)}), got '{bad[0] if bad else ''}'")
+    a.tunnels = paper_tunnels(a.tunnels)
     if not (math.isfinite(a.speed) and 0.1 <= a.speed <= 3.0):
         raise UsageError(f"--speed: must be in [0.1, 3] m/s, got {a.speed}")
     if not (math.isfinite(a.epsilon) and 0.0 < a.epsilon <= 0.01):
         raise UsageError(f"--epsilon: must be in (0, 0.01], got {a.epsilon}")
-    if a.workers is not None and a.workers < 1:
-        raise UsageError(f"--workers: must be ≥ 1, got {a.workers}")
+    check_seed_and_workers(a)
     out_dir(a.out)
     return a
 
@@ -158,11 +151,8 @@ def main(argv: Optional[list[str]] = None) -> int:
         return 2
     specs = noise_specs(a.tunnels, a.trials, a.seed, a.speed, a.epsilon)
     start = time.perf_counter()
-    try:
-        with Runner(workers=a.workers, progress=not a.no_progress) as runner:
-            results = runner.run(specs, desc="flights")
-    except OSError as e:
-        print(f"dapcf.experiments noise: {e}", file=sys.stderr)
+    results = fly_specs(specs, a, "dapcf.experiments noise")
+    if results is None:
         return 2
     summary = {"tunnels": summarize_noise(results),
                "meta": {"command": "python -m dapcf.experiments noise " + " ".join(shlex.quote(x) for x in argv),
