@@ -365,7 +365,12 @@ def faults_main(a: argparse.Namespace, argv: list) -> int:
         link = [t for t in tasks if t["kind"] == "link_fault"]
         with runner:
             results = runner.run(lock, desc="fault flights")
-        results += [faults.run_fault_task(t) for t in link]
+        # The link flights are real time (the same spec does not fly the same flight twice):
+        # their flight logs are kept beside the table, one per flight.
+        logs = Path(a.out) / "logs"
+        if link:
+            logs.mkdir(parents=True, exist_ok=True)
+        results += [faults.run_link_fault(t, log=str(logs / f"{t['fault']}-seed{t['seed']}.mcap")) for t in link]
     except OSError as e:
         print(f"dapcf.experiments: {e}", file=sys.stderr)
         return 2
@@ -377,6 +382,12 @@ def faults_main(a: argparse.Namespace, argv: list) -> int:
                                            **{k: v for k, v in r["metrics"].items()
                                               if k not in ("vehicle_events", "fault_events", "companion_events")}} for r in results])
     (out / "faults.md").write_text(faults.faults_markdown(summary, command))
+    # The link flights' event records (the vehicle's, the companion's around the fault), for
+    # telling what each flight hit and when.
+    events = [{**r["spec"], **{k: r["metrics"][k] for k in ("vehicle_events", "fault_events", "companion_events")}}
+              for r in results if r["spec"]["kind"] == "link_fault"]
+    if events:
+        (out / "faults-link-events.json").write_text(json.dumps(_jsonable(events), indent=1))
     if a.json:
         print(json.dumps(_jsonable(summary)))
     else:

@@ -179,11 +179,11 @@ def run_link_fault(spec: Mapping[str, Any], log: Optional[str] = None) -> dict:
     m["vehicle_collided"] = bool(record["collided"])
     m["vehicle_min_clearance_m"] = record.get("min_clearance_m")
     m["vehicle_fc_stalls"] = record.get("fc_stalls")  # stalls the simulated flight controller's core flew
-    m["vehicle_events"] = record.get("events", [])[-8:]
+    m["vehicle_events"] = record.get("events", [])
     m["fault_events"] = record.get("fault_events", [])
     t0 = float(spec["inject_s"])
     m["companion_events"] = [(round(float(t), 3), src, text) for t, src, text in res.events
-                             if t0 - 0.2 <= float(t) <= t0 + 3.0 and src != "planner"][:20]
+                             if t0 - 0.5 <= float(t) and src != "planner"][:60]
     return {"spec": dict(spec), "metrics": m}
 
 
