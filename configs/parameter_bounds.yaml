@@ -474,6 +474,7 @@ CompanionLinkParams:
   bind_port: [0, 65535, "a UDP port number (0: any free port)"]
   command_rate_hz: [1, 2000, "1 Hz to 2 kHz of rotor commands (validate()); ESCs update at most ~ 8 kHz"]
   telemetry_timeout_s: [0.001, 10, "1 ms to 10 s of silence before the link is lost (validate())"]
+  command_max_telemetry_age_s: [0.001, 10, "1 ms to 10 s of telemetry silence before commands are withheld (validate())"]
   timesync_rate_hz: [0.1, 100, "TIMESYNC 0.1-100 Hz (validate())"]
   heartbeat_rate_hz: [0.1, 50, "MAVLink heartbeat 0.1-50 Hz (validate(); 1 Hz is the protocol's)"]
   attitude_rate_time_constant_s: [0.001, 1, "the FC rate loop's time constant, 1 ms to 1 s (validate())"]

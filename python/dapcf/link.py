@@ -442,6 +442,7 @@ def unpack_scan(key: Optional[bytes], data: bytes, allow_unsigned: bool = False)
 class LinkParams:
     command_rate_hz: float = 500.0      # rotor commands sent at most this often
     telemetry_timeout_s: float = 0.05   # no telemetry for longer → link lost (logged)
+    command_max_telemetry_age_s: float = 0.02  # no rotor command sent on telemetry older than this
     timesync_rate_hz: float = 10.0
     heartbeat_rate_hz: float = 1.0
     allow_unsigned_telemetry: bool = False
@@ -467,7 +468,7 @@ class LinkParams:
         p.vehicle_host, p.vehicle_port = peer
         p.bind_port = bind_port
         p.mode = getattr(LinkCommandMode, self.mode)
-        for name in ("command_rate_hz", "telemetry_timeout_s", "timesync_rate_hz", "heartbeat_rate_hz",
+        for name in ("command_rate_hz", "telemetry_timeout_s", "command_max_telemetry_age_s", "timesync_rate_hz", "heartbeat_rate_hz",
                      "allow_unsigned_telemetry", "attitude_rate_time_constant_s"):
             setattr(p, name, getattr(self, name))
         p.lidar_input = getattr(LidarInput, self.lidar_input.replace("-", "_"))

@@ -30,6 +30,7 @@ void CompanionLinkParams::validate() const {
   requireInRange("bind_port", bind_port, 0, 65535);
   requireInRange("command_rate_hz", command_rate_hz, 1.0, 2000.0);
   requireInRange("telemetry_timeout_s", telemetry_timeout_s, 0.001, 10.0);
+  requireInRange("command_max_telemetry_age_s", command_max_telemetry_age_s, 0.001, 10.0);
   requireInRange("timesync_rate_hz", timesync_rate_hz, 0.1, 100.0);
   requireInRange("heartbeat_rate_hz", heartbeat_rate_hz, 0.1, 50.0);
   requireInRange("attitude_rate_time_constant_s", attitude_rate_time_constant_s, 0.001, 1.0);
@@ -395,11 +396,15 @@ struct CompanionLink::Impl {
           now = monotonicNs();
         }
         last_seq = seq;
-        // Blind (telemetry lost): a command now would be open loop on an estimate that is no
-        // longer measured; none is sent, so the flight controller's own command timeout hands
-        // the motors to its failsafe, which flies on its own sensors. Sending resumes with the
-        // telemetry.
-        if (lost.load()) {
+        // Blind (no telemetry for command_max_telemetry_age_s, or lost): a command now would be
+        // open loop on an estimate that is no longer measured (the inner loop winds up on the
+        // frozen samples); none is sent, so the flight controller flies the last one sent until
+        // its own command timeout hands the motors to its failsafe, which flies on its own
+        // sensors. Sending resumes with the telemetry.
+        const std::int64_t last_tel = last_tel_ns.load();
+        const bool stale = last_tel != kNever &&
+                           now - last_tel > static_cast<std::int64_t>(p.command_max_telemetry_age_s * 1e9);
+        if (lost.load() || stale) {
           ++commands_withheld;
         } else if (cmd.thrust_N.allFinite()) {
           last_tx = now;
@@ -536,7 +541,7 @@ struct CompanionLink::Impl {
 
   std::atomic<std::int64_t> last_tel_ns{kNever}, max_gap_ns{0};
   std::atomic<bool> lost{false};
-  std::atomic<std::uint64_t> commands_withheld{0};  // new commands not sent while telemetry was lost
+  std::atomic<std::uint64_t> commands_withheld{0};  // new commands not sent: telemetry stale or lost
   std::mutex ev_m;
   std::vector<LinkEvent> events;
   mutable std::mutex hb_m;

@@ -252,6 +252,36 @@ TEST(CompanionLink, NoRotorCommandGoesOutWhileTheTelemetryIsLost) {
   EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
 }
 
+// Stale before lost: with the telemetry silent for longer than command_max_telemetry_age_s
+// (but the loss not declared: telemetry_timeout_s 10 s here) the flight loop's commands are
+// computed on samples that stopped arriving, and none goes out; the vehicle's own timeout
+// takes the motors. The telemetry's return hands them back.
+TEST(CompanionLink, NoRotorCommandGoesOutOnStaleTelemetry) {
+  const SigningKey key = keyOf(8);
+  SimVehicleEnd veh(key);
+  veh.vehicle->start(30.0);
+  CompanionLinkParams p;
+  p.telemetry_timeout_s = 10.0;
+  p.command_max_telemetry_age_s = 0.02;
+  CompanionEnd comp(veh.vehicle->localPort(), key, p);
+  ASSERT_TRUE(comp.bind());
+  const Vec4 hover = Vec4::Constant(VehicleParams{}.hoverThrustPerRotorN());
+  commandFor(*comp.external, 0.3, hover);
+  ASSERT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
+  veh.vehicle->setTransmitEnabled(false);
+  sleepS(0.1);  // older than command_max_telemetry_age_s from here on
+  const std::uint64_t sent = comp.link->stats().commands_sent, withheld = comp.link->stats().commands_withheld;
+  commandFor(*comp.external, 0.2, hover);
+  EXPECT_FALSE(comp.link->stats().link_lost);  // not declared lost: the age alone withholds
+  EXPECT_EQ(comp.link->stats().commands_sent, sent);
+  EXPECT_GT(comp.link->stats().commands_withheld, withheld + 50);
+  EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kFailsafeLand);
+  veh.vehicle->setTransmitEnabled(true);
+  commandFor(*comp.external, 0.3, hover);
+  EXPECT_GT(comp.link->stats().commands_sent, sent);
+  EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
+}
+
 TEST(CompanionLink, ParamsNameTheField) {
   CompanionLinkParams p;
   p.command_rate_hz = 0.0;

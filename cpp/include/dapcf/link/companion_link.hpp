@@ -14,8 +14,8 @@
 // DPC_BOOT announcement; a new one, after the vehicle restarted, is adopted and logged) and our
 // own, drawn at random here, so a restarted companion takes over with a sequence from 1.
 // Telemetry silence > telemetry_timeout_s is logged as "telemetry lost"; the FlightSystem's
-// stream watchdogs see the stale samples and run its emergency descent. While the telemetry is
-// lost no rotor command is sent (the companion is blind: the flight controller's command
+// stream watchdogs see the stale samples and run its emergency descent. From
+// command_max_telemetry_age_s of silence on (before the loss is declared) no rotor command is sent (the companion is blind: the flight controller's command
 // timeout hands the motors to its own failsafe, which has its sensors); sending resumes with
 // the telemetry.
 #include <cstdint>
@@ -44,6 +44,11 @@ struct CompanionLinkParams {
   LinkCommandMode mode = LinkCommandMode::kRotor;
   double command_rate_hz = 500.0;          // rotor commands sent at most this often
   double telemetry_timeout_s = 0.05;       // silence longer than this: link lost (logged)
+  // A rotor command is sent only while the newest telemetry is at most this old: the inner
+  // loop's command on inputs that stopped arriving is open loop (INDI's increments on a frozen
+  // gyro wind up), and a flight controller that stalled would fly it after the stall. 10 IMU
+  // periods at 500 Hz; the watchdogs declare the streams lost only at 50 ms.
+  double command_max_telemetry_age_s = 0.02;
   double timesync_rate_hz = 10.0;
   double heartbeat_rate_hz = 1.0;
   bool allow_unsigned_telemetry = false;   // with a key: accept unsigned telemetry too
@@ -69,6 +74,7 @@ struct CompanionLinkParams {
     v.field("mode", &CompanionLinkParams::mode, "rotor commands (Lua script) or attitude targets (stock ArduPilot)");
     v.field("command_rate_hz", &CompanionLinkParams::command_rate_hz, "rotor commands sent at most this often");
     v.field("telemetry_timeout_s", &CompanionLinkParams::telemetry_timeout_s, "silence longer than this: link lost (logged)");
+    v.field("command_max_telemetry_age_s", &CompanionLinkParams::command_max_telemetry_age_s, "a rotor command is sent only while the newest telemetry is at most this old (a command on inputs that stopped arriving is open loop; 10 IMU periods at 500 Hz)");
     v.field("timesync_rate_hz", &CompanionLinkParams::timesync_rate_hz, "TIMESYNC rate, Hz");
     v.field("heartbeat_rate_hz", &CompanionLinkParams::heartbeat_rate_hz, "companion heartbeat rate, Hz");
     v.field("allow_unsigned_telemetry", &CompanionLinkParams::allow_unsigned_telemetry, "with a key: accept unsigned telemetry too");
@@ -94,7 +100,7 @@ struct CompanionLinkStats {
   double max_gap_s = 0.0;                  // longest telemetry silence seen
   double last_telemetry_mono_s = kNaN;
   bool link_lost = false;
-  std::uint64_t commands_withheld = 0;     // new commands not sent while the link was lost
+  std::uint64_t commands_withheld = 0;     // new commands not sent: the telemetry was older than command_max_telemetry_age_s
   bool timesync_valid = false;
   double timesync_rtt_s = kNaN, timesync_offset_s = kNaN;  // vehicle − host
   int local_port = 0, lidar_port = 0;
