@@ -93,7 +93,19 @@ Status EmergencyDescent::step(double t_s, const EmergencySensors& in, double dt_
   Vec3 F = m * (a + Vec3(0, 0, g)) - Vec3(0, 0, f_ext_W_.z());
   F.z() = std::max(F.z(), 0.5 * m * g);
   const double h = F.head<2>().norm(), h_max = F.z() * std::tan(p_.max_tilt_rad);
-  if (h > h_max) F.head<2>() *= h_max / h;
+  if (h > h_max) {
+    const Vec2 u = in.along_W.allFinite() ? Vec2(in.along_W.head<2>()) : Vec2::Zero();
+    if (u.norm() > 1e-6) {
+      // Across the corridor first (up to the whole budget), along it with what is left.
+      const Vec2 un = u.normalized();
+      const Vec2 along = F.head<2>().dot(un) * un, across = F.head<2>() - along;
+      const double c = across.norm();
+      F.head<2>() = c >= h_max ? Vec2(across * (h_max / c))
+                               : Vec2(across + along * (std::sqrt(h_max * h_max - c * c) / along.norm()));
+    } else {
+      F.head<2>() *= h_max / h;
+    }
+  }
   const double collective = std::clamp(F.dot(R.col(2)), 0.5 * m * g, 1.5 * m * g);
   return command(t_s, F.normalized(), collective, rate, out);
 }

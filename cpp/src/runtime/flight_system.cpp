@@ -424,6 +424,14 @@ void FlightSystem::innerStep(double t) {
       es.q_WB = j.q_WB;
       es.w_B = j.w_B;
     }
+    // The corridor's axis where the vehicle is (measured, else dead-reckoned, else where the
+    // estimate was last good): the brake across it comes first.
+    if (site_.corridor) {
+      const Vec3 at = es.p_W.allFinite()                    ? es.p_W
+                      : s.emergency->position().allFinite() ? s.emergency->position()
+                                                            : s.last_valid_state.p_W;
+      if (at.allFinite()) es.along_W = site_.corridor->locate(at).tangent;
+    }
     s.emergency->step(t, es, 1.0 / p_.rates.inner_hz, &rc);
   } else if (s.emergency->active()) {
     s.emergency->stop();  // left: the next emergency starts from the estimate of its time

@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+
 #include "dapcf/core/error.hpp"
 #include "dapcf/core/quaternion.hpp"
 
@@ -73,7 +76,9 @@ struct PointMass {
   Vec3 w = Vec3::Zero();
 };
 
-void fly(EmergencyDescent& e, PointMass& x, const VehicleParams& v, bool with_odometry, double seconds) {
+// max_across_m: the largest |y| flown (the corridor's axis is x when along_x).
+void fly(EmergencyDescent& e, PointMass& x, const VehicleParams& v, bool with_odometry, double seconds,
+         bool along_x = false, double* max_across_m = nullptr) {
   const double dt = 0.002;
   double collective = v.mass_kg * v.gravity_m_s2;
   for (int i = 0; i * dt < seconds; ++i) {
@@ -86,6 +91,7 @@ void fly(EmergencyDescent& e, PointMass& x, const VehicleParams& v, bool with_od
       s.q_WB = x.q;
       s.w_B = x.w;
     }
+    if (along_x) s.along_W = Vec3::UnitX();
     RateCommand rc;
     ASSERT_EQ(e.step(i * dt, s, dt, &rc), Status::kOk);
     collective = rc.collective_thrust_N;
@@ -93,6 +99,7 @@ void fly(EmergencyDescent& e, PointMass& x, const VehicleParams& v, bool with_od
     x.q = quatMultiply(x.q, quatFromRotationVector(x.w * dt)).normalized();
     x.v += (rotationFromWxyz<double>(x.q) * Vec3(0, 0, collective / v.mass_kg) - Vec3(0, 0, v.gravity_m_s2)) * dt;
     x.p += x.v * dt;
+    if (max_across_m) *max_across_m = std::max(*max_across_m, std::abs(x.p.y()));
   }
 }
 
@@ -151,6 +158,50 @@ TEST(EmergencyDescent, AfterEveryStreamWasGoneItHoldsWhereOdometryResumes) {
   fly(e, x, v, true, 4.0);
   // Held where odometry came back, not flown 0.22 m back to where the emergency began.
   EXPECT_LT((x.p - Vec3(0.2, -0.1, 0.0)).head<2>().norm(), 0.03);
+}
+
+// In a corridor along x, flying 0.6 m/s along it and 0.2 m/s toward a wall: the brake demand
+// (k_v v) exceeds the tilt budget, and the part across the axis is kept whole.
+TEST(EmergencyDescent, InACorridorTheBrakeAcrossItComesFirst) {
+  VehicleParams v;
+  EmergencyDescentParams p;
+  EmergencyDescent e(v, p);
+  const Vec3 v0(0.6, -0.2, 0.0);
+  e.reset(Vec4(1, 0, 0, 0), Vec3::Zero(), v0);
+  EmergencySensors s;
+  s.gyro_B = Vec3::Zero();
+  s.specific_force_B = Vec3(0, 0, v.gravity_m_s2);
+  s.p_W = Vec3::Zero();
+  s.v_W = v0;
+  s.q_WB = Vec4(1, 0, 0, 0);
+  s.w_B = Vec3::Zero();
+  s.along_W = Vec3::UnitX();
+  RateCommand rc;
+  ASSERT_EQ(e.step(0.0, s, 0.002, &rc), Status::kOk);
+  // Level: w_des = K_R (e3 × z_des), so z_des = (w_y, −w_x) / K_R horizontally.
+  const double zx = rc.w_des_B.y() / p.attitude_gain_1_s.y(), zy = -rc.w_des_B.x() / p.attitude_gain_1_s.x();
+  const double zz = std::sqrt(1.0 - zx * zx - zy * zy);
+  const double fz = v.gravity_m_s2 + p.brake_gain_1_s * (-p.descent_speed_m_s - v0.z());  // per kg
+  EXPECT_NEAR(std::atan2(std::hypot(zx, zy), zz), p.max_tilt_rad, 1e-9);  // the whole budget
+  EXPECT_NEAR(zy / zz * fz, -p.brake_gain_1_s * v0.y(), 1e-9);           // across: all of k_v v_y
+  EXPECT_LT(zx, 0.0);                                                      // along: braking with the rest
+}
+
+TEST(EmergencyDescent, InACorridorTheDriftTowardAWallIsStoppedSooner) {
+  VehicleParams v;
+  double across[2] = {0.0, 0.0};
+  for (int with_axis = 0; with_axis < 2; ++with_axis) {
+    EmergencyDescent e(v, EmergencyDescentParams{});
+    PointMass x;
+    x.v = Vec3(0.6, -0.2, 0.0);
+    e.reset(x.q, x.p, x.v);
+    fly(e, x, v, true, 1.0, with_axis == 1, &across[with_axis]);
+  }
+  // Critically damped at 4 rad/s from 0.2 m/s: 0.2 / (4 e) ≈ 0.018 m, plus the attitude loop's
+  // lag (K_R 8 /s): 0.029 m. Scaled as one vector, the brake along the axis takes most of the
+  // tilt and the vehicle drifts 0.037 m toward the wall.
+  EXPECT_LT(across[1], 0.032) << across[0];
+  EXPECT_GT(across[0], across[1] + 0.006);
 }
 
 TEST(EmergencyDescent, BadParamsNameTheField) {

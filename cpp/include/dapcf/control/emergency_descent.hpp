@@ -21,6 +21,11 @@
 // ≈ 2 N; its lateral part is turbulence that changes sign within 0.1 s, so the stiff position
 // hold answers it instead; tilt at most max_tilt_rad), collective its
 // projection on the body z axis: the vehicle stops where it is and sinks slowly to the floor.
+// In a corridor (EmergencySensors::along_W, its axis where the vehicle is) the tilt budget goes
+// to the brake across the axis first and the rest along it: the walls are a vehicle radius and
+// a few centimetres away, the free length ahead and behind is not. Scaled as one vector, a
+// 0.6 m/s brake along the axis took most of the tilt and left a 0.2 m/s drift toward a wall
+// unanswered (the 200 ms link stalls, docs/faults.md).
 // p_hold is the position at the start, kept while the position is tracked (odometry or dead
 // reckoning); once the track is lost (no velocity) the hold is lost too, and odometry that
 // returns sets it where the vehicle then is.
@@ -69,6 +74,8 @@ struct EmergencySensors {
   Vec3 v_W = nanVec3();
   Vec4 q_WB = nanVec4();
   Vec3 w_B = nanVec3();
+  // The corridor's axis where the vehicle is (horizontal part used; NaN: no corridor).
+  Vec3 along_W = nanVec3();
 };
 
 class EmergencyDescent {
