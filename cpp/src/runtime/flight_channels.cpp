@@ -54,6 +54,7 @@ SupervisorInputs supervisorInputs(double t, const FlightChannels& ch, const Chan
   in.state_valid = st.valid;
   in.p_W = st.est.state.p_W;
   in.v_W = st.est.state.v_W;
+  in.a_W = tiltAcceleration(st.est.state.q_WB, ctx.gravity_m_s2);
   in.streams.odometry_age_s = st.est.odometry_age_s;
   in.streams.imu_age_s = st.est.imu_age_s;
   in.streams.rotor_speed_age_s = st.est.rotor_speed_age_s;
@@ -73,7 +74,13 @@ SupervisorInputs supervisorInputs(double t, const FlightChannels& ch, const Chan
   in.indi_status = ch.inner.read().rate_loop;
   in.planner = pm.report;
   const Corridor* corridor = ctx.site->corridor.get();
-  if (st.valid && corridor) in.tunnel_s_m = corridor->project(st.est.state.p_W).s_m;
+  if (st.valid && corridor) {
+    in.tunnel_s_m = corridor->project(st.est.state.p_W).s_m;
+    const CorridorLocation loc = corridor->locate(st.est.state.p_W);
+    Vec3 lat = loc.lateral;
+    lat.z() = 0.0;
+    if (lat.norm() > 1e-6) in.to_centre_W = -loc.lateral_m * lat.normalized();
+  }
   // A map distance older than two planner periods is not used.
   if (std::isfinite(pm.map_t_s) && t - pm.map_t_s <= 2.0 / ctx.planner_hz) {
     in.map_distance_m = pm.map_distance_m;

@@ -230,6 +230,7 @@ struct ChannelContext {
   const FlightSite* site = nullptr;       // tunnel progress and bounds
   const TunnelGeofence* fence = nullptr;  // null: the world's bounds are the fence
   double planner_hz = 10.0;
+  double gravity_m_s2 = 9.81;             // the vehicle's (tilt → acceleration)
   bool stop_requested = false;
 };
 

@@ -640,6 +640,7 @@ void FlightSystem::supervisorStep(double t) {
 ChannelContext FlightSystem::channelContext() const {
   ChannelContext c;
   c.site = &site_;
+  c.gravity_m_s2 = p_.vehicle.gravity_m_s2;
   c.fence = s_->fence.get();
   c.planner_hz = p_.rates.planner_hz;
   c.stop_requested = stop_requested_.load();

@@ -6,6 +6,7 @@
 #include <cstring>
 
 #include "dapcf/core/error.hpp"
+#include "dapcf/core/quaternion.hpp"
 
 namespace dapcf {
 
@@ -25,6 +26,13 @@ std::string fmt(const char* f, double a) {
 bool streamStale(double age_s, double timeout_s) { return !(age_s <= timeout_s); }
 
 }  // namespace
+
+Vec3 tiltAcceleration(const Vec4& q_WB, double gravity_m_s2) {
+  if (!q_WB.allFinite() || q_WB.norm() < 1e-9) return nanVec3();
+  const Vec3 z = rotationFromWxyz<double>(Vec4(q_WB.normalized())).col(2);
+  const double up = std::max(z.z(), 0.5);  // 60°: past it no thrust holds the height
+  return Vec3(gravity_m_s2 * z.x() / up, gravity_m_s2 * z.y() / up, 0.0);
+}
 
 bool streamsHealthy(const StreamHealth& s, const MissionParams& p) {
   return !s.odometry_nonfinite && !s.odometry_jumped && !s.imu_saturated && !streamStale(s.odometry_age_s, p.odometry_timeout_s) &&
@@ -193,7 +201,13 @@ void Supervisor::checkWatchdogs(const SupervisorInputs& in) {
     healthy_since_ = kNaN;
     d_.emergency = false;
     event("streams healthy again: leaving the emergency", "watchdog");
-    brakeToRest(in, Vec3::Zero(), Vec3::Zero());
+    // The emergency's brake leaves the vehicle tilted (up to its max_tilt_rad): the stop
+    // starts at the acceleration of that attitude, so the controllers taking over unwind the
+    // tilt along the reference instead of answering a step of up to 20° in attitude (which,
+    // with the observers and INDI just restarted, swung the vehicle into a wall). It stops on
+    // the corridor's centre line: the emergency held wherever the stall had carried the vehicle,
+    // up to 9 cm toward a wall of a 0.6 m section, where the hold's swings met the wall.
+    brakeToRest(in, in.to_centre_W.allFinite() ? in.to_centre_W : Vec3::Zero(), Vec3::Zero(), true);
     setPhase(MissionPhase::kHold, "streams healthy again");
     // Replanning resumes from the stop point (the planner starts from the reference) in a
     // tunnel mission; a user trajectory is not resumed: the hold ends in a landing.
@@ -367,8 +381,11 @@ void Supervisor::checkImminentCollision(const SupervisorInputs& in) {
   plan_seen_ = in.planner.plan_count;
 }
 
-void Supervisor::brakeToRest(const SupervisorInputs& in, const Vec3& shift, const Vec3& away) {
+void Supervisor::brakeToRest(const SupervisorInputs& in, const Vec3& shift, const Vec3& away, bool from_tilt) {
   const Vec3 v = in.v_W.allFinite() ? in.v_W : Vec3::Zero();
+  const Vec3 a0 = from_tilt && in.a_W.allFinite() ? in.a_W : Vec3::Zero();
+  // (From a0 to rest in T the path strays at most 0.017 a0 T² from the stop's line: 6 mm at
+  // 20° of tilt and 0.3 s.)
   const double T = std::max(0.3, 2.0 * v.norm() / p_.brake_decel_m_s2);
   // The vehicle coasts to rest along its reference's direction (mean speed v/2 over the brake);
   // across it the stop point is shifted, and never toward the obstacle `away` points from.
@@ -378,7 +395,7 @@ void Supervisor::brakeToRest(const SupervisorInputs& in, const Vec3& shift, cons
   along -= along.dot(away) * away;
   const Vec3 stop = in.p_W + along + shift;
   const Vec3 z = Vec3::Zero();
-  follow(PolynomialTrajectory({quinticPiece(in.p_W, v, z, stop, z, z, T)}, t_, g_.yaw_rad));
+  follow(PolynomialTrajectory({quinticPiece(in.p_W, v, a0, stop, z, z, T)}, t_, g_.yaw_rad));
 }
 
 // No scan for lidar_timeout_s while flying: the map stops growing, so the plan may run into

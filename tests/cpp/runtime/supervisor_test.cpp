@@ -4,9 +4,12 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <memory>
 #include <string>
 #include <vector>
+
+#include "dapcf/core/quaternion.hpp"
 
 namespace dapcf {
 namespace {
@@ -42,6 +45,7 @@ class SupervisorTest : public ::testing::Test {
     in.state_valid = true;
     in.p_W = p;
     in.v_W = Vec3::Zero();
+    in.a_W = Vec3::Zero();  // level
     in.streams.odometry_age_s = in.streams.imu_age_s = in.streams.rotor_speed_age_s = 0.005;
     in.mpc_status = Status::kOk;
     in.indi_status = Status::kOk;
@@ -273,6 +277,40 @@ TEST_F(SupervisorTest, HealthyStreamsLeaveTheEmergencyWithABrakeAndReplanning) {
   // A plan made after the stop resumes the flight.
   plan(back.t_s + 0.1, e.p, Vec3(1.5, 0, 0.3), 2.0);
   EXPECT_EQ(step(at(back.t_s + 0.1, e.p)).phase, MissionPhase::kApproach);
+}
+
+// The emergency's brake leaves the vehicle tilted and off the centre line: the stop it hands
+// over starts at the acceleration of that attitude (no step in attitude for the controllers
+// taking over) and ends at rest on the corridor's centre line.
+TEST_F(SupervisorTest, LeavingTheEmergencyTheStopStartsFromTheTiltAndEndsOnTheCentreLine) {
+  toApproach();
+  plan(1.1, g.start_W, Vec3(1.0, 0, 0.3), 3.0);
+  step(at(1.1, g.start_W));
+  SupervisorInputs lost = at(2.0, Vec3(0.3, 0.0, 0.3));
+  lost.streams.imu_age_s = p.imu_timeout_s + 0.01;
+  ASSERT_EQ(step(lost).phase, MissionPhase::kEmergency);
+  SupervisorInputs back = at(2.1, Vec3(0.32, -0.05, 0.28));
+  back.v_W = Vec3(-0.1, 0.05, -0.1);
+  // Rolled −19°: the body z axis leans toward +y.
+  const Vec4 q = quatFromRotationVector(Vec3(-0.33, 0.0, 0.0));
+  back.a_W = tiltAcceleration(q, 9.81);
+  back.to_centre_W = Vec3(0.0, 0.05, 0.0);  // 5 cm right of the centre line
+  ASSERT_NEAR(back.a_W.y(), 9.81 * std::tan(0.33), 1e-9);
+  ASSERT_NEAR(back.a_W.x(), 0.0, 1e-12);
+  step(back);
+  back.t_s = 2.1 + p.emergency_recovery_s + 0.01;
+  const SupervisorDecision& d = step(back);
+  ASSERT_EQ(d.phase, MissionPhase::kHold);
+  const FlatOutput s = d.trajectory->sample(back.t_s);
+  EXPECT_NEAR((s.p - back.p_W).norm(), 0.0, 1e-9);
+  EXPECT_NEAR((s.v - back.v_W).norm(), 0.0, 1e-9);
+  EXPECT_NEAR((s.a - back.a_W).norm(), 0.0, 1e-9);
+  const FlatOutput e = d.trajectory->sample(d.trajectory->endTime());
+  EXPECT_LT(e.v.norm() + e.a.norm(), 1e-9);
+  EXPECT_NEAR(e.p.y(), 0.0, 1e-9);  // at rest on the centre line
+  // The imminent-collision stop (not after a tilted brake) still starts without acceleration.
+  EXPECT_TRUE(tiltAcceleration(Vec4(1, 0, 0, 0), 9.81).isZero(1e-15));
+  EXPECT_FALSE(tiltAcceleration(nanVec4(), 9.81).allFinite());
 }
 
 TEST_F(SupervisorTest, AJumpingOdometryOrASaturatedImuStartsTheEmergency) {

@@ -13,7 +13,8 @@
 //   watchdogs        a stale, non-finite, jumping (odometry) or saturated (IMU) stream →
 //                    emergency descent (brake on what is left, hold, sink to the floor; floor
 //                    contact at touchdown speed ends it landed); every stream healthy again for
-//                    emergency_recovery_s → brake to rest, hold and replan;
+//                    emergency_recovery_s → brake to rest from the vehicle's attitude, held
+//                    on the corridor's centre line, and replan;
 //   LiDAR            no scan for lidar_timeout_s while flying → brake and hold; scans again →
 //                    replan;
 //   controller       mpc_fail_limit consecutive unusable MDNMPC outputs → the fallback
@@ -70,6 +71,12 @@ struct SupervisorInputs {
   bool state_valid = false;
   Vec3 p_W = nanVec3();
   Vec3 v_W = nanVec3();
+  // The horizontal acceleration the estimated attitude gives at a thrust that holds the height
+  // (tiltAcceleration): where a stop starts from, so a hold taken over from a tilted vehicle
+  // does not begin with a step in attitude.
+  Vec3 a_W = nanVec3();
+  // From the estimate across the corridor to its centre line (horizontal; NaN: no corridor).
+  Vec3 to_centre_W = nanVec3();
   StreamHealth streams;
   // Contact reported by the vehicle (simulated vehicles; a real one reports none).
   bool collided = false;
@@ -108,6 +115,10 @@ struct SupervisorDecision {
   bool refused = false;        // ended by the no-passage rule
   std::string reason;          // why the flight ended (set with done)
 };
+
+// g tan(tilt) toward where the body z axis leans (z 0): the acceleration of a vehicle at attitude
+// q_WB whose thrust holds its height. NaN for a non-finite q_WB; clamped at 60° of tilt.
+Vec3 tiltAcceleration(const Vec4& q_WB, double gravity_m_s2);
 
 // Every stream fresh (within its watchdog timeout) and the odometry finite.
 bool streamsHealthy(const StreamHealth& s, const MissionParams& p);
@@ -158,8 +169,9 @@ class Supervisor {
   void checkGeofence(const SupervisorInputs& in);
   void checkLidar(const SupervisorInputs& in);
   // A quintic from the estimate to rest (mean deceleration brake_decel_m_s2, coasting along
-  // the reference's direction only), shifted by `shift`; followed from now.
-  void brakeToRest(const SupervisorInputs& in, const Vec3& shift, const Vec3& away);
+  // the reference's direction only), shifted by `shift`; followed from now. from_tilt: it
+  // starts at the acceleration of the estimated attitude (in.a_W), else at none.
+  void brakeToRest(const SupervisorInputs& in, const Vec3& shift, const Vec3& away, bool from_tilt = false);
   void recordCrumb(const SupervisorInputs& in);
   void landAt(const Vec3& p, const std::string& reason);
   void backOff(const SupervisorInputs& in);
