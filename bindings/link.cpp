@@ -429,6 +429,8 @@ DAPCF_BINDING(85, link) {
         d["max_step_s"] = r.max_step_s;
         d["max_wake_late_s"] = r.max_wake_late_s;
         d["collided"] = r.collided;
+        d["touched_down"] = r.touched_down;
+        d["touchdown_speed_m_s"] = std::isfinite(r.touchdown_speed_m_s) ? py::object(py::float_(r.touchdown_speed_m_s)) : py::none();
         d["contact_point_W"] = r.contact_point_W;
         d["min_clearance_m"] = std::isfinite(r.min_clearance_m) ? py::object(py::float_(r.min_clearance_m)) : py::none();
         d["mode"] = std::string(toString(r.mode));

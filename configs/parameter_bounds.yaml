@@ -496,6 +496,8 @@ MavlinkSimVehicleParams:
   state_file: {chars: 4096, why: "the boot counter's file path, at most Linux's PATH_MAX"}
   livox_data_type: [1, 2, "the SDK2 Cartesian point types, 1 (32 bit) and 2 (16 bit) (validate())"]
   command_timeout_s: [0.001, 10, "DPC_TIMEOUT_MS of the script, 1 ms to 10 s (validate())"]
+  touchdown_speed_m_s: [0, 10, "0-10 m/s (validate()); ArduCopter's land detector takes 1 m/s of climb rate"]
+  touchdown_tilt_rad: [0, 1.5, "level to ~86° (validate()); ArduCopter's crash check is 30° (0.52 rad)"]
   imu_rate_hz: [1, 1000, "HIGHRES_IMU 1 Hz-1 kHz (validate()), at most the simulated IMU's rate"]
   attitude_rate_hz: [0.1, 100, "ATTITUDE 0.1-100 Hz (validate())"]
   heartbeat_rate_hz: [0.1, 50, "MAVLink heartbeat 0.1-50 Hz (validate(); 1 Hz is the protocol's)"]

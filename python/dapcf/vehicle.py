@@ -249,6 +249,7 @@ class MavlinkVehicle:
                 "max_lag_s": r["max_lag_s"], "overruns": r["overruns"],
                 "fc_stalls": r["fc_stalls"], "fc_held_ticks": r["fc_held_ticks"], "max_step_s": r["max_step_s"],
                 "max_wake_late_s": r["max_wake_late_s"], "collided": r["collided"],
+                "touched_down": r["touched_down"], "touchdown_speed_m_s": r["touchdown_speed_m_s"],
                 "min_clearance_m": r["min_clearance_m"],
                 "final_position_W": [float(x) for x in st.p_W], "mode": r["mode"],
                 "firmware": r["firmware"], "commands_accepted": r["commands_accepted"],

@@ -288,6 +288,14 @@ struct CompanionLink::Impl {
       if (!reported_collision.exchange(true)) event(now, "the vehicle reports a collision");
       ev->reportCollision();
     }
+    if (nameIs(x.name, link::kTouchdownName) && std::isfinite(x.value) && x.value >= 0.0f) {
+      if (!reported_touchdown.exchange(true)) {
+        char text[80];
+        std::snprintf(text, sizeof text, "the vehicle reports a touchdown at %.2f m/s", static_cast<double>(x.value));
+        event(now, text);
+      }
+      ev->reportTouchdown(x.value);
+    }
   }
 
   // The vehicle's boot session (signed like all telemetry when we have a key): a new number
@@ -503,6 +511,7 @@ struct CompanionLink::Impl {
   std::optional<SigningKey> key;
   std::shared_ptr<ExternalVehicle> ev;
   std::atomic<bool> reported_collision{false};
+  std::atomic<bool> reported_touchdown{false};
   wire::Endpoint ep;
   wire::Address peer;
   int lidar_fd = -1;

@@ -244,6 +244,13 @@ Status ExternalVehicle::step(double t_s, VehicleFeedback* out) noexcept {
   out->disturbance = TrueDisturbance{};
   out->clearance_m = kNaN;
   out->collided = collided_.load();  // what the vehicle reported; it has no contact geometry
+  out->contact = CollisionReport{};
+  if (!out->collided && touched_down_.load()) {
+    out->collided = true;
+    out->contact.collided = true;
+    out->contact.normal_W = Vec3::UnitZ();
+    out->contact.speed_m_s = touchdown_speed_.load();
+  }
   return Status::kOk;
 }
 

@@ -47,6 +47,13 @@ void RatePidParams::validate(const std::string& prefix) const {
   requireInRange(prefix + ".fltd_hz", fltd_hz, 0.0, 500.0);
 }
 
+bool isTouchdown(const CollisionReport& contact, const VehicleState& state, const MavlinkSimVehicleParams& p) {
+  const Vec3& n = contact.normal_W;
+  if (!n.allFinite() || !state.v_W.allFinite() || !state.q_WB.allFinite()) return false;
+  const double tilt = std::acos(std::clamp(rotationFromWxyz<double>(Vec4(state.q_WB.normalized()))(2, 2), -1.0, 1.0));
+  return n.z() > std::cos(25.0 * M_PI / 180.0) && state.v_W.norm() <= p.touchdown_speed_m_s && tilt <= p.touchdown_tilt_rad;
+}
+
 void MavlinkSimVehicleParams::validate() const {
   requireInRange("port", port, 0, 65535);
   requireInRange("command_timeout_s", command_timeout_s, 0.001, 10.0);
@@ -60,6 +67,8 @@ void MavlinkSimVehicleParams::validate() const {
   requireFinite("hold_yaw_rad", hold_yaw_rad);
   requireFinite("ground_z_m", ground_z_m);
   requireInRange("max_catchup_steps", max_catchup_steps, 1, 100000);
+  requireInRange("touchdown_speed_m_s", touchdown_speed_m_s, 0.0, 10.0);
+  requireInRange("touchdown_tilt_rad", touchdown_tilt_rad, 0.0, 1.5);
   requireInRange("realtime_priority", realtime_priority, 0, 99);
   rate_roll.validate("rate_roll");
   rate_pitch.validate("rate_pitch");
@@ -390,6 +399,15 @@ struct MavlinkSimVehicle::Impl {
       std::strncpy(name, link::kCollisionName, sizeof name);
       const auto t_ms = static_cast<std::uint32_t>((monotonicNs() - t0_ns) / 1000000);
       mavlink_msg_named_value_float_pack_status(s, c, st, msg, t_ms, name, 1.0f);
+    };
+  }
+
+  auto touchdownPack(double speed_m_s) {
+    return [this, speed_m_s](std::uint8_t s, std::uint8_t c, mavlink_status_t* st, mavlink_message_t* msg) {
+      char name[10] = {};
+      std::strncpy(name, link::kTouchdownName, sizeof name);
+      const auto t_ms = static_cast<std::uint32_t>((monotonicNs() - t0_ns) / 1000000);
+      mavlink_msg_named_value_float_pack_status(s, c, st, msg, t_ms, name, static_cast<float>(speed_m_s));
     };
   }
 
@@ -843,6 +861,7 @@ struct MavlinkSimVehicle::Impl {
     FcState last_fc, stall_fc;          // the core's state at the last on-time tick; in a stall
     bool in_stall = false;
     bool collision_sent = false;  // DPC_COLL broadcast once at the contact (then with each heartbeat)
+    bool resting = false;         // touched down: landed and disarmed, nothing left to simulate
     double next_att = 0.0, next_hb = 0.0;
     VehicleFeedback fb;
     VehicleState st = sim->simulator().state();
@@ -882,6 +901,16 @@ struct MavlinkSimVehicle::Impl {
           ++fc_stalls;
         }
       }
+      if (resting) {  // on the floor, disarmed: only the heartbeat and the touchdown record
+        ++k;
+        if (t >= next_hb) {
+          next_hb = t + 1.0 / p.heartbeat_rate_hz;
+          broadcast(now, heartbeatPack());
+          broadcast(now, sessionPack());
+          broadcast(now, touchdownPack(touchdown_speed));
+        }
+        continue;
+      }
       const bool stalled = k > 0 && deadline < stalled_until_ns;
       rc.t_s = sim->simulator().time();
       if (stalled) {
@@ -913,11 +942,20 @@ struct MavlinkSimVehicle::Impl {
         max_lag = std::max(max_lag, boot(now) - sim_time);
         if (std::isfinite(fb.clearance_m))
           min_clearance = std::isfinite(min_clearance) ? std::min(min_clearance, fb.clearance_m) : fb.clearance_m;
-        if (fb.collided && !collided) {
-          collided = true;
+        if (fb.collided && !collided && !touched_down) {
           contact = fb.contact.point_W;
-          char text[96];
-          std::snprintf(text, sizeof text, "collision at [%.3f, %.3f, %.3f]", contact.x(), contact.y(), contact.z());
+          const double speed = st.v_W.norm();
+          const double tilt = std::acos(std::clamp(rotationFromWxyz<double>(st.q_WB)(2, 2), -1.0, 1.0));
+          char text[128];
+          if (isTouchdown(fb.contact, st, p)) {
+            touched_down = true;
+            touchdown_speed = speed;
+            std::snprintf(text, sizeof text, "touchdown at [%.3f, %.3f, %.3f], %.2f m/s, tilt %.0f deg: landed",
+                          contact.x(), contact.y(), contact.z(), speed, tilt * 180.0 / M_PI);
+          } else {
+            collided = true;
+            std::snprintf(text, sizeof text, "collision at [%.3f, %.3f, %.3f]", contact.x(), contact.y(), contact.z());
+          }
           pending_phys_event = text;
         }
       }
@@ -926,6 +964,20 @@ struct MavlinkSimVehicle::Impl {
         pending_phys_event.clear();
       }
       telemetry(fb, t, now, &imu_n, imu_every, &next_att, &scan_seq);
+      bool now_resting = false;
+      {
+        std::lock_guard<std::mutex> lock(state_m);
+        now_resting = touched_down;
+      }
+      if (now_resting) {
+        {
+          std::lock_guard<std::mutex> lock(cmd_m);
+          mode = SimVehicleMode::kLanded;
+        }
+        resting = true;
+        broadcast(now, touchdownPack(touchdown_speed));
+        continue;
+      }
       const bool just_collided = fb.collided && !collision_sent;
       if (just_collided) {
         collision_sent = true;
@@ -1085,6 +1137,8 @@ struct MavlinkSimVehicle::Impl {
   std::uint64_t steps = 0;
   double sim_time = 0.0, max_lag = 0.0, min_clearance = kNaN, max_step_s = 0.0, max_wake_late_s = 0.0;
   bool collided = false;
+  bool touched_down = false;
+  double touchdown_speed = kNaN;
   Vec3 contact = nanVec3();
 
   std::atomic<std::uint64_t> overruns{0}, fc_stalls{0}, fc_held_ticks{0}, odometry_in{0}, scans_sent{0}, lidar_packets_sent{0};
@@ -1143,6 +1197,8 @@ MavlinkSimVehicleRecord MavlinkSimVehicle::record() const {
     r.max_step_s = i.max_step_s;
     r.max_wake_late_s = i.max_wake_late_s;
     r.collided = i.collided;
+    r.touched_down = i.touched_down;
+    r.touchdown_speed_m_s = i.touchdown_speed;
     r.contact_point_W = i.contact;
     r.min_clearance_m = i.min_clearance;
   }

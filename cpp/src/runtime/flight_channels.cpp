@@ -67,7 +67,7 @@ SupervisorInputs supervisorInputs(double t, const FlightChannels& ch, const Chan
   in.contact_point_W = truth.contact.point_W;
   in.contact_normal_W = truth.contact.normal_W;
   in.contact_penetration_m = truth.contact.penetration_m;
-  in.contact_speed_m_s = truth.state.v_W.norm();
+  in.contact_speed_m_s = std::isfinite(truth.contact.speed_m_s) ? truth.contact.speed_m_s : truth.state.v_W.norm();
   in.stop_requested = ctx.stop_requested;
   in.vehicle_status = truth.vehicle_status;
   in.mpc_status = ch.rate.read().status;

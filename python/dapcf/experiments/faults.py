@@ -177,6 +177,7 @@ def run_link_fault(spec: Mapping[str, Any], log: Optional[str] = None) -> dict:
     collided = bool(s["collided"]) or bool(record["collided"])
     m = _outcome(s, res.telemetry, res.events, float(spec["inject_s"]), collided)
     m["vehicle_collided"] = bool(record["collided"])
+    m["vehicle_touched_down"] = bool(record.get("touched_down"))  # a first contact within its land-detector limits
     m["vehicle_min_clearance_m"] = record.get("min_clearance_m")
     m["vehicle_fc_stalls"] = record.get("fc_stalls")  # stalls the simulated flight controller's core flew
     m["vehicle_events"] = record.get("events", [])

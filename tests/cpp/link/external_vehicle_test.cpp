@@ -49,6 +49,26 @@ TEST(ExternalVehicle, RestampsMonotonicSamplesIntoFlightTime) {
   EXPECT_FALSE(fb.sensors.has_imu);
 }
 
+// The vehicle's records of its first contact: a touchdown is a floor contact at the reported
+// speed (for the supervisor's own touchdown rule); a collision is a contact without geometry.
+TEST(ExternalVehicle, ReportsATouchdownAsAFloorContactAtItsSpeed) {
+  FakeClock clock;
+  ExternalVehicle v({}, clock.fn());
+  v.reset(0);
+  VehicleFeedback fb;
+  v.step(0.0, &fb);
+  EXPECT_FALSE(fb.collided);
+  v.reportTouchdown(0.42);
+  v.step(0.001, &fb);
+  ASSERT_TRUE(fb.collided);
+  EXPECT_EQ(fb.contact.normal_W, Vec3::UnitZ());
+  EXPECT_DOUBLE_EQ(fb.contact.speed_m_s, 0.42);
+  v.reportCollision();  // a collision after it: no floor geometry claimed any more
+  v.step(0.002, &fb);
+  EXPECT_TRUE(fb.collided);
+  EXPECT_FALSE(fb.contact.normal_W.allFinite());
+}
+
 // A late step (now − t larger) must not move flight time 0: the epoch is the smallest offset.
 TEST(ExternalVehicle, EpochIsTheEarliestStepOffset) {
   FakeClock clock;

@@ -118,6 +118,48 @@ TEST(MavlinkSimVehicle, CutFailsafeStopsTheMotors) {
   EXPECT_GT(veh.vehicle->record().commands_rejected, rejected);
 }
 
+// The land detector's classification of a first contact: the floor, slow and upright is a
+// touchdown; a wall, a fast floor contact or a lean past the crash check's 30° is a collision.
+TEST(MavlinkSimVehicle, OnlyASlowUprightFloorContactIsATouchdown) {
+  const MavlinkSimVehicleParams p;
+  CollisionReport floor;
+  floor.collided = true;
+  floor.normal_W = Vec3::UnitZ();
+  VehicleState s = VehicleState::hover(Vec3(1.0, 0.0, 0.06), 2.0);
+  s.v_W = Vec3(0.1, 0.0, -0.5);  // LAND's 0.5 m/s
+  EXPECT_TRUE(isTouchdown(floor, s, p));
+  CollisionReport wall = floor;
+  wall.normal_W = Vec3(0.0, 1.0, 0.0);
+  EXPECT_FALSE(isTouchdown(wall, s, p));
+  CollisionReport slope = floor;  // a floor sloped 20°: still the floor
+  slope.normal_W = Vec3(0.0, std::sin(0.35), std::cos(0.35));
+  EXPECT_TRUE(isTouchdown(slope, s, p));
+  VehicleState fast = s;
+  fast.v_W = Vec3(0.0, 0.0, -1.2);  // past the land detector's 1 m/s
+  EXPECT_FALSE(isTouchdown(floor, fast, p));
+  VehicleState leaning = s;
+  leaning.q_WB = quatFromRotationVector(Vec3(0.6, 0.0, 0.0));  // 34°
+  EXPECT_FALSE(isTouchdown(floor, leaning, p));
+  VehicleState nan = s;
+  nan.v_W = nanVec3();
+  EXPECT_FALSE(isTouchdown(floor, nan, p));
+}
+
+// Motors cut at 0.3 m: it falls onto the floor at ≈ 2 m/s, past the land detector's 1 m/s: a
+// collision.
+TEST(MavlinkSimVehicle, AFallOntoTheFloorIsACollision) {
+  const SigningKey key = keyOf(13);
+  MavlinkSimVehicleParams p;
+  p.failsafe = VehicleFailsafe::kCut;
+  SimVehicleEnd veh(key, p);
+  veh.vehicle->start(30.0);
+  CompanionEnd comp(veh.vehicle->localPort(), key);
+  ASSERT_TRUE(comp.bind());
+  commandFor(*comp.link, 0.1, Vec4::Constant(VehicleParams{}.hoverThrustPerRotorN()));
+  ASSERT_TRUE(eventually(1.5, [&] { return veh.vehicle->record().collided; }));
+  EXPECT_FALSE(veh.vehicle->record().touched_down);
+}
+
 // Signed SET_ATTITUDE_TARGET at 500 Hz for `seconds`; calls sample() after each.
 void rateTargetFor(CompanionLink& link, double seconds, const Vec3& w_B, double thrust,
                    const std::function<void(double)>& sample = nullptr) {

@@ -81,6 +81,12 @@ class ExternalVehicle final : public VehicleInterface {
   bool pushScan(const LidarScan& scan) noexcept;
   // The vehicle reported a collision (its own record): the next step reports the contact.
   void reportCollision() noexcept { collided_.store(true); }
+  // The vehicle reported a floor contact at speed_m_s within its touchdown limits: the next step
+  // reports a contact with the floor's normal (0, 0, 1) and that speed.
+  void reportTouchdown(double speed_m_s) noexcept {
+    touchdown_speed_.store(speed_m_s);
+    touched_down_.store(true);
+  }
 
   // ---- command side (link thread) ------------------------------------------------------------
   // The latest rotor command and its sequence number (0: none yet).
@@ -119,6 +125,8 @@ class ExternalVehicle final : public VehicleInterface {
   std::uint64_t cmd_seq_ = 0;
 
   std::atomic<bool> collided_{false};
+  std::atomic<bool> touched_down_{false};
+  std::atomic<double> touchdown_speed_{kNaN};
   std::atomic<double> epoch_{kNaN};  // min over steps of (monotonic now − t): flight time 0
   std::atomic<double> flight_t_{kNaN};
   std::atomic<std::uint64_t> imu_n_{0}, rpm_n_{0}, odom_n_{0}, scan_n_{0};

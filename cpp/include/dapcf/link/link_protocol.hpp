@@ -45,6 +45,11 @@ inline constexpr const char* kLidarPortName = "DPC_LIDAR";
 // A simulated vehicle's collision record, FC → companion: NAMED_VALUE_FLOAT "DPC_COLL" = 1 once
 // it touched a wall, sent at the contact and with every heartbeat after it.
 inline constexpr const char* kCollisionName = "DPC_COLL";
+// ... and its touchdown: NAMED_VALUE_FLOAT "DPC_TDOWN" = the speed [m/s] of a first contact that
+// was the floor, slow and upright (MavlinkSimVehicleParams::touchdown_*), sent at the contact
+// and with every heartbeat after it; DPC_COLL is not sent for it. The companion's supervisor
+// judges it as it judges a simulated floor contact (a touchdown while landing, else a collision).
+inline constexpr const char* kTouchdownName = "DPC_TDOWN";
 inline constexpr int kVehicleSysid = 1, kVehicleCompid = 1;
 inline constexpr int kCompanionSysid = 42, kCompanionCompid = 191;  // MAV_COMP_ID_ONBOARD_COMPUTER
 inline constexpr int kCopterModeGuided = 4, kCopterModeLand = 9, kCopterModeGuidedNoGps = 20;

@@ -132,6 +132,14 @@ struct MavlinkSimVehicleParams {
   double hold_yaw_rad = 0.0;
   double ground_z_m = kNaN;         // LAND ends below ground_z_m + 0.12 m at < 0.1 m/s
   int max_catchup_steps = 50;       // physics ticks run back to back after a stall
+  // A first contact that is the floor (normal within 25° of up), at most touchdown_speed_m_s
+  // fast and at most touchdown_tilt_rad tilted is a touchdown, not a collision: ArduCopter's land
+  // detector takes a climb rate within 1 m/s of zero (land_detector.cpp), its crash check a lean
+  // beyond 30° (crash_check.cpp, CRASH_CHECK_ANGLE_DEVIATION_DEG). The vehicle then rests,
+  // landed and disarmed: the physics, which has no floor support, stops (as a flight ends at
+  // its first contact in the built-in simulator).
+  double touchdown_speed_m_s = 1.0;
+  double touchdown_tilt_rad = 0.5236;
   SimFirmware firmware = SimFirmware::kLuaScript;
   // Stock rate loop (firmware = kStock). P sets a 0.05 s rate time constant on every axis
   // (P·τ_full/J = 20 /s, the CompanionLink's attitude_rate_time_constant_s): roll 0.0675,
@@ -184,6 +192,8 @@ struct MavlinkSimVehicleParams {
     v.field("hold_yaw_rad", &MavlinkSimVehicleParams::hold_yaw_rad, "GUIDED hold heading, rad");
     v.field("ground_z_m", &MavlinkSimVehicleParams::ground_z_m, "LAND ends below ground_z_m + 0.12 m at < 0.1 m/s");
     v.field("max_catchup_steps", &MavlinkSimVehicleParams::max_catchup_steps, "physics ticks run back to back after a stall");
+    v.field("touchdown_speed_m_s", &MavlinkSimVehicleParams::touchdown_speed_m_s, "a first floor contact at most this fast (and upright) is a touchdown, not a collision (ArduCopter's land detector: climb rate within 1 m/s of zero), m/s");
+    v.field("touchdown_tilt_rad", &MavlinkSimVehicleParams::touchdown_tilt_rad, "... and at most this tilted (ArduCopter's crash check: 30° of lean), rad");
     v.field("firmware", &MavlinkSimVehicleParams::firmware, "the Lua script's rotor commands or stock ArduPilot's attitude targets");
     v.field("rate_roll", &MavlinkSimVehicleParams::rate_roll, "Stock rate loop (firmware = kStock). P sets a 0.05 s rate time constant on every axis (P·τ_full/J = 20 /s, the CompanionLink's attitude_rate_time_constant_s): roll 0.0675, pitch 0.0744 (≈ the Holybro QAV250 frame file's 0.074; 250 class), yaw 0.45 (k_t = 0.015 m gives little yaw authority); I = P on roll/pitch, P/10 on yaw, FF 0 as ArduPilot's multicopter defaults; D ≈ 0.02 s·P on roll/pitch; 40 Hz target/derivative filters for 5-inch props. No yaw error filter (ArduPilot's default FLTE 2 Hz would make yaw ≈ 0.1 s slower than the time constant the companion assumes).");
     v.field("rate_pitch", &MavlinkSimVehicleParams::rate_pitch, "stock rate loop, pitch axis");
@@ -215,6 +225,9 @@ struct MavlinkSimVehicleRecord {
   double max_wake_late_s = 0.0;     // longest start after a tick's deadline
   bool collided = false;
   Vec3 contact_point_W = nanVec3();
+  // The first contact was a touchdown (touchdown_* limits; collided stays false): its speed.
+  bool touched_down = false;
+  double touchdown_speed_m_s = kNaN;
   double min_clearance_m = kNaN;
   SimVehicleMode mode = SimVehicleMode::kHold;
   std::uint64_t commands_accepted = 0, commands_rejected = 0, odometry_in = 0, scans_sent = 0;
@@ -234,6 +247,10 @@ struct MavlinkSimVehicleRecord {
   std::uint64_t setup_signing = 0;  // SETUP_SIGNING messages accepted
   std::uint64_t param_sets = 0;     // PARAM_SET messages that changed a stored parameter's value
 };
+
+// The first contact `contact` of a vehicle in state `state` is a touchdown (touchdown_speed_m_s,
+// touchdown_tilt_rad; the floor: the surface normal within 25° of up), not a collision.
+bool isTouchdown(const CollisionReport& contact, const VehicleState& state, const MavlinkSimVehicleParams& p);
 
 class MavlinkSimVehicle {
  public:

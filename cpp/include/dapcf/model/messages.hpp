@@ -164,6 +164,7 @@ struct CollisionReport {
   Vec3 point_W = nanVec3();      // deepest body point
   Vec3 normal_W = nanVec3();     // surface normal there, into free space
   double penetration_m = kNaN;   // depth of the deepest body point (> 0 in contact)
+  double speed_m_s = kNaN;       // the body's speed at the contact, where the reporter knows it
 };
 
 // What the world did to the vehicle during the last step: the ground truth observers are
