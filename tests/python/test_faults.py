@@ -177,8 +177,8 @@ def test_a_200ms_stall_of_the_vehicle_process_is_flown_by_the_vehicles_failsafe(
     assert m["nan_commands"] == 0
 
 
-@pytest.mark.xfail(reason="not met yet: a 200 ms stall still collided in some flights of the fault campaign "
-                          "(docs/faults.md)")
+@pytest.mark.xfail(reason="not met yet: a 200 ms stall still collided in 2 of the fault campaign's 10 flights "
+                          "(docs/faults.md, the 200 ms stall flight by flight)")
 @_LINK_FLIGHT
 def test_a_200ms_stall_of_the_vehicle_process_ends_without_a_collision(stall_200ms_flight):
     m = stall_200ms_flight
