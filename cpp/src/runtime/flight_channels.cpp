@@ -54,6 +54,7 @@ SupervisorInputs supervisorInputs(double t, const FlightChannels& ch, const Chan
   in.state_valid = st.valid;
   in.p_W = st.est.state.p_W;
   in.v_W = st.est.state.v_W;
+  in.a_W = tiltAcceleration(st.est.state.q_WB, ctx.gravity_m_s2);
   in.streams.odometry_age_s = st.est.odometry_age_s;
   in.streams.imu_age_s = st.est.imu_age_s;
   in.streams.rotor_speed_age_s = st.est.rotor_speed_age_s;
@@ -66,14 +67,20 @@ SupervisorInputs supervisorInputs(double t, const FlightChannels& ch, const Chan
   in.contact_point_W = truth.contact.point_W;
   in.contact_normal_W = truth.contact.normal_W;
   in.contact_penetration_m = truth.contact.penetration_m;
-  in.contact_speed_m_s = truth.state.v_W.norm();
+  in.contact_speed_m_s = std::isfinite(truth.contact.speed_m_s) ? truth.contact.speed_m_s : truth.state.v_W.norm();
   in.stop_requested = ctx.stop_requested;
   in.vehicle_status = truth.vehicle_status;
   in.mpc_status = ch.rate.read().status;
   in.indi_status = ch.inner.read().rate_loop;
   in.planner = pm.report;
   const Corridor* corridor = ctx.site->corridor.get();
-  if (st.valid && corridor) in.tunnel_s_m = corridor->project(st.est.state.p_W).s_m;
+  if (st.valid && corridor) {
+    in.tunnel_s_m = corridor->project(st.est.state.p_W).s_m;
+    const CorridorLocation loc = corridor->locate(st.est.state.p_W);
+    Vec3 lat = loc.lateral;
+    lat.z() = 0.0;
+    if (lat.norm() > 1e-6) in.to_centre_W = -loc.lateral_m * lat.normalized();
+  }
   // A map distance older than two planner periods is not used.
   if (std::isfinite(pm.map_t_s) && t - pm.map_t_s <= 2.0 / ctx.planner_hz) {
     in.map_distance_m = pm.map_distance_m;
