@@ -159,7 +159,7 @@ def test_bench_loop_reports_each_flight_and_rejects_bad_input(capsys):
     assert f["realtime_factor"] > 0.0 and res["perception"]["ideal"]["min_realtime_factor"] == f["realtime_factor"]
     assert res["perception"]["realistic"]["median_realtime_factor"] == g["realtime_factor"]
     assert res["min_realtime_factor"] == min(f["realtime_factor"], g["realtime_factor"])
-    # The realistic setting's full-rate Mid-360 and its map cost more wall time per flight.
+    # The realistic-over-ideal wall time is the ratio of the two flights' real-time factors.
     q = res["realistic_over_ideal_wall_time"]
     assert q["median"] == pytest.approx(f["realtime_factor"] / g["realtime_factor"])
     assert {"lidar", "mapping"} <= set(g["loop_cpu_ms"])  # reported, not bounded (a benchmark's number)
