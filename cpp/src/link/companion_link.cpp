@@ -371,10 +371,13 @@ struct CompanionLink::Impl {
     if (last == kNever) return;
     const std::int64_t gap = now - last;
     if (gap > max_gap_ns.load()) max_gap_ns.store(gap);  // only this thread writes
-    if (lost.exchange(false)) {
+    if (lost.load()) {
+      // Logged before the flag clears, so whoever sees the link back also finds the event
+      // (only this thread clears it; the watchdog sets it only after a gap, and `last` is fresh).
       char text[64];
       std::snprintf(text, sizeof text, "telemetry back after %.0f ms", static_cast<double>(gap) * 1e-6);
       event(now, text);
+      lost.store(false);
     }
   }
 

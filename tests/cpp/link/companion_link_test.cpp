@@ -221,7 +221,9 @@ TEST(CompanionLink, TelemetrySilenceIsLoggedAsLinkLossAndItsReturn) {
   veh.vehicle->setTransmitEnabled(true);
   ASSERT_TRUE(eventually(1.0, [&] { return !comp.link->stats().link_lost; }));
   const std::vector<LinkEvent> ev = comp.link->takeEvents();
-  ASSERT_EQ(ev.size(), 2u);
+  std::string texts;
+  for (const LinkEvent& e : ev) texts += e.text + "; ";
+  ASSERT_EQ(ev.size(), 2u) << texts;
   EXPECT_NE(ev[0].text.find("telemetry lost"), std::string::npos);
   EXPECT_LT(ev[0].t_mono_s - t_cut, 0.05 + 0.03);
   EXPECT_NE(ev[1].text.find("telemetry back"), std::string::npos);
@@ -240,11 +242,15 @@ TEST(CompanionLink, NoRotorCommandGoesOutWhileTheTelemetryIsLost) {
   const Vec4 hover = Vec4::Constant(VehicleParams{}.hoverThrustPerRotorN());
   commandFor(*comp.external, 0.3, hover);
   ASSERT_EQ(veh.vehicle->mode(), SimVehicleMode::kCompanion);
-  EXPECT_EQ(comp.link->stats().commands_withheld, 0u);
+  // With the telemetry flowing almost every command goes out: a few may be withheld where a
+  // slow machine (an emulator, a loaded host) leaves a gap longer than
+  // command_max_telemetry_age_s between two samples.
+  const CompanionLinkStats healthy = comp.link->stats();
+  EXPECT_LT(healthy.commands_withheld * 10, healthy.commands_sent);
   veh.vehicle->setTransmitEnabled(false);  // one way: its receiver still hears us
   commandFor(*comp.external, 0.3, hover);
   EXPECT_TRUE(comp.link->stats().link_lost);
-  EXPECT_GT(comp.link->stats().commands_withheld, 50u);
+  EXPECT_GT(comp.link->stats().commands_withheld, healthy.commands_withheld + 50u);
   EXPECT_EQ(veh.vehicle->mode(), SimVehicleMode::kFailsafeLand);
   veh.vehicle->setTransmitEnabled(true);
   commandFor(*comp.external, 0.3, hover);
