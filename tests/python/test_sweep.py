@@ -64,3 +64,11 @@ def test_a_value_reaches_the_flight(tmp_path, capsys):
     assert off["lateral_error_max_m"]["mean"] != on["lateral_error_max_m"]["mean"]
     assert (tmp_path / "sweep.md").read_text().startswith("## Parameter sweep")
     assert len((tmp_path / "sweep.csv").read_text().splitlines()) == 3
+
+
+def test_a_path_inside_another_sets_value_is_refused():
+    assert sweep.combination_params({"sim.aero.buffet_lateral": 0.3, "sim.aero.speed_exp": 1.0}) == \
+        {"sim": {"aero": {"buffet_lateral": 0.3, "speed_exp": 1.0}}}
+    for combo in ({"mass": 1.0, "mass.x": 2.0}, {"a.b": 1.0, "a": 2.0}):
+        with pytest.raises(cli.UsageError):
+            sweep.combination_params(combo)

@@ -105,11 +105,11 @@ def check_seed_and_workers(a: argparse.Namespace) -> None:
         raise UsageError(f"--workers: must be ≥ 1, got {a.workers}")
 
 
-def fly_specs(specs: list, a: argparse.Namespace, prog: str) -> Optional[list]:
+def fly_specs(specs: list, a: argparse.Namespace, prog: str, desc: str = "flights") -> Optional[list]:
     """The specs flown on --workers local processes; None after a one-line error."""
     try:
         with Runner(workers=a.workers, progress=not a.no_progress) as runner:
-            return runner.run(specs, desc="flights")
+            return runner.run(specs, desc=desc)
     except OSError as e:
         print(f"{prog}: {e}", file=sys.stderr)
         return None

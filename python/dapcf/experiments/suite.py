@@ -30,11 +30,10 @@ import time
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
 
-from .cli import UsageError, _Parser, out_dir, parse_sub
+from .cli import UsageError, _Parser, fly_specs, out_dir, parse_sub
 from .._core import ConfigError
 from ..realisations import DEFAULT_REALISATION, profile_fields, profile_names
 from .report import _ci_text, _fmt, _table, provenance, write_csv
-from .runner import Runner
 from .stats import bootstrap_ci, wilson_ci
 
 OUTCOMES = ("success", "refused", "collision", "timeout", "other")
@@ -347,11 +346,8 @@ def main(argv: Optional[list[str]] = None) -> int:
         specs = suite_specs(a.tunnels, a.seed, a.families, a.realisation, a.params_data)
     prov = provenance()  # the tree the flights ran from
     start = time.perf_counter()
-    try:
-        with Runner(workers=a.workers, progress=not a.no_progress) as runner:
-            results = runner.run(specs, desc="tunnels")
-    except OSError as e:
-        print(f"dapcf.experiments suite: {e}", file=sys.stderr)
+    results = fly_specs(specs, a, "dapcf.experiments suite", desc="tunnels")
+    if results is None:
         return 2
     summary = summarize_suite(results)
     summary["meta"] = {"command": "python -m dapcf.experiments suite " + " ".join(shlex.quote(x) for x in argv),

@@ -24,6 +24,7 @@ from typing import Any, Mapping, Optional, Sequence
 import numpy as np
 
 from .._core import ConfigError
+from ..limits import shown
 from .batches import tunnel_spec
 from .cli import UsageError, _Parser, check_seed_and_workers, fly_specs, out_dir, paper_tunnels, parse_sub
 from .report import provenance, write_csv
@@ -39,10 +40,10 @@ def parse_set(text: str) -> tuple:
     """'a.b.c=1,2.5' → ('a.b.c', [1.0, 2.5]); numbers or true/false."""
     path, eq, values = text.partition("=")
     if not eq or not path.strip() or not values.strip():
-        raise UsageError(f"--set: expected PATH=V1,V2,..., got {text!r}")
+        raise UsageError(f"--set: expected PATH=V1,V2,..., got {shown(text)}")
     keys = path.strip().split(".")
     if any(not k.isidentifier() for k in keys):
-        raise UsageError(f"--set: {path!r} is not a dotted field path")
+        raise UsageError(f"--set: {shown(path)} is not a dotted field path")
     out = []
     for v in values.split(","):
         v = v.strip()
@@ -52,29 +53,26 @@ def parse_set(text: str) -> tuple:
         try:
             x = float(v)
         except ValueError:
-            raise UsageError(f"--set {path}: {v!r} is not a number or true/false") from None
+            raise UsageError(f"--set {shown(path)}: {shown(v)} is not a number or true/false") from None
         if not math.isfinite(x):
-            raise UsageError(f"--set {path}: values must be finite, got {v!r}")
+            raise UsageError(f"--set {shown(path)}: values must be finite, got {shown(v)}")
         out.append(x)
     return path.strip(), out
 
 
-def nested(path: str, value: Any) -> dict:
-    out: dict = {}
-    cur = out
-    keys = path.split(".")
-    for k in keys[:-1]:
-        cur = cur.setdefault(k, {})
-    cur[keys[-1]] = value
-    return out
-
-
 def combination_params(combo: Mapping[str, Any]) -> dict:
-    from ..config import merge_nested
-
+    """{'a.b': 1, 'a.c': 2} → {'a': {'b': 1, 'c': 2}}; a path inside another's value is refused."""
     params: dict = {}
     for path, value in combo.items():
-        params = merge_nested(params, nested(path, value))
+        *parents, leaf = path.split(".")
+        cur = params
+        for k in parents:
+            cur = cur.setdefault(k, {})
+            if not isinstance(cur, dict):
+                raise UsageError(f"--set: {shown(path)} lies inside another --set's value")
+        if isinstance(cur.get(leaf), dict):
+            raise UsageError(f"--set: {shown(path)} holds other --set fields")
+        cur[leaf] = value
     return params
 
 
