@@ -115,7 +115,8 @@ DAPCF_BINDING(45, control_mpc) {
           "Reference of a solve at t: (states (N+1)x17, rotor thrusts Nx4)")
       .def(
           "stage_cost",
-          [](const Mdnmpc& c, const StateVector& x, const StateVector& x_ref, const Vec4& u, const Vec4& u_ref) {
+          [](const Mdnmpc& c, const StateVector& x, const StateVector& x_ref, const Vec4& u, const Vec4& u_ref,
+             const Vec3& cross_track_W) {
             const ReferenceState r = [&] {
               ReferenceState s;
               s.p_W = x_ref.segment<3>(sx::kP);
@@ -123,11 +124,13 @@ DAPCF_BINDING(45, control_mpc) {
               s.v_W = x_ref.segment<3>(sx::kV);
               s.w_B = x_ref.segment<3>(sx::kW);
               s.thrust_N = x_ref.segment<4>(sx::kT);
+              s.cross_track_W = cross_track_W;
               return s;
             }();
             return c.problem().stateCost(x, r) + c.problem().inputCost(u, u_ref);
           },
-          py::arg("x"), py::arg("x_ref"), py::arg("u"), py::arg("u_ref"), "OCP stage cost yᵀQy + (u−u_ref)ᵀQ_u(u−u_ref)")
+          py::arg("x"), py::arg("x_ref"), py::arg("u"), py::arg("u_ref"), py::arg("cross_track_W") = Vec3::Zero(),
+          "OCP stage cost yᵀQy + (u−u_ref)ᵀQ_u(u−u_ref); cross_track_W: the node's direction across its path (zero: none)")
       .def_property_readonly("predicted_states", [](const Mdnmpc& c) { return stack(c.solution().x); })
       .def_property_readonly("predicted_inputs", [](const Mdnmpc& c) { return stack(c.solution().u); })
       .def_property_readonly("params", &Mdnmpc::params);

@@ -93,6 +93,7 @@ DAPCF_BINDING(10, model) {
       .def_readwrite("w_dot_B", &ReferenceState::w_dot_B)
       .def_readwrite("collective_thrust_N", &ReferenceState::collective_thrust_N)
       .def_readwrite("thrust_N", &ReferenceState::thrust_N)
+      .def_readwrite("cross_track_W", &ReferenceState::cross_track_W)
       .def("to_state_vector", &ReferenceState::toStateVector);
 
   py::class_<DifferentialFlatness>(m, "DifferentialFlatness")

@@ -250,6 +250,7 @@ MpcParams:
   q_rate: [0, 1.0e+8, "a weight, as q_position: 1e8 keeps the QP's conditioning in double precision"]
   q_thrust: [0, 1.0e+8, "a weight, as q_position: 1e8 keeps the QP's conditioning in double precision"]
   q_input: [1.0e-8, 1.0e+8, "positive (validate()), as q_position"]
+  q_cross_track: [0, 1.0e+8, "a weight, as q_position; 0 is off (Table II's world-frame Q_p)"]
   yaw_rate_penalty: [0, 1.0e+10, "soft-bound penalty (1e4 by default)"]
   rti_iterations_per_sample: [1, 100, "SQP iterations per sample, each a full QP"]
   qp_max_iterations: [1, 10000, "interior-point iterations per QP (40 by default); each costs a Riccati sweep"]

@@ -181,18 +181,25 @@ def controller_gains_file(controller: str) -> Path:
     return config.CONFIG_DIR / "controllers" / f"{controller}.yaml"
 
 
+merge_params = config.merge_nested  # mission params on top of tuned gains
+
+# The MDNMPC's tuned cost weights (configs/controllers/mdnmpc-indi.yaml: the cross-track weight)
+# are every MDNMPC controller's, so a baseline differs from DAPCF only in what it is named for.
+SHARED_GAINS = {"mdnmpc": "mdnmpc-indi", "mdnmpc-integral": "mdnmpc-indi"}
+
+
 def controller_gains(controller: str) -> dict:
-    """The ``params`` of configs/controllers/<controller>.yaml (tuned baseline gains), or {}."""
+    """The ``params`` of configs/controllers/<controller>.yaml (tuned gains), on top of those of
+    the controller it shares gains with (SHARED_GAINS), or {}."""
+    shared = controller_gains(SHARED_GAINS[controller]) if controller in SHARED_GAINS else {}
     path = controller_gains_file(controller)
     if not path.exists():
-        return {}
+        return shared
     data = config.load_yaml(path)
     if set(data) - {"params"} or not isinstance(data.get("params", {}), dict):
         raise ConfigError(f"{path}: must hold only a 'params' mapping")
-    return dict(data.get("params") or {})
+    return merge_params(shared, dict(data.get("params") or {}))
 
-
-merge_params = config.merge_nested  # mission params on top of tuned gains
 
 
 @dataclass

@@ -222,8 +222,9 @@ def test_json_keys_of_every_experiment():
         assert 0.0 < lo < 0.5 < hi < 1.0                  # Wilson: one of two is far from certain
     assert set(js["ablation"]) == {"straight", "sloped", "curved"}
     for per in js["ablation"].values():
-        assert set(per) == {"adaptive", "fixed-0.3", "fixed-0.6", "fixed-1.0", "fixed-1.5", "fixed-2.0", "no-indi",
-                            "mdnmpc-integral", "se3-tuned", "se3-integral", "pid-cascade", "se3-baseline"}
+        assert set(per) == {"adaptive", "fixed-0.3", "fixed-0.6", "fixed-1.0", "fixed-1.5", "fixed-2.0",
+                            "paper-weights", "no-indi", "mdnmpc-integral", "se3-tuned", "se3-integral", "pid-cascade",
+                            "se3-baseline"}
         # A row per controller, each named.
         assert {v["controller"] for v in per.values()} >= {"mdnmpc-indi", "mdnmpc", "mdnmpc-integral", "se3-tuned",
                                                           "se3-integral", "pid-cascade"}
@@ -544,3 +545,20 @@ def test_fixed_two_metres_per_second_is_an_ablation_policy():
     assert batches.policy_of(fast[0]) == "fixed-2.0"
     assert [p for p in batches.POLICIES if p.startswith("fixed-")] == [
         "fixed-0.3", "fixed-0.6", "fixed-1.0", "fixed-1.5", "fixed-2.0"]
+
+
+def test_paper_weights_row_flies_table_two_and_the_default_flies_the_tuned_cross_track_weight():
+    from dapcf.fly import FlightConfig, controller_gains
+
+    specs = [s for s in batches.ablation_specs(1, 0) if batches.policy_of(s) == "paper-weights"]
+    assert len(specs) == len(batches.TUNNELS)
+    assert all(s["controller"] == "mdnmpc-indi" and s["speed_policy"] == "adaptive" for s in specs)
+    assert batches.controller_of_policy("paper-weights") == "mdnmpc-indi"
+    paper = FlightConfig(tunnel="straight", params=specs[0]["params"]).flight_params()
+    assert paper.mpc.mpc.q_cross_track == 0.0
+    tuned = controller_gains("mdnmpc-indi")["mpc"]["mpc"]["q_cross_track"]
+    assert tuned > 0.0
+    # Every MDNMPC controller flies DAPCF's weights; only what it is named for differs.
+    for c in ("mdnmpc-indi", "mdnmpc", "mdnmpc-integral"):
+        assert FlightConfig(tunnel="straight", controller=c).flight_params().mpc.mpc.q_cross_track == tuned
+    assert FlightConfig(tunnel="straight", controller="se3-tuned").flight_params().mpc.mpc.q_cross_track == 0.0

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "dapcf/core/error.hpp"
 
@@ -35,10 +36,45 @@ void Mdnmpc::reset() {
   have_good_ = false;
   good_t_ = kNaN;
   fallback_steps_ = 0;
+  last_tangent_W_.setZero();
 }
 
-bool Mdnmpc::buildReference(double t, const PolynomialTrajectory& trajectory, const Vec3& f_ext_W,
-                            MpcReference* ref) const noexcept {
+namespace {
+// Below this horizontal reference speed a node has no direction of travel of its own (m/s).
+constexpr double kMinTangentSpeedMS = 0.02;
+
+Vec3 horizontalTangent(const Vec3& v_W) {
+  const Vec3 h(v_W.x(), v_W.y(), 0.0);
+  const double n = h.norm();
+  return n >= kMinTangentSpeedMS ? Vec3(h / n) : Vec3::Zero();
+}
+
+// The horizontal normal of a horizontal unit tangent (zero for zero).
+Vec3 crossOf(const Vec3& tangent) { return Vec3(-tangent.y(), tangent.x(), 0.0); }
+
+// Each node's cross-track direction from the nodes' own tangents (see buildReference).
+void assignCrossTrack(MpcReference* ref, const Vec3& fallback_tangent) {
+  auto& st = ref->states;
+  const int n = static_cast<int>(st.size());
+  std::vector<Vec3> tangent(st.size());
+  for (int k = 0; k < n; ++k) tangent[k] = horizontalTangent(st[k].v_W);
+  Vec3 later = Vec3::Zero();  // nearest moving node at or after k
+  std::vector<Vec3> next(st.size());
+  for (int k = n - 1; k >= 0; --k) {
+    if (tangent[k].squaredNorm() > 0.0) later = tangent[k];
+    next[k] = later;
+  }
+  Vec3 earlier = fallback_tangent;
+  for (int k = 0; k < n; ++k) {
+    if (tangent[k].squaredNorm() > 0.0) earlier = tangent[k];
+    const Vec3& t = tangent[k].squaredNorm() > 0.0 ? tangent[k] : (next[k].squaredNorm() > 0.0 ? next[k] : earlier);
+    st[k].cross_track_W = crossOf(t);
+  }
+}
+}  // namespace
+
+bool Mdnmpc::buildReference(double t, const PolynomialTrajectory& trajectory, const Vec3& f_ext_W, MpcReference* ref,
+                            const Vec3& tangent_W) const noexcept {
   const int N = params_.mpc.horizon_steps;
   const double dt = params_.mpc.dt_s;
   const InputVector lo = InputVector::Constant(vehicle_.rotor_thrust_min_N);
@@ -63,6 +99,7 @@ bool Mdnmpc::buildReference(double t, const PolynomialTrajectory& trajectory, co
     }
     if (k < N) ref->inputs[k] = r.thrust_N.cwiseMax(lo).cwiseMin(hi);
   }
+  assignCrossTrack(ref, horizontalTangent(tangent_W));
   return true;
 }
 
@@ -131,10 +168,12 @@ Status Mdnmpc::step(double t, const MdnmpcInput& in, MdnmpcOutput* out) noexcept
     safeOutput(t, out);
     return Status::kNotReady;
   }
-  if (!buildReference(t, *in.trajectory, w.f_ext_W, &ref_)) {
+  if (!buildReference(t, *in.trajectory, w.f_ext_W, &ref_, last_tangent_W_)) {
     safeOutput(t, out);
     return Status::kInvalidInput;
   }
+  const Vec3& n0 = ref_.states.front().cross_track_W;
+  if (n0.squaredNorm() > 0.0) last_tangent_W_ = Vec3(n0.y(), -n0.x(), 0.0);
 
   Status s = solver_->solve(t, x0, ref_, w, &solution_);
   if (forced_failure_) s = Status::kSolverFailed;  // fault injection: the solve is discarded

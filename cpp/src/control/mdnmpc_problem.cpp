@@ -22,6 +22,7 @@ void MpcParams::validate() const {
   // any state weights, so the structured QP of the rti back end always has a unique solution.
   requireAllPositive("q_input", q_input);
   requireNonNegative("yaw_rate_penalty", yaw_rate_penalty);
+  requireNonNegative("q_cross_track", q_cross_track);
   if (rti_iterations_per_sample < 1 || rti_iterations_per_sample > 1000)
     throw ConfigError("rti_iterations_per_sample", "must be in [1, 1000], got " + std::to_string(rti_iterations_per_sample));
   if (qp_max_iterations < 1 || qp_max_iterations > 1000)
@@ -114,7 +115,8 @@ void MdnmpcProblem::residual(const StateVector& x, const ReferenceState& ref, Re
 double MdnmpcProblem::stateCost(const StateVector& x, const ReferenceState& ref, bool penalise_yaw_rate) const noexcept {
   ResidualVector y;
   residual(x, ref, &y);
-  double c = y.dot(w_.cwiseProduct(y));
+  const Vec3 e = y.head<3>();
+  double c = e.dot(positionWeight(ref) * e) + y.tail<kNy - 3>().dot(w_.tail<kNy - 3>().cwiseProduct(y.tail<kNy - 3>()));
   if (penalise_yaw_rate) {
     const double viol = std::abs(x(sx::kW + 2)) - yaw_rate_max_;
     if (viol > 0.0) c += params_.yaw_rate_penalty * viol * viol;
@@ -132,12 +134,14 @@ double MdnmpcProblem::stateCostDerivatives(const StateVector& x, const Reference
   ResidualVector y;
   ResidualJacobian J;
   residual(x, ref, &y, &J);
-  const ResidualVector wy = w_.cwiseProduct(y);
+  const Mat3 Wp = positionWeight(ref);
+  ResidualVector wy = w_.cwiseProduct(y);
+  wy.head<3>() = Wp * y.head<3>();
   double c = y.dot(wy);
   *grad = 2.0 * J.transpose() * wy;
   // J has identity blocks except the 4×4 quaternion block, so JᵀQJ is block diagonal.
   hess->setZero();
-  for (int i = 0; i < 3; ++i) (*hess)(sx::kP + i, sx::kP + i) = 2.0 * w_(i);
+  hess->block<3, 3>(sx::kP, sx::kP) = 2.0 * Wp;
   const Mat4 Jq = J.block<4, 4>(3, sx::kQ);
   hess->block<4, 4>(sx::kQ, sx::kQ) = 2.0 * Jq.transpose() * w_.segment<4>(3).asDiagonal() * Jq;
   for (int i = 0; i < 3; ++i) (*hess)(sx::kV + i, sx::kV + i) = 2.0 * w_(7 + i);
@@ -154,6 +158,16 @@ double MdnmpcProblem::stateCostDerivatives(const StateVector& x, const Reference
     }
   }
   return c;
+}
+
+Mat3 MdnmpcProblem::positionWeight(const ReferenceState& ref) const noexcept {
+  Mat3 W = w_.head<3>().asDiagonal();
+  const Vec3& n = ref.cross_track_W;
+  if (params_.q_cross_track > 0.0 && n.allFinite() && n.squaredNorm() > 0.25) {
+    const Vec3 u = n.normalized();
+    W += (params_.q_cross_track - u.dot(W * u)) * (u * u.transpose());
+  }
+  return W;
 }
 
 double MdnmpcProblem::trajectoryCost(const std::vector<StateVector>& x, const std::vector<InputVector>& u,

@@ -7,6 +7,7 @@ DAPCF flight of the same tunnel and seed.
 """
 from __future__ import annotations
 
+import json
 import math
 from typing import Any, Callable, Mapping, Optional, Sequence
 
@@ -23,8 +24,11 @@ FIXED_SPEEDS_M_S = (0.3, 0.6, 1.0, 1.5, 2.0)
 # like DAPCF; "no-indi" is the paper's MDNMPC baseline, "se3-baseline" RotorPy's SE3 on the true
 # state replaying the adaptive flight's reference (the earlier baseline, kept as context).
 BASELINE_CONTROLLERS = ("mdnmpc-integral", "se3-tuned", "se3-integral", "pid-cascade")
-POLICIES = (("adaptive",) + tuple(f"fixed-{v}" for v in FIXED_SPEEDS_M_S) + ("no-indi",) + BASELINE_CONTROLLERS +
-            ("se3-baseline",))
+# Variants of DAPCF's own flight: "paper-weights" flies the MDNMPC with Table II's world-frame
+# position weight (no cross-track weight, docs/mdnmpc.md).
+VARIANTS = {"paper-weights": {"mpc": {"mpc": {"q_cross_track": 0.0}}}}
+POLICIES = (("adaptive",) + tuple(f"fixed-{v}" for v in FIXED_SPEEDS_M_S) + tuple(VARIANTS) + ("no-indi",) +
+            BASELINE_CONTROLLERS + ("se3-baseline",))
 EXPERIMENTS = ("hover", "circle", "lemniscate", "tunnels", "ablation")
 FIGURE_TUNNEL = "sloped"
 
@@ -66,6 +70,9 @@ def tunnel_spec(tunnel: str, seed: int, policy: str = "adaptive") -> dict:
         spec["v_fixed_m_s"] = float(policy.split("-", 1)[1])
     elif policy == "no-indi":
         spec["controller"] = "mdnmpc"
+    elif policy in VARIANTS:
+        spec["variant"] = policy
+        spec["params"] = json.loads(json.dumps(VARIANTS[policy]))
     elif policy in BASELINE_CONTROLLERS:
         spec["controller"] = policy
     elif policy != "adaptive":
@@ -118,6 +125,8 @@ STAGE2 = {"ablation": ablation_stage2}
 def policy_of(spec: Mapping) -> str:
     if spec["kind"] == "se3":
         return "se3-baseline"
+    if spec.get("variant") in VARIANTS:
+        return spec["variant"]
     if spec["controller"] == "mdnmpc":
         return "no-indi"
     if spec["controller"] in BASELINE_CONTROLLERS:

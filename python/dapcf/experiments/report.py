@@ -428,7 +428,8 @@ def markdown(summaries: Mapping[str, Mapping], meta: Mapping[str, Any], figures:
         out += ["## Ablation", "",
                 "Per tunnel and seed: adaptive speed (DAPCF) vs fixed "
                 + " / ".join(f"{v:.1f}" for v in FIXED_SPEEDS_M_S) + " m/s (MDNMPC + INDI); "
-                "`no-indi` = adaptive speed with the MDNMPC alone; `mdnmpc-integral`, `se3-tuned`, `se3-integral` and "
+                "`paper-weights` = DAPCF with Table II's world-frame position weight (no cross-track weight, "
+                "docs/mdnmpc.md); `no-indi` = adaptive speed with the MDNMPC alone; `mdnmpc-integral`, `se3-tuned`, `se3-integral` and "
                 "`pid-cascade` = adaptive speed with that baseline controller (`fly --controller`, on the state "
                 "estimate, tuned gains of configs/controllers/); `se3-baseline` = RotorPy's SE3 geometric "
                 "controller (default gains, true state) flying the adaptive flight's reference in our simulator. "

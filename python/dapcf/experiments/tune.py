@@ -47,7 +47,12 @@ GROUPS = {
                     ("rate", "pid", ("rate_p", "rate_i", "rate_d"))),
     "se3-integral": (("integral", "integrator", ("gain_1_s3",)),),
     "mdnmpc-integral": (("integral", "integrator", ("gain_1_s3",)),),
+    # DAPCF's own MDNMPC: its one weight beyond Table II, the cross-track weight.
+    "mdnmpc-indi": (("cross_track", "mpc.mpc", ("q_cross_track",)),),
 }
+# Starts other than the C++ default: the cross-track weight starts at Table II's horizontal
+# weight (300 per m², the paper's cost), since its default 0 (off) cannot be scaled.
+START = {"mdnmpc-indi": {"mpc": {"mpc": {"q_cross_track": 300.0}}}}
 # se3-integral starts from se3-tuned's gains and tunes only its integrator.
 BASE_OF = {"se3-integral": "se3-tuned"}
 SCALES = (0.5, 0.75, 1.0, 1.5, 2.0, 3.0)  # candidate factors per group (swept values)
@@ -65,18 +70,27 @@ def _defaults(controller: str) -> dict:
         from ..fly import controller_gains
 
         start = controller_gains(BASE_OF[controller])
+    start = config.merge_nested(start, START.get(controller, {}))
     for _, struct, fields in GROUPS[controller]:
-        start.setdefault(struct, {})
+        node, defaults = _node(start, struct), _node(fp, struct)
         for f in fields:
-            start[struct].setdefault(f, fp[struct][f])
+            node.setdefault(f, defaults[f])
     return start
+
+
+def _node(params: dict, struct: str) -> dict:
+    """The mapping at a dotted struct path ('mpc.mpc'), created where missing."""
+    for k in struct.split("."):
+        params = params.setdefault(k, {})
+    return params
 
 
 def _scaled(params: Mapping, struct: str, fields: Sequence[str], factor: float) -> dict:
     out = json.loads(json.dumps(params))
+    node = _node(out, struct)
     for f in fields:
-        v = out[struct][f]
-        out[struct][f] = [float(x) * factor for x in v] if isinstance(v, list) else float(v) * factor
+        v = node[f]
+        node[f] = [float(x) * factor for x in v] if isinstance(v, list) else float(v) * factor
     return out
 
 
@@ -136,7 +150,9 @@ def write_gains(path: Path, controller: str, params: Mapping, obj: tuple, tunnel
                 wall_s: float) -> None:
     from ..fly import git_commit
 
-    head = [f"# Tuned gains of the {controller} baseline (docs/baselines.md, \"Baselines\"). Produced by:",
+    what = ("DAPCF's MDNMPC, shared by every MDNMPC controller (docs/mdnmpc.md)" if controller == "mdnmpc-indi"
+            else f"the {controller} baseline (docs/baselines.md, \"Baselines\")")
+    head = [f"# Tuned gains of {what}. Produced by:",
             f"#   {command}",
             f"# on tunnels {', '.join(tunnels)}, seeds {min(seeds)}…{max(seeds)} (disjoint from the evaluation's",
             f"# seeds 0…), commit {git_commit()}, {wall_s / 60:.1f} min. Winner: {obj[0]} of "

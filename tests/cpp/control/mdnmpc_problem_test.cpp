@@ -72,6 +72,7 @@ TEST(MdnmpcProblem, DefaultsAreTableII) {
   EXPECT_EQ(p.q_attitude, Vec4::Constant(20));
   EXPECT_EQ(p.q_thrust, Vec4::Constant(0.5));
   EXPECT_EQ(p.q_input, Vec4::Constant(1));
+  EXPECT_EQ(p.q_cross_track, 0.0);  // the cross-track weight is off: Q_p in the world frame
   VehicleParams v;
   MdnmpcProblem prob(p, v);
   EXPECT_EQ(prob.inputLower(), InputVector::Constant(v.rotor_thrust_min_N));
@@ -91,6 +92,38 @@ TEST(MdnmpcProblem, HoverCostsNothingAndOffsetsCostTheirWeight) {
   y(sx::kP + 2) += 0.1;  // 0.1 m high: Q_p,z = 800 → 8
   EXPECT_NEAR(prob.stateCost(y, hoverRef(v, p)), 800 * 0.01, 1e-12);
   EXPECT_NEAR(prob.inputCost(u + InputVector(0.5, 0, 0, 0), u), 0.25, 1e-12);
+}
+
+TEST(MdnmpcProblem, CrossTrackWeightTakesOnlyTheErrorAcrossThePath) {
+  VehicleParams v;
+  MpcParams p;
+  p.q_cross_track = 5000.0;
+  MdnmpcProblem prob(p, v);
+  const Vec3 c(1, 2, 3);
+  const StateVector x = VehicleState::hover(c, v.hoverThrustPerRotorN()).toVector();
+  ReferenceState ref = hoverRef(v, c);
+  auto costOf = [&](const Vec3& e, const ReferenceState& r) {
+    StateVector y = x;
+    y.segment<3>(sx::kP) += e;
+    return prob.stateCost(y, r);
+  };
+  // Travel along +x: across is y; along (x) and vertical (z) keep Table II's weights.
+  ref.cross_track_W = Vec3(0, 1, 0);
+  EXPECT_NEAR(costOf(Vec3(0, 0.1, 0), ref), 5000 * 0.01, 1e-9);
+  EXPECT_NEAR(costOf(Vec3(0.1, 0, 0), ref), 300 * 0.01, 1e-9);
+  EXPECT_NEAR(costOf(Vec3(0, 0, 0.1), ref), 800 * 0.01, 1e-9);
+  // Travel along the diagonal: the error across it, not world y, gets the weight.
+  ref.cross_track_W = Vec3(-1, 1, 0) / std::sqrt(2.0);
+  EXPECT_NEAR(costOf(Vec3(-0.1, 0.1, 0) / std::sqrt(2.0), ref), 5000 * 0.01, 1e-9);
+  EXPECT_NEAR(costOf(Vec3(0.1, 0.1, 0) / std::sqrt(2.0), ref), 300 * 0.01, 1e-9);
+  // No direction known (or the weight off): the world-frame Q_p of Table II.
+  ref.cross_track_W.setZero();
+  EXPECT_NEAR(costOf(Vec3(0, 0.1, 0), ref), 300 * 0.01, 1e-9);
+  ref.cross_track_W = Vec3(0, 1, 0);
+  MdnmpcProblem paper(MpcParams{}, v);
+  StateVector y = x;
+  y(sx::kP + 1) += 0.1;
+  EXPECT_NEAR(paper.stateCost(y, ref), 300 * 0.01, 1e-9);
 }
 
 TEST(MdnmpcProblem, QuaternionErrorSignDoubleCoverAndMonotonicity) {
@@ -122,12 +155,14 @@ TEST(MdnmpcProblem, QuaternionErrorSignDoubleCoverAndMonotonicity) {
 TEST(MdnmpcProblem, CostDerivativesMatchFiniteDifferences) {
   VehicleParams v;
   MpcParams p;
+  p.q_cross_track = 4000.0;  // on the nodes that carry a direction (every third)
   MdnmpcProblem prob(p, v);
   std::mt19937 rng(7);
   for (int trial = 0; trial < 20; ++trial) {
     StateVector x = randomState(rng);
     ReferenceState ref = hoverRef(v, Vec3(0.3, -0.2, 1.0));
     ref.q_WB = quatFromRotationVector(Vec3(0.1, -0.2, 0.3 * trial));
+    if (trial % 3 == 0) ref.cross_track_W = Vec3(std::cos(0.7 * trial), std::sin(0.7 * trial), 0.0);
     if (trial % 2) x(sx::kW + 2) = 3.0;  // yaw-rate bound violated: penalty active
     StateVector g;
     StateMatrix H;

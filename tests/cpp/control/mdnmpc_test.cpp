@@ -85,6 +85,67 @@ TEST(Mdnmpc, RateCommandPitchesTowardsAForwardTarget) {
   EXPECT_NEAR(out.rate.collective_thrust_N, out.thrust_N.sum(), 1e-12);
 }
 
+// A reference at speed along a horizontal direction, from p at t = 0.
+PolynomialTrajectory cruise(const Vec3& p, const Vec3& v) {
+  TrajectoryPiece piece;
+  piece.duration_s = 100.0;
+  piece.coeffs.col(0) = p;
+  piece.coeffs.col(1) = v;
+  return PolynomialTrajectory({piece}, 0.0, 0.0);
+}
+
+TEST(Mdnmpc, CrossTrackDirectionIsAcrossTheTravelAndHeldAtRest) {
+  VehicleParams v;
+  MdnmpcParams params;
+  params.mpc.q_cross_track = 3000.0;
+  Mdnmpc mpc(v, params);
+  const Vec3 dir = Vec3(3, 4, 0) / 5.0;
+  const auto moving = cruise(Vec3(0, 0, 1), 0.5 * dir);
+  MdnmpcInput in = inputAt(v, Vec3(0, 0, 1), &moving);
+  in.state.v_W = 0.5 * dir;
+  MdnmpcOutput out;
+  ASSERT_EQ(mpc.step(0.0, in, &out), Status::kOk);
+  for (const ReferenceState& r : mpc.reference().states) {
+    EXPECT_NEAR(r.cross_track_W.norm(), 1.0, 1e-12);
+    EXPECT_NEAR(r.cross_track_W.dot(dir), 0.0, 1e-12);
+    EXPECT_EQ(r.cross_track_W.z(), 0.0);
+  }
+  // Stopped (a hold): the last direction of travel still says what is across.
+  const auto hold = holdAt(Vec3(0.5, 0.5, 1));
+  ASSERT_EQ(mpc.step(0.01, inputAt(v, Vec3(0.5, 0.5, 1), &hold), &out), Status::kOk);
+  EXPECT_NEAR(std::abs(mpc.reference().states.front().cross_track_W.dot(Vec3(-dir.y(), dir.x(), 0))), 1.0, 1e-12);
+  // A fresh controller holding has no direction: Table II's world-frame weight.
+  mpc.reset();
+  ASSERT_EQ(mpc.step(0.02, inputAt(v, Vec3(0.5, 0.5, 1), &hold), &out), Status::kOk);
+  EXPECT_EQ(mpc.reference().states.front().cross_track_W, Vec3::Zero());
+}
+
+TEST(Mdnmpc, CrossTrackWeightStiffensOnlyTheCorrectionAcrossThePath) {
+  VehicleParams v;
+  MdnmpcParams paper, cross;
+  cross.mpc.q_cross_track = 3000.0;
+  const auto moving = cruise(Vec3(0, 0, 1), Vec3(0.5, 0, 0));
+  auto commandFor = [&](const MdnmpcParams& p, const Vec3& offset) {
+    Mdnmpc mpc(v, p);
+    MdnmpcInput in = inputAt(v, Vec3(0, 0, 1) + offset, &moving);
+    in.state.v_W = Vec3(0.5, 0, 0);
+    MdnmpcOutput out;
+    EXPECT_EQ(mpc.step(0.0, in, &out), Status::kOk);
+    return out.rate.w_dot_des_B;
+  };
+  // 5 cm to +y of a reference flying +x: back toward −y needs z_B tilted to −y, a positive
+  // roll acceleration, and the cross-track weight asks for more of it.
+  const Vec3 across_paper = commandFor(paper, Vec3(0, 0.05, 0));
+  const Vec3 across_cross = commandFor(cross, Vec3(0, 0.05, 0));
+  EXPECT_GT(across_paper.x(), 0.0);
+  EXPECT_GT(across_cross.x(), 2.0 * across_paper.x());
+  // 5 cm ahead along the path: the same pitch command with or without it.
+  const Vec3 along_paper = commandFor(paper, Vec3(0.05, 0, 0));
+  const Vec3 along_cross = commandFor(cross, Vec3(0.05, 0, 0));
+  EXPECT_LT(along_paper.y(), 0.0);
+  EXPECT_NEAR(along_cross.y(), along_paper.y(), 0.05 * std::abs(along_paper.y()));
+}
+
 TEST(Mdnmpc, RejectsNonFiniteAndNonUnitStates) {
   VehicleParams v;
   Mdnmpc mpc(v, MdnmpcParams{});

@@ -76,8 +76,14 @@ class Mdnmpc {
   // The reference of a solve at t (states at t + k·dt and clamped rotor-thrust references).
   // Returns false for non-finite flat outputs; nodes where flatness degenerates (commanded
   // free fall) keep position and velocity and take a level attitude at hover thrust.
-  bool buildReference(double t, const PolynomialTrajectory& trajectory, const Vec3& f_ext_W,
-                      MpcReference* ref) const noexcept;
+  // Each node's cross-track direction (MpcParams::q_cross_track) is the horizontal normal of
+  // its own direction of travel; a node at rest takes the nearest moving node's, later ones
+  // first (where the path is heading), and with none moving in the horizon `tangent_W`, the
+  // last direction of travel (zero: none, the world-frame Q_p).
+  bool buildReference(double t, const PolynomialTrajectory& trajectory, const Vec3& f_ext_W, MpcReference* ref,
+                      const Vec3& tangent_W = Vec3::Zero()) const noexcept;
+  // The horizontal direction of travel the last step() weighted across (zero: none yet).
+  const Vec3& lastTangent() const { return last_tangent_W_; }
 
   const MdnmpcParams& params() const { return params_; }
   const MdnmpcProblem& problem() const { return solver_->problem(); }
@@ -103,6 +109,7 @@ class Mdnmpc {
   double good_t_ = kNaN;
   bool have_good_ = false;
   int fallback_steps_ = 0;
+  Vec3 last_tangent_W_ = Vec3::Zero();
 };
 
 }  // namespace dapcf

@@ -22,6 +22,13 @@
 // beyond it (a wall gust, a collision), and a solver that then fails leaves no controller; with
 // the weight default (1e4 per (rad/s)²) the bound is met to within millirad/s in normal flight.
 // Rotor thrust bounds are hard.
+//
+// Cross-track weight (q_cross_track > 0, a departure from Table II's world-frame Q_p): where a
+// reference node carries the horizontal direction n across its path (ReferenceState::
+// cross_track_W), the position term is eᵀ W e with W = Q_p + (q_cross_track − nᵀQ_p n) n nᵀ:
+// the error across the path gets q_cross_track, along it and vertically Q_p's weights hold. In a
+// tunnel the error across the section is what meets the wall; the one along it only shifts the
+// vehicle in time (docs/mdnmpc.md measures the trade). 0 restores the paper's cost.
 #include <vector>
 
 #include "dapcf/core/types.hpp"
@@ -43,6 +50,7 @@ struct MpcParams {
   Vec4 q_thrust = Vec4(0.5, 0.5, 0.5, 0.5);     // per N² (Table II prints three entries; one per rotor)
   Vec4 q_input = Vec4(1.0, 1.0, 1.0, 1.0);      // per N², on u − u_ref
   double yaw_rate_penalty = 1e4;  // per (rad/s)² of yaw-rate bound violation (soft bound)
+  double q_cross_track = 0.0;     // per m², across the path (above); 0: Q_p in the world frame (Table II)
 
   // rti back end
   int rti_iterations_per_sample = 1;  // Gauss–Newton SQP iterations per sample (1 = real-time iteration)
@@ -71,6 +79,7 @@ struct MpcParams {
     v.field("q_thrust", &MpcParams::q_thrust, "per N² (Table II prints three entries; one per rotor)");
     v.field("q_input", &MpcParams::q_input, "per N², on u − u_ref");
     v.field("yaw_rate_penalty", &MpcParams::yaw_rate_penalty, "per (rad/s)² of yaw-rate bound violation (soft bound)");
+    v.field("q_cross_track", &MpcParams::q_cross_track, "per m², on the horizontal position error across the reference's path (docs/mdnmpc.md); 0: Q_p in the world frame (paper Table II)");
     v.field("rti_iterations_per_sample", &MpcParams::rti_iterations_per_sample, "Gauss–Newton SQP iterations per sample (1 = real-time iteration)");
     v.field("qp_max_iterations", &MpcParams::qp_max_iterations, "interior-point iterations of the structured QP");
     v.field("qp_tolerance", &MpcParams::qp_tolerance, "on the mean complementarity z·s (relative to the gradient and multiplier scale)");
@@ -143,6 +152,9 @@ class MdnmpcProblem {
   using StageHessian = Eigen::Matrix<double, kNx + kNu, kNx + kNu>;
   bool discreteStepHessian(const StateVector& x, const InputVector& u, const ExternalWrench& w,
                            const StateVector& mu, StageHessian* H) const noexcept;
+
+  // The position block of Q at a reference node: diag(Q_p), or with the cross-track weight.
+  Mat3 positionWeight(const ReferenceState& ref) const noexcept;
 
   // Total cost of a trajectory (x: N+1 states, u: N inputs).
   double trajectoryCost(const std::vector<StateVector>& x, const std::vector<InputVector>& u,

@@ -136,6 +136,9 @@ struct ReferenceState {
   Vec3 w_dot_B = nanVec3();
   double collective_thrust_N = kNaN;
   Vec4 thrust_N = nanVec4();
+  // Horizontal unit vector across the path at this point (the MDNMPC's cross-track weight,
+  // control/mdnmpc_problem.hpp); zero where no direction of travel is known.
+  Vec3 cross_track_W = Vec3::Zero();
 
   StateVector toStateVector() const {
     StateVector x;
