@@ -44,49 +44,50 @@ SEEDS = (0, 1, 2, 3, 4, 5)
 FIGURES = ("tracking_rmse_m", "lateral_error_max_m", "duration_s", "avg_speed_m_s", "min_clearance_m",
            "v_max_mean_m_s")
 
-# Where the bounds come from (seeds 0-9, the native and the generic build, 60 flights):
-#   failures   native none; generic two collisions (straight seed 0, curved seed 6, clearance
-#              -0.001 and -0.003 m): a seed that grazes a wall on one CPU may touch it on another,
-#              so a tunnel may lose one flight of its six and no more (at the measured rate, 2 in
-#              60, two in six is about a 1-in-65 event per tunnel).
+# Where the bounds come from (seeds 0-9, the native and the generic build, 60 flights, at commit
+# 63d4abc: the MDNMPC's cross-track weight, configs/controllers/mdnmpc-indi.yaml):
+#   failures   none on either build (before the cross-track weight the generic build touched
+#              twice in 60): a seed that grazes a wall on one CPU may touch it on another, so a
+#              tunnel may lose one flight of its six and no more.
 #   RMSE       set by the drawn plant, so it follows the seed across builds: generic/native per
-#              seed 0.92-1.15 (straight), 0.92-1.19 (sloped), 0.91-1.05 (curved). A flight's
+#              seed 0.81-1.07 (straight), 0.88-1.05 (sloped), 0.93-1.15 (curved). A flight's
 #              RMSE must stay within a factor 1.3 of its seed's native value (below).
 #   the rest   follow the trajectory, which forks between builds: per-flight bands are the range
 #              over both builds' successful flights widened (lateral maximum ×1.2, duration and
 #              speed ×0.85 / ×1.15, clearance ×2/3, mean speed limit ×0.9 / ×1.1); the means over
 #              the six seeds are the two builds' means widened (RMSE ±25 %, duration and speed
 #              ±15 %, mean speed limit ±8 %, in-tunnel clearance ×0.75; the builds' means differed
-#              by up to 19 %, 14 %, 13 % and 7 %, all in the straight tunnel).
+#              by up to 2 % (RMSE), 5 % (duration), 3 % (speed), 2 % (speed limit) and 25 % (clearance,
+#              sloped).
 RMSE_FACTOR = 1.3
 RMSE_NATIVE_M = {  # native build, seeds 0-5 (the run above)
-    "straight": (0.0415, 0.0388, 0.0172, 0.0174, 0.0254, 0.0141),
-    "sloped": (0.0396, 0.0366, 0.0177, 0.0157, 0.0192, 0.0117),
-    "curved": (0.0427, 0.0370, 0.0188, 0.0181, 0.0221, 0.0145),
+    "straight": (0.0316, 0.0336, 0.0151, 0.0143, 0.0176, 0.0145),
+    "sloped": (0.0271, 0.0336, 0.0141, 0.0134, 0.0162, 0.0106),
+    "curved": (0.0298, 0.0319, 0.0136, 0.0145, 0.0177, 0.0137),
 }
 # Per flight. Measured ranges (native ∪ generic, successful flights): straight lateral max
-# ≤ 0.0835 m, duration 5.40-8.88 s, speed 0.435-0.677 m/s, clearance ≥ 0.0150 m, mean v_max
-# 0.537-0.721 m/s; sloped ≤ 0.0680, 5.53-7.15, 0.539-0.667, ≥ 0.0211, 0.645-0.809; curved ≤ 0.0913,
-# 5.50-9.48, 0.420-0.661, ≥ 0.0192, 0.524-0.714.
+# ≤ 0.0607 m, duration 5.43-10.15 s, speed 0.384-0.672 m/s, clearance ≥ 0.0325 m, mean v_max
+# 0.495-0.716 m/s; sloped ≤ 0.0434, 5.63-7.27, 0.504-0.672, ≥ 0.0461, 0.659-0.819; curved ≤ 0.0561,
+# 5.37-8.17, 0.459-0.677, ≥ 0.0182, 0.564-0.730.
 FLIGHT_BOUNDS = {
-    "straight": dict(lateral_max_m=0.100, duration_s=(4.6, 10.2), speed_m_s=(0.37, 0.78), clearance_m=0.010,
-                     v_max_mean_m_s=(0.48, 0.79)),
-    "sloped": dict(lateral_max_m=0.082, duration_s=(4.7, 8.2), speed_m_s=(0.46, 0.77), clearance_m=0.014,
-                   v_max_mean_m_s=(0.58, 0.89)),
-    "curved": dict(lateral_max_m=0.110, duration_s=(4.7, 10.9), speed_m_s=(0.36, 0.76), clearance_m=0.013,
-                   v_max_mean_m_s=(0.47, 0.785)),
+    "straight": dict(lateral_max_m=0.073, duration_s=(4.6, 11.7), speed_m_s=(0.33, 0.77), clearance_m=0.022,
+                     v_max_mean_m_s=(0.45, 0.79)),
+    "sloped": dict(lateral_max_m=0.052, duration_s=(4.8, 8.4), speed_m_s=(0.43, 0.77), clearance_m=0.031,
+                   v_max_mean_m_s=(0.59, 0.90)),
+    "curved": dict(lateral_max_m=0.067, duration_s=(4.6, 9.4), speed_m_s=(0.39, 0.78), clearance_m=0.012,
+                   v_max_mean_m_s=(0.51, 0.80)),
 }
-# Means over seeds 0-5 (successful flights), native / generic: straight RMSE 0.0257 / 0.0216 m,
-# duration 7.01 / 6.17 s, speed 0.532 / 0.599 m/s, mean v_max 0.637 / 0.680 m/s, clearance
-# 0.0437 / 0.0556 m; sloped 0.0234 / 0.0241, 6.25 / 6.30, 0.592 / 0.605, 0.754 / 0.745,
-# 0.0603 / 0.0511; curved 0.0256 / 0.0251, 6.97 / 6.46, 0.544 / 0.575, 0.652 / 0.661, 0.0424 / 0.0485.
+# Means over seeds 0-5 (successful flights), native / generic: straight RMSE 0.0211 / 0.0207 m,
+# duration 7.21 / 6.86 s, speed 0.531 / 0.548 m/s, mean v_max 0.638 / 0.653 m/s, clearance
+# 0.0571 / 0.0591 m; sloped 0.0192 / 0.0191, 6.30 / 6.25, 0.589 / 0.603, 0.742 / 0.747,
+# 0.0701 / 0.0561; curved 0.0202 / 0.0206, 6.50 / 6.55, 0.569 / 0.567, 0.659 / 0.661, 0.0573 / 0.0549.
 MEAN_BOUNDS = {
-    "straight": dict(rmse_m=(0.0162, 0.0321), duration_s=(5.24, 8.06), speed_m_s=(0.452, 0.689),
-                     v_max_mean_m_s=(0.586, 0.735), clearance_m=0.033),
-    "sloped": dict(rmse_m=(0.0176, 0.0301), duration_s=(5.31, 7.24), speed_m_s=(0.504, 0.696),
-                   v_max_mean_m_s=(0.685, 0.814), clearance_m=0.038),
-    "curved": dict(rmse_m=(0.0188, 0.0320), duration_s=(5.49, 8.01), speed_m_s=(0.462, 0.662),
-                   v_max_mean_m_s=(0.599, 0.714), clearance_m=0.032),
+    "straight": dict(rmse_m=(0.0155, 0.0264), duration_s=(5.83, 8.29), speed_m_s=(0.451, 0.630),
+                     v_max_mean_m_s=(0.587, 0.705), clearance_m=0.043),
+    "sloped": dict(rmse_m=(0.0143, 0.0240), duration_s=(5.31, 7.25), speed_m_s=(0.501, 0.693),
+                   v_max_mean_m_s=(0.682, 0.807), clearance_m=0.042),
+    "curved": dict(rmse_m=(0.0151, 0.0257), duration_s=(5.53, 7.54), speed_m_s=(0.482, 0.654),
+                   v_max_mean_m_s=(0.607, 0.714), clearance_m=0.041),
 }
 
 _flights: dict = {}
@@ -178,7 +179,7 @@ def test_tunnel_means_stay_inside_their_bands(tunnel):
 def test_the_risk_function_lowers_the_speed_limit(seed):
     """Straight tunnel, same seed, adaptive against a fixed limit at v_nom: the fixed flight's
     limit is v_nom throughout, the adaptive one's falls well below it in the tunnel's
-    disturbance (measured mean 0.55-0.72 m/s on both builds against v_nom = 1.05 m/s). A risk
+    disturbance (measured mean 0.50-0.72 m/s on both builds against v_nom = 1.05 m/s). A risk
     function that is disconnected (intensity 0) or never binds fails this."""
     v_nom = v_nom_m_s()
     fixed = flight("straight", seed, "fixed", v_nom)
@@ -191,8 +192,8 @@ def test_the_risk_function_lowers_the_speed_limit(seed):
 def test_the_risk_function_slows_the_straight_tunnel_flights():
     """Over the seeds both policies finish, the adaptive flights take longer than the fixed ones
     at v_nom. One seed is not enough: the planner's own noise moves a flight by as much as the
-    policy in some seeds (seed 2: +0.08 s native, seed 5: -0.07 s generic). Paired means of
-    adaptive minus fixed, seeds 0-5: +1.43 s native, +0.84 s generic (seeds 1-5)."""
+    policy in some seeds (seed 4: +0.22 s native, seed 5: -0.02 s generic). Paired means of
+    adaptive minus fixed, seeds 0-5: +1.42 s native, +1.04 s generic."""
     v_nom = v_nom_m_s()
     pairs = [(flight("straight", seed), flight("straight", seed, "fixed", v_nom)) for seed in SEEDS]
     pairs = [(a["duration_s"], f["duration_s"]) for a, f in pairs if a["success"] and f["success"]]
