@@ -3,6 +3,8 @@
 #include <dynamicEDT3D/dynamicEDT3D.h>
 #include <octomap/octomap.h>
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -96,7 +98,144 @@ struct OccupancyMap::Impl {
   // beam_vote: per-voxel returns and pass-throughs of the current scan, and the voxels tallied.
   std::vector<std::uint32_t> beam_hits, beam_passes;
   std::vector<octomap::OcTreeKey> voted_keys;
-  explicit Impl(double res) : tree(res) {}
+
+  // Sub-voxel surfaces. The field's nearest obstacle is a voxel, and its face lies anywhere up to
+  // a voxel in front of the surface that made it (and range noise adds voxels in front), so
+  // the distance to a flat wall reads short by up to a voxel or more. Every return is kept as
+  // running moments (count, sum, sum of outer products, relative to its voxel's centre) in
+  // the voxel it lands in, whatever the voxel's class. After each update, every obstacle voxel
+  // near a change gets a plane fitted to the returns of its 3 × 3 × 3 block (the block spans
+  // the noise on both sides of a voxel boundary, so the mean is not truncated), kept only
+  // where the block looks like one flat surface (see refreshSurface). nearest() then measures
+  // to that plane, bounded below by the voxel's face and above by one voxel beyond it.
+  struct HitMoments {
+    double n = 0.0;
+    double s[3] = {0.0, 0.0, 0.0};
+    double ss[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};  // xx, xy, xz, yy, yz, zz
+  };
+  struct Surface {
+    Vec3 point = Vec3::Zero();   // a point of the fitted plane (the block's mean return), W
+    Vec3 normal = Vec3::Zero();  // unit, toward the block's free voxels
+    double margin = 0.0;         // subtracted from the plane distance (fit uncertainty)
+    bool valid = false;
+  };
+  std::vector<std::int32_t> hit_slot, surface_slot;  // per voxel: index into the vectors below, -1 none
+  std::vector<HitMoments> hits;
+  std::vector<Surface> surfaces;
+  // Voxels whose moments or field state changed since the last update, and the update stamps
+  // that visit each voxel's surface once per update.
+  std::vector<std::int64_t> touched;
+  std::vector<std::uint32_t> touch_stamp, refresh_stamp;
+  std::uint32_t update_epoch = 1;
+  double res = 0.05;
+  Vec3 min_W = Vec3::Zero();
+
+  explicit Impl(double r) : tree(r), res(r) {}
+
+  Vec3 centreOf(std::int64_t idx) const { return min_W + res * Vec3(ix(idx) + 0.5, iy(idx) + 0.5, iz(idx) + 0.5); }
+  void touch(std::int64_t idx) {
+    std::uint32_t& t = touch_stamp[static_cast<std::size_t>(idx)];
+    if (t == update_epoch) return;
+    t = update_epoch;
+    touched.push_back(idx);
+  }
+  void addHit(std::int64_t idx, const Vec3& p) {
+    std::int32_t& slot = hit_slot[static_cast<std::size_t>(idx)];
+    if (slot < 0) {
+      slot = static_cast<std::int32_t>(hits.size());
+      hits.emplace_back();
+    }
+    HitMoments& h = hits[static_cast<std::size_t>(slot)];
+    const Vec3 d = p - centreOf(idx);
+    h.n += 1.0;
+    for (int a = 0; a < 3; ++a) h.s[a] += d(a);
+    h.ss[0] += d.x() * d.x();
+    h.ss[1] += d.x() * d.y();
+    h.ss[2] += d.x() * d.z();
+    h.ss[3] += d.y() * d.y();
+    h.ss[4] += d.y() * d.z();
+    h.ss[5] += d.z() * d.z();
+    touch(idx);
+  }
+  // Calls fn(index, i, j, l) for the in-bounds voxels of idx's 3 × 3 × 3 block (i, j, l: offsets).
+  template <typename Fn>
+  void forEachInBlock(std::int64_t idx, Fn&& fn) const {
+    const int x = ix(idx), y = iy(idx), z = iz(idx);
+    for (int l = -1; l <= 1; ++l)
+      for (int j = -1; j <= 1; ++j)
+        for (int i = -1; i <= 1; ++i) {
+          const int u = x + i, v = y + j, w = z + l;
+          if (u < 0 || v < 0 || w < 0 || u >= nx || v >= ny || w >= nz) continue;
+          fn(u + static_cast<std::int64_t>(nx) * (v + static_cast<std::int64_t>(ny) * w), i, j, l);
+        }
+  }
+  void refreshSurface(std::int64_t idx);
+  // Distance from p to the surface fitted around obstacle voxel idx, where it has one and the
+  // foot of p lies within its block, bounded to one voxel beyond `face` (p's distance to the
+  // voxel's face): a flat surface that made the voxel lies inside it or in the noise in front.
+  // `face` where there is none (normal untouched then).
+  double surfaceDistance(const Vec3& p, std::int64_t idx, double face, Vec3* normal) const {
+    const std::int32_t fs = surface_slot[static_cast<std::size_t>(idx)];
+    if (fs < 0 || !surfaces[static_cast<std::size_t>(fs)].valid) return face;
+    const Surface& f = surfaces[static_cast<std::size_t>(fs)];
+    const Vec3 c = centreOf(idx);
+    // p must face the plane (within 45° of its normal, seen from the voxel) and its foot lie
+    // across from the voxel (within half a voxel and 5 mm of its centre along the plane): the
+    // plane is checked on this voxel's block only, and the face nearest p may end (an edge)
+    // anywhere beyond this voxel. Where the foot lies across from another obstacle voxel
+    // just behind the plane (the nearest voxel by centre was range noise in front of the
+    // wall, off to the side), that voxel's own surface is taken instead, within the same bound.
+    if ((p - c).dot(f.normal) < 0.7 * (p - c).norm()) return face;
+    const double t = (p - f.point).dot(f.normal);
+    const Vec3 foot = p - t * f.normal;
+    Vec3 lateral = foot - c;
+    lateral -= lateral.dot(f.normal) * f.normal;
+    if ((lateral.cwiseAbs().array() <= 0.5 * res + 0.005).all()) {
+      const double d = std::min(t - f.margin, face + res);
+      if (d <= face) return face;
+      *normal = f.normal;
+      return d;
+    }
+    // The voxel holding the foot, or the one just behind or in front of it (the plane may lie
+    // on a voxel boundary).
+    for (const double k : {0.0, -0.4, 0.4}) {
+      const Vec3 at = foot + k * res * f.normal;
+      if (((at - min_W).array() < 0.0).any()) continue;
+      const Eigen::Array3i ijk = ((at - min_W) / res).array().floor().cast<int>();
+      if (ijk(0) >= nx || ijk(1) >= ny || ijk(2) >= nz) continue;
+      const std::int64_t across = ijk(0) + static_cast<std::int64_t>(nx) * (ijk(1) + static_cast<std::int64_t>(ny) * ijk(2));
+      if (across == idx || edt_state[static_cast<std::size_t>(across)] == kEdtFree) continue;
+      const std::int32_t fa = surface_slot[static_cast<std::size_t>(across)];
+      if (fa < 0 || !surfaces[static_cast<std::size_t>(fa)].valid) continue;
+      const Surface& g = surfaces[static_cast<std::size_t>(fa)];
+      const Vec3 ca = centreOf(across);
+      if ((p - ca).dot(g.normal) < 0.7 * (p - ca).norm()) continue;
+      const double ta = (p - g.point).dot(g.normal);
+      Vec3 lat_a = (p - ta * g.normal) - ca;
+      lat_a -= lat_a.dot(g.normal) * g.normal;
+      if (!(lat_a.cwiseAbs().array() <= 0.5 * res + 0.005).all()) continue;
+      const double d = std::min(ta - g.margin, face + res);
+      if (d <= face) return face;
+      *normal = g.normal;
+      return d;
+    }
+    return face;
+  }
+  void refreshSurfaces() {
+    for (const std::int64_t t : touched)
+      forEachInBlock(t, [&](std::int64_t v, int, int, int) {
+        std::uint32_t& r = refresh_stamp[static_cast<std::size_t>(v)];
+        if (r == update_epoch) return;
+        r = update_epoch;
+        refreshSurface(v);
+      });
+    touched.clear();
+    if (++update_epoch == 0) {  // wrapped: stamps from 2^32 updates ago would alias
+      std::fill(touch_stamp.begin(), touch_stamp.end(), 0u);
+      std::fill(refresh_stamp.begin(), refresh_stamp.end(), 0u);
+      update_epoch = 1;
+    }
+  }
 
   int ix(std::int64_t idx) const { return static_cast<int>(idx % nx); }
   int iy(std::int64_t idx) const { return static_cast<int>((idx / nx) % ny); }
@@ -119,7 +258,10 @@ struct OccupancyMap::Impl {
     cls[i] = next;
     std::uint8_t& e = edt_state[i];
     if (next != kClassFree) {
-      if (e == kEdtFree) edt->setObstacleAt(ix(idx), iy(idx), iz(idx));
+      if (e == kEdtFree) {
+        edt->setObstacleAt(ix(idx), iy(idx), iz(idx));
+        touch(idx);
+      }
       e = kEdtObstacle;  // a pending entry is dropped at the commit
     } else if (e == kEdtObstacle) {
       if (defer_free) {
@@ -128,6 +270,7 @@ struct OccupancyMap::Impl {
       } else {
         e = kEdtFree;
         edt->removeObstacleAt(ix(idx), iy(idx), iz(idx));
+        touch(idx);
       }
     }
   }
@@ -138,6 +281,7 @@ struct OccupancyMap::Impl {
       if (e != kEdtPending) continue;
       e = kEdtFree;
       edt->removeObstacleAt(ix(idx), iy(idx), iz(idx));
+      touch(idx);
     }
     pending_free.clear();
     scans_since_commit = 0;
@@ -265,6 +409,132 @@ struct OccupancyMap::Impl {
   }
 };
 
+namespace {
+// A block's plane needs this many returns, and each half of it that holds at least a tenth of
+// them is checked against the plane.
+constexpr double kMinSurfaceHits = 20.0;
+}  // namespace
+
+// Fits the plane of idx's block (least squares: the mean return and the direction of least
+// spread) and keeps it only where the block is one flat surface seen from one side:
+// - the returns spread over at least half a voxel in two directions;
+// - the two halves of the block's returns on either side of the mean (whole voxels, split
+//   across each tangent direction) have their means on the plane within 2 mm plus three
+//   standard errors: at an edge or a corner the two faces pull the halves to opposite sides,
+//   even where range noise thickens the faces as much as the corner does, while a curved wall
+//   moves both halves alike (the plane through the mean takes that) and noise that crosses
+//   a voxel boundary along the normal stays in its column;
+// - the middle voxel band and the two outer bands across each tangent direction have their
+//   means within 4 mm plus three standard errors of each other: a symmetric edge (a V, both
+//   halves alike) puts the middle a centimetre or more behind the outer bands, a 1 m radius
+//   wall about 2 mm;
+// - no free voxel lies wholly behind the plane (a quarter of a voxel of slack) and no
+//   obstacle voxel lies more than half a voxel wholly in front of it: what is in front and
+//   closer than that is taken for range noise, which the mean averages out (the field's own
+//   nearest voxel bounds the distance anyway, see nearest()).
+// The margin is three standard errors of the mean's offset plus 2 mm (the curvature of a
+// 1 m radius wall over a block moves the fitted plane by about 1 mm).
+void OccupancyMap::Impl::refreshSurface(std::int64_t idx) {
+  std::int32_t& slot = surface_slot[static_cast<std::size_t>(idx)];
+  const auto invalidate = [&] {
+    if (slot >= 0) surfaces[static_cast<std::size_t>(slot)].valid = false;
+  };
+  if (edt_state[static_cast<std::size_t>(idx)] == kEdtFree) return invalidate();
+  // Pooled moments about this voxel's centre.
+  double n = 0.0;
+  Vec3 s = Vec3::Zero();
+  Eigen::Matrix3d ss = Eigen::Matrix3d::Zero();
+  bool any_free = false;
+  forEachInBlock(idx, [&](std::int64_t v, int i, int j, int l) {
+    if (edt_state[static_cast<std::size_t>(v)] == kEdtFree) any_free = true;
+    const std::int32_t hs = hit_slot[static_cast<std::size_t>(v)];
+    if (hs < 0) return;
+    const HitMoments& h = hits[static_cast<std::size_t>(hs)];
+    const Vec3 o = res * Vec3(i, j, l);  // this voxel's centre relative to idx's
+    const Vec3 hs3(h.s[0], h.s[1], h.s[2]);
+    Eigen::Matrix3d m;
+    m << h.ss[0], h.ss[1], h.ss[2], h.ss[1], h.ss[3], h.ss[4], h.ss[2], h.ss[4], h.ss[5];
+    n += h.n;
+    s += hs3 + h.n * o;
+    ss += m + o * hs3.transpose() + hs3 * o.transpose() + h.n * o * o.transpose();
+  });
+  if (!any_free || n < kMinSurfaceHits) return invalidate();
+  const Vec3 mu = s / n;
+  const Eigen::Matrix3d cov = ss / n - mu * mu.transpose();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
+  eig.computeDirect(cov);
+  const Eigen::Vector3d lam = eig.eigenvalues();  // ascending
+  if (!lam.allFinite() || lam(1) < res * res / 48.0) return invalidate();
+  Vec3 normal = eig.eigenvectors().col(0).normalized();
+  const Vec3 t1 = eig.eigenvectors().col(1).normalized(), t2 = normal.cross(t1);
+  // Orient toward the block's free voxels.
+  double side = 0.0;
+  forEachInBlock(idx, [&](std::int64_t v, int i, int j, int l) {
+    if (edt_state[static_cast<std::size_t>(v)] == kEdtFree) side += (res * Vec3(i, j, l) - mu).dot(normal);
+  });
+  if (side == 0.0) return invalidate();
+  if (side < 0.0) normal = -normal;
+  const double half_extent = 0.5 * res * normal.cwiseAbs().sum();  // a voxel's half-width along the normal
+  const double lam0 = std::max(lam(0), 0.0);
+  // Returns and their summed offsets from the plane, per part of the block across each tangent
+  // direction k: [4 k + 0 / 1]: the halves below / above the mean, [4 k + 2 / 3]: the middle
+  // voxel band / the two outer bands.
+  double qn[8] = {0.0}, qoff[8] = {0.0};
+  // ... and per lateral column of the block (a 5 × 5 grid of voxel-sized cells across the plane,
+  // each voxel by its centre): the plane is moved to the most forward column mean.
+  double cn[25] = {0.0}, coff[25] = {0.0};
+  bool ok = true;
+  forEachInBlock(idx, [&](std::int64_t v, int i, int j, int l) {
+    if (!ok) return;
+    const Vec3 c = res * Vec3(i, j, l) - mu;  // voxel centre relative to the mean
+    const double t = c.dot(normal);
+    const bool free = edt_state[static_cast<std::size_t>(v)] == kEdtFree;
+    if (free && t + half_extent < -0.25 * res) ok = false;
+    if (!free && t - half_extent > 0.5 * res) ok = false;
+    const std::int32_t hs = hit_slot[static_cast<std::size_t>(v)];
+    if (hs < 0) return;
+    const HitMoments& h = hits[static_cast<std::size_t>(hs)];
+    const double off = (Vec3(h.s[0], h.s[1], h.s[2]) + h.n * c).dot(normal);
+    const int ca = std::clamp(static_cast<int>(std::lround(c.dot(t1) / res)) + 2, 0, 4);
+    const int cb = std::clamp(static_cast<int>(std::lround(c.dot(t2) / res)) + 2, 0, 4);
+    cn[5 * ca + cb] += h.n;
+    coff[5 * ca + cb] += off;
+    for (int k = 0; k < 2; ++k) {
+      const double u = c.dot(k == 0 ? t1 : t2);
+      for (const int part : {4 * k + (u >= 0.0 ? 1 : 0), 4 * k + (std::abs(u) <= 0.5 * res ? 2 : 3)}) {
+        qn[part] += h.n;
+        qoff[part] += off;
+      }
+    }
+  });
+  if (!ok) return invalidate();
+  const auto se = [&](double count) { return std::sqrt(lam0 / count); };  // standard error of a part's mean
+  for (int k = 0; k < 2; ++k) {
+    for (int part = 4 * k; part < 4 * k + 2; ++part)
+      if (qn[part] >= 0.1 * n && std::abs(qoff[part] / qn[part]) > 0.002 + 3.0 * se(qn[part])) return invalidate();
+    const int mid = 4 * k + 2, out = 4 * k + 3;
+    if (qn[mid] >= 0.1 * n && qn[out] >= 0.1 * n &&
+        std::abs(qoff[out] / qn[out] - qoff[mid] / qn[mid]) > 0.004 + 3.0 * (se(qn[mid]) + se(qn[out])))
+      return invalidate();
+  }
+  if (slot < 0) {
+    slot = static_cast<std::int32_t>(surfaces.size());
+    surfaces.emplace_back();
+  }
+  // Where two faces share the block (an edge the checks above let through), the mean lies
+  // between them, behind the nearer one: the plane goes through the most forward column with
+  // at least a twentieth of the returns instead. On one flat surface that costs the noise of
+  // the column means (about a millimetre at a few hundred returns each).
+  double forward = 0.0;
+  for (int cc = 0; cc < 25; ++cc)
+    if (cn[cc] >= 0.05 * n) forward = std::max(forward, coff[cc] / cn[cc]);
+  Surface& f = surfaces[static_cast<std::size_t>(slot)];
+  f.point = centreOf(idx) + mu + forward * normal;
+  f.normal = normal;
+  f.margin = 0.002 + 3.0 * std::sqrt(lam0 / n);
+  f.valid = true;
+}
+
 OccupancyMap::OccupancyMap(const OccupancyMapParams& params) { reset(params); }
 OccupancyMap::~OccupancyMap() = default;
 
@@ -279,6 +549,7 @@ void OccupancyMap::reset(const OccupancyMapParams& params) {
     max_(a) = std::ceil(params.bounds_max_W(a) / r - 1e-9) * r;
   }
   impl_ = std::make_unique<Impl>(r);
+  impl_->min_W = min_;
   impl_->tree.setProbHit(params.prob_hit);
   impl_->tree.setProbMiss(params.prob_miss);
   const double h0 = 0.5 * r;
@@ -296,6 +567,10 @@ void OccupancyMap::reset(const OccupancyMapParams& params) {
   impl_->edt_state.assign(cells, kEdtObstacle);
   impl_->defer_free = params.free_space_commit_scans > 1;
   impl_->log_odds.assign(cells, std::numeric_limits<float>::quiet_NaN());
+  impl_->hit_slot.assign(cells, -1);
+  impl_->surface_slot.assign(cells, -1);
+  impl_->touch_stamp.assign(cells, 0u);
+  impl_->refresh_stamp.assign(cells, 0u);
   if (params.beam_vote) {
     impl_->beam_hits.assign(cells, 0u);
     impl_->beam_passes.assign(cells, 0u);
@@ -311,6 +586,10 @@ Status OccupancyMap::finishUpdate(bool commit_free) {
   Impl& m = *impl_;
   if (commit_free || ++m.scans_since_commit >= params_.free_space_commit_scans) m.commitFree();
   m.edt->update();
+  if (params_.sub_voxel_surfaces)
+    m.refreshSurfaces();
+  else
+    m.touched.clear();
   ++revision_;
   return Status::kOk;
 }
@@ -341,6 +620,17 @@ Status OccupancyMap::insertScan(const Vec3& origin, const Eigen::Ref<const Eigen
       m.cell_stamp[idx] = done_stamp;
       m.clear_keys.push_back(k);
     });
+  }
+  // Every return within range enters its voxel's moments (the surfaces of nearest()), except
+  // those in the declared-clear box.
+  const double range2 = params_.max_range_m * params_.max_range_m;
+  for (Eigen::Index i = 0; params_.sub_voxel_surfaces && i < pts.cols(); ++i) {
+    const Vec3 pt = pts.col(i);
+    if (!pt.allFinite() || (pt - origin).squaredNorm() > range2) continue;
+    if (clear_box && !clear_box->isEmpty() && clear_box->contains(pt)) continue;
+    const std::int64_t idx = voxelIndex(pt);
+    if (idx < 0 || (!m.region.empty() && !m.region[static_cast<std::size_t>(idx)])) continue;
+    m.addHit(idx, pt);
   }
   const octomap::point3d o(static_cast<float>(origin.x()), static_cast<float>(origin.y()),
                            static_cast<float>(origin.z()));
@@ -466,8 +756,57 @@ bool OccupancyMap::nearest(const Vec3& p, ObstacleQuery* q) const noexcept {
     q->normal_W.setZero();
     return true;
   }
+  double dist = r - half;
   q->normal_W = diff / r;
-  q->distance_m = std::min(r - half, params_.max_distance_m);
+  Vec3 normal;
+  const double raised = params_.sub_voxel_surfaces ? m.surfaceDistance(p, oidx, dist, &normal) : dist;
+  if (raised > dist) {
+    // The field's nearest voxel is nearest by centre only: another obstacle voxel a little
+    // farther by centre may hold a surface nearer than the raised distance (the other face at
+    // a box's edge, a box beside a wall, an unknown voxel behind a wall voxel the map holds
+    // free). The nearest obstacles of the 26 neighbouring cells and of the cells one and two
+    // voxels from p along the normal (away from the plane, toward whatever else is near: the
+    // plane's own voxels fall behind there) bound it too, each by its own surface or face,
+    // unless it lies on the plane (a voxel of the same surface, or noise just in front of it).
+    const std::int32_t fs = m.surface_slot[static_cast<std::size_t>(oidx)];
+    const Impl::Surface& f = m.surfaces[static_cast<std::size_t>(fs)];
+    const double on_plane = 0.5 * params_.resolution_m * f.normal.cwiseAbs().sum() + half;
+    double best = raised;
+    Vec3 best_normal = normal;
+    const auto bound = [&](int u, int v, int w) {
+      if (u < 0 || v < 0 || w < 0 || u >= m.nx || v >= m.ny || w >= m.nz) return;
+      const INTPOINT3D o2 = m.edt->getClosestObstacle(u, v, w);
+      if (o2.x == DynamicEDT3D::invalidObstData || (o2.x == o.x && o2.y == o.y && o2.z == o.z)) return;
+      const std::int64_t i2 = o2.x + static_cast<std::int64_t>(m.nx) * (o2.y + static_cast<std::int64_t>(m.ny) * o2.z);
+      const Vec3 c2 = voxelCenter(i2);
+      if ((c2 - f.point).dot(f.normal) <= on_plane) return;
+      const Vec3 d2 = p - c2;
+      const double r2 = d2.norm();
+      Vec3 n2 = r2 > 1e-12 ? Vec3(d2 / r2) : Vec3::Zero();
+      const double face2 = r2 - half;
+      const double est = std::max(face2, m.surfaceDistance(p, i2, face2, &n2));
+      if (est < best) {
+        best = est;
+        best_normal = n2;
+      }
+    };
+    for (int l = -1; l <= 1; ++l)
+      for (int j = -1; j <= 1; ++j)
+        for (int i = -1; i <= 1; ++i)
+          if (i != 0 || j != 0 || l != 0) bound(x + i, y + j, z + l);
+    for (const double k : {1.0, 2.0}) {
+      const Vec3 a = p + k * params_.resolution_m * f.normal;
+      if (!inBounds(a)) continue;
+      const std::int64_t ia = voxelIndex(a);
+      bound(m.ix(ia), m.iy(ia), m.iz(ia));
+    }
+    if (best > dist) {
+      dist = best;
+      q->normal_W = best_normal;
+      q->nearest_W = p - dist * best_normal;
+    }
+  }
+  q->distance_m = std::min(dist, params_.max_distance_m);
   return true;
 }
 

@@ -317,6 +317,171 @@ TEST_P(OccupancyMapTunnel, PlannerFindsCertifiedCentreLineTrajectory) {
 INSTANTIATE_TEST_SUITE_P(PaperTunnels, OccupancyMapTunnel,
                          ::testing::Values(TunnelKind::kStraight, TunnelKind::kSloped, TunnelKind::kCurved));
 
+// A box-section tunnel along x (floor z = 0, ceiling z = height, side walls y = ±half_width,
+// closed at x = x_end) with optional solid boxes, scanned by an exact ray caster with Gaussian
+// range noise: the planes sit anywhere between voxel boundaries, unlike the fixture's marched
+// rays, which overshoot a surface by up to their 5 mm step.
+struct BoxTunnel {
+  double half_width = 0.245, height = 0.6, x_end = 3.0;
+  std::vector<Eigen::AlignedBox3d> boxes;
+  // Distance from p (inside) to the nearest surface.
+  double trueDistance(const Vec3& p) const {
+    double d = std::min({half_width - p.y(), half_width + p.y(), p.z(), height - p.z(), x_end - p.x()});
+    for (const Eigen::AlignedBox3d& b : boxes) d = std::min(d, std::sqrt(b.squaredExteriorDistance(p)));
+    return d;
+  }
+  double rayHit(const Vec3& o, const Vec3& u) const {
+    double t = 1e9;
+    const auto plane = [&](double oc, double uc, double at) {
+      if (std::abs(uc) < 1e-12) return;
+      const double s = (at - oc) / uc;
+      if (s > 1e-9) t = std::min(t, s);
+    };
+    plane(o.y(), u.y(), half_width);
+    plane(o.y(), u.y(), -half_width);
+    plane(o.z(), u.z(), 0.0);
+    plane(o.z(), u.z(), height);
+    plane(o.x(), u.x(), x_end);
+    for (const Eigen::AlignedBox3d& b : boxes) {  // slab test
+      double lo = 0.0, hi = 1e9;
+      for (int a = 0; a < 3; ++a) {
+        if (std::abs(u(a)) < 1e-12) {
+          if (o(a) < b.min()(a) || o(a) > b.max()(a)) lo = hi + 1.0;
+          continue;
+        }
+        double t0 = (b.min()(a) - o(a)) / u(a), t1 = (b.max()(a) - o(a)) / u(a);
+        if (t0 > t1) std::swap(t0, t1);
+        lo = std::max(lo, t0);
+        hi = std::min(hi, t1);
+      }
+      if (lo <= hi && lo > 1e-9) t = std::min(t, lo);
+    }
+    return t;
+  }
+  std::vector<Vec3> scan(const Vec3& o, double sigma, std::mt19937& rng) const {
+    std::normal_distribution<double> noise(0.0, sigma);
+    std::vector<Vec3> pts;
+    for (int e = 0; e < 64; ++e) {
+      const double el = -1.2 + 2.4 * e / 63.0;
+      for (int a = 0; a < 360; ++a) {
+        const double az = 2.0 * M_PI * (a + 0.37 * e) / 360.0;
+        const Vec3 u(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+        pts.push_back(o + (rayHit(o, u) + noise(rng)) * u);
+      }
+    }
+    return pts;
+  }
+  OccupancyMapParams params() const {
+    OccupancyMapParams p;
+    p.bounds_min_W = Vec3(-0.6, -0.5, -0.2);
+    p.bounds_max_W = Vec3(x_end + 0.3, 0.5, height + 0.2);
+    p.max_range_m = 2.0;
+    p.max_distance_m = 0.6;
+    p.hysteresis_log_odds = 0.5;
+    p.free_space_commit_scans = 2;
+    return p;
+  }
+  void scanAlong(OccupancyMap* map, double sigma, unsigned seed) const {
+    std::mt19937 rng(seed);
+    for (double x = 0.0; x <= x_end - 0.3; x += 0.1) {
+      const Vec3 o(x, 0.0, 0.5 * height);
+      ASSERT_EQ(map->insertScan(o, scan(o, sigma, rng)), Status::kOk);
+    }
+  }
+};
+
+// The same scans into two maps: with the surfaces (the default) and the voxel field alone.
+struct MapPair {
+  std::unique_ptr<OccupancyMap> surfaces, faces;
+  explicit MapPair(const BoxTunnel& t, unsigned seed) {
+    OccupancyMapParams p = t.params();
+    surfaces = std::make_unique<OccupancyMap>(p);
+    p.sub_voxel_surfaces = false;
+    faces = std::make_unique<OccupancyMap>(p);
+    t.scanAlong(surfaces.get(), 0.01, seed);
+    t.scanAlong(faces.get(), 0.01, seed);
+  }
+};
+
+// The distance to a flat wall is read from the returns, not from the voxel faces: wherever the
+// wall lies between two voxel boundaries and with 1 cm range noise (which marks voxels in
+// front of a wall occupied), most points read within 5 mm of the true distance, where the
+// voxel faces alone read up to a voxel and more short; and the surfaces never read more than
+// 1 mm beyond both the true distance and the voxel field. (Where grazing beams' range noise
+// has carved a wall voxel free, the voxel field itself reads beyond the wall.)
+TEST(OccupancyMap, ReadsAFlatWallWithinMillimetresAtAnySubVoxelOffset) {
+  int total = 0, total_close = 0, total_close_faces = 0;
+  for (const double half_width : {0.2505, 0.2625, 0.2745, 0.2875, 0.2995}) {
+    BoxTunnel t;
+    t.half_width = half_width;
+    const MapPair maps(t, 7);
+    int n = 0, close = 0, close_faces = 0;
+    for (double x = 0.4; x < 2.2; x += 0.023)
+      for (const double y : {-0.031, 0.0, 0.017, 0.043})
+        for (const double z : {0.27, 0.3, 0.33}) {
+          const Vec3 p(x, y, z);
+          const double truth = t.trueDistance(p), d = maps.surfaces->distance(p), f = maps.faces->distance(p);
+          EXPECT_LE(d, std::max(truth + 0.001, f + 1e-9)) << half_width << " at " << p.transpose();
+          ++n;
+          if (std::abs(d - truth) <= 0.005) ++close;
+          if (std::abs(f - truth) <= 0.005) ++close_faces;
+        }
+    // 0.2625 m: grazing beams carve a quarter of the wall voxels free, where the field reads
+    // beyond the wall by itself and the surfaces are not used; elsewhere over 85 %.
+    EXPECT_GE(close, (half_width == 0.2625 ? 0.4 : 0.85) * n) << half_width << ": " << close << " of " << n;
+    total += n;
+    total_close += close;
+    total_close_faces += close_faces;
+  }
+  EXPECT_LE(total_close_faces, 0.05 * total);  // the voxel field alone: short nearly everywhere
+}
+
+// Near the edges and corners of a box (two or three faces in one voxel block) the fitted planes
+// are rejected: the distance there never reads more than 1 mm beyond both the true distance
+// and the voxel field's.
+TEST(OccupancyMap, ReadsBoxEdgesAndCornersNoFartherThanTheVoxelField) {
+  BoxTunnel t;
+  t.half_width = 0.3;
+  t.boxes.emplace_back(Vec3(1.2134, 0.0872, -0.1), Vec3(1.5271, 0.4, 0.2417));  // edges at sub-voxel offsets
+  const MapPair maps(t, 11);
+  int n = 0;
+  for (double x = 0.9; x < 1.9; x += 0.011)
+    for (double y = -0.25; y < 0.08; y += 0.013)
+      for (const double z : {0.26, 0.3, 0.35}) {
+        const Vec3 p(x, y, z);
+        const double truth = t.trueDistance(p);
+        if (truth < 0.1 || truth > 0.35) continue;
+        ++n;
+        const double d = maps.surfaces->distance(p), bound = std::max(truth, maps.faces->distance(p));
+        EXPECT_LE(d, bound + 0.001) << p.transpose() << " true " << truth;
+      }
+  EXPECT_GT(n, 1000);
+}
+
+// A passage of the vehicle's width plus 5 cm a side (0.49 m for the 0.39 m dapcf-250) leaves
+// the centre line 0.245 m from the walls, 4 cm more than A* and the certifier need (0.205 m):
+// planned and certified from a scanned map with range noise. The voxel faces read 0.203 m there.
+TEST(OccupancyMap, PlannerPassesAGapOfTheVehicleWidthPlusFiveCentimetresASide) {
+  BoxTunnel t;
+  t.half_width = 0.245;
+  t.x_end = 3.6;
+  OccupancyMap map(t.params());
+  t.scanAlong(&map, 0.01, 3);
+  DisturbanceAwarePlanner planner;
+  PlannerOutput out;
+  BoundaryState start;
+  start.p_W = Vec3(0.3, 0.0, 0.3);
+  ASSERT_EQ(planner.plan(0.0, start, Vec3(2.6, 0.0, 0.3), 0.5, map, &out), Status::kOk)
+      << toString(out.certificate.failure);
+  EXPECT_TRUE(out.reaches_goal);
+  EXPECT_TRUE(out.certificate.certified);
+  const PolynomialTrajectory& tr = planner.trajectory();
+  for (double s = tr.startTime(); s <= tr.endTime(); s += 0.01) {
+    const Vec3 p = tr.sample(s).p;
+    EXPECT_GE(t.trueDistance(p), 0.205) << p.transpose();
+  }
+}
+
 TEST(OccupancyMap, ValidateNamesField) {
   OccupancyMapParams p;
   p.prob_hit = 0.3;
