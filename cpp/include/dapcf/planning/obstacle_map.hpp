@@ -3,14 +3,16 @@
 // the MINCO back end (collision term J_c) and the certifier use. World frame W, metres.
 //
 // distance(p) is the distance from p to the nearest obstacle *surface*, approximated as the
-// distance to the centre of the nearest occupied voxel minus half a voxel, clamped to
-// maxDistance(). Unknown space counts as occupied (DESIGN: unknown is an obstacle for planning),
+// distance to the centre of the nearest occupied voxel minus half a voxel (OccupancyMap: or to
+// a plane fitted to the returns there, see occupancy_map.hpp), clamped to maxDistance(). Unknown space counts as occupied (DESIGN: unknown is an obstacle for planning),
 // so the distance is also the distance to the frontier of mapped space. Points outside the
 // bounds are occupied.
 //
 // nearest(p) gives the hyperplane of J_c: the nearest obstacle point s^o and the outward normal
-// n^o pointing from s^o toward free space (toward p), so that d_o(p) = (p − s^o)ᵀ n^o − res/2 is
-// the signed distance of p to the obstacle hyperplane and ∂d_o/∂p = n^o.
+// n^o pointing from s^o toward free space (toward p), with ∂d_o/∂p = n^o. s^o is a voxel centre
+// (then d_o(p) = (p − s^o)ᵀ n^o − res/2) or the point at distance_m from p along the normal (a
+// fitted surface, the geofence; then d_o(p) = (p − s^o)ᵀ n^o); in both cases a nearby point p'
+// lies about |p' − s^o| − (|p − s^o| − distance_m) from the obstacle (MINCO's stencil).
 #include <cstdint>
 
 #include "dapcf/core/types.hpp"
@@ -21,7 +23,7 @@ enum class Occupancy : std::uint8_t { kFree = 0, kOccupied = 1, kUnknown = 2 };
 
 struct ObstacleQuery {
   double distance_m = kNaN;  // distance to the nearest obstacle surface (clamped)
-  Vec3 nearest_W = nanVec3();  // nearest obstacle point s^o (voxel centre)
+  Vec3 nearest_W = nanVec3();  // nearest obstacle point s^o (a voxel centre, or the point at distance_m along the normal)
   Vec3 normal_W = nanVec3();   // outward unit normal n^o (toward free space); zero if no obstacle in range
   bool has_obstacle = false;   // false: nothing within maxDistance(), normal is zero
 };
