@@ -758,52 +758,73 @@ bool OccupancyMap::nearest(const Vec3& p, ObstacleQuery* q) const noexcept {
   }
   double dist = r - half;
   q->normal_W = diff / r;
-  Vec3 normal;
-  const double raised = params_.sub_voxel_surfaces ? m.surfaceDistance(p, oidx, dist, &normal) : dist;
-  if (raised > dist) {
-    // The field's nearest voxel is nearest by centre only: another obstacle voxel a little
-    // farther by centre may hold a surface nearer than the raised distance (the other face at
-    // a box's edge, a box beside a wall, an unknown voxel behind a wall voxel the map holds
-    // free). The nearest obstacles of the 26 neighbouring cells and of the cells one and two
-    // voxels from p along the normal (away from the plane, toward whatever else is near: the
-    // plane's own voxels fall behind there) bound it too, each by its own surface or face,
-    // unless it lies on the plane (a voxel of the same surface, or noise just in front of it).
-    const std::int32_t fs = m.surface_slot[static_cast<std::size_t>(oidx)];
-    const Impl::Surface& f = m.surfaces[static_cast<std::size_t>(fs)];
-    const double on_plane = 0.5 * params_.resolution_m * f.normal.cwiseAbs().sum() + half;
-    double best = raised;
-    Vec3 best_normal = normal;
-    const auto bound = [&](int u, int v, int w) {
-      if (u < 0 || v < 0 || w < 0 || u >= m.nx || v >= m.ny || w >= m.nz) return;
-      const INTPOINT3D o2 = m.edt->getClosestObstacle(u, v, w);
-      if (o2.x == DynamicEDT3D::invalidObstData || (o2.x == o.x && o2.y == o.y && o2.z == o.z)) return;
-      const std::int64_t i2 = o2.x + static_cast<std::int64_t>(m.nx) * (o2.y + static_cast<std::int64_t>(m.ny) * o2.z);
-      const Vec3 c2 = voxelCenter(i2);
-      if ((c2 - f.point).dot(f.normal) <= on_plane) return;
-      const Vec3 d2 = p - c2;
-      const double r2 = d2.norm();
-      Vec3 n2 = r2 > 1e-12 ? Vec3(d2 / r2) : Vec3::Zero();
-      const double face2 = r2 - half;
-      const double est = std::max(face2, m.surfaceDistance(p, i2, face2, &n2));
-      if (est < best) {
-        best = est;
-        best_normal = n2;
+  // The surfaces are evaluated at the centre of p's cell and carried to p along the plane's
+  // normal, so that A* (cell centres), the certifier (any point) and MINCO's J_c stencil (cell
+  // centres) read one function, continuous within a cell as the field is (the acceptance
+  // rules, evaluated at p itself, would switch between the surface and the face inside a
+  // cell, and the certifier found the dips A* and J_c never saw).
+  if (params_.sub_voxel_surfaces) {
+    const Vec3 cc = voxelCenter(idx);
+    const double face_c = (cc - s).norm() - half;
+    Vec3 normal;
+    const double raised = face_c > 0.0 ? m.surfaceDistance(cc, oidx, face_c, &normal) : face_c;
+    if (raised > face_c) {
+      // The field's nearest voxel is nearest by centre only: another obstacle voxel a little
+      // farther by centre may hold a surface nearer than the raised distance (the other face
+      // at a box's edge, a box beside a wall, an unknown voxel behind a wall voxel the map
+      // holds free). The nearest obstacles of the 26 neighbouring cells and of the cells one
+      // and two voxels along the normal (away from the plane, toward whatever else is near:
+      // the plane's own voxels fall behind there) bound it too, each by its own surface or
+      // face, unless it lies on the plane (a voxel of the same surface, or noise just in front).
+      const std::int32_t fs = m.surface_slot[static_cast<std::size_t>(oidx)];
+      const Impl::Surface& f = m.surfaces[static_cast<std::size_t>(fs)];
+      const double on_plane = 0.5 * params_.resolution_m * f.normal.cwiseAbs().sum() + half;
+      double best = raised;
+      // The obstacles that bound the raise (not on the plane), kept to bound p itself below.
+      std::int64_t foreign[29];
+      int n_foreign = 0;
+      const auto bound = [&](int u, int v, int w) {
+        if (u < 0 || v < 0 || w < 0 || u >= m.nx || v >= m.ny || w >= m.nz) return;
+        const INTPOINT3D o2 = m.edt->getClosestObstacle(u, v, w);
+        if (o2.x == DynamicEDT3D::invalidObstData || (o2.x == o.x && o2.y == o.y && o2.z == o.z)) return;
+        const std::int64_t i2 = o2.x + static_cast<std::int64_t>(m.nx) * (o2.y + static_cast<std::int64_t>(m.ny) * o2.z);
+        const Vec3 c2 = voxelCenter(i2);
+        if ((c2 - f.point).dot(f.normal) <= on_plane) return;
+        for (int k = 0; k < n_foreign; ++k)
+          if (foreign[k] == i2) return;
+        foreign[n_foreign++] = i2;
+        const double face2 = (cc - c2).norm() - half;
+        Vec3 n2;
+        best = std::min(best, std::max(face2, m.surfaceDistance(cc, i2, face2, &n2)));
+      };
+      for (int l = -1; l <= 1; ++l)
+        for (int j = -1; j <= 1; ++j)
+          for (int i = -1; i <= 1; ++i)
+            if (i != 0 || j != 0 || l != 0) bound(x + i, y + j, z + l);
+      for (const double k : {1.0, 2.0}) {
+        const Vec3 a = cc + k * params_.resolution_m * f.normal;
+        if (!inBounds(a)) continue;
+        const std::int64_t ia = voxelIndex(a);
+        bound(m.ix(ia), m.iy(ia), m.iz(ia));
       }
-    };
-    for (int l = -1; l <= 1; ++l)
-      for (int j = -1; j <= 1; ++j)
-        for (int i = -1; i <= 1; ++i)
-          if (i != 0 || j != 0 || l != 0) bound(x + i, y + j, z + l);
-    for (const double k : {1.0, 2.0}) {
-      const Vec3 a = p + k * params_.resolution_m * f.normal;
-      if (!inBounds(a)) continue;
-      const std::int64_t ia = voxelIndex(a);
-      bound(m.ix(ia), m.iy(ia), m.iz(ia));
-    }
-    if (best > dist) {
-      dist = best;
-      q->normal_W = best_normal;
-      q->nearest_W = p - dist * best_normal;
+      if (best > face_c) {
+        // At p: the centre's distance carried along the plane's normal (exact for the plane;
+        // the field's own distance would follow the nearest voxel's centre, which need not lie
+        // straight across), within the field's distance and a voxel beyond it, and bounded by
+        // each of those obstacles, which p may lie nearer than the centre does.
+        double d_p = std::min(best + (p - cc).dot(normal), dist + params_.resolution_m);
+        for (int k = 0; k < n_foreign; ++k) {
+          const Vec3 c2 = voxelCenter(foreign[k]);
+          const double face2 = (p - c2).norm() - half;
+          Vec3 n2;
+          d_p = std::min(d_p, std::max(face2, m.surfaceDistance(p, foreign[k], face2, &n2)));
+        }
+        if (d_p > dist) {
+          dist = d_p;
+          q->normal_W = normal;
+          q->nearest_W = p - dist * normal;
+        }
+      }
     }
   }
   q->distance_m = std::min(dist, params_.max_distance_m);
