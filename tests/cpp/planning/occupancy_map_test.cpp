@@ -379,6 +379,7 @@ struct BoxTunnel {
     p.max_distance_m = 0.6;
     p.hysteresis_log_odds = 0.5;
     p.free_space_commit_scans = 2;
+    p.sub_voxel_surfaces = true;
     return p;
   }
   void scanAlong(OccupancyMap* map, double sigma, unsigned seed) const {
@@ -390,7 +391,7 @@ struct BoxTunnel {
   }
 };
 
-// The same scans into two maps: with the surfaces (the default) and the voxel field alone.
+// The same scans into two maps: with the surfaces and the voxel field alone (the default).
 struct MapPair {
   std::unique_ptr<OccupancyMap> surfaces, faces;
   explicit MapPair(const BoxTunnel& t, unsigned seed) {

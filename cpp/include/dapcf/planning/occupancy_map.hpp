@@ -52,8 +52,9 @@ struct OccupancyMapParams {
   // of the returns that landed in it, and where the returns around the field's nearest voxel
   // form one flat surface the distance is measured to the plane fitted to them (within a
   // voxel of the voxel's face). false: the voxel field alone (the distance to the nearest
-  // obstacle voxel's centre minus half a voxel).
-  bool sub_voxel_surfaces = true;
+  // obstacle voxel's centre minus half a voxel). Off by default: in flight the surfaces read up
+  // to 3 cm beyond a box's face (docs/tunnels.md), which the synthetic tests do not reproduce.
+  bool sub_voxel_surfaces = false;
   // The one description of the fields (core/params.hpp): bindings, YAML, docs/parameters.md.
   template <class V>
   static void describe(V& v) {
@@ -67,7 +68,7 @@ struct OccupancyMapParams {
     v.field("hysteresis_log_odds", &OccupancyMapParams::hysteresis_log_odds, "Band (log-odds, 0 … 1.5) a known voxel's log-odds must cross to change class; 0: OctoMap's plain threshold.");
     v.field("free_space_commit_scans", &OccupancyMapParams::free_space_commit_scans, "The distance field (and occupancy()) take newly free voxels only every this many scans (1 … 10), new obstacles at every scan. A sparse scan pattern leaves unknown gaps among the free voxels that the next scans fill; each gap is an obstacle of the field whose removal re-runs a distance wave over its surroundings, so gathering two scans' free space skips most of them. Free space appears up to (k − 1) scan periods later: the conservative side. setBox commits at once.");
     v.field("beam_vote", &OccupancyMapParams::beam_vote, "How a scan decides a voxel it touched (each scan updates a voxel once). false: occupied if any return lands in it (OctoMap's insertPointCloud), one ray per end voxel. true: the vote of every beam that touched it, returns × log-odds(prob_hit) + pass-throughs × log-odds(prob_miss), each beam ray-cast; keeps the voxels that range noise reaches inside a surface free at a dense sensor's point rate.");
-    v.field("sub_voxel_surfaces", &OccupancyMapParams::sub_voxel_surfaces, "Distances from the returns instead of the voxel faces alone: where the returns around the field's nearest obstacle voxel form one flat surface, the distance to the plane fitted to them (at most one voxel beyond the voxel's face). false: the voxel field alone (distance to the nearest obstacle voxel's centre minus half a voxel).");
+    v.field("sub_voxel_surfaces", &OccupancyMapParams::sub_voxel_surfaces, "Distances from the returns instead of the voxel faces alone: where the returns around the field's nearest obstacle voxel form one flat surface, the distance to the plane fitted to them (at most one voxel beyond the voxel's face). false (the default): the voxel field alone (distance to the nearest obstacle voxel's centre minus half a voxel); off by default because in flight the surfaces read up to 3 cm beyond a box face (docs/tunnels.md).");
   }
   void validate() const;
 };
