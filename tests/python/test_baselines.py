@@ -56,16 +56,21 @@ def test_negative_gains_are_refused_with_the_field_name():
 def test_every_controller_choice_maps_to_its_kind_and_tuned_gains_load():
     assert CONTROLLERS["se3-tuned"] == ControllerKind.se3
     assert CONTROLLERS["pid-cascade"] == ControllerKind.pid_cascade
-    for c in ("se3-tuned", "se3-integral", "pid-cascade", "mdnmpc-integral"):
+    def leaves(tree, path=()):
+        for k, v in tree.items():
+            yield from leaves(v, path + (k,)) if isinstance(v, dict) else [(path + (k,), v)]
+
+    for c in ("mdnmpc-indi", "se3-tuned", "se3-integral", "pid-cascade", "mdnmpc-integral"):
         gains = controller_gains(c)
         assert gains, f"configs/controllers/{c}.yaml is missing"
-        fp = FlightConfig(tunnel="straight", controller=c).flight_params()
-        for struct, fields in gains.items():
-            flown = config.to_dict(getattr(fp, struct))
-            for k, v in fields.items():
-                assert np.allclose(flown[k], v), (c, struct, k)
+        flown = config.to_dict(FlightConfig(tunnel="straight", controller=c).flight_params())
+        for path, v in leaves(gains):
+            node = flown
+            for k in path:
+                node = node[k]
+            assert np.allclose(node, v), (c, path)
     # The flight's own params win over the tuned file.
     fp = FlightConfig(tunnel="straight", controller="pid-cascade", params={"pid": {"rate_p": [0.1, 0.1, 0.3]}}).flight_params()
     assert list(fp.pid.rate_p) == [0.1, 0.1, 0.3]
-    # mdnmpc stays the paper's baseline: no tuned file changes it.
-    assert controller_gains("mdnmpc") == {}
+    # The MDNMPC baselines fly DAPCF's tuned MDNMPC weights and nothing else of a tuned file.
+    assert controller_gains("mdnmpc") == controller_gains("mdnmpc-indi") == {"mpc": {"mpc": {"q_cross_track": 2700.0}}}

@@ -108,7 +108,9 @@ def _tunnel_lateral(res):
 def test_level_trim_takes_the_accelerometer_misalignment_out_of_the_force_estimate():
     """With the typical plant (seed 0) the accelerometer's cross-axis error reads as a lateral
     force the vehicle does not feel; the MDNMPC compensates it and flies off-centre. The take-off's
-    level trim (mission.level_trim_s) removes most of it, and the flight keeps closer to the centre."""
+    level trim (mission.level_trim_s) removes most of it, and the flight keeps closer to the centre.
+    (The smallest clearance no longer moves with it: the MDNMPC's cross-track weight holds the
+    offset to 1.9 cm without the trim, and the turbulence sets the worst moment; 0.036 m either way.)"""
     off = run_flight(FlightConfig(tunnel="straight", seed=0), write_log=False)
     on = run_flight(FlightConfig(tunnel="straight", seed=0, params={"mission": {"level_trim_s": 1.0}}),
                     write_log=False)
@@ -117,8 +119,7 @@ def test_level_trim_takes_the_accelerometer_misalignment_out_of_the_force_estima
     e_on, phantom_on = _tunnel_lateral(on)
     assert abs(phantom_off) > 0.15                 # 0.31 N measured
     assert abs(phantom_on) < 0.5 * abs(phantom_off)
-    assert abs(e_on) < 0.6 * abs(e_off)            # 3.3 cm off-centre without the trim, 1.7 cm with it
-    assert on.summary["min_clearance_m"] > off.summary["min_clearance_m"] + 0.01   # 0.018 → 0.035 m
+    assert abs(e_on) < 0.6 * abs(e_off)            # 1.9 cm off-centre without the trim, 0.8 cm with it
     assert any("level trim" in text for _, _, text in on.events)
     # It hovers the trim at the start: the take-off ends about level_trim_s later.
     ph_off, ph_on = (np.asarray(r.telemetry["phase"]) for r in (off, on))

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <vector>
 
 #include "dapcf/core/error.hpp"
 
@@ -52,23 +51,25 @@ Vec3 horizontalTangent(const Vec3& v_W) {
 // The horizontal normal of a horizontal unit tangent (zero for zero).
 Vec3 crossOf(const Vec3& tangent) { return Vec3(-tangent.y(), tangent.x(), 0.0); }
 
-// Each node's cross-track direction from the nodes' own tangents (see buildReference).
+// Each node's cross-track direction from the nodes' own tangents (see buildReference), in
+// place: the real-time step allocates nothing.
 void assignCrossTrack(MpcReference* ref, const Vec3& fallback_tangent) {
   auto& st = ref->states;
-  const int n = static_cast<int>(st.size());
-  std::vector<Vec3> tangent(st.size());
-  for (int k = 0; k < n; ++k) tangent[k] = horizontalTangent(st[k].v_W);
-  Vec3 later = Vec3::Zero();  // nearest moving node at or after k
-  std::vector<Vec3> next(st.size());
-  for (int k = n - 1; k >= 0; --k) {
-    if (tangent[k].squaredNorm() > 0.0) later = tangent[k];
-    next[k] = later;
+  // Backward: a node's own tangent, else the nearest later moving node's (zero: none).
+  Vec3 later = Vec3::Zero();
+  for (auto it = st.rbegin(); it != st.rend(); ++it) {
+    const Vec3 t = horizontalTangent(it->v_W);
+    if (t.squaredNorm() > 0.0) later = t;
+    it->cross_track_W = later;
   }
+  // Forward: the nodes after the last moving one take it (or the last direction flown).
   Vec3 earlier = fallback_tangent;
-  for (int k = 0; k < n; ++k) {
-    if (tangent[k].squaredNorm() > 0.0) earlier = tangent[k];
-    const Vec3& t = tangent[k].squaredNorm() > 0.0 ? tangent[k] : (next[k].squaredNorm() > 0.0 ? next[k] : earlier);
-    st[k].cross_track_W = crossOf(t);
+  for (ReferenceState& r : st) {
+    if (r.cross_track_W.squaredNorm() > 0.0)
+      earlier = r.cross_track_W;
+    else
+      r.cross_track_W = earlier;
+    r.cross_track_W = crossOf(r.cross_track_W);
   }
 }
 }  // namespace
