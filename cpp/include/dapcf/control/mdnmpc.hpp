@@ -82,8 +82,6 @@ class Mdnmpc {
   // last direction of travel (zero: none, the world-frame Q_p).
   bool buildReference(double t, const PolynomialTrajectory& trajectory, const Vec3& f_ext_W, MpcReference* ref,
                       const Vec3& tangent_W = Vec3::Zero()) const noexcept;
-  // The horizontal direction of travel the last step() weighted across (zero: none yet).
-  const Vec3& lastTangent() const { return last_tangent_W_; }
 
   const MdnmpcParams& params() const { return params_; }
   const MdnmpcProblem& problem() const { return solver_->problem(); }
@@ -109,7 +107,7 @@ class Mdnmpc {
   double good_t_ = kNaN;
   bool have_good_ = false;
   int fallback_steps_ = 0;
-  Vec3 last_tangent_W_ = Vec3::Zero();
+  Vec3 last_tangent_W_ = Vec3::Zero();  // the horizontal direction of travel step() last weighted across
 };
 
 }  // namespace dapcf
